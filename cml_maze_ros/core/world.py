@@ -1,0 +1,370 @@
+"""The maze world: text format, touch sensors, rooms, doors, the object graph, BFS.
+
+Paper section 3 (Fig. 1): a 10x20 grid, walls, eight objects (home h, key k,
+treasure t, doors a-e) and four touch sensors per cell (Eq. 15: g = [E, S, N, W]).
+
+Maze text format: one grid row per line; ``#`` wall, ``.`` free, one lowercase letter
+per object; lines starting with ``;`` are comments. The grid boundary is an implicit
+wall. An object standing in a one-cell gap of a wall (walls on two opposite sides,
+free cells on the other two) is a door; it belongs to both rooms it joins.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+# Touch sensor / move order of Eq. 15.
+MOVES = ('E', 'S', 'N', 'W')
+DELTAS = {'E': (0, 1), 'S': (1, 0), 'N': (-1, 0), 'W': (0, -1)}
+OBJECT_NAMES = {'h': 'home', 'k': 'key', 't': 'treasure'}
+
+
+class MazeError(ValueError):
+    """A maze (file, generator parameter or edit) is malformed; the message says how."""
+
+
+def object_long_name(letter: str) -> str:
+    """'h' -> 'home'; doors and other letters -> 'door_<x>' / the letter itself."""
+    return OBJECT_NAMES.get(letter, f'door_{letter}')
+
+
+@dataclass
+class Maze:
+    """A grid maze with named objects. ``walls[r, c]`` is True for a wall cell."""
+
+    walls: np.ndarray
+    objects: dict[str, tuple[int, int]]
+    comments: list[str] = field(default_factory=list)
+    closed_doors: set[str] = field(default_factory=set)
+
+    def __post_init__(self):
+        self.walls = np.asarray(self.walls, dtype=bool)
+        if self.walls.ndim != 2 or self.walls.size == 0:
+            raise MazeError('maze grid must be a non-empty 2-D array')
+        if 'h' not in self.objects:
+            raise MazeError('maze has no home object "h"')
+        for name, (r, c) in self.objects.items():
+            if not (len(name) == 1 and name.islower() and name.isalpha()):
+                raise MazeError(f'object name {name!r} must be a single lowercase letter')
+            if not self.in_bounds(r, c):
+                raise MazeError(f'object {name!r} at ({r}, {c}) is outside the {self.shape} grid')
+            if self.walls[r, c]:
+                raise MazeError(f'object {name!r} at ({r}, {c}) stands on a wall')
+        for name, cell in self.objects.items():
+            if not any(self.is_free(r, c) for r, c in self.neighbours(cell)):
+                raise MazeError(f'object {name!r} at {cell} is walled in: no free neighbour')
+        self._analyse()
+
+    # --- geometry ---------------------------------------------------------------
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.walls.shape
+
+    @property
+    def rows(self) -> int:
+        return self.walls.shape[0]
+
+    @property
+    def cols(self) -> int:
+        return self.walls.shape[1]
+
+    def in_bounds(self, r: int, c: int) -> bool:
+        return 0 <= r < self.rows and 0 <= c < self.cols
+
+    def is_free(self, r: int, c: int) -> bool:
+        """Free to stand on: inside the grid, not a wall, not a closed door."""
+        if not self.in_bounds(r, c) or self.walls[r, c]:
+            return False
+        return not any(self.objects[d] == (r, c) for d in self.closed_doors)
+
+    def neighbours(self, cell):
+        r, c = cell
+        return [(r + dr, c + dc) for dr, dc in DELTAS.values()]
+
+    def touch(self, cell) -> np.ndarray:
+        """Touch sensors g = [E, S, N, W] at ``cell`` (Eq. 15): 1 if that move is open, 0 at a wall."""
+        r, c = cell
+        return np.array([self.is_free(r + DELTAS[m][0], c + DELTAS[m][1]) for m in MOVES],
+                        dtype=np.int8)
+
+    def touch_all(self) -> np.ndarray:
+        """Touch sensors for every cell, shape (rows, cols, 4) in [E, S, N, W] order."""
+        free = np.zeros((self.rows + 2, self.cols + 2), dtype=bool)
+        free[1:-1, 1:-1] = ~self.walls
+        for d in self.closed_doors:
+            r, c = self.objects[d]
+            free[r + 1, c + 1] = False
+        out = np.zeros((self.rows, self.cols, 4), dtype=np.int8)
+        for i, m in enumerate(MOVES):
+            dr, dc = DELTAS[m]
+            out[..., i] = free[1 + dr:1 + dr + self.rows, 1 + dc:1 + dc + self.cols]
+        return out
+
+    def move(self, cell, move: str):
+        """The cell reached by ``move`` from ``cell``; raises MazeError on a wall."""
+        if move not in DELTAS:
+            raise MazeError(f'unknown move {move!r}: expected one of {MOVES}')
+        r, c = cell
+        dr, dc = DELTAS[move]
+        if not self.is_free(r + dr, c + dc):
+            raise MazeError(f'move {move} from ({r}, {c}) runs into a wall')
+        return (r + dr, c + dc)
+
+    # --- rooms, doors and the object graph -------------------------------------
+    def _analyse(self):
+        """Classify doors, label rooms and derive the line-of-sight object graph."""
+        self.doors = []
+        for name, (r, c) in sorted(self.objects.items()):
+            ns_blocked = not self._open(r - 1, c) and not self._open(r + 1, c)
+            ew_blocked = not self._open(r, c - 1) and not self._open(r, c + 1)
+            ns_open = self._open(r - 1, c) and self._open(r + 1, c)
+            ew_open = self._open(r, c - 1) and self._open(r, c + 1)
+            if (ns_blocked and ew_open) or (ew_blocked and ns_open):
+                self.doors.append(name)
+        door_cells = {self.objects[d] for d in self.doors}
+        self.room_of = -np.ones(self.shape, dtype=int)
+        n_rooms = 0
+        for r in range(self.rows):
+            for c in range(self.cols):
+                if self.walls[r, c] or (r, c) in door_cells or self.room_of[r, c] >= 0:
+                    continue
+                queue = deque([(r, c)])
+                self.room_of[r, c] = n_rooms
+                while queue:
+                    cell = queue.popleft()
+                    for nr, nc in self.neighbours(cell):
+                        if (self._open(nr, nc) and (nr, nc) not in door_cells
+                                and self.room_of[nr, nc] < 0):
+                            self.room_of[nr, nc] = n_rooms
+                            queue.append((nr, nc))
+                n_rooms += 1
+        self.n_rooms = n_rooms
+        self.object_rooms = {}
+        for name, cell in self.objects.items():
+            if name in self.doors:
+                rooms = {int(self.room_of[n]) for n in self.neighbours(cell)
+                         if self.in_bounds(*n) and self.room_of[n] >= 0}
+            else:
+                rooms = {int(self.room_of[cell])}
+            self.object_rooms[name] = rooms
+        names = self.object_names
+        self.edges = []
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                if any(self._sees(a, b, room) for room in self.object_rooms[a] & self.object_rooms[b]):
+                    self.edges.append((a, b))
+
+    def _open(self, r, c) -> bool:
+        return self.in_bounds(r, c) and not self.walls[r, c]
+
+    def _viewpoint(self, name, room):
+        """Where ``name`` is seen from inside ``room``: a door's room-side neighbour, else its cell."""
+        cell = self.objects[name]
+        if name not in self.doors:
+            return cell
+        for n in self.neighbours(cell):
+            if self.in_bounds(*n) and self.room_of[n] == room:
+                return n
+        return cell
+
+    def _in_front(self, door, other, room) -> bool:
+        """A door looks only into the half-plane of ``room`` in front of its gap."""
+        (r, c), (vr, vc) = self.objects[door], self._viewpoint(door, room)
+        orr, occ = self.objects[other]
+        if vr == r:  # gap in a vertical wall: the room lies east or west of the wall column
+            return (occ - c) * (vc - c) > 0
+        return (orr - r) * (vr - r) > 0
+
+    def _sees(self, a, b, room) -> bool:
+        """Line of sight between objects a and b within a shared room.
+
+        Two doors in the same straight wall do not see each other (each looks out of its
+        gap), which gives the paper's object graph of 13 edges; otherwise the segment
+        between their room-side viewpoints must cross no wall.
+        """
+        for door, other in ((a, b), (b, a)):
+            if door in self.doors and not self._in_front(door, other, room):
+                return False
+        (r0, c0), (r1, c1) = self._viewpoint(a, room), self._viewpoint(b, room)
+        steps = max(abs(r1 - r0), abs(c1 - c0)) * 2
+        for i in range(1, steps):
+            s = i / steps
+            rr, cc = int(round(r0 + (r1 - r0) * s)), int(round(c0 + (c1 - c0) * s))
+            if not self._open(rr, cc):
+                return False
+        return True
+
+    @property
+    def object_names(self) -> list[str]:
+        """Object letters in a fixed order (sorted) — the node order of the object CML."""
+        return sorted(self.objects)
+
+    def object_at(self, cell) -> str | None:
+        for name, pos in self.objects.items():
+            if pos == tuple(cell):
+                return name
+        return None
+
+    # --- edits -----------------------------------------------------------------
+    def close_door(self, name: str):
+        if name not in self.objects:
+            raise MazeError(f'unknown object {name!r}: known are {self.object_names}')
+        if name not in self.doors:
+            raise MazeError(f'object {name!r} is not a door: doors are {self.doors}')
+        self.closed_doors.add(name)
+
+    def open_door(self, name: str):
+        if name not in self.doors:
+            raise MazeError(f'{name!r} is not a door: doors are {self.doors}')
+        self.closed_doors.discard(name)
+
+    def move_object(self, name: str, cell):
+        """Move a (non-door) object to a free cell, re-deriving rooms and the object graph."""
+        if name not in self.objects:
+            raise MazeError(f'unknown object {name!r}: known are {self.object_names}')
+        r, c = int(cell[0]), int(cell[1])
+        if not self.in_bounds(r, c) or self.walls[r, c]:
+            raise MazeError(f'cannot move {name!r} to ({r}, {c}): not a free cell')
+        other = self.object_at((r, c))
+        if other is not None and other != name:
+            raise MazeError(f'cannot move {name!r} to ({r}, {c}): {other!r} is already there')
+        old = self.objects[name]
+        self.objects[name] = (r, c)
+        try:
+            self._analyse()
+        except MazeError:
+            self.objects[name] = old
+            self._analyse()
+            raise
+
+    # --- search ----------------------------------------------------------------
+    def bfs_distances(self, start) -> np.ndarray:
+        """Grid BFS distances from ``start`` over free cells (-1 where unreachable)."""
+        dist = -np.ones(self.shape, dtype=int)
+        dist[start] = 0
+        queue = deque([tuple(start)])
+        while queue:
+            cell = queue.popleft()
+            for nr, nc in self.neighbours(cell):
+                if self.is_free(nr, nc) and dist[nr, nc] < 0:
+                    dist[nr, nc] = dist[cell] + 1
+                    queue.append((nr, nc))
+        return dist
+
+    def optimal_moves(self, start, goal_cells) -> int | None:
+        """BFS-optimal number of moves visiting ``goal_cells`` in order from ``start``."""
+        total, here = 0, tuple(start)
+        for goal in goal_cells:
+            d = self.bfs_distances(here)[goal]
+            if d < 0:
+                return None
+            total += int(d)
+            here = tuple(goal)
+        return total
+
+    def copy(self) -> 'Maze':
+        return Maze(self.walls.copy(), dict(self.objects), list(self.comments),
+                    set(self.closed_doors))
+
+    # --- text ------------------------------------------------------------------
+    def to_text(self, path=None, robot=None) -> str:
+        """Render as the text format; optionally draw a path ('*') and the robot ('@')."""
+        grid = [['#' if w else '.' for w in row] for row in self.walls]
+        for r, c in (path or []):
+            grid[r][c] = '*'
+        for name, (r, c) in self.objects.items():
+            grid[r][c] = name.upper() if name in self.closed_doors else name
+        if robot is not None:
+            grid[robot[0]][robot[1]] = '@'
+        return '\n'.join(''.join(row) for row in grid)
+
+
+def parse_maze(text: str, source: str = '<string>') -> Maze:
+    """Parse the maze text format, raising MazeError that names the line and problem."""
+    rows, comments, objects = [], [], {}
+    for lineno, raw in enumerate(text.splitlines(), start=1):
+        line = raw.rstrip('\r\n').rstrip()
+        if not line:
+            continue
+        if line.startswith(';'):
+            comments.append(line[1:].strip())
+            continue
+        row = []
+        for col, ch in enumerate(line):
+            if ch == '#':
+                row.append(True)
+            elif ch == '.':
+                row.append(False)
+            elif ch.isalpha() and ch.islower():
+                if ch in objects:
+                    r0, c0 = objects[ch]
+                    raise MazeError(f'{source}:{lineno}: object {ch!r} appears twice '
+                                    f'(also at row {r0}, col {c0})')
+                objects[ch] = (len(rows), col)
+                row.append(False)
+            else:
+                raise MazeError(f'{source}:{lineno}:{col + 1}: unknown character {ch!r} '
+                                "(use '#' wall, '.' free, or one lowercase letter per object)")
+        if rows and len(row) != len(rows[0]):
+            raise MazeError(f'{source}:{lineno}: ragged row of length {len(row)}, '
+                            f'expected {len(rows[0])}')
+        rows.append(row)
+    if not rows:
+        raise MazeError(f'{source}: no grid rows')
+    try:
+        return Maze(np.array(rows, dtype=bool), objects, comments)
+    except MazeError as err:
+        raise MazeError(f'{source}: {err}') from None
+
+
+def load_maze(path) -> Maze:
+    """Read a maze text file (see module docstring for the format)."""
+    try:
+        with open(path, encoding='utf-8') as fh:
+            text = fh.read()
+    except OSError as err:
+        raise MazeError(f'cannot read maze file {path}: {err.strerror}') from None
+    except UnicodeDecodeError:
+        raise MazeError(f'maze file {path} is not UTF-8 text') from None
+    return parse_maze(text, source=str(path))
+
+
+def generate_paper_maze(seed: int | np.random.Generator, rows: int = 10, cols: int = 20,
+                        layout_seed: int | None = None) -> Maze:
+    """A paper-class maze (Fig. 1a): four rectangular rooms and five doors.
+
+    Left room holds h and k; a vertical wall with doors a (to the upper middle room) and
+    b (to the lower middle room); the middle rooms are split by a horizontal wall with
+    door c; a second vertical wall has doors e (upper) and d (lower) into the right room,
+    which holds t. Wall columns/rows and door cells come from ``layout_seed`` (or the main
+    generator if None); object cells from ``seed``.
+    """
+    if rows < 7 or cols < 9:
+        raise MazeError(f'paper-class maze needs at least 7 rows and 9 columns, got {rows}x{cols}')
+    rng = np.random.default_rng(seed) if not isinstance(seed, np.random.Generator) else seed
+    lrng = rng if layout_seed is None else np.random.default_rng(layout_seed)
+    w1 = int(lrng.integers(2, cols // 2 - 2 + 1))  # left vertical wall column
+    w2 = int(lrng.integers(max(w1 + 3, cols // 2 + 1), cols - 2))  # right vertical wall
+    hr = int(lrng.integers(2, rows - 2))  # horizontal wall row in the middle
+    walls = np.zeros((rows, cols), dtype=bool)
+    walls[:, w1] = True
+    walls[:, w2] = True
+    walls[hr, w1 + 1:w2] = True
+    objects = {
+        'a': (int(lrng.integers(0, hr)), w1),
+        'b': (int(lrng.integers(hr + 1, rows)), w1),
+        'c': (hr, int(lrng.integers(w1 + 1, w2))),
+        'e': (int(lrng.integers(0, hr)), w2),
+        'd': (int(lrng.integers(hr + 1, rows)), w2),
+    }
+    for name, (r, c) in objects.items():
+        walls[r, c] = False
+    left = [(r, c) for r in range(rows) for c in range(w1)]
+    right = [(r, c) for r in range(rows) for c in range(w2 + 1, cols)]
+    hk = rng.choice(len(left), size=2, replace=False)
+    objects['h'] = left[int(hk[0])]
+    objects['k'] = left[int(hk[1])]
+    objects['t'] = right[int(rng.integers(len(right)))]
+    return Maze(walls, objects, comments=[f'paper-class maze, seed={seed if isinstance(seed, int) else "rng"}'])
