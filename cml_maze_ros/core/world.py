@@ -264,6 +264,29 @@ class Maze:
             here = tuple(goal)
         return total
 
+    def room_distance(self, a: str, b: str) -> int | None:
+        """Grid distance between objects a and b through a room they share (the object-graph
+        edge weight): BFS over that room's cells plus the two object cells."""
+        best = None
+        for room in self.object_rooms[a] & self.object_rooms[b]:
+            allowed = (self.room_of == room)
+            for name in (a, b):
+                allowed[self.objects[name]] = True
+            start, goal = self.objects[a], self.objects[b]
+            dist = {start: 0}
+            queue = deque([start])
+            while queue:
+                cell = queue.popleft()
+                if cell == goal:
+                    break
+                for n in self.neighbours(cell):
+                    if self._open(*n) and allowed[n] and n not in dist:
+                        dist[n] = dist[cell] + 1
+                        queue.append(n)
+            if goal in dist and (best is None or dist[goal] < best):
+                best = dist[goal]
+        return best
+
     def copy(self) -> 'Maze':
         return Maze(self.walls.copy(), dict(self.objects), list(self.comments),
                     set(self.closed_doors))

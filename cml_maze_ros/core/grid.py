@@ -1,0 +1,150 @@
+"""The grid position CML C_P: shared actions, lattice node states, touch-sensor gating.
+
+Paper section 3.3 and 4.1. An R x C grid with four shared edge actions (a_s, a_e random,
+a_n = −a_s, a_w = −a_e); node states P are learned from zeros over all directed grid
+edges; utility u = Aᵀ(p* − p_t) (Eq. 20); the gating vector is the touch sensors
+g = [E, S, N, W] (Eq. 15).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from . import hdc
+from .cml import winner_take_all
+from .world import DELTAS, MOVES
+
+
+def grid_edges(rows: int, cols: int):
+    """All directed edges of the R x C grid as (src, dst, move index in E,S,N,W order).
+
+    A 10 x 20 grid has 740 of them.
+    """
+    out = []
+    for r in range(rows):
+        for c in range(cols):
+            for m, name in enumerate(MOVES):
+                dr, dc = DELTAS[name]
+                nr, nc = r + dr, c + dc
+                if 0 <= nr < rows and 0 <= nc < cols:
+                    out.append((r * cols + c, nr * cols + nc, m))
+    return out
+
+
+def grid_actions(a_s: np.ndarray, a_e: np.ndarray) -> np.ndarray:
+    """The four shared actions as columns in [E, S, N, W] order: a_e, a_s, −a_s, −a_e."""
+    return np.stack([a_e, a_s, -a_s, -a_e], axis=1).astype(float)
+
+
+def train_grid_states(actions: np.ndarray, rows: int, cols: int, lr: float = 0.2,
+                      tol: float = 1e-10, max_epochs: int = 200000):
+    """Learn P from zeros by the delta rule (Eq. 1-3) over every directed grid edge.
+
+    Each epoch sums, over all edges i -(m)-> j, Δp_j = l (p_i + a_m − p_j) (Eq. 3 on the
+    arriving state; A is fixed). Starting from zeros, every update is a combination of the
+    action vectors, so P stays in their span for the whole run: the rule is run exactly in
+    that (here 2-D) basis, P = Q X, which is the same trajectory at a fraction of the cost.
+    Returns (P as (d, n), epochs).
+    """
+    Q, R = np.linalg.qr(actions)                 # actions = Q R, Q orthonormal (d x 4)
+    rank = int(np.sum(np.abs(np.diag(R)) > 1e-9 * np.abs(R).max()))
+    Q, R = Q[:, :rank], R[:rank]
+    edges = np.array(grid_edges(rows, cols))
+    src, dst, move = edges[:, 0], edges[:, 1], edges[:, 2]
+    n = rows * cols
+    Y = R[:, move]                               # the per-edge actions in Q coordinates
+    into = np.zeros((len(edges), n))
+    into[np.arange(len(edges)), dst] = 1.0
+    X = np.zeros((rank, n))
+    scale = np.abs(Y).max()
+    for epoch in range(1, max_epochs + 1):
+        error = X[:, src] + Y - X[:, dst]        # ŝ_{t+1} − s_{t+1}
+        delta = lr * (error @ into)
+        X += delta
+        if np.abs(delta).max() < tol * scale:
+            return Q @ X, epoch
+    return Q @ X, max_epochs
+
+
+def compute_grid_states(a_s: np.ndarray, a_e: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """The converged lattice computed directly: p(r, c) = (r − r̄) a_s + (c − c̄) a_e.
+
+    Training from zeros keeps the mean state at zero (every edge has its reverse), so
+    the fixed point is this zero-mean lattice.
+    """
+    r = np.arange(rows) - (rows - 1) / 2
+    c = np.arange(cols) - (cols - 1) / 2
+    coeff_r = np.repeat(r, cols)
+    coeff_c = np.tile(c, rows)
+    return np.outer(a_s, coeff_r) + np.outer(a_e, coeff_c)
+
+
+@dataclass
+class GridStep:
+    move: int              # index into MOVES (E, S, N, W)
+    next_state: np.ndarray  # p_{t+1} = p_t + a (path integration)
+    utilities: np.ndarray   # u = Aᵀ(p* − p_t) (Eq. 20)
+    gating: np.ndarray      # touch sensors g = [E, S, N, W] (Eq. 15), possibly inhibited
+
+
+class GridCML:
+    """C_P on an R x C grid. ``P`` is (d, R*C), row-major cells; ``A`` is (d, 4) in E,S,N,W."""
+
+    def __init__(self, rows: int = 10, cols: int = 20, d: int = 1000, seed: int = 0,
+                 trained: bool = True):
+        hdc.check_dim(d)
+        if rows < 1 or cols < 1:
+            raise ValueError(f'grid must have at least one row and column, got {rows}x{cols}')
+        self.rows, self.cols, self.d = int(rows), int(cols), int(d)
+        rng = np.random.default_rng(seed)
+        self.a_s, self.a_e = hdc.random_bipolar(rng, 2, d).astype(float)
+        self.A = grid_actions(self.a_s, self.a_e)
+        if trained:
+            self.P, self.epochs = train_grid_states(self.A, rows, cols)
+        else:
+            self.P, self.epochs = compute_grid_states(self.a_s, self.a_e, rows, cols), 0
+        self._AT = self.A.T.copy()
+        self._unit = float(np.linalg.norm(self.a_s))
+
+    def cell_index(self, cell) -> int:
+        r, c = cell
+        return int(r) * self.cols + int(c)
+
+    def state(self, cell) -> np.ndarray:
+        """p for a grid cell (a column of P)."""
+        return self.P[:, self.cell_index(cell)]
+
+    def utilities(self, p_target: np.ndarray, p_current: np.ndarray) -> np.ndarray:
+        """u = Aᵀ(p* − p_t) (Eq. 20): the lattice regularity lets Aᵀ stand in for A⁺."""
+        return self._AT @ (p_target - p_current)
+
+    def arrived(self, p_target: np.ndarray, p_current: np.ndarray) -> bool:
+        """p_t is the target node. Cosine (the paper's φ_G test) cannot tell collinear
+        lattice states apart (p and 3p have δ = 1), so the distance is compared with |a|."""
+        return float(np.linalg.norm(p_target - p_current)) < 0.5 * self._unit
+
+    def step(self, p_target, p_current, touch, inhibit=None) -> GridStep | None:
+        """One step of C_P: gate u by the touch sensors and pick the best legal move.
+
+        ``inhibit`` (4 flags) removes moves a path tracker forbids; it is ignored when it
+        would leave no legal move. Returns None when there is no open move at all.
+        """
+        g = np.asarray(touch, dtype=float).copy()
+        if inhibit is not None:
+            g2 = g * (1 - np.asarray(inhibit, dtype=float))
+            if g2.any():
+                g = g2
+        legal = np.flatnonzero(g > 0)
+        if legal.size == 0:
+            return None
+        u = self.utilities(p_target, p_current)
+        m = int(legal[winner_take_all(g[legal] * u[legal])])
+        return GridStep(m, p_current + self.A[:, m], u, g)
+
+
+@lru_cache(maxsize=8)
+def shared_grid(rows: int = 10, cols: int = 20, d: int = 1000, seed: int = 0) -> GridCML:
+    """The grid CML is maze-independent (learned once, never modified): share it."""
+    return GridCML(rows, cols, d, seed)

@@ -1,0 +1,477 @@
+"""The hierarchy of Algorithm A.2: policy -> object CML -> map -> grid CML -> touch sensors.
+
+Paper section 3.5 (Fig. 6). The pieces are kept separate so the ROS node graph can run
+each in its own process: ``ObjectPlanner`` (C_O), ``GridCML`` (C_P, in grid.py),
+``Executive`` (policy + map, the decision logic of Algorithm A.2), and ``run_episode``
+wiring them together in-process.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import hdc
+from .cml import CML, PlanningError, directed_edges, gating_matrix
+from .grid import GridCML, shared_grid
+from .mapping import ENCODINGS, ObjectMap, SymbolError, decode_next, encode_policy, position_keys
+from .world import MOVES, Maze, MazeError, object_long_name
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """Parameters shared by every module (the ROS params file holds the same names)."""
+
+    d: int = 1000
+    seed: int = 0
+    theta: float = 0.1
+    encoding: str = 'ours'
+    max_leg_moves: int = 0        # 0: 2 x cells of the grid
+
+    def __post_init__(self):
+        hdc.check_dim(self.d)
+        hdc.check_threshold(self.theta, 'theta')
+        if self.encoding not in ENCODINGS:
+            raise ValueError(f'unknown encoding {self.encoding!r}: expected one of {ENCODINGS}')
+
+    @property
+    def paper(self) -> bool:
+        """Paper mode: lattice map keys, unweighted object graph, no trackers."""
+        return self.encoding == 'paper'
+
+
+def object_symbol(letter: str, d: int, seed: int) -> np.ndarray:
+    """The bipolar hypervector of an object letter: stable across processes and mazes."""
+    return hdc.random_bipolar(np.random.default_rng([seed, 7919, ord(letter)]), None, d)
+
+
+def parse_policy_names(text: str, names) -> list[str]:
+    """'k t h' or 'key treasure home' or 'door_a' -> object letters; unknown names raise."""
+    known = {n: n for n in names}
+    known.update({object_long_name(n): n for n in names})
+    known.update({f'door {n}': n for n in names})
+    tokens = str(text).replace(',', ' ').replace('->', ' ').split()
+    if not tokens:
+        raise SymbolError('policy is empty: name at least one object, e.g. "k t h"')
+    out = []
+    for tok in tokens:
+        key = tok.strip().lower()
+        if key not in known:
+            raise SymbolError(f'unknown object {tok!r} in policy: known are '
+                              + ', '.join(f'{n} ({object_long_name(n)})' for n in names))
+        out.append(known[key])
+    return out
+
+
+class ObjectPlanner:
+    """C_O: the object CML over the maze's line-of-sight object graph (section 3.3).
+
+    ``distance_aware`` (ours): edge weights are grid distances inside the shared room,
+    utilities use the resistance-weighted pseudo-inverse, and edges already traversed
+    toward the current target are inhibited (the paper's remedy for weighted-graph
+    dithering). Paper mode: unweighted, plain A⁺, no inhibition.
+    """
+
+    def __init__(self, maze: Maze, symbols: np.ndarray, theta: float = 0.1,
+                 distance_aware: bool = True):
+        self.names = maze.object_names
+        self.symbols = np.asarray(symbols)
+        self.theta = theta
+        self.distance_aware = distance_aware
+        self.closed: set[str] = set(maze.closed_doors)
+        self.rebuild(maze)
+
+    def rebuild(self, maze: Maze):
+        """(Re)derive edges and weights from the maze; states O never change (Eq. 4)."""
+        idx = {n: i for i, n in enumerate(self.names)}
+        undirected = [(idx[a], idx[b]) for a, b in maze.edges]
+        self.edges = directed_edges(undirected)
+        if self.distance_aware:
+            w = []
+            for a, b in maze.edges:
+                dist = maze.room_distance(a, b)
+                w += [float(dist or 1)] * 2
+            self.weights = np.array(w)
+        else:
+            self.weights = np.ones(len(self.edges))
+        S = self.symbols.T.astype(float)
+        self.cml = CML.computed(S, self.edges, None, self.theta)
+        if self.distance_aware:
+            # Resistance-weighted A⁺: u minimises Σ w_k u_k² subject to A u = s* − s_t, so
+            # the largest utility follows the short (low-resistance) routes.
+            root = np.sqrt(self.weights)
+            self.cml.set_pseudo_inverse(
+                (CML.pseudo_inverse(self.cml.A / root, self.cml.rcond).T / root).T)
+        for name in self.closed:
+            self.cml.close_node(idx[name])
+        self._inhibited: set[int] = set()
+        self._inhibit_key = None
+
+    def index(self, name: str) -> int:
+        if name not in self.names:
+            raise SymbolError(f'unknown object {name!r}: known are {self.names}')
+        return self.names.index(name)
+
+    def close(self, name: str):
+        self.closed.add(name)
+        self.cml.close_node(self.index(name))
+
+    def open(self, name: str):
+        self.closed.discard(name)
+        self.cml.open_node(self.index(name))
+
+    def reachable(self, source: int, target: int) -> bool:
+        """Is ``target`` reachable from ``source`` over edges whose gating is open?"""
+        seen, frontier = {source}, [source]
+        while frontier:
+            i = frontier.pop()
+            for k in np.flatnonzero(self.cml.G[:, i] > 0):
+                j = self.edges[k][1]
+                if j not in seen:
+                    seen.add(j)
+                    frontier.append(j)
+        return target in seen
+
+    def plan(self, target_hv: np.ndarray, current_hv: np.ndarray):
+        """ô_{t+1} <- C_O(o*, o_t): the next subgoal's (index, hypervector, edge action k).
+
+        Raises PlanningError with 'unreachable' when the gating leaves no way to o*.
+        """
+        j = self.cml.recover(target_hv)
+        i = self.cml.recover(current_hv)
+        if i is None or j is None:
+            raise PlanningError('object planner: target or current object is not a known object')
+        if j in self.cml.closed_nodes or not self.reachable(i, j):
+            raise PlanningError(f'unreachable: {object_long_name(self.names[j])} cannot be '
+                                f'reached from {object_long_name(self.names[i])} with the doors open now')
+        if self.distance_aware and self._inhibit_key != j:
+            self._inhibited, self._inhibit_key = set(), j
+        if i == j:
+            raise PlanningError('object planner: already at the target')
+        if not self.distance_aware:
+            step = self.cml.step(target_hv, current_hv)
+            return step.next_node, self.symbols[step.next_node], step.action
+        k = self.lookahead(i, j)
+        if k is None and self._inhibited:
+            self._inhibited = set()           # boxed in by its own inhibition: start afresh
+            k = self.lookahead(i, j)
+        if k is None:
+            k = self.cml.best_action(i, j)
+        if k is None:
+            raise PlanningError(f'unreachable: no untraversed way on from '
+                                f'{object_long_name(self.names[i])}')
+        self._inhibited.update((k, k ^ 1))   # k ^ 1 is the reverse edge (directed_edges pairs)
+        nxt = self.edges[k][1]
+        return nxt, self.symbols[nxt], k
+
+    def lookahead(self, i: int, j: int) -> int | None:
+        """Choose the first edge by imagining, for each legal edge, the CML's own route on
+        from its far end (Fig. 3b feedback) and committing to the shortest total length.
+        Ties keep the CML's utility order."""
+        g = self.cml.G[:, i].copy()
+        g[list(self._inhibited)] = 0.0
+        legal = np.flatnonzero(g > 0)
+        if legal.size == 0:
+            return None
+        u = self.cml._U[:, j] - self.cml._U[:, i]
+        best, best_cost = None, np.inf
+        for k in legal[np.argsort(-u[legal], kind='stable')]:
+            nxt = self.edges[k][1]
+            route = self.cml.rollout(nxt, j, self._inhibited | {k, k ^ 1})
+            if route is None:
+                continue
+            cost = self.weights[k] + self.weights[route].sum()
+            if cost < best_cost - 1e-9:
+                best, best_cost = int(k), cost
+        return best
+
+
+@dataclass
+class Event:
+    kind: str                 # subgoal_reached, goal_reached, complete, failed, new_policy
+    detail: dict = field(default_factory=dict)
+
+
+class Executive:
+    """The policy/map executive: the decision logic of Algorithm A.2, without the planners.
+
+    The caller asks ``needs_subgoal``; if true it runs C_O on ``subgoal_request()`` and
+    hands the answer to ``accept_subgoal``, then drives C_P toward ``target_cell`` and
+    reports every new position with ``observe``.
+    """
+
+    def __init__(self, names, symbols, object_map: ObjectMap, theta: float = 0.1):
+        self.names = list(names)
+        self.symbols = np.asarray(symbols)
+        self.map = object_map
+        self.theta = theta
+        self.state = 'idle'
+        self.reason = ''
+        self.policy = None
+        self.goal: int | None = None
+        self.current: int | None = None        # o_t, the last object the robot stood on
+        self.subgoal: int | None = None        # ô_{t+1}
+        self.target_cell = None
+        self.cell = None
+        self.goals_reached: list[str] = []
+        self.object_path: list[str] = []
+
+    # --- policy -------------------------------------------------------------------
+    def set_policy(self, policy_hv: np.ndarray):
+        """Accept a policy hypervector (Eq. 13) and start its first goal from here."""
+        policy_hv = hdc.validate(policy_hv, self.symbols.shape[1], bipolar=True, name='policy')
+        _, first = decode_next(policy_hv, self.symbols, self.theta)
+        if first is None:
+            raise SymbolError('policy names no known object: its first goal matches nothing')
+        self.policy = policy_hv
+        self.goals_reached = []
+        self.state = 'running'
+        self.reason = ''
+        self._advance_goal()
+        if self.subgoal is not None and self.cell is not None and self.subgoal != self.goal:
+            self._reanchor()
+
+    def _reanchor(self):
+        """New policy mid-leg: head for the nearer of the two objects the robot is between."""
+        cands = [c for c in (self.current, self.subgoal) if c is not None]
+        dist = [sum(abs(a - b) for a, b in zip(self.map.positions[self.names[c]], self.cell))
+                for c in cands]
+        anchor = cands[int(np.argmin(dist))]
+        if self.map.positions[self.names[anchor]] == self.cell:
+            self.subgoal, self.target_cell = None, None
+            self.current = anchor
+        else:
+            self._set_subgoal(anchor)
+
+    def _advance_goal(self):
+        """ρ_-1(policy) -> next goal o*, or complete when no object matches (Alg. A.2)."""
+        self.policy, idx = decode_next(self.policy, self.symbols, self.theta)
+        self.goal = idx
+        if idx is None:
+            self.state = 'complete'
+            self.subgoal, self.target_cell = None, None
+        elif self.current == idx and self.subgoal is None:
+            self._goal_done()
+
+    def _goal_done(self):
+        self.goals_reached.append(self.names[self.goal])
+        self._advance_goal()
+
+    # --- planning requests --------------------------------------------------------
+    @property
+    def needs_subgoal(self) -> bool:
+        return self.state == 'running' and self.subgoal is None
+
+    def subgoal_request(self):
+        """(o*, o_t) for the object planner."""
+        if self.current is None:
+            raise PlanningError('map miss: the robot is not on any object the map knows')
+        return self.symbols[self.goal], self.symbols[self.current]
+
+    def accept_subgoal(self, subgoal_hv: np.ndarray):
+        """Take C_O's ô_{t+1}; its position p* = rec(ô ⊙ map, P_O) becomes the grid target."""
+        idx = hdc.recover(subgoal_hv, self.symbols, self.theta)
+        if idx is None:
+            raise PlanningError('subgoal hypervector matches no known object')
+        self._set_subgoal(idx)
+
+    def _set_subgoal(self, idx: int):
+        found = self.map.query_position(self.symbols[idx])
+        if found is None or found[0] != self.names[idx]:
+            self.fail(f'map miss: the map does not recover the position of '
+                      f'{object_long_name(self.names[idx])}')
+            return
+        self.subgoal, self.target_cell = idx, found[1]
+
+    def fail(self, reason: str):
+        self.state, self.reason = 'failed', reason
+        self.subgoal = self.target_cell = None
+
+    # --- observations -------------------------------------------------------------
+    def observe(self, cell) -> list[Event]:
+        """A new robot position p_t: query the map for an object here (o_t = map ⊙ p_t)."""
+        self.cell = (int(cell[0]), int(cell[1]))
+        events = []
+        if self.state not in ('running', 'idle'):
+            return events
+        if self.current is None and self.subgoal is None:
+            found = self.map.object_at(self.cell)
+            if found is not None:
+                self.current = self.names.index(found)
+                self.object_path.append(found)
+        if self.target_cell is None or self.cell != tuple(self.target_cell):
+            return events
+        # Arrived at p*: the map tells which object is here.
+        found = self.map.object_at(self.cell)
+        if found is None or found != self.names[self.subgoal]:
+            self.fail(f'map miss: at {self.cell} the map returns {found!r}, expected '
+                      f'{self.names[self.subgoal]!r}')
+            return [Event('failed', {'reason': self.reason})]
+        self.current, self.subgoal, self.target_cell = self.subgoal, None, None
+        self.object_path.append(found)
+        events.append(Event('subgoal_reached', {'object': found}))
+        if self.state == 'running' and self.current == self.goal:
+            self._goal_done()
+            events.append(Event('goal_reached', {'goal': self.goals_reached[-1]}))
+            if self.state == 'complete':
+                events.append(Event('complete', {}))
+        return events
+
+
+# --- the whole system in one process -----------------------------------------------
+
+@dataclass
+class EpisodeResult:
+    success: bool
+    goals_reached: list
+    moves: int
+    path: list
+    reason: str
+    object_path: list
+    optimal_moves: int | None = None
+    goals: list = field(default_factory=list)
+
+    @property
+    def ratio(self) -> float | None:
+        if not self.optimal_moves:
+            return None
+        return self.moves / self.optimal_moves
+
+    def to_json(self) -> dict:
+        return {'success': self.success, 'goals': self.goals,
+                'goals_reached': self.goals_reached, 'moves': self.moves,
+                'optimal_moves': self.optimal_moves, 'path': [list(p) for p in self.path],
+                'reason': self.reason, 'object_path': self.object_path}
+
+
+class Agent:
+    """Everything for one maze: symbols, map, C_O, C_P and the executive."""
+
+    def __init__(self, maze: Maze, config: AgentConfig = AgentConfig(), grid: GridCML | None = None,
+                 map_seed: int | None = None):
+        self.maze = maze
+        self.config = config
+        self.grid = grid or shared_grid(maze.rows, maze.cols, config.d, config.seed)
+        if (self.grid.rows, self.grid.cols) != maze.shape:
+            raise MazeError(f'maze is {maze.shape[0]}x{maze.shape[1]} but the grid CML is '
+                            f'{self.grid.rows}x{self.grid.cols}')
+        self.names = maze.object_names
+        self.symbols = np.stack([object_symbol(n, config.d, config.seed) for n in self.names])
+        rng = np.random.default_rng([config.seed, 104729] if map_seed is None else map_seed)
+        keys = position_keys(config.encoding, self.grid, rng)
+        self.map = ObjectMap(self.names, self.symbols, keys, maze.cols, maze.objects, rng,
+                             config.theta)
+        self.planner = ObjectPlanner(maze, self.symbols, config.theta,
+                                     distance_aware=not config.paper)
+        self.executive = Executive(self.names, self.symbols, self.map, config.theta)
+        self.policy_rng = np.random.default_rng([config.seed, 15485863])
+
+    def encode_policy(self, goals) -> np.ndarray:
+        if isinstance(goals, str):
+            goals = parse_policy_names(goals, self.names)
+        return encode_policy([self.symbols[self.planner.index(g)] for g in goals], self.policy_rng)
+
+    def close_door(self, name: str):
+        """Close a door in the world and in C_O's gating (paper section 4.2)."""
+        self.maze.close_door(name)
+        self.planner.close(name)
+        ex = self.executive
+        if ex.subgoal is not None and self.names[ex.subgoal] == name:
+            ex.subgoal = ex.target_cell = None    # replan from the last object
+
+    def open_door(self, name: str):
+        self.maze.open_door(name)
+        self.planner.open(name)
+
+    def move_object(self, name: str, cell):
+        """Move an object: update its map entry and the object graph around it."""
+        self.maze.move_object(name, cell)
+        self.map.set_position(name, self.maze.objects[name])
+        self.planner.rebuild(self.maze)
+        ex = self.executive
+        if ex.subgoal is not None and self.names[ex.subgoal] == name:
+            ex._set_subgoal(ex.subgoal)
+
+    def run(self, goals='k t h', start=None, max_moves: int | None = None,
+            on_move=None) -> EpisodeResult:
+        """Run Algorithm A.2 from ``start`` (home by default) until the policy is done."""
+        goal_letters = parse_policy_names(goals, self.names) if isinstance(goals, str) else list(goals)
+        pos = tuple(start or self.maze.objects['h'])
+        ex = self.executive
+        ex.observe(pos)
+        ex.set_policy(self.encode_policy(goal_letters))
+        path, moves = [pos], 0
+        leg_budget = self.config.max_leg_moves or 2 * self.maze.rows * self.maze.cols
+        max_moves = max_moves or leg_budget * (len(goal_letters) + 1) * 4
+        tracker = not self.config.paper
+        p_t = self.grid.state(pos)
+        leg_cells, leg_target = set(), None
+        while ex.state == 'running':
+            if ex.needs_subgoal:
+                try:
+                    _, hv, _ = self.planner.plan(*ex.subgoal_request())
+                except PlanningError as err:
+                    ex.fail(str(err))
+                    break
+                ex.accept_subgoal(hv)
+                if ex.state != 'running':
+                    break
+            if ex.target_cell != leg_target:
+                leg_target, leg_cells, leg_moves = ex.target_cell, {pos}, 0
+                p_t = self.grid.state(pos)
+            p_star = self.grid.state(ex.target_cell)
+            inhibit = None
+            if tracker:
+                inhibit = [self._next_cell(pos, m) in leg_cells for m in MOVES]
+            step = self.grid.step(p_star, p_t, self.maze.touch(pos), inhibit)
+            if step is None:
+                ex.fail(f'robot at {pos} is boxed in: every touch sensor reads a wall')
+                break
+            pos = self.maze.move(pos, MOVES[step.move])
+            p_t = step.next_state                     # path integration s_t + a
+            path.append(pos)
+            moves += 1
+            leg_moves += 1
+            if on_move:
+                on_move(self, pos)
+            if not tracker and pos in leg_cells:
+                ex.fail(f'dithering: robot revisits {pos} on its way to {ex.target_cell}')
+                break
+            leg_cells.add(pos)
+            if leg_moves > leg_budget or moves > max_moves:
+                ex.fail(f'dithering: no arrival at {ex.target_cell} within {leg_budget} moves')
+                break
+            ex.observe(pos)
+        goal_cells = [self.maze.objects[g] for g in goal_letters]
+        optimal = self.maze.optimal_moves(path[0], goal_cells)
+        return EpisodeResult(ex.state == 'complete', list(ex.goals_reached), moves, path,
+                             ex.reason, list(ex.object_path), optimal, goal_letters)
+
+    @staticmethod
+    def _next_cell(cell, move):
+        from .world import DELTAS
+        return (cell[0] + DELTAS[move][0], cell[1] + DELTAS[move][1])
+
+
+def grid_only_walk(maze: Maze, grid: GridCML, start, goal, max_moves: int | None = None,
+                   tracker: bool = False):
+    """C_P + touch sensors alone from ``start`` to ``goal`` (paper section 4.1, Fig. 7).
+
+    Returns (success, moves, reason). Without a tracker a revisited cell means the greedy
+    policy is in a cycle: the paper's dithering.
+    """
+    pos, p_t, p_star = tuple(start), grid.state(start), grid.state(goal)
+    seen, moves = {pos}, 0
+    budget = max_moves or 2 * maze.rows * maze.cols
+    while not grid.arrived(p_star, p_t):
+        inhibit = [Agent._next_cell(pos, m) in seen for m in MOVES] if tracker else None
+        step = grid.step(p_star, p_t, maze.touch(pos), inhibit)
+        if step is None:
+            return False, moves, 'boxed in'
+        pos = maze.move(pos, MOVES[step.move])
+        p_t = step.next_state
+        moves += 1
+        if (not tracker and pos in seen) or moves > budget:
+            return False, moves, 'dithering'
+        seen.add(pos)
+    return True, moves, ''

@@ -1,0 +1,771 @@
+"""ROS message <-> numpy conversion and the topic table (msg_defs/topics.yaml).
+
+The ONLY module that converts between ROS messages and numpy arrays. Nodes ask it for a
+topic's full name, type and QoS (``make_publisher`` / ``make_subscription``) and use the
+encoders/decoders below, which validate what they send and receive and raise a clear
+``ValueError`` (``MessageError`` or the core's ``HypervectorError``) on a malformed message.
+
+Arrays travel in ``std_msgs`` *MultiArray messages. The payload goes through numpy
+buffers (``array.array.frombytes`` of the numpy buffer out, ``np.array(msg.data)`` over the
+buffer protocol in): about 2 us to encode and 1 us to decode 1000 elements, ten times
+faster than going through a Python list. ``layout.dim`` describes the shape (row-major,
+``dim[0].stride`` = total size) and ``layout.data_offset`` carries the request sequence
+number, never padding (see the header of topics.yaml).
+
+``python -m cml_maze_ros.ros_io --markdown`` prints the topic table for the README.
+"""
+from __future__ import annotations
+
+import argparse
+import array
+import functools
+import importlib
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import yaml
+
+from cml_maze_ros.core.hdc import validate as _validate_hv
+
+PACKAGE = 'cml_maze_ros'
+TOPICS_RELPATH = 'msg_defs/topics.yaml'
+PARAMS_RELPATH = 'config/params.yaml'
+MOVES = ('E', 'S', 'N', 'W')
+SEQ_MAX = 2 ** 32 - 1   # layout.data_offset is a uint32
+
+_DURABILITY = ('transient_local', 'volatile')
+_RELIABILITY = ('reliable', 'best_effort')
+_VALUES = ('bipolar', 'binary', 'real', 'json', 'text', 'point')
+_SEQ = ('none', 'data_offset', 'json')
+_TOPIC_KEYS = {'name', 'type', 'qos', 'layout', 'values', 'seq', 'fields', 'publisher',
+               'subscribers', 'meaning', 'directions', 'rows'}
+_ARRAY_TYPES = {'std_msgs/msg/Int8MultiArray': np.int8,
+                'std_msgs/msg/Float32MultiArray': np.float32}
+
+
+class MessageError(ValueError):
+    """A message (or a value to be sent) is malformed; the message says how."""
+
+
+# --------------------------------------------------------------------------------------
+# locating installed data files
+# --------------------------------------------------------------------------------------
+
+def _share_candidates(relpath: str) -> list[Path]:
+    here = Path(__file__).resolve().parent          # .../cml_maze_ros (the python package)
+    out = [here.parent / relpath]                   # source checkout: repo/msg_defs/...
+    # installed layouts: <prefix>/lib/pythonX.Y/site-packages/cml_maze_ros/ros_io.py with
+    # data in <prefix>/share/cml_maze_ros/ (colcon install/<pkg>, pip into a venv/prefix)
+    for parent in here.parents:
+        out.append(parent / 'share' / PACKAGE / relpath)
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        out.append(Path(get_package_share_directory(PACKAGE, print_warning=False)) / relpath)
+    except Exception:  # noqa: BLE001 - AMENT_PREFIX_PATH unset / package not indexed
+        pass
+    out.append(Path(sys.prefix) / 'share' / PACKAGE / relpath)
+    return out
+
+
+def find_share_file(relpath: str) -> Path:
+    """Find a data file of the package (``msg_defs/topics.yaml``, ``config/params.yaml``).
+
+    Looks in the source checkout first (next to the python package), then in the
+    ``share/cml_maze_ros/`` directory of the prefix the package is installed in (colcon
+    install or pip), then via the ament index (``AMENT_PREFIX_PATH``), then ``sys.prefix``.
+    """
+    tried = []
+    for cand in _share_candidates(relpath):
+        if cand.is_file():
+            return cand
+        tried.append(str(cand))
+    raise FileNotFoundError(f'cannot find {relpath} of {PACKAGE}; looked in: ' + ', '.join(tried))
+
+
+# --------------------------------------------------------------------------------------
+# the topic table
+# --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """One topic of topics.yaml."""
+
+    name: str
+    type: str
+    durability: str
+    reliability: str
+    depth: int
+    values: str
+    seq: str
+    publisher: str
+    subscribers: tuple[str, ...]
+    meaning: str
+    layout: tuple[tuple[str, Any], ...] = ()      # ((label, size), ...); size int | str | None
+    fields: Mapping[str, str] = field(default_factory=dict)
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def is_array(self) -> bool:
+        return self.type in _ARRAY_TYPES
+
+    @property
+    def dtype(self):
+        return _ARRAY_TYPES.get(self.type)
+
+    def required_fields(self) -> list[str]:
+        return [k for k, v in self.fields.items() if not str(v).startswith('optional')]
+
+    def shape(self, params: Mapping[str, Any] | None = None, **sizes) -> tuple:
+        """The array shape, sizes given by name resolved from ``sizes`` then ``params``.
+
+        A size that is null in the table (any length) or an unresolved name gives None.
+        """
+        lookup = dict(params or {})
+        lookup.update(sizes)
+        out = []
+        for _label, size in self.layout:
+            if isinstance(size, int):
+                out.append(size)
+            elif size is None:
+                out.append(None)
+            else:
+                val = lookup.get(size)
+                out.append(int(val) if val is not None else None)
+        return tuple(out)
+
+
+@dataclass(frozen=True)
+class TopicTable:
+    """All topics of topics.yaml, by name."""
+
+    namespace: str
+    version: int
+    path: str
+    topics: Mapping[str, TopicSpec]
+
+    def __getitem__(self, name: str) -> TopicSpec:
+        try:
+            return self.topics[name]
+        except KeyError:
+            raise KeyError(f'unknown topic {name!r}; topics.yaml ({self.path}) defines: '
+                           + ', '.join(self.topics)) from None
+
+    def __iter__(self):
+        return iter(self.topics.values())
+
+    def __len__(self):
+        return len(self.topics)
+
+    def __contains__(self, name):
+        return name in self.topics
+
+    def names(self) -> list[str]:
+        return list(self.topics)
+
+
+def _fail(path, where, msg):
+    raise ValueError(f'{path}: {where}: {msg}')
+
+
+def parse_topics(data: Mapping, path: str = '<topics.yaml>') -> TopicTable:
+    """Check and parse the (already YAML-loaded) topic table."""
+    if not isinstance(data, Mapping) or 'topics' not in data:
+        _fail(path, 'top level', "expected a mapping with 'namespace' and 'topics'")
+    namespace = str(data.get('namespace', '/'))
+    if not namespace.startswith('/'):
+        _fail(path, 'namespace', f'must be absolute (start with /), got {namespace!r}')
+    topics: dict[str, TopicSpec] = {}
+    for i, raw in enumerate(data['topics']):
+        where = f'topic #{i + 1}'
+        if not isinstance(raw, Mapping) or 'name' not in raw:
+            _fail(path, where, 'each topic needs a name')
+        name = raw['name']
+        where = f'topic {name!r}'
+        if name in topics:
+            _fail(path, where, 'defined twice')
+        if not isinstance(name, str) or not name or name.startswith('/') or ' ' in name:
+            _fail(path, where, 'name must be a non-empty relative name')
+        unknown = set(raw) - _TOPIC_KEYS
+        if unknown:
+            _fail(path, where, f'unknown keys {sorted(unknown)}')
+        for key in ('type', 'qos', 'values', 'seq', 'publisher', 'subscribers', 'meaning'):
+            if key not in raw:
+                _fail(path, where, f'missing {key!r}')
+        mtype = raw['type']
+        if not isinstance(mtype, str) or mtype.count('/') != 2 or '/msg/' not in mtype:
+            _fail(path, where, f"type must look like 'pkg/msg/Type', got {mtype!r}")
+        qos = raw['qos']
+        durability = str(qos.get('durability', '')).lower()
+        reliability = str(qos.get('reliability', '')).lower()
+        depth = qos.get('depth')
+        if durability not in _DURABILITY:
+            _fail(path, where, f'qos durability must be one of {_DURABILITY}, got {durability!r}')
+        if reliability not in _RELIABILITY:
+            _fail(path, where, f'qos reliability must be one of {_RELIABILITY}, got {reliability!r}')
+        if not isinstance(depth, int) or isinstance(depth, bool) or depth < 1:
+            _fail(path, where, f'qos depth must be an integer >= 1, got {depth!r}')
+        values, seq = raw['values'], raw['seq']
+        if values not in _VALUES:
+            _fail(path, where, f'values must be one of {_VALUES}, got {values!r}')
+        if seq not in _SEQ:
+            _fail(path, where, f'seq must be one of {_SEQ}, got {seq!r}')
+        layout = ()
+        if mtype in _ARRAY_TYPES:
+            if not raw.get('layout'):
+                _fail(path, where, 'array topics need a layout')
+            layout = tuple((str(dim['label']), dim.get('size')) for dim in raw['layout'])
+        elif seq == 'data_offset':
+            _fail(path, where, 'seq data_offset needs a MultiArray type')
+        fields = dict(raw.get('fields') or {})
+        if values == 'json' and not fields:
+            _fail(path, where, 'json topics need fields')
+        if seq == 'json' and 'seq' not in fields:
+            _fail(path, where, "seq json needs a 'seq' field")
+        subs = raw['subscribers']
+        subs = (subs,) if isinstance(subs, str) else tuple(subs)
+        extra = {k: raw[k] for k in ('directions', 'rows') if k in raw}
+        topics[name] = TopicSpec(
+            name=name, type=mtype, durability=durability, reliability=reliability,
+            depth=depth, values=values, seq=seq, publisher=str(raw['publisher']),
+            subscribers=subs, meaning=' '.join(str(raw['meaning']).split()),
+            layout=layout, fields=fields, extra=extra)
+    return TopicTable(namespace=namespace, version=int(data.get('version', 1)), path=str(path),
+                      topics=topics)
+
+
+@functools.lru_cache(maxsize=8)
+def load_topics(path: str | os.PathLike | None = None) -> TopicTable:
+    """Load (once) and check topics.yaml; ``path`` None finds it (see find_share_file)."""
+    path = Path(path) if path is not None else find_share_file(TOPICS_RELPATH)
+    with open(path, encoding='utf-8') as fh:
+        data = yaml.safe_load(fh)
+    return parse_topics(data, str(path))
+
+
+def topic_spec(topic: str) -> TopicSpec:
+    return load_topics()[topic]
+
+
+def namespace() -> str:
+    return load_topics().namespace
+
+
+def full_name(topic: str, namespace: str | None = None) -> str:
+    """Absolute name of ``topic`` under ``namespace`` (default: topics.yaml's, /cml_maze)."""
+    table = load_topics()
+    spec = table[topic]
+    ns = table.namespace if namespace is None else namespace
+    if not ns.startswith('/'):
+        ns = '/' + ns
+    return ns.rstrip('/') + '/' + spec.name
+
+
+def node_topic_name(node, topic: str, namespace: str | None = None) -> str:
+    """Topic name for ``node``: under ``namespace`` if given, else under the node's own
+    namespace if it has one (``--ros-args -r __ns:=/x``), else under /cml_maze."""
+    if namespace is None:
+        node_ns = node.get_namespace()
+        namespace = node_ns if node_ns not in ('', '/') else None
+    return full_name(topic, namespace)
+
+
+def qos_for(topic: str):
+    """rclpy QoSProfile of ``topic`` (KEEP_LAST history)."""
+    return _qos(topic_spec(topic))
+
+
+def _qos(spec: TopicSpec):
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=spec.depth,
+        reliability=(ReliabilityPolicy.RELIABLE if spec.reliability == 'reliable'
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if spec.durability == 'transient_local'
+                    else DurabilityPolicy.VOLATILE),
+    )
+
+
+@functools.lru_cache(maxsize=None)
+def import_msg_type(type_name: str):
+    """'std_msgs/msg/Int8MultiArray' -> the message class."""
+    pkg, kind, cls = type_name.split('/')
+    module = importlib.import_module(f'{pkg}.{kind}')
+    return getattr(module, cls)
+
+
+def msg_type_for(topic: str):
+    """Message class of ``topic``."""
+    return import_msg_type(topic_spec(topic).type)
+
+
+def make_publisher(node, topic: str, namespace: str | None = None):
+    """``node.create_publisher`` with the type, name and QoS of ``topic``."""
+    return node.create_publisher(msg_type_for(topic), node_topic_name(node, topic, namespace),
+                                 qos_for(topic))
+
+
+def make_subscription(node, topic: str, callback: Callable, namespace: str | None = None):
+    """``node.create_subscription`` with the type, name and QoS of ``topic``."""
+    return node.create_subscription(msg_type_for(topic), node_topic_name(node, topic, namespace),
+                                    callback, qos_for(topic))
+
+
+# --------------------------------------------------------------------------------------
+# parameters file
+# --------------------------------------------------------------------------------------
+
+def find_params_file() -> Path:
+    return find_share_file(PARAMS_RELPATH)
+
+
+def default_params(path: str | os.PathLike | None = None) -> dict:
+    """The ``/**: ros__parameters`` dict of config/params.yaml (the defaults of all nodes)."""
+    path = Path(path) if path is not None else find_params_file()
+    with open(path, encoding='utf-8') as fh:
+        data = yaml.safe_load(fh) or {}
+    try:
+        return dict(data['/**']['ros__parameters'])
+    except (KeyError, TypeError):
+        raise ValueError(f"{path}: expected a '/**:' section with 'ros__parameters'") from None
+
+
+# --------------------------------------------------------------------------------------
+# sequence numbers
+# --------------------------------------------------------------------------------------
+
+def next_seq(seq: int) -> int:
+    """The request counter after ``seq``: 1, 2, ..., 2**32-1, 1, ... (0 = no request)."""
+    return 1 if seq >= SEQ_MAX else int(seq) + 1
+
+
+def msg_seq(msg) -> int:
+    """Sequence number of a MultiArray message (its layout.data_offset)."""
+    return int(msg.layout.data_offset)
+
+
+def _check_seq(seq) -> int:
+    if isinstance(seq, bool) or not isinstance(seq, (int, np.integer)) or not 0 <= seq <= SEQ_MAX:
+        raise MessageError(f'seq must be an integer in [0, {SEQ_MAX}], got {seq!r}')
+    return int(seq)
+
+
+# --------------------------------------------------------------------------------------
+# arrays <-> MultiArray messages
+# --------------------------------------------------------------------------------------
+
+def _layout(msg, shape, labels, seq):
+    from std_msgs.msg import MultiArrayDimension
+    dims = []
+    stride = int(np.prod(shape)) if shape else 0
+    for size, label in zip(shape, labels):
+        dims.append(MultiArrayDimension(label=label, size=int(size), stride=stride))
+        stride = stride // int(size) if size else 0
+    msg.layout.dim = dims
+    msg.layout.data_offset = _check_seq(seq)
+
+
+def _labels_for(shape, labels):
+    if labels is None:
+        labels = ('d',) if len(shape) == 1 else tuple(f'dim{i}' for i in range(len(shape)))
+    labels = (labels,) if isinstance(labels, str) else tuple(labels)
+    if len(labels) != len(shape):
+        raise MessageError(f'{len(labels)} layout labels {labels} for an array of shape {shape}')
+    return labels
+
+
+def array_to_int8_msg(x, labels: Sequence[str] | str | None = None, *, seq: int = 0,
+                      name: str = 'array'):
+    """Any integer-valued array (values in [-128, 127]) -> Int8MultiArray, layout = its shape."""
+    from std_msgs.msg import Int8MultiArray
+    arr = np.asarray(x)
+    if arr.ndim == 0 or arr.size == 0:
+        raise MessageError(f'{name} must be a non-empty array, got shape {arr.shape}')
+    if arr.dtype != np.int8:
+        if not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool) or np.iscomplexobj(arr):
+            raise MessageError(f'{name} must be real numbers, got dtype {arr.dtype}')
+        if not np.isfinite(arr.astype(np.float64, copy=False)).all():
+            raise MessageError(f'{name} contains NaN or infinite values')
+        cast = arr.astype(np.int8)
+        if not np.array_equal(cast, arr):
+            raise MessageError(f'{name} has values that are not integers in [-128, 127]')
+        arr = cast
+    msg = Int8MultiArray()
+    _layout(msg, arr.shape, _labels_for(arr.shape, labels), seq)
+    data = array.array('b')
+    data.frombytes(np.ascontiguousarray(arr).reshape(-1))
+    msg.data = data
+    return msg
+
+
+def array_to_float_msg(x, labels: Sequence[str] | str | None = None, *, seq: int = 0,
+                       name: str = 'array', allow_nonfinite: bool = False):
+    """Any real array -> Float32MultiArray (float32), layout = its shape; rejects NaN/inf."""
+    from std_msgs.msg import Float32MultiArray
+    arr = np.asarray(x)
+    if arr.ndim == 0 or arr.size == 0:
+        raise MessageError(f'{name} must be a non-empty array, got shape {arr.shape}')
+    if not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool) or np.iscomplexobj(arr):
+        raise MessageError(f'{name} must be real numbers, got dtype {arr.dtype}')
+    arr = np.ascontiguousarray(arr, dtype=np.float32)
+    if not allow_nonfinite and not np.isfinite(arr).all():
+        raise MessageError(f'{name} contains NaN or infinite values (or exceeds float32 range)')
+    msg = Float32MultiArray()
+    _layout(msg, arr.shape, _labels_for(arr.shape, labels), seq)
+    data = array.array('f')
+    data.frombytes(arr.reshape(-1).view(np.uint8))
+    msg.data = data
+    return msg
+
+
+def _msg_array(msg, dtype, shape, labels, name):
+    """Decode a MultiArray message into a fresh numpy array, checking layout and shape."""
+    arr = np.array(msg.data, dtype=dtype)           # buffer protocol over array.array: a copy
+    dims = list(msg.layout.dim)
+    if dims:
+        msg_shape = tuple(int(dim.size) for dim in dims)
+        if int(np.prod(msg_shape)) != arr.size:
+            raise MessageError(f'{name}: layout says shape {msg_shape} '
+                               f'({int(np.prod(msg_shape))} values) but data has {arr.size}')
+        if labels is not None:
+            got = tuple(dim.label for dim in dims)
+            if got != tuple(labels):
+                raise MessageError(f'{name}: layout labels {got}, expected {tuple(labels)}')
+    else:
+        msg_shape = (arr.size,)
+    if shape is not None:
+        shape = tuple(shape)
+        if len(shape) != len(msg_shape) or any(
+                want is not None and want != got for want, got in zip(shape, msg_shape)):
+            raise MessageError(f'{name} has shape {msg_shape}, expected '
+                               + str(tuple('any' if s is None else s for s in shape)))
+    return arr.reshape(msg_shape)
+
+
+def int8_msg_to_array(msg, shape: Sequence[int | None] | None = None,
+                      labels: Sequence[str] | None = None, *, name: str = 'array') -> np.ndarray:
+    """Int8MultiArray -> int8 array of its layout shape (checked against ``shape``/``labels``)."""
+    return _msg_array(msg, np.int8, shape, labels, name)
+
+
+def float_msg_to_array(msg, shape: Sequence[int | None] | None = None,
+                       labels: Sequence[str] | None = None, *, name: str = 'array',
+                       allow_nonfinite: bool = False) -> np.ndarray:
+    """Float32MultiArray -> float32 array of its layout shape; rejects NaN/inf."""
+    arr = _msg_array(msg, np.float32, shape, labels, name)
+    if not allow_nonfinite and not np.isfinite(arr).all():
+        raise MessageError(f'{name} contains NaN or infinite values')
+    return arr
+
+
+def validate_hv(x, d: int | None = None, *, bipolar: bool = True,
+                name: str = 'hypervector') -> np.ndarray:
+    """The core's validator (cml_maze_ros.core.hdc.validate): 1-D, length d, finite, not all
+    zeros, and +-1 when ``bipolar``; raises HypervectorError (a ValueError)."""
+    arr = np.asarray(x)
+    if d is None:
+        d = arr.shape[0] if arr.ndim == 1 else -1
+    return _validate_hv(arr, d, bipolar=bipolar, name=name)
+
+
+def hv_to_int8_msg(x, d: int | None = None, *, seq: int = 0, bipolar: bool = True,
+                   name: str = 'hypervector', label: str = 'd'):
+    """Hypervector (length d, bipolar by default) -> Int8MultiArray, dim ['d', d],
+    data_offset = seq. Raises ValueError on wrong length, NaN, all zeros, non-bipolar."""
+    arr = validate_hv(x, d, bipolar=bipolar, name=name)
+    return array_to_int8_msg(arr, (label,), seq=seq, name=name)
+
+
+def int8_msg_to_hv(msg, d: int | None, *, bipolar: bool = True, name: str = 'hypervector',
+                   label: str | None = 'd') -> np.ndarray:
+    """Int8MultiArray -> int8 hypervector of length d (a copy); validated like hv_to_int8_msg.
+
+    ``d`` None accepts any length; ``label`` None skips the layout label check.
+    """
+    arr = int8_msg_to_array(msg, (d,), None if label is None else (label,), name=name)
+    return validate_hv(arr, arr.shape[0] if d is None else d, bipolar=bipolar, name=name)
+
+
+def float_to_msg(x, d: int | None = None, *, seq: int = 0, name: str = 'vector',
+                 label: str = 'd', allow_zero: bool = False):
+    """Real vector (length d) -> Float32MultiArray, dim [label, d], data_offset = seq.
+    Rejects wrong length, NaN/inf and (unless ``allow_zero``) all zeros."""
+    arr = np.asarray(x)
+    _check_real_vector(arr, d, name, allow_zero)
+    return array_to_float_msg(arr, (label,), seq=seq, name=name)
+
+
+def msg_to_float(msg, d: int | None = None, *, name: str = 'vector', label: str | None = 'd',
+                 allow_zero: bool = False) -> np.ndarray:
+    """Float32MultiArray -> float32 vector of length d (a copy), validated like float_to_msg."""
+    arr = float_msg_to_array(msg, (d,), None if label is None else (label,), name=name)
+    _check_real_vector(arr, d, name, allow_zero)
+    return arr
+
+
+def _check_real_vector(arr, d, name, allow_zero):
+    if arr.ndim != 1:
+        raise MessageError(f'{name} must be 1-D, got shape {arr.shape}')
+    if d is not None and arr.shape[0] != d:
+        raise MessageError(f'{name} has length {arr.shape[0]}, expected d={d}')
+    if arr.size == 0:
+        raise MessageError(f'{name} is empty')
+    if not allow_zero and not np.any(arr):
+        raise MessageError(f'{name} is all zeros')
+
+
+def hvs_to_int8_msg(rows, d: int | None = None, *, seq: int = 0, bipolar: bool = True,
+                    labels: Sequence[str] = ('query', 'd'), name: str = 'hypervectors'):
+    """An (n, d) stack of hypervectors -> one Int8MultiArray, dims [labels[0]: n, labels[1]: d]."""
+    stack = np.asarray(rows)
+    if stack.ndim != 2:
+        raise MessageError(f'{name} must be an (n, d) stack, got shape {stack.shape}')
+    d = stack.shape[1] if d is None else d
+    for i, row in enumerate(stack):
+        validate_hv(row, d, bipolar=bipolar, name=f'{name}[{i}]')
+    return array_to_int8_msg(stack, labels, seq=seq, name=name)
+
+
+def int8_msg_to_hvs(msg, n: int | None, d: int | None, *, bipolar: bool = True,
+                    labels: Sequence[str] | None = ('query', 'd'),
+                    name: str = 'hypervectors') -> np.ndarray:
+    """Int8MultiArray with an (n, d) layout -> (n, d) int8 array, each row validated."""
+    stack = int8_msg_to_array(msg, (n, d), labels, name=name)
+    for i, row in enumerate(stack):
+        validate_hv(row, stack.shape[1], bipolar=bipolar, name=f'{name}[{i}]')
+    return stack
+
+
+def object_query_to_msg(target, current, d: int | None = None, *, seq: int = 0):
+    """object_query: (o*, o_t) -> Int8MultiArray, (2, d) layout ['query', 'd'], data_offset = seq."""
+    t = validate_hv(target, d, name='object_query target o*')
+    c = validate_hv(current, t.shape[0], name='object_query current o_t')
+    return array_to_int8_msg(np.stack([t, c]), ('query', 'd'), seq=seq, name='object_query')
+
+
+def msg_to_object_query(msg, d: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """object_query message -> (o*, o_t), both validated bipolar of length d."""
+    stack = int8_msg_to_hvs(msg, 2, d, labels=('query', 'd'), name='object_query')
+    return stack[0], stack[1]
+
+
+def touch_to_msg(touch):
+    """Touch sensors [E, S, N, W] (1 = open, 0 = blocked) -> Int8MultiArray, dim ['direction', 4]."""
+    arr = np.asarray(touch)
+    _check_touch(arr)
+    return array_to_int8_msg(arr, ('direction',), name='touch')
+
+
+def msg_to_touch(msg) -> np.ndarray:
+    """touch message -> int8 array [E, S, N, W] of 0/1."""
+    arr = int8_msg_to_array(msg, (4,), ('direction',), name='touch')
+    _check_touch(arr)
+    return arr
+
+
+def _check_touch(arr):
+    if arr.shape != (4,):
+        raise MessageError(f'touch must have 4 values [E, S, N, W], got shape {arr.shape}')
+    if not np.isin(arr, (0, 1)).all():
+        raise MessageError(f'touch values must be 0 or 1, got {arr.tolist()}')
+
+
+# --------------------------------------------------------------------------------------
+# strings, JSON, points
+# --------------------------------------------------------------------------------------
+
+def text_to_msg(text: str):
+    from std_msgs.msg import String
+    if not isinstance(text, str):
+        raise MessageError(f'expected a str, got {type(text).__name__}')
+    return String(data=text)
+
+
+def msg_to_text(msg) -> str:
+    return str(msg.data)
+
+
+def _json_default(obj):
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (set, frozenset, tuple)):
+        return list(obj)
+    raise TypeError(f'{type(obj).__name__} is not JSON serialisable')
+
+
+def _check_fields(obj, topic, direction):
+    if topic is None:
+        return
+    missing = [k for k in topic_spec(topic).required_fields() if k not in obj]
+    if missing:
+        raise MessageError(f'{topic} {direction} is missing field(s) {missing}: {obj!r}')
+
+
+def json_to_msg(obj: Mapping, topic: str | None = None):
+    """A dict -> String holding one JSON object (numpy scalars/arrays allowed); with
+    ``topic`` the required fields of topics.yaml are checked."""
+    if not isinstance(obj, Mapping):
+        raise MessageError(f'expected a JSON object (dict), got {type(obj).__name__}')
+    _check_fields(obj, topic, 'message')
+    try:
+        text = json.dumps(obj, default=_json_default, allow_nan=False, separators=(',', ':'))
+    except (TypeError, ValueError) as err:
+        raise MessageError(f'cannot encode {topic or "message"} as JSON: {err}') from None
+    return text_to_msg(text)
+
+
+def msg_to_json(msg, topic: str | None = None) -> dict:
+    """String holding a JSON object -> dict; with ``topic`` checks the required fields."""
+    try:
+        obj = json.loads(msg.data)
+    except ValueError as err:
+        raise MessageError(f'{topic or "message"} is not JSON: {err}: {msg.data[:200]!r}') from None
+    if not isinstance(obj, dict):
+        raise MessageError(f'{topic or "message"} must be a JSON object, got {msg.data[:200]!r}')
+    _check_fields(obj, topic, 'message')
+    return obj
+
+
+def move_to_msg(move: str, seq: int, target_seq: int | None = None):
+    """move: {"move": "E", "seq": 12[, "target_seq": 3]}."""
+    if move not in MOVES:
+        raise MessageError(f'move must be one of {MOVES}, got {move!r}')
+    obj = {'move': move, 'seq': _check_seq(seq)}
+    if target_seq is not None:
+        obj['target_seq'] = _check_seq(target_seq)
+    return json_to_msg(obj, 'move')
+
+
+def msg_to_move(msg) -> dict:
+    """move message -> dict with 'move' (checked to be E/S/N/W) and int 'seq'."""
+    obj = msg_to_json(msg, 'move')
+    if obj['move'] not in MOVES:
+        raise MessageError(f"move must be one of {MOVES}, got {obj['move']!r}")
+    obj['seq'] = _check_seq(obj['seq'])
+    return obj
+
+
+def move_result_to_msg(seq: int, row: int, col: int, touch, accepted: bool,
+                       error: str | None = None):
+    """move_result: {"seq", "row", "col", "touch": [E, S, N, W], "accepted", "error"}."""
+    t = np.asarray(touch)
+    _check_touch(t)
+    return json_to_msg({'seq': _check_seq(seq), 'row': int(row), 'col': int(col),
+                        'touch': t.astype(int).tolist(), 'accepted': bool(accepted),
+                        'error': error}, 'move_result')
+
+
+def msg_to_move_result(msg) -> dict:
+    obj = msg_to_json(msg, 'move_result')
+    _check_touch(np.asarray(obj['touch']))
+    return obj
+
+
+def status_to_msg(state: str, seq: int, **extra):
+    """status: {"state", "seq", "stamp", ...extra}; stamp defaults to time.time()."""
+    obj = {'state': str(state), 'seq': int(seq), 'stamp': float(extra.pop('stamp', time.time()))}
+    obj.update(extra)
+    return json_to_msg(obj, 'status')
+
+
+def msg_to_status(msg) -> dict:
+    return msg_to_json(msg, 'status')
+
+
+def pose_to_msg(row: int, col: int):
+    """pose: Point(x=col, y=row, z=0)."""
+    from geometry_msgs.msg import Point
+    return Point(x=float(col), y=float(row), z=0.0)
+
+
+def msg_to_pose(msg) -> tuple[int, int]:
+    """pose message -> (row, col) as ints; rejects non-integral or non-finite coordinates."""
+    row, col = msg.y, msg.x
+    if not (math.isfinite(row) and math.isfinite(col)) or row != int(row) or col != int(col):
+        raise MessageError(f'pose must be integral (x=col, y=row), got x={col}, y={row}')
+    return int(row), int(col)
+
+
+def parse_move_object(text: str) -> tuple[str, int, int]:
+    """'<name> <row> <col>' -> (name, row, col); raises MessageError saying what is wrong."""
+    parts = str(text).split()
+    if len(parts) != 3:
+        raise MessageError(f"move_object needs '<name> <row> <col>', got {text!r}")
+    try:
+        return parts[0], int(parts[1]), int(parts[2])
+    except ValueError:
+        raise MessageError(f'move_object row and col must be integers, got {text!r}') from None
+
+
+# --------------------------------------------------------------------------------------
+# Markdown table for the README
+# --------------------------------------------------------------------------------------
+
+def _md(text) -> str:
+    return str(text).replace('|', '\\|').replace('\n', ' ')
+
+
+def _layout_text(spec: TopicSpec) -> str:
+    if spec.layout:
+        dims = ' × '.join(label if label == size else f'{label}={"any" if size is None else size}'
+                          for label, size in spec.layout)
+        return f'[{dims}] {spec.values}'
+    if spec.fields:
+        return 'JSON {' + ', '.join(spec.fields) + '}'
+    return spec.values
+
+
+def markdown_table(table: TopicTable | None = None) -> str:
+    """The topic table as Markdown (one row per topic)."""
+    table = table or load_topics()
+    lines = [f'Topics live under `{table.namespace}` (names below are relative). '
+             'Generated from `msg_defs/topics.yaml` by `python -m cml_maze_ros.ros_io --markdown`.',
+             '',
+             '| Topic | Type | QoS | Layout / fields | Seq | Publisher → subscribers | Meaning |',
+             '| --- | --- | --- | --- | --- | --- | --- |']
+    for spec in table:
+        qos = f'{spec.durability}, {spec.reliability}, depth {spec.depth}'
+        pubsub = f'{spec.publisher} → {", ".join(spec.subscribers)}'
+        lines.append('| ' + ' | '.join([
+            f'`{spec.name}`', f'`{spec.type}`', qos, _md(_layout_text(spec)), spec.seq,
+            _md(pubsub), _md(spec.meaning)]) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='python -m cml_maze_ros.ros_io',
+                                     description='The topic table of cml_maze_ros.')
+    parser.add_argument('--markdown', action='store_true', help='print the topic table as Markdown')
+    parser.add_argument('--check', action='store_true',
+                        help='load topics.yaml, build every QoS profile and import every type')
+    parser.add_argument('--topics-file', help='topics.yaml to use (default: found automatically)')
+    args = parser.parse_args(argv)
+    try:
+        table = load_topics(args.topics_file)
+    except (OSError, ValueError) as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
+    if args.check:
+        for spec in table:
+            _qos(spec)
+            import_msg_type(spec.type)
+        print(f'{table.path}: {len(table)} topics OK')
+    if args.markdown:
+        sys.stdout.write(markdown_table(table))
+    if not (args.check or args.markdown):
+        for spec in table:
+            print(f'{table.namespace.rstrip("/")}/{spec.name}  {spec.type}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

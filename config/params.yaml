@@ -1,0 +1,19 @@
+# Parameters of every cml_maze_ros node, in the ROS 2 params-file format:
+#   python -m cml_maze_ros.nodes.<node> --ros-args --params-file config/params.yaml
+# `/**` matches every node in every namespace. Keep the types as written (integers
+# without a decimal point, floats with one): rclpy rejects a YAML 0 for a parameter
+# declared with a float default.
+/**:
+  ros__parameters:
+    d: 1000               # hypervector length
+    seed: 0               # seed of the hypervector codebooks and CML initialisation
+    theta: 0.1            # recovery threshold θ (cosine similarity, Eq. 11)
+    phi: 0.9              # similarity threshold φ
+    rows: 10              # generated maze size (ignored when maze_file is set)
+    cols: 20
+    maze_file: ''         # maze text file (mazes/*.txt); '' = generate from maze_seed
+    maze_seed: 0          # seed of the generated paper-class maze
+    encoding: 'ours'      # position encoding of the map
+    policy: 'k t h'       # initial policy (object letters or names, visiting order); '' = wait
+    step_period: 0.0      # seconds between moves (0.0 = as fast as possible)
+    state_file: ''        # where the executive saves/loads learned state; '' = none

@@ -1,0 +1,296 @@
+# The one machine-readable definition of every topic of the cml_maze_ros node graph.
+#
+# Read by cml_maze_ros/ros_io.py (qos_for, msg_type_for, full_name, make_publisher, ...);
+# `python -m cml_maze_ros.ros_io --markdown` renders it as the README's topic table.
+# Nodes never spell a topic name, type or QoS themselves: they ask ros_io.
+#
+# Fields of a topic:
+#   name         relative name; resolved under `namespace` (or the node's namespace, if any)
+#   type         ROS interface, pkg/msg/Type
+#   qos          durability (transient_local | volatile), reliability (reliable | best_effort),
+#                depth (KEEP_LAST history depth)
+#   layout       arrays only: one entry per MultiArrayLayout dimension, outermost first;
+#                size is an integer or the name of a parameter in config/params.yaml (d)
+#                or null (any length; the publisher states it in layout.dim[i].size)
+#   values       bipolar (+-1 int8) | binary (0/1 int8) | real (finite float32)
+#                | json (String holding one JSON object) | text (plain String) | point
+#   seq          how a message is matched to a request:
+#                  none         not a request or response
+#                  data_offset  layout.data_offset holds the sequence number (see below)
+#                  json         the JSON object has an integer "seq" field
+#   fields       json topics only: keys of the JSON object (required unless marked optional)
+#   publisher    the one node that publishes it (user = a person or script outside the graph)
+#   subscribers  nodes that subscribe to it
+#   meaning      what a message says
+#
+# Sequence numbers (request/response over plain topics):
+#   * Every requester keeps its own counter, starting at 1 and incremented per request
+#     (uint32, wraps to 1 after 2**32 - 1). 0 means "not a request / unsolicited".
+#   * A response echoes the seq of the request it answers; the requester drops responses
+#     whose seq is not its latest outstanding request (stale or duplicate).
+#   * On std_msgs *MultiArray topics the seq travels in MultiArrayLayout.data_offset.
+#     In this package data_offset never means padding: data always starts at index 0
+#     and holds exactly prod(dim[i].size) elements. ros_io's encoders/decoders do this;
+#     use ros_io.msg_seq(msg) to read it.
+#   * On JSON topics the seq is the "seq" field.
+#   On state topics (accepted_policy, map) the seq is a revision counter.
+#
+# QoS rules:
+#   * Subscribers to user-facing input topics are VOLATILE, which matches any publisher
+#     (`ros2 topic pub` with either durability). Publishers of state are TRANSIENT_LOCAL,
+#     which matches any subscriber and hands the latest value to late joiners.
+#   * Idempotent requests (grid_target, object_query) are latched TRANSIENT_LOCAL depth 1,
+#     so a respawned planner picks up the request in force; the requester ignores a
+#     duplicate answer by its seq. `move` is not idempotent and stays VOLATILE, so a
+#     respawned maze_sim never replays an old move.
+#   * Publisher and subscriber of a topic always use the same profile (ros_io.qos_for).
+#
+# Conventions: pose x = column, y = row (z = 0); cell (0, 0) is the top-left cell;
+# moves and touch use the order E, S, N, W everywhere.
+
+version: 1
+namespace: /cml_maze
+
+topics:
+
+  # ---- user-facing (fixed names) ---------------------------------------------------
+
+  - name: policy
+    type: std_msgs/msg/Int8MultiArray
+    qos: {durability: volatile, reliability: reliable, depth: 10}
+    layout: [{label: d, size: d}]
+    values: bipolar
+    seq: none
+    publisher: user
+    subscribers: [executive]
+    meaning: >-
+      A new policy as a bipolar hypervector of length d (the ordered sequence of goal
+      objects, encoded as in the paper). The executive validates it and, if accepted,
+      republishes it on accepted_policy.
+
+  - name: policy_names
+    type: std_msgs/msg/String
+    qos: {durability: volatile, reliability: reliable, depth: 10}
+    values: text
+    seq: none
+    publisher: user
+    subscribers: [executive]
+    meaning: >-
+      A new policy as space-separated object names or their initials, in visiting order,
+      e.g. "k t h" or "key treasure home". The executive encodes it into a hypervector.
+
+  - name: close_door
+    type: std_msgs/msg/String
+    qos: {durability: volatile, reliability: reliable, depth: 10}
+    values: text
+    seq: none
+    publisher: user
+    subscribers: [maze_sim, executive]
+    meaning: >-
+      Name of a door to close: its letter (e.g. "a") or long name ("door_a"). maze_sim changes the world (and republishes layout); the
+      agent only learns of it by touch. The executive reports it on status.
+
+  - name: open_door
+    type: std_msgs/msg/String
+    qos: {durability: volatile, reliability: reliable, depth: 10}
+    values: text
+    seq: none
+    publisher: user
+    subscribers: [maze_sim, executive]
+    meaning: Name of a door to open (see close_door).
+
+  - name: move_object
+    type: std_msgs/msg/String
+    qos: {durability: volatile, reliability: reliable, depth: 10}
+    values: text
+    seq: none
+    publisher: user
+    subscribers: [maze_sim, executive]
+    meaning: >-
+      "<name> <row> <col>", name = letter or long name (e.g. "k 3 4" or "key 3 4"): move an object to a free cell. maze_sim changes the world and
+      republishes layout; the executive reports it on status.
+
+  - name: status
+    type: std_msgs/msg/String
+    qos: {durability: transient_local, reliability: reliable, depth: 50}
+    values: json
+    seq: json
+    fields:
+      state: "event: started | policy_accepted | policy_rejected | subgoal | goal_reached | replanning | world_changed | complete | failed"
+      seq: event counter of the publisher, from 1
+      stamp: seconds since the epoch (float)
+      node: "optional: node the event is about"
+      message: "optional: human-readable line"
+    publisher: executive
+    subscribers: [launcher, user]
+    meaning: >-
+      One JSON object per event, e.g. {"state": "goal_reached", "seq": 7, "stamp": 1.7e9,
+      "goal": "k", "row": 3, "col": 4}. Extra keys are allowed. "complete" ends a run
+      successfully, "failed" ends it unsuccessfully (launcher --exit-on-complete exits
+      0 / 1 on them). Latched with depth 50 so a late listener sees the recent history.
+
+  - name: pose
+    type: geometry_msgs/msg/Point
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    values: point
+    seq: none
+    publisher: maze_sim
+    subscribers: [executive, launcher, user]
+    meaning: Agent position after every move and at start, x = column, y = row, z = 0.
+
+  # ---- state owned by the executive (latched) ---------------------------------------
+
+  - name: accepted_policy
+    type: std_msgs/msg/Int8MultiArray
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    layout: [{label: d, size: d}]
+    values: bipolar
+    seq: data_offset
+    publisher: executive
+    subscribers: [object_planner, launcher, user]
+    meaning: >-
+      The policy hypervector the executive is executing; data_offset = policy revision.
+
+  - name: map
+    type: std_msgs/msg/Int8MultiArray
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    layout: [{label: d, size: d}]
+    values: bipolar
+    seq: data_offset
+    publisher: executive
+    subscribers: [object_planner, launcher, user]
+    meaning: >-
+      The map hypervector (bundle of object ⊙ position bindings) as currently learned;
+      data_offset = map revision, incremented on every change.
+
+  # ---- internal ---------------------------------------------------------------------
+
+  - name: layout
+    type: std_msgs/msg/String
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    values: json
+    seq: json
+    fields:
+      seq: layout revision, from 1, incremented on every door/object change
+      rows: number of rows
+      cols: number of columns
+      maze: "the grid in the maze text format of core/world.py (Maze.to_text): '#' wall, '.' free, a lowercase letter per object, UPPERCASE = closed door; rows joined by newlines"
+      objects: "{letter: [row, col]} for every object, doors included"
+      doors: "list of door letters"
+      closed_doors: "list of closed door letters"
+      robot: "optional: [row, col] of the agent"
+    publisher: maze_sim
+    subscribers: [executive, launcher]
+    meaning: >-
+      The whole world as maze_sim holds it (maze, doors, objects), latched; republished on
+      every change. Ground truth for the live view and for the executive's object
+      positions; the agent's own knowledge lives in map.
+
+  - name: touch
+    type: std_msgs/msg/Int8MultiArray
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    layout: [{label: direction, size: 4}]
+    directions: [E, S, N, W]
+    values: binary
+    seq: none
+    publisher: maze_sim
+    subscribers: [executive, grid_planner]
+    meaning: >-
+      Touch sensors g at the current cell (paper Eq. 15, core/world.py Maze.touch), in
+      the order [E, S, N, W]: 1 = that move is open, 0 = blocked (wall, closed door or
+      border). Published at start and after every move; latched.
+
+  - name: move
+    type: std_msgs/msg/String
+    qos: {durability: volatile, reliability: reliable, depth: 10}
+    values: json
+    seq: json
+    fields:
+      move: "one of E, S, N, W"
+      seq: move counter of grid_planner, from 1
+      target_seq: "optional: seq of the grid_target this move works towards"
+    publisher: grid_planner
+    subscribers: [maze_sim]
+    meaning: >-
+      Request one step, e.g. {"move": "E", "seq": 12, "target_seq": 3}. maze_sim answers
+      every move on move_result with the same seq. Volatile: never replayed.
+
+  - name: move_result
+    type: std_msgs/msg/String
+    qos: {durability: volatile, reliability: reliable, depth: 10}
+    values: json
+    seq: json
+    fields:
+      seq: seq of the move answered
+      row: row after the move
+      col: column after the move
+      touch: "[E, S, N, W] touch sensors after the move (1 = open, 0 = blocked)"
+      accepted: "true if the agent moved, false if blocked or malformed"
+      error: "null, or why the move was refused (e.g. \"blocked\", \"bad direction 'X'\")"
+    publisher: maze_sim
+    subscribers: [grid_planner, executive]
+    meaning: >-
+      maze_sim's answer to one move, e.g. {"seq": 12, "row": 3, "col": 5,
+      "touch": [1, 0, 1, 1], "accepted": true, "error": null}.
+
+  - name: grid_target
+    type: std_msgs/msg/Float32MultiArray
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    layout: [{label: d, size: d}]
+    values: real
+    seq: data_offset
+    publisher: executive
+    subscribers: [grid_planner]
+    meaning: >-
+      Target grid state p* (the position of the next subgoal) for the grid-level CML;
+      data_offset = target seq. Latched so a respawned grid_planner resumes it.
+
+  - name: grid_state
+    type: std_msgs/msg/Float32MultiArray
+    qos: {durability: volatile, reliability: reliable, depth: 10}
+    layout: [{label: d, size: d}]
+    values: real
+    seq: data_offset
+    publisher: grid_planner
+    subscribers: [executive]
+    meaning: >-
+      Predicted grid state p_{t+1} after the chosen move; data_offset = seq of the
+      grid_target being worked on.
+
+  - name: object_query
+    type: std_msgs/msg/Int8MultiArray
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    layout: [{label: query, size: 2}, {label: d, size: d}]
+    rows: [target, current]
+    values: bipolar
+    seq: data_offset
+    publisher: executive
+    subscribers: [object_planner]
+    meaning: >-
+      One request to the object-level CML, a (2, d) row-major array: row 0 = target
+      object o*, row 1 = current object o_t (data is o* followed by o_t, 2d long);
+      data_offset = query seq. Latched so a respawned object_planner answers it.
+
+  - name: subgoal
+    type: std_msgs/msg/Int8MultiArray
+    qos: {durability: volatile, reliability: reliable, depth: 10}
+    layout: [{label: d, size: d}]
+    values: bipolar
+    seq: data_offset
+    publisher: object_planner
+    subscribers: [executive]
+    meaning: >-
+      Next object subgoal ô_{t+1} answering an object_query; data_offset = its seq.
+
+  - name: edge_action
+    type: std_msgs/msg/Float32MultiArray
+    qos: {durability: volatile, reliability: reliable, depth: 10}
+    layout: [{label: a, size: null}]
+    values: real
+    seq: data_offset
+    publisher: object_planner
+    subscribers: [executive]
+    meaning: >-
+      Action vector of the object-level CML for the same query (its utility per
+      edge/action; length fixed by the object CML and stated in layout.dim[0].size);
+      data_offset = the object_query seq (the executive pairs it with subgoal by seq).
