@@ -15,7 +15,7 @@ from . import hdc
 from .cml import CML, PlanningError, directed_edges, gating_matrix
 from .grid import GridCML, shared_grid
 from .mapping import ENCODINGS, ObjectMap, SymbolError, decode_next, encode_policy, position_keys
-from .world import MOVES, Maze, MazeError, object_long_name
+from .world import DELTAS, MOVES, Maze, MazeError, object_long_name
 
 
 @dataclass(frozen=True)
@@ -200,7 +200,12 @@ class Executive:
     reports every new position with ``observe``.
     """
 
-    def __init__(self, names, symbols, object_map: ObjectMap, theta: float = 0.1):
+    def __init__(self, names, symbols, object_map: ObjectMap, theta: float = 0.1,
+                 leg_budget: int = 400, fail_on_revisit: bool = False):
+        self.leg_budget = leg_budget
+        self.fail_on_revisit = fail_on_revisit   # paper mode: a revisited cell is dithering
+        self.leg_cells: set = set()
+        self.leg_moves = 0
         self.names = list(names)
         self.symbols = np.asarray(symbols)
         self.map = object_map
@@ -282,18 +287,33 @@ class Executive:
                       f'{object_long_name(self.names[idx])}')
             return
         self.subgoal, self.target_cell = idx, found[1]
+        self.leg_cells, self.leg_moves = ({self.cell} if self.cell else set()), 0
 
     def fail(self, reason: str):
         self.state, self.reason = 'failed', reason
         self.subgoal = self.target_cell = None
 
     # --- observations -------------------------------------------------------------
-    def observe(self, cell) -> list[Event]:
-        """A new robot position p_t: query the map for an object here (o_t = map ⊙ p_t)."""
+    def observe(self, cell, moved: bool = False) -> list[Event]:
+        """A new robot position p_t: query the map for an object here (o_t = map ⊙ p_t).
+
+        ``moved`` marks a position reached by a move of the current leg, which is checked
+        for dithering (a revisit in paper mode, or the leg's move budget running out).
+        """
         self.cell = (int(cell[0]), int(cell[1]))
         events = []
         if self.state not in ('running', 'idle'):
             return events
+        if moved and self.target_cell is not None and self.cell != tuple(self.target_cell):
+            self.leg_moves += 1
+            if self.fail_on_revisit and self.cell in self.leg_cells:
+                self.fail(f'dithering: robot revisits {self.cell} on its way to {self.target_cell}')
+            elif self.leg_moves > self.leg_budget:
+                self.fail(f'dithering: no arrival at {self.target_cell} within '
+                          f'{self.leg_budget} moves')
+            self.leg_cells.add(self.cell)
+            if self.state == 'failed':
+                return [Event('failed', {'reason': self.reason})]
         if self.current is None and self.subgoal is None:
             found = self.map.object_at(self.cell)
             if found is not None:
@@ -344,6 +364,41 @@ class EpisodeResult:
                 'reason': self.reason, 'object_path': self.object_path}
 
 
+def build_symbols(names, config: AgentConfig) -> np.ndarray:
+    """The object codebook O, one stable bipolar row per object letter."""
+    return np.stack([object_symbol(n, config.d, config.seed) for n in names])
+
+
+def build_map(names, symbols, grid: GridCML, positions, config: AgentConfig,
+              map_seed=None) -> ObjectMap:
+    """The map of Eq. 16-17 with keys of ``config.encoding`` (same seeds in every process)."""
+    rng = np.random.default_rng([config.seed, 104729] if map_seed is None else map_seed)
+    keys = position_keys(config.encoding, grid, rng)
+    return ObjectMap(names, symbols, keys, grid.cols, positions, rng, config.theta)
+
+
+def build_executive(names, symbols, object_map, maze: Maze, config: AgentConfig) -> Executive:
+    budget = config.max_leg_moves or 2 * maze.rows * maze.cols
+    return Executive(names, symbols, object_map, config.theta, leg_budget=budget,
+                     fail_on_revisit=config.paper)
+
+
+class PolicyEncoder:
+    """Names ('k t h', ['k', 't']) -> policy hypervector (Eq. 13), seeded per config."""
+
+    def __init__(self, names, symbols, config: AgentConfig):
+        self.names, self.symbols = list(names), symbols
+        self.rng = np.random.default_rng([config.seed, 15485863])
+
+    def __call__(self, goals) -> np.ndarray:
+        if isinstance(goals, str):
+            goals = parse_policy_names(goals, self.names)
+        for g in goals:
+            if g not in self.names:
+                raise SymbolError(f'unknown object {g!r}: known are {self.names}')
+        return encode_policy([self.symbols[self.names.index(g)] for g in goals], self.rng)
+
+
 class Agent:
     """Everything for one maze: symbols, map, C_O, C_P and the executive."""
 
@@ -356,20 +411,15 @@ class Agent:
             raise MazeError(f'maze is {maze.shape[0]}x{maze.shape[1]} but the grid CML is '
                             f'{self.grid.rows}x{self.grid.cols}')
         self.names = maze.object_names
-        self.symbols = np.stack([object_symbol(n, config.d, config.seed) for n in self.names])
-        rng = np.random.default_rng([config.seed, 104729] if map_seed is None else map_seed)
-        keys = position_keys(config.encoding, self.grid, rng)
-        self.map = ObjectMap(self.names, self.symbols, keys, maze.cols, maze.objects, rng,
-                             config.theta)
+        self.symbols = build_symbols(self.names, config)
+        self.map = build_map(self.names, self.symbols, self.grid, maze.objects, config, map_seed)
         self.planner = ObjectPlanner(maze, self.symbols, config.theta,
                                      distance_aware=not config.paper)
-        self.executive = Executive(self.names, self.symbols, self.map, config.theta)
-        self.policy_rng = np.random.default_rng([config.seed, 15485863])
+        self.executive = build_executive(self.names, self.symbols, self.map, maze, config)
+        self.policy_encoder = PolicyEncoder(self.names, self.symbols, config)
 
     def encode_policy(self, goals) -> np.ndarray:
-        if isinstance(goals, str):
-            goals = parse_policy_names(goals, self.names)
-        return encode_policy([self.symbols[self.planner.index(g)] for g in goals], self.policy_rng)
+        return self.policy_encoder(goals)
 
     def close_door(self, name: str):
         """Close a door in the world and in C_O's gating (paper section 4.2)."""
@@ -401,11 +451,9 @@ class Agent:
         ex.observe(pos)
         ex.set_policy(self.encode_policy(goal_letters))
         path, moves = [pos], 0
-        leg_budget = self.config.max_leg_moves or 2 * self.maze.rows * self.maze.cols
-        max_moves = max_moves or leg_budget * (len(goal_letters) + 1) * 4
+        max_moves = max_moves or ex.leg_budget * (len(goal_letters) + 1) * 4
         tracker = not self.config.paper
-        p_t = self.grid.state(pos)
-        leg_cells, leg_target = set(), None
+        p_t, leg_target = self.grid.state(pos), None
         while ex.state == 'running':
             if ex.needs_subgoal:
                 try:
@@ -417,13 +465,9 @@ class Agent:
                 if ex.state != 'running':
                     break
             if ex.target_cell != leg_target:
-                leg_target, leg_cells, leg_moves = ex.target_cell, {pos}, 0
-                p_t = self.grid.state(pos)
-            p_star = self.grid.state(ex.target_cell)
-            inhibit = None
-            if tracker:
-                inhibit = [self._next_cell(pos, m) in leg_cells for m in MOVES]
-            step = self.grid.step(p_star, p_t, self.maze.touch(pos), inhibit)
+                leg_target, p_t = ex.target_cell, self.grid.state(pos)
+            step = self.grid.step(self.grid.state(ex.target_cell), p_t, self.maze.touch(pos),
+                                  tracker_inhibit(pos, ex.leg_cells) if tracker else None)
             if step is None:
                 ex.fail(f'robot at {pos} is boxed in: every touch sensor reads a wall')
                 break
@@ -431,26 +475,21 @@ class Agent:
             p_t = step.next_state                     # path integration s_t + a
             path.append(pos)
             moves += 1
-            leg_moves += 1
             if on_move:
                 on_move(self, pos)
-            if not tracker and pos in leg_cells:
-                ex.fail(f'dithering: robot revisits {pos} on its way to {ex.target_cell}')
+            if moves > max_moves:
+                ex.fail(f'dithering: more than {max_moves} moves in all')
                 break
-            leg_cells.add(pos)
-            if leg_moves > leg_budget or moves > max_moves:
-                ex.fail(f'dithering: no arrival at {ex.target_cell} within {leg_budget} moves')
-                break
-            ex.observe(pos)
+            ex.observe(pos, moved=True)
         goal_cells = [self.maze.objects[g] for g in goal_letters]
         optimal = self.maze.optimal_moves(path[0], goal_cells)
         return EpisodeResult(ex.state == 'complete', list(ex.goals_reached), moves, path,
                              ex.reason, list(ex.object_path), optimal, goal_letters)
 
-    @staticmethod
-    def _next_cell(cell, move):
-        from .world import DELTAS
-        return (cell[0] + DELTAS[move][0], cell[1] + DELTAS[move][1])
+
+def tracker_inhibit(cell, visited) -> list[bool]:
+    """Path tracker (ours): flag the moves [E, S, N, W] that lead back into visited cells."""
+    return [(cell[0] + DELTAS[m][0], cell[1] + DELTAS[m][1]) in visited for m in MOVES]
 
 
 def grid_only_walk(maze: Maze, grid: GridCML, start, goal, max_moves: int | None = None,
@@ -464,7 +503,7 @@ def grid_only_walk(maze: Maze, grid: GridCML, start, goal, max_moves: int | None
     seen, moves = {pos}, 0
     budget = max_moves or 2 * maze.rows * maze.cols
     while not grid.arrived(p_star, p_t):
-        inhibit = [Agent._next_cell(pos, m) in seen for m in MOVES] if tracker else None
+        inhibit = tracker_inhibit(pos, seen) if tracker else None
         step = grid.step(p_star, p_t, maze.touch(pos), inhibit)
         if step is None:
             return False, moves, 'boxed in'

@@ -1,0 +1,124 @@
+"""`cml-maze`: in-process experiments (solve, reproduce, bench, minigrid) and ROS graph tools.
+
+The in-process commands use only the numpy core; the graph commands (launch, policy,
+close-door, open-door, move-object, echo) import rclpy lazily.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .core.cml import PlanningError
+from .core.hdc import HypervectorError
+from .core.hierarchy import Agent, AgentConfig
+from .core.mapping import ENCODINGS, SymbolError
+from .core.world import MazeError, generate_paper_maze, load_maze
+
+USER_ERRORS = (MazeError, SymbolError, HypervectorError, PlanningError, ValueError, OSError)
+
+
+def _solve(args) -> int:
+    maze = load_maze(args.maze) if args.maze else generate_paper_maze(args.seed)
+    agent = Agent(maze, AgentConfig(d=args.d, seed=args.agent_seed, theta=args.theta,
+                                    encoding=args.encoding))
+    for door in args.close_door or []:
+        agent.close_door(door)
+    viable = agent.map.viable()
+    result = agent.run(args.policy)
+    if args.json:
+        out = result.to_json()
+        out['map_viable'] = viable
+        out['encoding'] = args.encoding
+        print(json.dumps(out))
+    else:
+        print(maze.to_text(path=result.path[1:-1] if len(result.path) > 2 else []))
+        print()
+        print(f'encoding: {args.encoding}   map viable: {viable}   '
+              f'closed doors: {sorted(maze.closed_doors) or "none"}')
+        print(f'policy: {" -> ".join(result.goals)}')
+        print(f'goals reached in order: {" -> ".join(result.goals_reached) or "none"}')
+        print(f'object route: {" -> ".join(result.object_path)}')
+        print(f'moves: {result.moves}   BFS-optimal moves: {result.optimal_moves}'
+              + (f'   ratio: {result.ratio:.3f}' if result.ratio else ''))
+        print('success' if result.success else f'FAILED: {result.reason}')
+    return 0 if result.success else 1
+
+
+def _reproduce(args) -> int:
+    from .core.experiments import reproduce
+    rows = reproduce(trials=args.trials, seed=args.seed)
+    width = max(len(r.result) for r in rows)
+    print(f'{"result":<{width}} | {"encoding":<8} | paper | measured | condition')
+    for r in rows:
+        print(f'{r.result:<{width}} | {r.encoding:<8} | {r.paper} | {r.measured} | {r.condition}')
+    if args.json:
+        with open(args.json, 'w', encoding='utf-8') as fh:
+            json.dump({'trials': args.trials, 'seed': args.seed,
+                       'rows': [r.to_json() for r in rows]}, fh, indent=2)
+        print(f'wrote {args.json}')
+    return 0
+
+
+def _delegate(module: str, func: str = 'main'):
+    """Run a sub-tool that owns its own argument parsing (graph tools, bench, figures)."""
+    def run(args) -> int:
+        mod = __import__(f'cml_maze_ros.{module}', fromlist=[func])
+        return getattr(mod, func)(args.rest)
+    return run
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog='cml-maze', description=__doc__)
+    sub = parser.add_subparsers(dest='command', required=True)
+
+    solve = sub.add_parser('solve', help='run one episode in-process and draw it')
+    src = solve.add_mutually_exclusive_group()
+    src.add_argument('--maze', help='maze text file (# wall, . free, letters = objects)')
+    src.add_argument('--seed', type=int, default=0, help='paper-class maze generator seed')
+    solve.add_argument('--policy', default='k t h', help='goal sequence, e.g. "k t h"')
+    solve.add_argument('--close-door', action='append', metavar='DOOR',
+                       help='close this door before the run (repeatable)')
+    solve.add_argument('--encoding', choices=ENCODINGS, default='ours')
+    solve.add_argument('--d', type=int, default=1000, help='hypervector length')
+    solve.add_argument('--theta', type=float, default=0.1, help='recovery threshold θ')
+    solve.add_argument('--agent-seed', type=int, default=0, help='seed of the hypervectors')
+    solve.add_argument('--json', action='store_true', help='print one JSON object')
+    solve.set_defaults(func=_solve)
+
+    rep = sub.add_parser('reproduce', help='measure every result of the paper')
+    rep.add_argument('--trials', type=int, default=2000)
+    rep.add_argument('--seed', type=int, default=0)
+    rep.add_argument('--json', metavar='FILE')
+    rep.set_defaults(func=_reproduce)
+
+    for name, module, func, text in [
+            ('launch', 'launcher', 'main', 'start the ROS node graph (same as `ros2 run cml_maze_ros launcher`)'),
+            ('policy', 'tools', 'policy_main', 'publish a new policy to a running graph'),
+            ('close-door', 'tools', 'close_door_main', 'close a door in a running graph'),
+            ('open-door', 'tools', 'open_door_main', 'open a door in a running graph'),
+            ('move-object', 'tools', 'move_object_main', 'move an object: NAME ROW COL'),
+            ('echo', 'tools', 'echo_main', 'echo a topic, decoding hypervectors to symbols'),
+            ('bench', 'bench', 'main', 'benchmarks (see docs/benchmarks.md)'),
+            ('figures', 'figures', 'main', 'regenerate docs/figures/*.png'),
+            ('minigrid', 'worlds.minigrid_cli', 'main', 'solve Minigrid/BabyAI envs')]:
+        p = sub.add_parser(name, help=text, add_help=False)
+        p.add_argument('rest', nargs=argparse.REMAINDER)
+        p.set_defaults(func=_delegate(module, func))
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except USER_ERRORS as err:
+        print(f'cml-maze {args.command}: error: {err}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())
