@@ -16,4 +16,4 @@
     encoding: 'ours'      # position encoding of the map
     policy: 'k t h'       # initial policy (object letters or names, visiting order); '' = wait
     step_period: 0.0      # seconds between moves (0.0 = as fast as possible)
-    state_file: ''        # where the executive saves/loads learned state; '' = none
+    state_dir: ''         # folder where each node saves its run state (resumed after a crash); '' = none

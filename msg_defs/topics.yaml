@@ -85,7 +85,7 @@ topics:
     values: text
     seq: none
     publisher: user
-    subscribers: [maze_sim, executive]
+    subscribers: [maze_sim, object_planner, executive]
     meaning: >-
       Name of a door to close: its letter (e.g. "a") or long name ("door_a"). maze_sim changes the world (and republishes layout); the
       agent only learns of it by touch. The executive reports it on status.
@@ -96,7 +96,7 @@ topics:
     values: text
     seq: none
     publisher: user
-    subscribers: [maze_sim, executive]
+    subscribers: [maze_sim, object_planner, executive]
     meaning: Name of a door to open (see close_door).
 
   - name: move_object
@@ -105,7 +105,7 @@ topics:
     values: text
     seq: none
     publisher: user
-    subscribers: [maze_sim, executive]
+    subscribers: [maze_sim, object_planner, executive]
     meaning: >-
       "<name> <row> <col>", name = letter or long name (e.g. "k 3 4" or "key 3 4"): move an object to a free cell. maze_sim changes the world and
       republishes layout; the executive reports it on status.
@@ -294,3 +294,18 @@ topics:
       Action vector of the object-level CML for the same query (its utility per
       edge/action; length fixed by the object CML and stated in layout.dim[0].size);
       data_offset = the object_query seq (the executive pairs it with subgoal by seq).
+
+  - name: planner_error
+    type: std_msgs/msg/String
+    qos: {durability: volatile, reliability: reliable, depth: 10}
+    values: json
+    seq: json
+    fields:
+      seq: seq of the object_query that could not be answered
+      error: "why, e.g. \"unreachable: treasure cannot be reached from key with the doors open now\""
+    publisher: object_planner
+    subscribers: [executive]
+    meaning: >-
+      object_planner's answer when no subgoal exists (the goal is unreachable with the
+      current gating, or the query names no known object); the executive fails the run
+      with this reason on status.

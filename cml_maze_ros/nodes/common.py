@@ -1,0 +1,80 @@
+"""What every node shares: parameters from config/params.yaml, the core config, the maze
+source, crash-safe state files, and the spin/shutdown boilerplate."""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+
+from ..core.hierarchy import AgentConfig
+from ..core.world import generate_paper_maze, load_maze
+from .. import ros_io
+
+
+def declare_parameters(node) -> dict:
+    """Declare every parameter of config/params.yaml on ``node`` (values from --params-file
+    or -p override the defaults) and return name -> value."""
+    values = {}
+    for name, default in ros_io.default_params().items():
+        node.declare_parameter(name, default)
+        values[name] = node.get_parameter(name).value
+    return values
+
+
+def agent_config(params: dict) -> AgentConfig:
+    """The core's AgentConfig from node parameters (raises a clear ValueError if bad)."""
+    return AgentConfig(d=int(params['d']), seed=int(params['seed']),
+                       theta=float(params['theta']), encoding=str(params['encoding']))
+
+
+def load_world(params: dict):
+    """The maze from ``maze_file`` if set, else a paper-class maze from ``maze_seed``."""
+    if params.get('maze_file'):
+        return load_maze(params['maze_file'])
+    return generate_paper_maze(int(params['maze_seed']), int(params['rows']), int(params['cols']))
+
+
+class StateFile:
+    """A node's crash-safe JSON state: written atomically (tmp + rename) after each change,
+    read back on start so a respawned node resumes the run. Disabled when ``state_dir`` is ''.
+    """
+
+    def __init__(self, state_dir: str, node_name: str):
+        self.path = os.path.join(state_dir, f'{node_name}.json') if state_dir else None
+
+    def load(self) -> dict | None:
+        if not self.path or not os.path.exists(self.path):
+            return None
+        try:
+            with open(self.path, encoding='utf-8') as fh:
+                return json.load(fh)
+        except (OSError, ValueError):
+            return None
+
+    def save(self, state: dict):
+        if not self.path:
+            return
+        os.makedirs(os.path.dirname(self.path), exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(self.path), suffix='.tmp')
+        with os.fdopen(fd, 'w', encoding='utf-8') as fh:
+            json.dump(state, fh)
+        os.replace(tmp, self.path)
+
+
+def spin(node_class, args=None):
+    """rclpy init, spin until Ctrl-C / SIGTERM / shutdown, then clean up."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    rclpy.init(args=args if args is not None else sys.argv)
+    node = None
+    try:
+        node = node_class()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,323 @@
+"""executive: the policy/map executive of Algorithm A.2.
+
+Holds the policy hypervector and unpermutes it once per completed goal, builds the map
+from maze_sim's object layout, queries it for each subgoal's position and at each new
+position, and drives the object planner (object_query -> subgoal) and the grid planner
+(grid_target) over topics. Users publish policy / policy_names / close_door / move_object;
+every event and every rejected input is one JSON line on status. Its run state is saved
+after each change, so a respawned executive continues the same run.
+"""
+from __future__ import annotations
+
+import numpy as np
+from rclpy.node import Node
+
+from .. import ros_io
+from ..core.cml import PlanningError
+from ..core.grid import shared_grid
+from ..core.hierarchy import (PolicyEncoder, build_executive, build_map, build_symbols,
+                              parse_policy_names)
+from ..core.world import object_long_name, parse_maze
+from .common import StateFile, agent_config, declare_parameters, spin
+
+SAVED_FIELDS = ('goal', 'current', 'subgoal', 'goals_reached', 'object_path', 'state',
+                'reason', 'leg_moves')
+
+
+class ExecutiveNode(Node):
+
+    def __init__(self):
+        super().__init__('executive')
+        self.params = declare_parameters(self)
+        self.config = agent_config(self.params)
+        self.grid = shared_grid(int(self.params['rows']), int(self.params['cols']),
+                                self.config.d, self.config.seed)
+        self.ex = None
+        self.cell = None
+        self.moves = 0
+        self.status_seq = 0
+        self.query_seq = 0          # outstanding object_query seq (0: none)
+        self.target_seq = 0
+        self.sent_target = None
+        self.policy_rev = 0
+        self.closed_doors = set()
+        self.store = StateFile(self.params['state_dir'], 'executive')
+
+        self.status_pub = ros_io.make_publisher(self, 'status')
+        self.policy_pub = ros_io.make_publisher(self, 'accepted_policy')
+        self.map_pub = ros_io.make_publisher(self, 'map')
+        self.query_pub = ros_io.make_publisher(self, 'object_query')
+        self.target_pub = ros_io.make_publisher(self, 'grid_target')
+        ros_io.make_subscription(self, 'layout', self.on_layout)
+        ros_io.make_subscription(self, 'pose', self.on_pose)
+        ros_io.make_subscription(self, 'move_result', self.on_move_result)
+        ros_io.make_subscription(self, 'subgoal', self.on_subgoal)
+        ros_io.make_subscription(self, 'planner_error', self.on_planner_error)
+        ros_io.make_subscription(self, 'policy', self.on_policy)
+        ros_io.make_subscription(self, 'policy_names', self.on_policy_names)
+        ros_io.make_subscription(self, 'close_door', self.on_door_edit)
+        ros_io.make_subscription(self, 'open_door', self.on_door_edit)
+        ros_io.make_subscription(self, 'move_object', self.on_move_object)
+        self.status('started', message='executive up, waiting for the layout')
+
+    # --- status -----------------------------------------------------------------------
+    def status(self, state, **extra):
+        self.status_seq += 1
+        ex = self.ex
+        if ex is not None:
+            extra.setdefault('goal', None if ex.goal is None else ex.names[ex.goal])
+            extra.setdefault('subgoal', None if ex.subgoal is None else ex.names[ex.subgoal])
+            extra.setdefault('goals_completed', list(ex.goals_reached))
+            extra.setdefault('run', ex.state)
+        if self.cell is not None:
+            extra.setdefault('row', self.cell[0])
+            extra.setdefault('col', self.cell[1])
+        extra.setdefault('moves', self.moves)
+        self.status_pub.publish(ros_io.status_to_msg(state, self.status_seq, **extra))
+        if state != 'started':
+            self.save()
+
+    def reject(self, what, err):
+        self.get_logger().warning(f'rejected {what}: {err}')
+        self.status('input_rejected', input=what, error=str(err))
+
+    # --- persistence ------------------------------------------------------------------
+    def save(self):
+        if self.ex is None:
+            return
+        ex = self.ex
+        state = {k: getattr(ex, k) for k in SAVED_FIELDS}
+        state.update(policy=None if ex.policy is None else ex.policy.astype(int).tolist(),
+                     target_cell=ex.target_cell, leg_cells=sorted(ex.leg_cells),
+                     names=ex.names, status_seq=self.status_seq, target_seq=self.target_seq,
+                     query_seq=self.query_seq, policy_rev=self.policy_rev)
+        self.store.save(state)
+
+    def restore(self) -> bool:
+        saved = self.store.load()
+        if not saved or saved.get('names') != self.ex.names:
+            return False
+        ex = self.ex
+        for k in SAVED_FIELDS:
+            setattr(ex, k, saved[k])
+        ex.policy = None if saved['policy'] is None else np.array(saved['policy'], np.int8)
+        ex.target_cell = None if saved['target_cell'] is None else tuple(saved['target_cell'])
+        ex.leg_cells = {tuple(c) for c in saved['leg_cells']}
+        self.status_seq = saved['status_seq']
+        self.target_seq, self.policy_rev = saved['target_seq'], saved['policy_rev']
+        self.query_seq = saved['query_seq'] + 1000   # answers to the old queries are stale
+        if ex.subgoal is None:
+            self.query_seq = 0
+        return True
+
+    # --- world ------------------------------------------------------------------------
+    def on_layout(self, msg):
+        try:
+            layout = ros_io.msg_to_json(msg, 'layout')
+            maze = parse_maze(layout['maze'].lower(), source='layout')
+        except ValueError as err:
+            self.get_logger().error(f'bad layout: {err}')
+            return
+        self.closed_doors = set(layout['closed_doors'])
+        if self.ex is None:
+            self.names = maze.object_names
+            self.symbols = build_symbols(self.names, self.config)
+            self.map = build_map(self.names, self.symbols, self.grid, maze.objects, self.config)
+            self.ex = build_executive(self.names, self.symbols, self.map, maze, self.config)
+            self.encoder = PolicyEncoder(self.names, self.symbols, self.config)
+            self.moves = int(layout.get('moves', 0))
+            resumed = self.restore()
+            self.publish_map()
+            if resumed:
+                self.status('resumed', message='continuing the saved run')
+                if self.ex.target_cell is not None:
+                    self.send_target(force=True)
+            if 'robot' in layout and self.cell is None:
+                self.cell = tuple(layout['robot'])
+                self.ex.cell = self.cell
+            if not resumed and self.cell is not None:
+                self.ex.observe(self.cell)
+                if self.params['policy']:
+                    self.accept_policy(self.encoder(self.params['policy']), 'policy parameter')
+            self.drive()
+            return
+        changed = [n for n in self.names if self.map.positions[n] != tuple(maze.objects[n])]
+        for name in changed:                      # an object moved: update its map entry only
+            self.map.set_position(name, maze.objects[name])
+            self.status('world_changed', message=f'{object_long_name(name)} moved to '
+                        f'{maze.objects[name]}')
+            if self.ex.subgoal is not None and self.names[self.ex.subgoal] == name:
+                self.ex._set_subgoal(self.ex.subgoal)
+        if changed:
+            self.publish_map()
+        self.drive()
+
+    def publish_map(self):
+        self.map_pub.publish(ros_io.hv_to_int8_msg(self.map.vector, self.config.d,
+                                                   seq=ros_io.next_seq(self.policy_rev),
+                                                   bipolar=False, name='map'))
+
+    def on_pose(self, msg):
+        cell = ros_io.msg_to_pose(msg)
+        if self.ex is None:
+            self.cell = cell
+            return
+        if cell == self.cell:
+            return
+        self.cell = cell
+        self.moves += 1
+        for event in self.ex.observe(cell, moved=True):
+            self.report(event)
+        self.drive()
+
+    def on_move_result(self, msg):
+        try:
+            result = ros_io.msg_to_move_result(msg)
+        except ValueError:
+            return
+        self.moves = max(self.moves, int(result.get('moves', self.moves)))
+
+    def report(self, event):
+        kind = event.kind
+        if kind == 'failed':
+            self.status('failed', error=event.detail.get('reason', self.ex.reason))
+        elif kind == 'complete':
+            self.status('complete', message='policy complete')
+        else:
+            self.status(kind, **{k: v for k, v in event.detail.items() if k != 'goal'})
+
+    # --- the planning loop ------------------------------------------------------------
+    def drive(self):
+        """Ask C_O for a subgoal when one is needed, and keep C_P's target current."""
+        ex = self.ex
+        if ex is None or self.cell is None or ex.state != 'running':
+            return
+        if ex.needs_subgoal:
+            if self.query_seq:
+                return                             # a query is already out
+            try:
+                target, current = ex.subgoal_request()
+            except PlanningError as err:
+                ex.fail(str(err))
+                self.status('failed', error=str(err))
+                return
+            self.query_seq = ros_io.next_seq(max(self.query_seq, self.target_seq))
+            self.query_pub.publish(ros_io.object_query_to_msg(target, current, self.config.d,
+                                                              seq=self.query_seq))
+            return
+        self.send_target()
+
+    def send_target(self, force=False):
+        ex = self.ex
+        if ex.target_cell is None or (ex.target_cell == self.sent_target and not force):
+            return
+        self.sent_target = ex.target_cell
+        self.target_seq = ros_io.next_seq(self.target_seq)
+        self.target_pub.publish(ros_io.float_to_msg(self.grid.state(ex.target_cell),
+                                                    self.config.d, seq=self.target_seq,
+                                                    name='grid_target'))
+
+    def on_subgoal(self, msg):
+        if self.ex is None or ros_io.msg_seq(msg) != self.query_seq:
+            return                                 # stale or duplicate answer
+        self.query_seq = 0
+        try:
+            hv = ros_io.int8_msg_to_hv(msg, self.config.d, name='subgoal')
+            self.ex.accept_subgoal(hv)
+        except (ValueError, PlanningError) as err:
+            self.ex.fail(f'bad subgoal: {err}')
+            self.status('failed', error=self.ex.reason)
+            return
+        if self.ex.state == 'failed':
+            self.status('failed', error=self.ex.reason)
+            return
+        self.status('subgoal', target_row=self.ex.target_cell[0],
+                    target_col=self.ex.target_cell[1])
+        self.drive()
+
+    def on_planner_error(self, msg):
+        try:
+            answer = ros_io.msg_to_json(msg)
+        except ValueError:
+            return
+        if self.ex is None or answer.get('seq') != self.query_seq:
+            return
+        self.query_seq = 0
+        self.ex.fail(str(answer.get('error')))
+        self.status('failed', error=self.ex.reason)
+
+    # --- user input -------------------------------------------------------------------
+    def accept_policy(self, hv, source):
+        ex = self.ex
+        before = (ex.subgoal, ex.target_cell)
+        ex.set_policy(hv)                           # validates; raises on a bad policy
+        self.policy_rev = ros_io.next_seq(self.policy_rev)
+        self.policy_pub.publish(ros_io.hv_to_int8_msg(hv, self.config.d, seq=self.policy_rev,
+                                                      name='policy'))
+        if (ex.subgoal, ex.target_cell) != before:
+            self.query_seq = 0                      # abandon an answer still on its way
+        self.status('policy_accepted', source=source,
+                    goals=None if ex.goal is None else ex.names[ex.goal])
+        if ex.state == 'complete':
+            self.status('complete', message='policy complete')
+        self.drive()
+
+    def on_policy(self, msg):
+        if self.ex is None:
+            return self.reject('policy', 'no maze layout yet')
+        try:
+            hv = ros_io.int8_msg_to_hv(msg, self.config.d, name='policy', label=None)
+            self.accept_policy(hv, 'policy')
+        except ValueError as err:
+            self.reject('policy', err)
+
+    def on_policy_names(self, msg):
+        if self.ex is None:
+            return self.reject('policy_names', 'no maze layout yet')
+        try:
+            self.accept_policy(self.encoder(ros_io.msg_to_text(msg)), f'policy_names {msg.data!r}')
+        except ValueError as err:
+            self.reject('policy_names', err)
+
+    def on_door_edit(self, msg):
+        if self.ex is None:
+            return
+        try:
+            names = parse_policy_names(ros_io.msg_to_text(msg), self.names)
+            if len(names) != 1:
+                raise ValueError(f'name exactly one door, got {msg.data!r}')
+        except ValueError as err:
+            return self.reject('door', err)
+        ex = self.ex
+        self.status('world_changed', message=f'door edit: {object_long_name(names[0])}')
+        if ex.state == 'running' and ex.subgoal is not None and ex.names[ex.subgoal] == names[0]:
+            # Heading for a door that just closed: replan from the last object reached.
+            ex.subgoal = ex.target_cell = None
+            self.query_seq = 0
+            self.status('replanning', message=f'{object_long_name(names[0])} closed')
+            self.create_timer(0.05, self._drive_once)
+
+    def _drive_once(self):
+        # one-shot: give object_planner a moment to apply the same door edit first
+        for timer in list(self.timers):
+            if timer.callback == self._drive_once:
+                timer.cancel()
+                self.destroy_timer(timer)
+        self.drive()
+
+    def on_move_object(self, msg):
+        if self.ex is None:
+            return
+        try:
+            name, row, col = ros_io.parse_move_object(ros_io.msg_to_text(msg))
+            parse_policy_names(name, self.names)
+        except ValueError as err:
+            self.reject('move_object', err)
+
+
+def main(args=None):
+    return spin(ExecutiveNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,141 @@
+"""grid_planner: the grid CML C_P. Given the target grid state p* and the touch sensors it
+emits the next move and the predicted next state p_{t+1} = p_t + a (path integration).
+
+One move is outstanding at a time; a move whose answer does not come back (maze_sim
+restarting) is re-sent with the same seq, which maze_sim answers without moving twice.
+"""
+from __future__ import annotations
+
+import uuid
+
+import numpy as np
+from rclpy.node import Node
+
+from .. import ros_io
+from ..core.grid import shared_grid
+from ..core.hierarchy import tracker_inhibit
+from ..core.world import MOVES
+from .common import agent_config, declare_parameters, spin
+
+RESEND_AFTER = 0.5   # seconds without a move_result before the move is re-sent
+
+
+class GridPlanner(Node):
+
+    def __init__(self):
+        super().__init__('grid_planner')
+        self.params = declare_parameters(self)
+        self.config = agent_config(self.params)
+        self.grid = shared_grid(int(self.params['rows']), int(self.params['cols']),
+                                self.config.d, self.config.seed)
+        self.tracker = not self.config.paper
+        self.session = uuid.uuid4().hex[:8]   # lets maze_sim tell a re-send from a new move
+        self.seq = 0
+        self.target = None                    # (target seq, p*)
+        self.p_t = None
+        self.cell = None
+        self.touch = None
+        self.visited: set = set()
+        self.pending = None                   # (seq, move index, predicted state, sent at)
+        self.move_pub = ros_io.make_publisher(self, 'move')
+        self.state_pub = ros_io.make_publisher(self, 'grid_state')
+        ros_io.make_subscription(self, 'grid_target', self.on_target)
+        ros_io.make_subscription(self, 'pose', self.on_pose)
+        ros_io.make_subscription(self, 'touch', self.on_touch)
+        ros_io.make_subscription(self, 'move_result', self.on_result)
+        period = float(self.params['step_period'])
+        self.create_timer(max(period, 0.01), self.tick)
+        self.immediate = period <= 0.0
+
+    def on_target(self, msg):
+        try:
+            p_star = ros_io.msg_to_float(msg, self.config.d, name='grid_target p*')
+        except ValueError as err:
+            self.get_logger().warning(f'rejected grid_target: {err}')
+            return
+        seq = ros_io.msg_seq(msg)
+        if self.target is not None and self.target[0] == seq:
+            return
+        self.target = (seq, p_star.astype(float))
+        self.visited = {self.cell} if self.cell else set()
+        if self.cell is not None:
+            self.p_t = self.grid.state(self.cell)
+        self.maybe_step()
+
+    def on_pose(self, msg):
+        cell = ros_io.msg_to_pose(msg)
+        if self.pending is None and cell != self.cell:
+            self.cell = cell
+            self.p_t = self.grid.state(cell)      # (re)synchronise path integration
+            self.maybe_step()
+
+    def on_touch(self, msg):
+        try:
+            self.touch = ros_io.msg_to_touch(msg)
+        except ValueError as err:
+            self.get_logger().warning(f'rejected touch: {err}')
+            return
+        self.maybe_step()
+
+    def on_result(self, msg):
+        try:
+            result = ros_io.msg_to_move_result(msg)
+        except ValueError as err:
+            self.get_logger().warning(f'rejected move_result: {err}')
+            return
+        if self.pending is None or result['seq'] != self.pending[0] or \
+                result.get('session', self.session) != self.session:
+            return
+        _seq, _move, predicted, _sent = self.pending
+        self.pending = None
+        self.cell = (int(result['row']), int(result['col']))
+        self.touch = np.asarray(result['touch'], dtype=np.int8)
+        self.p_t = predicted if result['accepted'] else self.grid.state(self.cell)
+        self.visited.add(self.cell)
+        if self.immediate:
+            self.maybe_step()
+
+    def tick(self):
+        if self.pending is not None:
+            seq, move, _pred, sent = self.pending
+            if self._now() - sent > RESEND_AFTER:
+                self._send(seq, move)
+            return
+        self.maybe_step(from_timer=True)
+
+    def maybe_step(self, from_timer: bool = False):
+        if not (from_timer or self.immediate):
+            return
+        if self.pending is not None or self.target is None or self.touch is None \
+                or self.cell is None:
+            return
+        target_seq, p_star = self.target
+        if self.grid.arrived(p_star, self.p_t):
+            return
+        inhibit = tracker_inhibit(self.cell, self.visited) if self.tracker else None
+        step = self.grid.step(p_star, self.p_t, self.touch, inhibit)
+        if step is None:
+            self.get_logger().warning(f'boxed in at {self.cell}: no open move')
+            return
+        self.seq = ros_io.next_seq(self.seq)
+        self.pending = (self.seq, step.move, step.next_state, self._now())
+        self._send(self.seq, step.move)
+        self.state_pub.publish(ros_io.float_to_msg(step.next_state, self.config.d,
+                                                   seq=target_seq, name='grid_state'))
+
+    def _send(self, seq, move):
+        msg = ros_io.json_to_msg({'move': MOVES[move], 'seq': seq, 'target_seq': self.target[0],
+                                  'session': self.session}, 'move')
+        self.pending = self.pending[:3] + (self._now(),)
+        self.move_pub.publish(msg)
+
+    def _now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+
+def main(args=None):
+    return spin(GridPlanner, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,150 @@
+"""maze_sim: owns the world — the maze, object positions, the robot — and its touch sensors.
+
+Publishes layout (latched), pose and touch; executes each move it receives and answers on
+move_result (a move into a wall is refused and says so). Door and object edits from users
+change the world. Its state is saved after every change, so a killed and respawned
+maze_sim resumes the same trial with the robot where it was.
+"""
+from __future__ import annotations
+
+from rclpy.node import Node
+
+from .. import ros_io
+from ..core.hierarchy import parse_policy_names
+from ..core.world import MazeError
+from .common import StateFile, declare_parameters, load_world, spin
+
+
+class MazeSim(Node):
+
+    def __init__(self):
+        super().__init__('maze_sim')
+        self.params = declare_parameters(self)
+        self.maze = load_world(self.params)
+        self.robot = self.maze.objects['h']
+        self.moves = 0
+        self.layout_seq = 0
+        self.last_move = None          # (session, seq) of the last executed move
+        self.last_result = None        # its move_result, replayed for a duplicate request
+        self.state = StateFile(self.params['state_dir'], 'maze_sim')
+        self._restore()
+
+        self.layout_pub = ros_io.make_publisher(self, 'layout')
+        self.pose_pub = ros_io.make_publisher(self, 'pose')
+        self.touch_pub = ros_io.make_publisher(self, 'touch')
+        self.result_pub = ros_io.make_publisher(self, 'move_result')
+        ros_io.make_subscription(self, 'move', self.on_move)
+        ros_io.make_subscription(self, 'close_door', self.on_close_door)
+        ros_io.make_subscription(self, 'open_door', self.on_open_door)
+        ros_io.make_subscription(self, 'move_object', self.on_move_object)
+        self.publish_world()
+        self.get_logger().info(f'maze {self.maze.rows}x{self.maze.cols}, robot at {self.robot}, '
+                               f'{self.moves} moves so far')
+
+    # --- persistence ------------------------------------------------------------------
+    def _restore(self):
+        saved = self.state.load()
+        if not saved or saved.get('maze') != self._initial_text():
+            return
+        for name, cell in saved['objects'].items():
+            if self.maze.objects.get(name) != tuple(cell):
+                self.maze.move_object(name, tuple(cell))
+        for door in saved['closed_doors']:
+            self.maze.close_door(door)
+        self.robot = tuple(saved['robot'])
+        self.moves = saved['moves']
+        self.layout_seq = saved['layout_seq']
+        self.last_move = tuple(saved['last_move']) if saved['last_move'] else None
+        self.last_result = saved['last_result']
+
+    def _initial_text(self) -> str:
+        if not hasattr(self, '_initial'):
+            self._initial = load_world(self.params).to_text()
+        return self._initial
+
+    def _save(self):
+        self.state.save({'maze': self._initial_text(), 'robot': list(self.robot),
+                         'moves': self.moves, 'layout_seq': self.layout_seq,
+                         'objects': {k: list(v) for k, v in self.maze.objects.items()},
+                         'closed_doors': sorted(self.maze.closed_doors),
+                         'last_move': list(self.last_move) if self.last_move else None,
+                         'last_result': self.last_result})
+
+    # --- publishing -------------------------------------------------------------------
+    def publish_world(self):
+        self.layout_seq += 1
+        self.layout_pub.publish(ros_io.json_to_msg({
+            'seq': self.layout_seq, 'rows': self.maze.rows, 'cols': self.maze.cols,
+            'maze': self.maze.to_text(), 'objects': self.maze.objects,
+            'doors': self.maze.doors, 'closed_doors': sorted(self.maze.closed_doors),
+            'robot': self.robot, 'moves': self.moves}, 'layout'))
+        self.publish_pose()
+        self._save()
+
+    def publish_pose(self):
+        self.pose_pub.publish(ros_io.pose_to_msg(*self.robot))
+        self.touch_pub.publish(ros_io.touch_to_msg(self.maze.touch(self.robot)))
+
+    # --- callbacks --------------------------------------------------------------------
+    def on_move(self, msg):
+        try:
+            request = ros_io.msg_to_move(msg)
+        except ValueError as err:
+            self.get_logger().warning(f'rejected move: {err}')
+            return
+        key = (str(request.get('session', '')), request['seq'])
+        if key == self.last_move and self.last_result is not None:
+            # A re-sent request (its answer was lost): answer again, do not move twice.
+            self.result_pub.publish(ros_io.json_to_msg(self.last_result, 'move_result'))
+            return
+        accepted, error = True, None
+        try:
+            self.robot = self.maze.move(self.robot, request['move'])
+            self.moves += 1
+        except MazeError as err:
+            accepted, error = False, f'blocked: {err}'
+            self.get_logger().warning(error)
+        touch = self.maze.touch(self.robot)
+        self.last_move = key
+        self.last_result = {'seq': request['seq'], 'row': self.robot[0], 'col': self.robot[1],
+                            'touch': touch.astype(int).tolist(), 'accepted': accepted,
+                            'error': error, 'moves': self.moves,
+                            'session': request.get('session', '')}
+        self._save()
+        self.result_pub.publish(ros_io.json_to_msg(self.last_result, 'move_result'))
+        self.publish_pose()
+
+    def _door(self, msg):
+        names = parse_policy_names(ros_io.msg_to_text(msg), self.maze.object_names)
+        if len(names) != 1:
+            raise MazeError('name exactly one door')
+        return names[0]
+
+    def on_close_door(self, msg):
+        self._edit(lambda: self.maze.close_door(self._door(msg)), 'close_door', msg)
+
+    def on_open_door(self, msg):
+        self._edit(lambda: self.maze.open_door(self._door(msg)), 'open_door', msg)
+
+    def on_move_object(self, msg):
+        def edit():
+            name, row, col = ros_io.parse_move_object(ros_io.msg_to_text(msg))
+            letter = parse_policy_names(name, self.maze.object_names)[0]
+            self.maze.move_object(letter, (row, col))
+        self._edit(edit, 'move_object', msg)
+
+    def _edit(self, edit, what, msg):
+        try:
+            edit()
+        except ValueError as err:
+            self.get_logger().warning(f'rejected {what} {msg.data!r}: {err}')
+            return
+        self.publish_world()
+
+
+def main(args=None):
+    return spin(MazeSim, args)
+
+
+if __name__ == '__main__':
+    main()
