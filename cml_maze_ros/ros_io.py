@@ -7,8 +7,8 @@ encoders/decoders below, which validate what they send and receive and raise a c
 
 Arrays travel in ``std_msgs`` *MultiArray messages. The payload goes through numpy
 buffers (``array.array.frombytes`` of the numpy buffer out, ``np.array(msg.data)`` over the
-buffer protocol in): about 2 us to encode and 1 us to decode 1000 elements, ten times
-faster than going through a Python list. ``layout.dim`` describes the shape (row-major,
+buffer protocol in). For d = 1000 the raw copy is ~2 us out and ~0.6 us in (a Python list
+costs ~25 us each way); with validation hv_to_int8_msg takes ~8 us and int8_msg_to_hv ~5 us. ``layout.dim`` describes the shape (row-major,
 ``dim[0].stride`` = total size) and ``layout.data_offset`` carries the request sequence
 number, never padding (see the header of topics.yaml).
 
@@ -364,7 +364,7 @@ def _check_seq(seq) -> int:
 def _layout(msg, shape, labels, seq):
     from std_msgs.msg import MultiArrayDimension
     dims = []
-    stride = int(np.prod(shape)) if shape else 0
+    stride = math.prod(shape)
     for size, label in zip(shape, labels):
         dims.append(MultiArrayDimension(label=label, size=int(size), stride=stride))
         stride = stride // int(size) if size else 0
@@ -414,9 +414,16 @@ def array_to_float_msg(x, labels: Sequence[str] | str | None = None, *, seq: int
         raise MessageError(f'{name} must be a non-empty array, got shape {arr.shape}')
     if not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool) or np.iscomplexobj(arr):
         raise MessageError(f'{name} must be real numbers, got dtype {arr.dtype}')
+    if arr.dtype != np.float32:
+        wide = arr.astype(np.float64, copy=False)
+        finite = np.isfinite(wide)
+        if not allow_nonfinite and not finite.all():
+            raise MessageError(f'{name} contains NaN or infinite values')
+        if np.any(np.abs(wide[finite]) > np.finfo(np.float32).max):
+            raise MessageError(f'{name} has values beyond the float32 range')
     arr = np.ascontiguousarray(arr, dtype=np.float32)
     if not allow_nonfinite and not np.isfinite(arr).all():
-        raise MessageError(f'{name} contains NaN or infinite values (or exceeds float32 range)')
+        raise MessageError(f'{name} contains NaN or infinite values')
     msg = Float32MultiArray()
     _layout(msg, arr.shape, _labels_for(arr.shape, labels), seq)
     data = array.array('f')
@@ -431,9 +438,9 @@ def _msg_array(msg, dtype, shape, labels, name):
     dims = list(msg.layout.dim)
     if dims:
         msg_shape = tuple(int(dim.size) for dim in dims)
-        if int(np.prod(msg_shape)) != arr.size:
+        if math.prod(msg_shape) != arr.size:
             raise MessageError(f'{name}: layout says shape {msg_shape} '
-                               f'({int(np.prod(msg_shape))} values) but data has {arr.size}')
+                               f'({math.prod(msg_shape)} values) but data has {arr.size}')
         if labels is not None:
             got = tuple(dim.label for dim in dims)
             if got != tuple(labels):
@@ -472,6 +479,12 @@ def validate_hv(x, d: int | None = None, *, bipolar: bool = True,
     arr = np.asarray(x)
     if d is None:
         d = arr.shape[0] if arr.ndim == 1 else -1
+    if bipolar and arr.dtype == np.int8 and arr.shape == (d,) and d > 0:
+        # fast path for the common case (|-128| wraps to -128 in int8, so it fails too);
+        # anything else goes through the core's validator for its error message
+        mag = np.abs(arr)
+        if mag.min() == 1 and mag.max() == 1:
+            return arr
     return _validate_hv(arr, d, bipolar=bipolar, name=name)
 
 

@@ -13,6 +13,10 @@ import numpy as np
 from . import hdc
 
 
+# Largest edge count for which CML.pseudo_inverse works on the e x e Gram matrix.
+_GRAM_MAX = 256
+
+
 class PlanningError(ValueError):
     """A planning request cannot be served (unknown state, no legal action...)."""
 
@@ -124,7 +128,9 @@ class CML:
         self.G_base = self.G.copy()
         self.closed_nodes: set[int] = set()
         self.rcond = rcond
-        self.set_pseudo_inverse(self.pseudo_inverse(self.A, rcond))
+        # A⁺ and U = A⁺ S are computed from A on first use (ObjectPlanner installs its own
+        # weighted A⁺ right away, so the plain one is often never needed).
+        self._A_pinv = self._U_cache = None
         self._next = np.array([j for _, j in self.edges])
         self._S_t = self.S.T.copy()
 
@@ -132,14 +138,59 @@ class CML:
     def pseudo_inverse(A: np.ndarray, rcond: float) -> np.ndarray:
         """A⁺ (Eq. 5). A is rank-deficient for a graph (rank <= n − 1: the differences
         s_j − s_i span at most n − 1 directions), so singular values below ``rcond`` x the
-        largest are dropped instead of being inverted into noise."""
-        return np.linalg.pinv(A, rcond=rcond)
+        largest are dropped instead of being inverted into noise.
+
+        For the usual tall, narrow A (d x e with e small) the singular values and right
+        singular vectors come from the small e x e Gram matrix AᵀA (s² = its eigenvalues),
+        so A⁺ = V diag(1/s²) Vᵀ Aᵀ costs two matrix products and an e x e eigensolve
+        instead of an SVD of the whole d x e matrix (a multithreaded LAPACK call that is
+        slow and erratic on small matrices); the result agrees with np.linalg.pinv to
+        ~1e-13 relative. Other shapes and non-finite input go to np.linalg.pinv.
+        """
+        A = np.asarray(A)
+        if (A.ndim != 2 or not 0 < A.shape[1] <= min(_GRAM_MAX, A.shape[0])
+                or not np.isrealobj(A) or not np.isscalar(rcond) or not np.isfinite(A).all()):
+            return np.linalg.pinv(A, rcond=rcond)
+        A = A.astype(float, copy=False)
+        lam, V = np.linalg.eigh(A.T @ A)
+        s = np.sqrt(np.clip(lam, 0.0, None))
+        keep = s > rcond * s.max()
+        Vk = V[:, keep]
+        return (Vk / lam[keep]) @ (Vk.T @ A.T)
 
     def set_pseudo_inverse(self, A_pinv: np.ndarray):
         """Install A⁺ and cache U = A⁺ S, so that for recovered states
         u = A⁺(s_j − s_i) = U[:, j] − U[:, i] (Eq. 5 by linearity) costs e subtractions."""
-        self.A_pinv = A_pinv
-        self._U = A_pinv @ self.S
+        self._A_pinv = A_pinv
+        self._U_cache = A_pinv @ self.S
+
+    def _default_pseudo_inverse(self):
+        """The plain A⁺ of A (and U = A⁺ S) for whichever of the two is not installed yet."""
+        A_pinv = self.pseudo_inverse(self.A, self.rcond)
+        if self._A_pinv is None:
+            self._A_pinv = A_pinv
+        if self._U_cache is None:
+            self._U_cache = A_pinv @ self.S
+
+    @property
+    def A_pinv(self) -> np.ndarray:
+        if self._A_pinv is None:
+            self._default_pseudo_inverse()
+        return self._A_pinv
+
+    @A_pinv.setter
+    def A_pinv(self, value):
+        self._A_pinv = value
+
+    @property
+    def _U(self) -> np.ndarray:
+        if self._U_cache is None:
+            self._default_pseudo_inverse()
+        return self._U_cache
+
+    @_U.setter
+    def _U(self, value):
+        self._U_cache = value
 
     @classmethod
     def computed(cls, S, edges, weights=None, theta=0.1) -> 'CML':

@@ -131,16 +131,26 @@ class GridCML:
         ``inhibit`` (4 flags) removes moves a path tracker forbids; it is ignored when it
         would leave no legal move. Returns None when there is no open move at all.
         """
-        g = np.asarray(touch, dtype=float).copy()
+        g = np.array(touch, dtype=float)
         if inhibit is not None:
             g2 = g * (1 - np.asarray(inhibit, dtype=float))
             if g2.any():
                 g = g2
-        legal = np.flatnonzero(g > 0)
-        if legal.size == 0:
+        # Four moves: the gating, WTA and tie rule run on Python floats (same IEEE
+        # arithmetic as winner_take_all on arrays, without numpy's per-call overhead).
+        gl = g.tolist()
+        legal = [k for k, x in enumerate(gl) if x > 0]
+        if not legal:
             return None
         u = self.utilities(p_target, p_current)
-        m = int(legal[winner_take_all(g[legal] * u[legal])])
+        ul = u.tolist()
+        scores = [gl[k] * ul[k] for k in legal]
+        top = max(scores)
+        if any(x != x for x in scores):              # NaN: keep numpy's max semantics
+            m = int(legal[winner_take_all(np.array(scores))])
+        else:
+            floor = top - 1e-6 * max(abs(top), 1e-12)
+            m = legal[next(i for i, x in enumerate(scores) if x >= floor)]
         return GridStep(m, p_current + self.A[:, m], u, g)
 
 

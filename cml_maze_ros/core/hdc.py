@@ -117,11 +117,15 @@ def similarities(x: np.ndarray, dictionary: np.ndarray) -> np.ndarray:
     dtype = np.complex128 if complex_ else np.float64
     x = x.astype(dtype, copy=False)
     D = D.astype(dtype, copy=False)
-    norms = np.linalg.norm(D, axis=1) * np.linalg.norm(x)
-    dots = np.real(D.conj() @ x)
+    if complex_:
+        norms = np.linalg.norm(D, axis=1) * np.linalg.norm(x)
+        dots = np.real(D.conj() @ x)
+    else:  # the same sums np.linalg.norm computes for real input, without its overhead
+        norms = np.sqrt(np.add.reduce(D * D, axis=1)) * np.sqrt(x.dot(x))
+        dots = D @ x
     out = np.zeros(D.shape[0])
     ok = norms > 0
-    out[ok] = dots[ok] / norms[ok]
+    np.divide(dots, norms, out=out, where=ok)
     return out
 
 

@@ -7,7 +7,9 @@ wiring them together in-process.
 """
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 
@@ -42,7 +44,15 @@ class AgentConfig:
 
 def object_symbol(letter: str, d: int, seed: int) -> np.ndarray:
     """The bipolar hypervector of an object letter: stable across processes and mazes."""
-    return hdc.random_bipolar(np.random.default_rng([seed, 7919, ord(letter)]), None, d)
+    return _object_symbol(letter, d, seed).copy()
+
+
+@lru_cache(maxsize=4096)
+def _object_symbol(letter: str, d: int, seed: int) -> np.ndarray:
+    """object_symbol, generated once per (letter, d, seed) and kept read-only."""
+    v = hdc.random_bipolar(np.random.default_rng([seed, 7919, ord(letter)]), None, d)
+    v.flags.writeable = False
+    return v
 
 
 def parse_policy_names(text: str, names) -> list[str]:
@@ -122,10 +132,13 @@ class ObjectPlanner:
 
     def reachable(self, source: int, target: int) -> bool:
         """Is ``target`` reachable from ``source`` over edges whose gating is open?"""
+        leaving = {}                          # node -> open edges k leaving it, in k order
+        for k, i in zip(*np.nonzero(self.cml.G > 0)):
+            leaving.setdefault(int(i), []).append(int(k))
         seen, frontier = {source}, [source]
         while frontier:
             i = frontier.pop()
-            for k in np.flatnonzero(self.cml.G[:, i] > 0):
+            for k in leaving.get(i, ()):
                 j = self.edges[k][1]
                 if j not in seen:
                     seen.add(j)
@@ -366,15 +379,46 @@ class EpisodeResult:
 
 def build_symbols(names, config: AgentConfig) -> np.ndarray:
     """The object codebook O, one stable bipolar row per object letter."""
-    return np.stack([object_symbol(n, config.d, config.seed) for n in names])
+    return np.stack([_object_symbol(n, config.d, config.seed) for n in names])
 
 
 def build_map(names, symbols, grid: GridCML, positions, config: AgentConfig,
               map_seed=None) -> ObjectMap:
     """The map of Eq. 16-17 with keys of ``config.encoding`` (same seeds in every process)."""
-    rng = np.random.default_rng([config.seed, 104729] if map_seed is None else map_seed)
-    keys = position_keys(config.encoding, grid, rng)
+    seed = [config.seed, 104729] if map_seed is None else map_seed
+    rng = np.random.default_rng(seed)
+    keys = _cached_position_keys(config.encoding, grid, seed, rng)
     return ObjectMap(names, symbols, keys, grid.cols, positions, rng, config.theta)
+
+
+# Random position keys depend only on (encoding, grid size, d, rng seed): most runs build
+# the same keys for every maze, so the keys and the rng state after drawing them are kept.
+_KEYS_CACHE: OrderedDict = OrderedDict()
+_KEYS_CACHE_SIZE = 8
+_KEYS_CACHE_MAX_BYTES = 8 << 20
+
+
+def _cached_position_keys(encoding: str, grid: GridCML, seed, rng: np.random.Generator):
+    """position_keys(encoding, grid, rng), advancing ``rng`` exactly as drawing them does."""
+    if encoding == 'paper':                   # the grid's own states: no randomness
+        return position_keys(encoding, grid, rng)
+    seq = isinstance(seed, (list, tuple))
+    items = list(seed) if seq else [seed]
+    if not all(isinstance(x, (int, np.integer)) and not isinstance(x, bool) for x in items):
+        return position_keys(encoding, grid, rng)    # e.g. a Generator passed as the seed
+    key = (encoding, grid.rows, grid.cols, grid.d, seq, tuple(int(x) for x in items))
+    hit = _KEYS_CACHE.get(key)
+    if hit is not None:
+        _KEYS_CACHE.move_to_end(key)
+        keys, state = hit
+        rng.bit_generator.state = state
+        return keys.copy()
+    keys = position_keys(encoding, grid, rng)
+    if keys.nbytes <= _KEYS_CACHE_MAX_BYTES:
+        _KEYS_CACHE[key] = (keys.copy(), rng.bit_generator.state)
+        while len(_KEYS_CACHE) > _KEYS_CACHE_SIZE:
+            _KEYS_CACHE.popitem(last=False)
+    return keys
 
 
 def build_executive(names, symbols, object_map, maze: Maze, config: AgentConfig) -> Executive:
@@ -466,7 +510,8 @@ class Agent:
                     break
             if ex.target_cell != leg_target:
                 leg_target, p_t = ex.target_cell, self.grid.state(pos)
-            step = self.grid.step(self.grid.state(ex.target_cell), p_t, self.maze.touch(pos),
+                p_star = np.ascontiguousarray(self.grid.state(ex.target_cell))
+            step = self.grid.step(p_star, p_t, self.maze.touch(pos),
                                   tracker_inhibit(pos, ex.leg_cells) if tracker else None)
             if step is None:
                 ex.fail(f'robot at {pos} is boxed in: every touch sensor reads a wall')
@@ -489,7 +534,11 @@ class Agent:
 
 def tracker_inhibit(cell, visited) -> list[bool]:
     """Path tracker (ours): flag the moves [E, S, N, W] that lead back into visited cells."""
-    return [(cell[0] + DELTAS[m][0], cell[1] + DELTAS[m][1]) in visited for m in MOVES]
+    r, c = cell
+    return [(r + dr, c + dc) in visited for dr, dc in _MOVE_DELTAS]
+
+
+_MOVE_DELTAS = tuple(DELTAS[m] for m in MOVES)
 
 
 def grid_only_walk(maze: Maze, grid: GridCML, start, goal, max_moves: int | None = None,

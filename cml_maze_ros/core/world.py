@@ -21,6 +21,38 @@ DELTAS = {'E': (0, 1), 'S': (1, 0), 'N': (-1, 0), 'W': (0, -1)}
 OBJECT_NAMES = {'h': 'home', 'k': 'key', 't': 'treasure'}
 
 
+# (dr, dc) of each move in MOVES order.
+_MOVE_DELTAS = tuple(DELTAS[m] for m in MOVES)
+
+
+def _padded(mask: np.ndarray) -> list:
+    """A 2-D bool mask framed by one False cell on every side, flattened row-major to a
+    list: cell (r, c) is index (r + 1) * (cols + 2) + c + 1 and its four neighbours are
+    +-1 and +-(cols + 2), never wrapping around a row."""
+    rows, cols = mask.shape
+    out = np.zeros((rows + 2, cols + 2), dtype=bool)
+    out[1:-1, 1:-1] = mask
+    return out.ravel().tolist()
+
+
+def _flat_bfs(free: list, start: int, width: int, goal: int | None = None) -> list:
+    """BFS distances (-1: unreached) over the True cells of a _padded mask, from ``start``
+    (which counts as reached even when it is not free); stops early once ``goal`` is."""
+    dist = [-1] * len(free)
+    dist[start] = 0
+    frontier, level = [start], 0
+    while frontier and (goal is None or dist[goal] < 0):
+        level += 1
+        nxt = []
+        for f in frontier:
+            for j in (f + 1, f + width, f - width, f - 1):
+                if free[j] and dist[j] < 0:
+                    dist[j] = level
+                    nxt.append(j)
+        frontier = nxt
+    return dist
+
+
 class MazeError(ValueError):
     """A maze (file, generator parameter or edit) is malformed; the message says how."""
 
@@ -75,8 +107,11 @@ class Maze:
 
     def is_free(self, r: int, c: int) -> bool:
         """Free to stand on: inside the grid, not a wall, not a closed door."""
-        if not self.in_bounds(r, c) or self.walls[r, c]:
+        rows, cols = self.walls.shape
+        if not (0 <= r < rows and 0 <= c < cols) or self.walls[r, c]:
             return False
+        if not self.closed_doors:
+            return True
         return not any(self.objects[d] == (r, c) for d in self.closed_doors)
 
     def neighbours(self, cell):
@@ -86,8 +121,8 @@ class Maze:
     def touch(self, cell) -> np.ndarray:
         """Touch sensors g = [E, S, N, W] at ``cell`` (Eq. 15): 1 if that move is open, 0 at a wall."""
         r, c = cell
-        return np.array([self.is_free(r + DELTAS[m][0], c + DELTAS[m][1]) for m in MOVES],
-                        dtype=np.int8)
+        free = self.is_free
+        return np.array([free(r + dr, c + dc) for dr, dc in _MOVE_DELTAS], dtype=np.int8)
 
     def touch_all(self) -> np.ndarray:
         """Touch sensors for every cell, shape (rows, cols, 4) in [E, S, N, W] order."""
@@ -123,23 +158,32 @@ class Maze:
             ew_open = self._open(r, c - 1) and self._open(r, c + 1)
             if (ns_blocked and ew_open) or (ew_blocked and ns_open):
                 self.doors.append(name)
-        door_cells = {self.objects[d] for d in self.doors}
-        self.room_of = -np.ones(self.shape, dtype=int)
+        # Rooms: connected open non-door cells, labelled in row-major order of their first
+        # cell (a flood fill on the flat padded grid, see _padded).
+        rows, cols = self.shape
+        width = cols + 2
+        open_ = _padded(~self.walls)
+        for d in self.doors:
+            r, c = self.objects[d]
+            open_[(r + 1) * width + c + 1] = False
+        label = [-1] * len(open_)
+        offsets = (1, width, -width, -1)
         n_rooms = 0
-        for r in range(self.rows):
-            for c in range(self.cols):
-                if self.walls[r, c] or (r, c) in door_cells or self.room_of[r, c] >= 0:
-                    continue
-                queue = deque([(r, c)])
-                self.room_of[r, c] = n_rooms
-                while queue:
-                    cell = queue.popleft()
-                    for nr, nc in self.neighbours(cell):
-                        if (self._open(nr, nc) and (nr, nc) not in door_cells
-                                and self.room_of[nr, nc] < 0):
-                            self.room_of[nr, nc] = n_rooms
-                            queue.append((nr, nc))
-                n_rooms += 1
+        for i, free in enumerate(open_):
+            if not free or label[i] >= 0:
+                continue
+            label[i] = n_rooms
+            frontier = [i]
+            while frontier:
+                nxt = []
+                for f in frontier:
+                    for j in (f + offsets[0], f + offsets[1], f + offsets[2], f + offsets[3]):
+                        if open_[j] and label[j] < 0:
+                            label[j] = n_rooms
+                            nxt.append(j)
+                frontier = nxt
+            n_rooms += 1
+        self.room_of = np.array(label, dtype=int).reshape(rows + 2, width)[1:-1, 1:-1].copy()
         self.n_rooms = n_rooms
         self.object_rooms = {}
         for name, cell in self.objects.items():
@@ -157,7 +201,8 @@ class Maze:
                     self.edges.append((a, b))
 
     def _open(self, r, c) -> bool:
-        return self.in_bounds(r, c) and not self.walls[r, c]
+        rows, cols = self.walls.shape
+        return 0 <= r < rows and 0 <= c < cols and not self.walls[r, c]
 
     def _viewpoint(self, name, room):
         """Where ``name`` is seen from inside ``room``: a door's room-side neighbour, else its cell."""
@@ -242,6 +287,20 @@ class Maze:
     # --- search ----------------------------------------------------------------
     def bfs_distances(self, start) -> np.ndarray:
         """Grid BFS distances from ``start`` over free cells (-1 where unreachable)."""
+        r0, c0 = start
+        if not self.in_bounds(r0, c0):
+            return self._bfs_distances_cells(start)
+        rows, cols = self.shape
+        width = cols + 2
+        free = _padded(~self.walls)
+        for d in self.closed_doors:
+            r, c = self.objects[d]
+            free[(r + 1) * width + c + 1] = False
+        dist = _flat_bfs(free, (int(r0) + 1) * width + int(c0) + 1, width)
+        return np.array(dist, dtype=int).reshape(rows + 2, width)[1:-1, 1:-1].copy()
+
+    def _bfs_distances_cells(self, start) -> np.ndarray:
+        """bfs_distances cell by cell (kept for starts outside the grid)."""
         dist = -np.ones(self.shape, dtype=int)
         dist[start] = 0
         queue = deque([tuple(start)])
@@ -255,6 +314,23 @@ class Maze:
 
     def optimal_moves(self, start, goal_cells) -> int | None:
         """BFS-optimal number of moves visiting ``goal_cells`` in order from ``start``."""
+        goal_cells = list(goal_cells)
+        cells = [tuple(start)] + [tuple(g) for g in goal_cells]
+        if all(len(c) == 2 and self.in_bounds(*c) for c in cells):
+            # One free mask, and each BFS stops as soon as it reaches its goal.
+            width = self.cols + 2
+            free = _padded(~self.walls)
+            for name in self.closed_doors:
+                r, c = self.objects[name]
+                free[(r + 1) * width + c + 1] = False
+            flat = [(int(r) + 1) * width + int(c) + 1 for r, c in cells]
+            total = 0
+            for here, goal in zip(flat, flat[1:]):
+                d = _flat_bfs(free, here, width, goal)[goal]
+                if d < 0:
+                    return None
+                total += d
+            return total
         total, here = 0, tuple(start)
         for goal in goal_cells:
             d = self.bfs_distances(here)[goal]
@@ -268,23 +344,16 @@ class Maze:
         """Grid distance between objects a and b through a room they share (the object-graph
         edge weight): BFS over that room's cells plus the two object cells."""
         best = None
+        width = self.cols + 2
+        (ra, ca), (rb, cb) = self.objects[a], self.objects[b]
+        start, goal = (ra + 1) * width + ca + 1, (rb + 1) * width + cb + 1
         for room in self.object_rooms[a] & self.object_rooms[b]:
-            allowed = (self.room_of == room)
+            allowed = (self.room_of == room) & ~self.walls   # room cells are open anyway
             for name in (a, b):
-                allowed[self.objects[name]] = True
-            start, goal = self.objects[a], self.objects[b]
-            dist = {start: 0}
-            queue = deque([start])
-            while queue:
-                cell = queue.popleft()
-                if cell == goal:
-                    break
-                for n in self.neighbours(cell):
-                    if self._open(*n) and allowed[n] and n not in dist:
-                        dist[n] = dist[cell] + 1
-                        queue.append(n)
-            if goal in dist and (best is None or dist[goal] < best):
-                best = dist[goal]
+                allowed[self.objects[name]] = not self.walls[self.objects[name]]
+            dist = _flat_bfs(_padded(allowed), start, width, goal)[goal]
+            if dist >= 0 and (best is None or dist < best):
+                best = dist
         return best
 
     def copy(self) -> 'Maze':

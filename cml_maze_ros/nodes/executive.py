@@ -158,24 +158,26 @@ class ExecutiveNode(Node):
                                                    bipolar=False, name='map'))
 
     def on_pose(self, msg):
-        cell = ros_io.msg_to_pose(msg)
-        if self.ex is None:
-            self.cell = cell
-            return
-        if cell == self.cell:
-            return
-        self.cell = cell
-        self.moves += 1
-        for event in self.ex.observe(cell, moved=True):
-            self.report(event)
-        self.drive()
+        """The latched pose gives the start cell; moves are observed on move_result."""
+        if self.cell is None:
+            self.cell = ros_io.msg_to_pose(msg)
+            if self.ex is not None:
+                self.ex.observe(self.cell)
+                self.drive()
 
     def on_move_result(self, msg):
         try:
             result = ros_io.msg_to_move_result(msg)
         except ValueError:
             return
-        self.moves = max(self.moves, int(result.get('moves', self.moves)))
+        cell = (int(result['row']), int(result['col']))
+        self.moves = int(result.get('moves', self.moves))
+        if self.ex is None or cell == self.cell:
+            return
+        self.cell = cell
+        for event in self.ex.observe(cell, moved=True):
+            self.report(event)
+        self.drive()
 
     def report(self, event):
         kind = event.kind

@@ -1,0 +1,642 @@
+"""Start and supervise the four nodes of the graph; print the status stream.
+
+There is no ``launch`` / ``launch_ros`` here, so this module does their job for this graph:
+
+* ``ProcessSupervisor`` (no ROS needed) runs child commands, respawns one that exits
+  unexpectedly after a backoff delay, up to a maximum number of respawns (like launch's
+  ``respawn`` / ``respawn_delay``), logging a line per respawn, and stops them all with
+  SIGINT -> wait -> SIGTERM -> wait -> SIGKILL, leaving no process behind.
+  Each child runs in its own session (process group), so a Ctrl-C in the terminal reaches
+  only the launcher, which then stops the children in order; a signal is sent to the
+  child's whole group, so its own children go too. On Linux each child also gets
+  PR_SET_PDEATHSIG, so it is sent SIGTERM if the launcher itself is killed (SIGKILL).
+* ``StatusListener`` subscribes to ``/cml_maze/status`` (and any other topic of
+  topics.yaml) and hands each decoded message to callbacks (hooks): the status printer,
+  ``--exit-on-complete`` and, later, the live ASCII view.
+* ``main()`` (the ``launcher`` executable) puts the two together::
+
+      launcher [--params-file config/params.yaml] [--exit-on-complete] [-p d:=2000] ...
+
+  Each node is started as ``[sys.executable, '-m', 'cml_maze_ros.nodes.<name>',
+  '--ros-args', '--params-file', <params>, '-r', '__ns:=/cml_maze', <-p ...>]`` with the
+  launcher's full environment.
+
+Exit codes of ``main``: 0 after a "complete" status (with --exit-on-complete), after a
+stop by SIGINT/SIGTERM, or when every node exited by itself with code 0; 1 after a
+"failed" status (with --exit-on-complete); 2 on a usage error; 3 when a node kept dying
+and was given up; 124 when --timeout ran out.
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Iterable, Mapping, Sequence
+
+NODE_NAMES = ('maze_sim', 'grid_planner', 'object_planner', 'executive')
+NODE_MODULE_PREFIX = 'cml_maze_ros.nodes'
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+EXIT_GAVE_UP = 3
+EXIT_TIMEOUT = 124
+
+
+def _default_log(line: str) -> None:
+    print(f'[launcher] {line}', file=sys.stderr, flush=True)
+
+
+def describe_returncode(rc: int | None) -> str:
+    """'code 1', 'signal SIGKILL', 'still running'."""
+    if rc is None:
+        return 'still running'
+    if rc < 0:
+        try:
+            return f'signal {signal.Signals(-rc).name}'
+        except ValueError:
+            return f'signal {-rc}'
+    return f'code {rc}'
+
+
+# --------------------------------------------------------------------------------------
+# process supervision (no ROS)
+# --------------------------------------------------------------------------------------
+
+@dataclass
+class ChildSpec:
+    """How to run and respawn one child process.
+
+    ``env`` entries are added to a copy of the full environment (os.environ) at each start.
+    A child that exits with code 0 is taken to have finished unless ``respawn_on_success``.
+    The n-th respawn waits ``min(respawn_delay * backoff**(n-1), max_delay)`` seconds; after
+    ``max_respawns`` respawns (-1 = no limit) the child is given up. A child that ran for
+    ``stable_after`` seconds or more before dying has its respawn count reset.
+    """
+
+    name: str
+    cmd: Sequence[str]
+    env: Mapping[str, str] | None = None
+    cwd: str | None = None
+    respawn: bool = True
+    respawn_delay: float = 1.0
+    backoff: float = 2.0
+    max_delay: float = 30.0
+    max_respawns: int = 5
+    respawn_on_success: bool = False
+    stable_after: float = 60.0
+
+
+@dataclass
+class _Child:
+    spec: ChildSpec
+    proc: subprocess.Popen | None = None
+    started_at: float = 0.0
+    starts: int = 0
+    respawns: int = 0                 # respawns since the last stable run
+    total_respawns: int = 0
+    next_start: float | None = None   # monotonic time of a scheduled (re)start
+    done: bool = False                # finished for good (exited as expected or given up)
+    gave_up: bool = False
+    returncode: int | None = None
+    history: list = field(default_factory=list)   # [(pid, returncode), ...]
+    reader: threading.Thread | None = None
+
+
+def _pdeathsig_preexec():
+    """A preexec_fn that asks Linux to SIGTERM the child when the launcher dies (or None)."""
+    if not sys.platform.startswith('linux'):
+        return None
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    parent = os.getpid()
+    pr_set_pdeathsig = 1
+    sigterm = int(signal.SIGTERM)
+
+    def preexec():  # runs in the forked child before exec: keep it minimal
+        prctl(pr_set_pdeathsig, sigterm, 0, 0, 0)
+        if os.getppid() != parent:   # the launcher died between fork and prctl
+            os._exit(1)
+    return preexec
+
+
+class ProcessSupervisor:
+    """Start, watch, respawn and stop a set of child processes.
+
+    Drive it from one long-lived thread (the main thread): ``start()``, then ``poll()``
+    every few tens of milliseconds (or ``run()``), then ``stop()``. ``output`` is
+    ``'inherit'`` (children write to the launcher's stdout/stderr), ``'prefix'`` (each
+    line is prefixed with ``[name] ``) or ``'null'``; ``log_dir`` instead appends each
+    child's output to ``<log_dir>/<name>.log``.
+    """
+
+    def __init__(self, specs: Iterable[ChildSpec] = (), *, log: Callable[[str], None] | None = None,
+                 output: str = 'inherit', log_dir: str | None = None,
+                 sigint_timeout: float = 5.0, sigterm_timeout: float = 3.0,
+                 kill_on_parent_death: bool = True):
+        if output not in ('inherit', 'prefix', 'null'):
+            raise ValueError(f"output must be 'inherit', 'prefix' or 'null', got {output!r}")
+        self.log = log or _default_log
+        self.output = output
+        self.log_dir = log_dir
+        self.sigint_timeout = float(sigint_timeout)
+        self.sigterm_timeout = float(sigterm_timeout)
+        self.hurry = False          # set (e.g. on a second Ctrl-C) to skip the stop waits
+        self._preexec = _pdeathsig_preexec() if kill_on_parent_death else None
+        self._children: dict[str, _Child] = {}
+        self._lock = threading.RLock()
+        self._out_lock = threading.Lock()
+        self._stopping = False
+        self._started_pids: list[int] = []
+        for spec in specs:
+            self.add(spec)
+
+    # -- setup -------------------------------------------------------------------
+    def add(self, spec: ChildSpec) -> None:
+        with self._lock:
+            if spec.name in self._children:
+                raise ValueError(f'a child named {spec.name!r} exists already')
+            if not spec.cmd:
+                raise ValueError(f'child {spec.name!r} has an empty command')
+            self._children[spec.name] = _Child(spec)
+
+    # -- queries -----------------------------------------------------------------
+    @property
+    def names(self) -> list[str]:
+        return list(self._children)
+
+    def pid(self, name: str) -> int | None:
+        child = self._children[name]
+        return child.proc.pid if child.proc is not None and child.proc.poll() is None else None
+
+    def pids(self) -> dict[str, int | None]:
+        return {name: self.pid(name) for name in self._children}
+
+    def all_pids(self) -> list[int]:
+        """Every pid ever started, in order (to check afterwards that none is left)."""
+        return list(self._started_pids)
+
+    def running(self) -> list[str]:
+        return [n for n, c in self._children.items() if c.proc is not None and c.proc.poll() is None]
+
+    def starts(self, name: str) -> int:
+        return self._children[name].starts
+
+    def respawns(self, name: str) -> int:
+        return self._children[name].total_respawns
+
+    def returncode(self, name: str) -> int | None:
+        return self._children[name].returncode
+
+    @property
+    def gave_up(self) -> list[str]:
+        return [n for n, c in self._children.items() if c.gave_up]
+
+    @property
+    def all_done(self) -> bool:
+        """No child running and none waiting to be respawned."""
+        return all(c.done for c in self._children.values())
+
+    # -- running -----------------------------------------------------------------
+    def start(self) -> None:
+        """Start every child that has not been started yet."""
+        with self._lock:
+            self._stopping = False
+            for child in self._children.values():
+                if child.proc is None and not child.done:
+                    self._spawn(child)
+
+    def _spawn(self, child: _Child) -> None:
+        spec = child.spec
+        env = os.environ.copy()
+        if spec.env:
+            env.update(spec.env)
+        kwargs = dict(env=env, cwd=spec.cwd, start_new_session=True, stdin=subprocess.DEVNULL)
+        if self._preexec is not None:
+            kwargs['preexec_fn'] = self._preexec
+        logfile = None
+        if self.log_dir:
+            os.makedirs(self.log_dir, exist_ok=True)
+            logfile = open(os.path.join(self.log_dir, f'{spec.name}.log'), 'ab')
+            kwargs.update(stdout=logfile, stderr=subprocess.STDOUT)
+        elif self.output == 'prefix':
+            env.setdefault('PYTHONUNBUFFERED', '1')
+            kwargs.update(stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+        elif self.output == 'null':
+            kwargs.update(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            proc = subprocess.Popen(list(spec.cmd), **kwargs)
+        except OSError as err:
+            self.log(f'{spec.name}: cannot start {spec.cmd[0]!r}: {err}')
+            proc = None
+        finally:
+            if logfile is not None:
+                logfile.close()
+        child.starts += 1
+        child.next_start = None
+        child.started_at = time.monotonic()
+        child.returncode = None
+        if proc is None:
+            self._after_exit(child, 127, ran_for=0.0)
+            return
+        child.proc = proc
+        self._started_pids.append(proc.pid)
+        if proc.stdout is not None:
+            child.reader = threading.Thread(target=self._pump, args=(spec.name, proc.stdout),
+                                            name=f'output-{spec.name}', daemon=True)
+            child.reader.start()
+        if child.starts > 1:
+            self.log(f'{spec.name} respawned (pid {proc.pid}, start {child.starts})')
+
+    def _pump(self, name: str, stream) -> None:
+        prefix = f'[{name}] '.encode()
+        out = sys.stdout.buffer
+        for line in iter(stream.readline, b''):
+            with self._out_lock:
+                try:
+                    out.write(prefix + line if line.endswith(b'\n') else prefix + line + b'\n')
+                    out.flush()
+                except (OSError, ValueError):
+                    pass
+        stream.close()
+
+    def poll(self) -> None:
+        """Reap exited children, schedule their respawn, start those whose delay is over."""
+        with self._lock:
+            now = time.monotonic()
+            for child in self._children.values():
+                if child.proc is not None:
+                    rc = child.proc.poll()
+                    if rc is not None:
+                        child.history.append((child.proc.pid, rc))
+                        child.proc = None
+                        self._after_exit(child, rc, ran_for=time.monotonic() - child.started_at)
+                if (child.next_start is not None and now >= child.next_start
+                        and not self._stopping):
+                    self._spawn(child)
+
+    def _after_exit(self, child: _Child, rc: int, ran_for: float) -> None:
+        spec = child.spec
+        child.returncode = rc
+        what = f'{spec.name} exited with {describe_returncode(rc)} after {ran_for:.1f} s'
+        if self._stopping:
+            child.done = True
+            return
+        if not spec.respawn or (rc == 0 and not spec.respawn_on_success):
+            child.done = True
+            self.log(what + ('' if rc == 0 else '; not respawning (respawn disabled)'))
+            return
+        if ran_for >= spec.stable_after:
+            child.respawns = 0
+        if 0 <= spec.max_respawns <= child.respawns:
+            child.done = child.gave_up = True
+            self.log(f'{what}; giving up after {child.respawns} respawn(s)')
+            return
+        child.respawns += 1
+        child.total_respawns += 1
+        delay = min(spec.respawn_delay * spec.backoff ** (child.respawns - 1), spec.max_delay)
+        child.next_start = time.monotonic() + max(0.0, delay)
+        limit = '' if spec.max_respawns < 0 else f' of {spec.max_respawns}'
+        self.log(f'{what}; respawn {child.respawns}{limit} in {delay:.2f} s')
+
+    def run(self, should_stop: Callable[[], bool] | None = None, interval: float = 0.05) -> None:
+        """Start, then poll until ``should_stop()`` is true or every child is done; no stop()."""
+        self.start()
+        while not (should_stop and should_stop()) and not self.all_done:
+            self.poll()
+            time.sleep(interval)
+
+    # -- stopping ----------------------------------------------------------------
+    def _signal(self, child: _Child, sig: int) -> None:
+        proc = child.proc
+        if proc is None or proc.poll() is not None:
+            return
+        try:
+            os.killpg(proc.pid, sig)        # the child leads its own process group
+        except (ProcessLookupError, PermissionError):
+            try:
+                proc.send_signal(sig)
+            except ProcessLookupError:
+                pass
+
+    def _wait(self, children: list[_Child], timeout: float) -> list[_Child]:
+        deadline = time.monotonic() + timeout
+        alive = children
+        while alive:
+            alive = [c for c in alive if c.proc is not None and c.proc.poll() is None]
+            if not alive or time.monotonic() >= deadline or self.hurry:
+                break
+            time.sleep(0.02)
+        return alive
+
+    def stop(self, sigint_timeout: float | None = None,
+             sigterm_timeout: float | None = None) -> dict[str, int | None]:
+        """Stop every child: SIGINT, wait, SIGTERM, wait, SIGKILL; cancel pending respawns.
+
+        Returns the last return code of each child. Safe to call more than once.
+        """
+        t_int = self.sigint_timeout if sigint_timeout is None else sigint_timeout
+        t_term = self.sigterm_timeout if sigterm_timeout is None else sigterm_timeout
+        with self._lock:
+            self._stopping = True
+            for child in self._children.values():
+                child.next_start = None
+            alive = [c for c in self._children.values()
+                     if c.proc is not None and c.proc.poll() is None]
+            for sig, timeout in ((signal.SIGINT, t_int), (signal.SIGTERM, t_term),
+                                 (signal.SIGKILL, 5.0)):
+                if not alive:
+                    break
+                if sig != signal.SIGINT:
+                    self.log(f'{", ".join(c.spec.name for c in alive)} still running; '
+                             f'sending {sig.name}')
+                for child in alive:
+                    self._signal(child, sig)
+                alive = self._wait(alive, timeout if sig != signal.SIGKILL else 5.0)
+            for child in self._children.values():
+                if child.proc is not None:
+                    rc = child.proc.poll()
+                    if rc is None:                    # unkillable (D state): wait a bit more
+                        try:
+                            rc = child.proc.wait(timeout=1.0)
+                        except subprocess.TimeoutExpired:
+                            self.log(f'{child.spec.name} (pid {child.proc.pid}) did not die')
+                            continue
+                    child.history.append((child.proc.pid, rc))
+                    child.returncode = rc
+                    child.proc = None
+                child.done = True
+                if child.reader is not None:
+                    child.reader.join(timeout=1.0)
+            return {name: c.returncode for name, c in self._children.items()}
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.stop()
+        return False
+
+
+# --------------------------------------------------------------------------------------
+# status listener (rclpy)
+# --------------------------------------------------------------------------------------
+
+class StatusListener:
+    """An rclpy node in its own context that subscribes to ``status`` (and more topics).
+
+    ``status_callback(status: dict)`` gets each decoded status object;
+    ``topic_hooks`` maps other topic names of topics.yaml to ``callback(msg)`` (raw
+    messages; decode them with ros_io), e.g. ``{'layout': ..., 'pose': ...}`` for a live
+    view. rclpy's signal handlers are not installed: the launcher handles signals.
+    Call ``spin_once(timeout)`` from the main loop and ``close()`` at the end.
+    """
+
+    def __init__(self, status_callback: Callable[[dict], None] | None = None, *,
+                 namespace: str | None = None,
+                 topic_hooks: Mapping[str, Callable] | None = None,
+                 node_name: str = 'launcher', log: Callable[[str], None] | None = None):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.signals import SignalHandlerOptions
+
+        from cml_maze_ros import ros_io
+
+        self._ros_io = ros_io
+        self.log = log or _default_log
+        self._status_callbacks = [status_callback] if status_callback else []
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        ns = ros_io.namespace() if namespace is None else namespace
+        self.node = rclpy.create_node(node_name, namespace=ns, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        ros_io.make_subscription(self.node, 'status', self._on_status, namespace=ns)
+        for topic, callback in (topic_hooks or {}).items():
+            ros_io.make_subscription(self.node, topic, callback, namespace=ns)
+
+    def add_status_callback(self, callback: Callable[[dict], None]) -> None:
+        self._status_callbacks.append(callback)
+
+    def _on_status(self, msg) -> None:
+        try:
+            status = self._ros_io.msg_to_status(msg)
+        except ValueError as err:
+            self.log(f'ignoring malformed status: {err}')
+            return
+        for callback in self._status_callbacks:
+            callback(status)
+
+    def spin_once(self, timeout: float = 0.05) -> None:
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def close(self) -> None:
+        import rclpy
+        try:
+            self.executor.shutdown(timeout_sec=1.0)
+            self.node.destroy_node()
+        finally:
+            rclpy.try_shutdown(context=self.context)
+
+
+def format_status(status: Mapping) -> str:
+    """One status line: '[status] goal_reached {"seq": 7, ...}'."""
+    rest = {k: v for k, v in status.items() if k != 'state'}
+    return f'[status] {status.get("state", "?")} {json.dumps(rest, separators=(", ", ": "))}'
+
+
+def print_status(status: Mapping) -> None:
+    print(format_status(status), flush=True)
+
+
+# --------------------------------------------------------------------------------------
+# the launcher
+# --------------------------------------------------------------------------------------
+
+def node_command(name: str, params_file: str, *, namespace: str | None = '/cml_maze',
+                 ros_args: Sequence[str] = (), module_prefix: str = NODE_MODULE_PREFIX) -> list[str]:
+    """``[python, -m, <prefix>.<name>, --ros-args, --params-file, P, -r, __ns:=NS, ...]``."""
+    cmd = [sys.executable, '-m', f'{module_prefix}.{name}', '--ros-args',
+           '--params-file', str(params_file)]
+    if namespace:
+        cmd += ['-r', f'__ns:={namespace}']
+    return cmd + list(ros_args)
+
+
+class Launcher:
+    """Supervised node processes + status listener + hooks, run until an end condition."""
+
+    def __init__(self, specs: Iterable[ChildSpec], *, listen: bool = True,
+                 namespace: str | None = None, exit_on_complete: bool = False,
+                 print_statuses: bool = True, timeout: float | None = None,
+                 status_hooks: Iterable[Callable[[dict], None]] = (),
+                 topic_hooks: Mapping[str, Callable] | None = None,
+                 log: Callable[[str], None] | None = None, **supervisor_kwargs):
+        self.log = log or _default_log
+        self.supervisor = ProcessSupervisor(specs, log=self.log, **supervisor_kwargs)
+        self.listen = listen
+        self.namespace = namespace
+        self.exit_on_complete = exit_on_complete
+        self.timeout = timeout
+        self.status_hooks: list[Callable[[dict], None]] = []
+        if print_statuses:
+            self.status_hooks.append(print_status)
+        self.status_hooks.extend(status_hooks)
+        self.topic_hooks = dict(topic_hooks or {})
+        self._exit_code: int | None = None
+        self._signals = 0
+
+    def add_status_hook(self, hook: Callable[[dict], None]) -> None:
+        """``hook(status: dict)`` for every status message (add before ``run``)."""
+        self.status_hooks.append(hook)
+
+    def add_topic_hook(self, topic: str, hook: Callable) -> None:
+        """``hook(msg)`` for every message on another topic of topics.yaml (before ``run``)."""
+        self.topic_hooks[topic] = hook
+
+    def request_stop(self, code: int = EXIT_OK, reason: str | None = None) -> None:
+        """End ``run`` with ``code`` (the first request wins)."""
+        if self._exit_code is None:
+            self._exit_code = code
+            if reason:
+                self.log(reason)
+
+    def _on_status(self, status: dict) -> None:
+        for hook in self.status_hooks:
+            try:
+                hook(status)
+            except Exception as err:  # noqa: BLE001 - a broken hook must not kill the launcher
+                self.log(f'status hook {getattr(hook, "__name__", hook)!r} failed: {err!r}')
+        if self.exit_on_complete:
+            state = status.get('state')
+            if state == 'complete':
+                self.request_stop(EXIT_OK, 'status "complete": stopping')
+            elif state == 'failed':
+                self.request_stop(EXIT_FAILED, 'status "failed": stopping')
+
+    def _on_signal(self, signum, _frame) -> None:
+        self._signals += 1
+        if self._signals > 1:
+            self.supervisor.hurry = True      # second Ctrl-C: skip the polite waits
+        self.request_stop(EXIT_OK, f'{signal.Signals(signum).name} received: stopping all nodes')
+
+    def run(self) -> int:
+        """Run until complete/failed (exit_on_complete), a signal, a given-up node,
+        every node done, or the timeout; always stops every child. Returns the exit code."""
+        old = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                old[sig] = signal.signal(sig, self._on_signal)
+        listener = None
+        deadline = None if not self.timeout else time.monotonic() + self.timeout
+        try:
+            if self.listen:
+                listener = StatusListener(self._on_status, namespace=self.namespace,
+                                          topic_hooks=self.topic_hooks, log=self.log)
+            self.supervisor.start()
+            while self._exit_code is None:
+                self.supervisor.poll()
+                if self.supervisor.gave_up:
+                    self.request_stop(EXIT_GAVE_UP, 'giving up: ' + ', '.join(self.supervisor.gave_up)
+                                      + ' kept dying')
+                    break
+                if self.supervisor.all_done:
+                    rcs = [self.supervisor.returncode(n) for n in self.supervisor.names]
+                    self.request_stop(EXIT_OK if all(rc == 0 for rc in rcs) else EXIT_FAILED,
+                                      'every node has exited')
+                    break
+                if deadline is not None and time.monotonic() >= deadline:
+                    self.request_stop(EXIT_TIMEOUT, f'timeout of {self.timeout} s: stopping')
+                    break
+                if listener is not None:
+                    listener.spin_once(0.05)
+                else:
+                    time.sleep(0.05)
+        finally:
+            self.supervisor.stop()
+            if listener is not None:
+                listener.close()
+            for sig, handler in old.items():
+                signal.signal(sig, handler)
+        return EXIT_OK if self._exit_code is None else self._exit_code
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog='launcher',
+        description='Start the cml_maze_ros nodes as supervised processes and print their status.')
+    p.add_argument('--params-file', help='ROS 2 params file (default: config/params.yaml of the package)')
+    p.add_argument('-p', '--param', action='append', default=[], metavar='NAME:=VALUE',
+                   help='parameter override for every node (repeatable), e.g. -p d:=2000')
+    p.add_argument('--nodes', default=','.join(NODE_NAMES),
+                   help=f'comma-separated nodes to start (default: {",".join(NODE_NAMES)})')
+    p.add_argument('--namespace', help='namespace of nodes and topics (default: from topics.yaml, /cml_maze)')
+    p.add_argument('--exit-on-complete', action='store_true',
+                   help='exit 0 on a "complete" status, 1 on a "failed" status')
+    p.add_argument('--no-status', action='store_true', help='do not subscribe to the status topic')
+    p.add_argument('--quiet-status', action='store_true', help='do not print status lines')
+    p.add_argument('--timeout', type=float, default=None, help='stop after this many seconds (exit 124)')
+    p.add_argument('--no-respawn', action='store_true', help='do not respawn nodes that die')
+    p.add_argument('--max-respawns', type=int, default=5, help='respawns per node before giving up (-1: no limit)')
+    p.add_argument('--respawn-delay', type=float, default=1.0, help='first respawn delay, doubled each time (s)')
+    p.add_argument('--sigint-timeout', type=float, default=5.0, help='wait after SIGINT before SIGTERM (s)')
+    p.add_argument('--sigterm-timeout', type=float, default=3.0, help='wait after SIGTERM before SIGKILL (s)')
+    p.add_argument('--output', choices=('prefix', 'inherit', 'null'), default='prefix',
+                   help="node output: prefixed with '[node] ' (default), as is, or discarded")
+    p.add_argument('--log-dir', help='append each node\'s output to <dir>/<node>.log instead')
+    p.add_argument('--node-module-prefix', default=NODE_MODULE_PREFIX,
+                   help='python package of the node modules (for tests and alternative nodes)')
+    return p
+
+
+def main(argv: Sequence[str] | None = None, *,
+         status_hooks: Iterable[Callable[[dict], None]] = (),
+         topic_hooks: Mapping[str, Callable] | None = None) -> int:
+    """The ``launcher`` executable. ``status_hooks`` / ``topic_hooks``: see ``Launcher``."""
+    args = build_parser().parse_args(argv)
+    nodes = [n.strip() for n in args.nodes.split(',') if n.strip()]
+    if not nodes:
+        print('launcher: --nodes is empty', file=sys.stderr)
+        return EXIT_USAGE
+    from cml_maze_ros import ros_io
+    try:
+        params_file = args.params_file or str(ros_io.find_params_file())
+    except FileNotFoundError as err:
+        print(f'launcher: {err}', file=sys.stderr)
+        return EXIT_USAGE
+    if not os.path.isfile(params_file):
+        print(f'launcher: params file {params_file!r} does not exist', file=sys.stderr)
+        return EXIT_USAGE
+    for item in args.param:
+        if ':=' not in item:
+            print(f'launcher: -p expects NAME:=VALUE, got {item!r}', file=sys.stderr)
+            return EXIT_USAGE
+    ns = args.namespace or ros_io.namespace()
+    ros_args = [a for item in args.param for a in ('-p', item)]
+    specs = [ChildSpec(name=n,
+                       cmd=node_command(n, params_file, namespace=ns, ros_args=ros_args,
+                                        module_prefix=args.node_module_prefix),
+                       respawn=not args.no_respawn, respawn_delay=args.respawn_delay,
+                       max_respawns=args.max_respawns)
+             for n in nodes]
+    launcher = Launcher(specs, listen=not args.no_status, namespace=ns,
+                        exit_on_complete=args.exit_on_complete,
+                        print_statuses=not args.quiet_status, timeout=args.timeout,
+                        status_hooks=status_hooks, topic_hooks=topic_hooks,
+                        output=args.output, log_dir=args.log_dir,
+                        sigint_timeout=args.sigint_timeout, sigterm_timeout=args.sigterm_timeout)
+    _default_log(f'starting {", ".join(nodes)} with {params_file}')
+    return launcher.run()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

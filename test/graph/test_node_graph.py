@@ -1,0 +1,188 @@
+"""End-to-end tests of the node graph: the launcher starts the four nodes as real
+processes (rclpy + Fast DDS); the test listens on /cml_maze/status with rclpy."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from cml_maze_ros import ros_io
+from cml_maze_ros.core.hierarchy import Agent, AgentConfig
+from cml_maze_ros.core.world import generate_paper_maze
+
+
+pytestmark = pytest.mark.graph
+NODES = ('maze_sim', 'grid_planner', 'object_planner', 'executive')
+
+
+def node_pids(domain_id: int, name: str) -> list[int]:
+    """PIDs of processes running node ``name`` on this test's DDS domain."""
+    out = []
+    for pid in os.listdir('/proc'):
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f'/proc/{pid}/cmdline', 'rb') as fh:
+                cmd = fh.read().decode(errors='replace')
+            if f'cml_maze_ros.nodes.{name}' not in cmd:
+                continue
+            with open(f'/proc/{pid}/environ', 'rb') as fh:
+                env = fh.read().split(b'\0')
+        except OSError:
+            continue
+        if f'ROS_DOMAIN_ID={domain_id}'.encode() in env:
+            out.append(int(pid))
+    return out
+
+
+class Run:
+    """A launcher process plus an rclpy listener on status."""
+
+    def __init__(self, start_node, listener, tmp_path, *params, policy='k t h', seed=0):
+        args = ['-m', 'cml_maze_ros.launcher', '--exit-on-complete', '--timeout', '120',
+                '--respawn-delay', '0.2', '-p', f'state_dir:={tmp_path / "state"}',
+                '-p', f'maze_seed:={seed}', '-p', "policy:=''"]
+        for p in params:
+            args += ['-p', p]
+        self.listener = listener
+        self.status = listener.subscribe('status')
+        # user-input publishers made up front, so discovery is done before they are needed
+        self.pubs = {t: listener.publisher(t) for t in
+                     ('policy', 'policy_names', 'close_door', 'open_door', 'move_object')}
+        self.proc = start_node(args[0] + ' ' + args[1], *args[2:], name='launcher')
+        # The graph waits with no policy until this listener is connected, then gets one.
+        self.wait_state('started', timeout=30)
+        self.publish('policy_names', ros_io.text_to_msg(policy))
+        self.wait_state('policy_accepted', timeout=30)
+
+    def events(self):
+        return [ros_io.msg_to_status(m) for m in self.status]
+
+    def wait_state(self, state, timeout=60.0, where=None):
+        def found():
+            for e in self.events():
+                if e['state'] == state and (where is None or where(e)):
+                    return e
+            return None
+        return self.listener.spin_until(found, timeout, f'status {state!r}; got '
+                                        f'{[e["state"] for e in self.events()][-10:]}')
+
+    def final(self, timeout=90.0):
+        return self.listener.spin_until(
+            lambda: next((e for e in self.events() if e['state'] in ('complete', 'failed')), None),
+            timeout, 'complete/failed')
+
+    def publish(self, topic, msg):
+        pub = self.pubs[topic]
+        self.listener.wait_for_subscribers(pub)
+        pub.publish(msg)
+        self.listener.spin(0.2)
+
+
+def goal_events(run):
+    return [e['goal'] for e in run.events() if e['state'] == 'goal_reached']
+
+
+def test_full_run_matches_in_process_core(start_node, listener, tmp_path):
+    run = Run(start_node, listener, tmp_path, seed=3)
+    done = run.final()
+    assert done['state'] == 'complete', done
+    assert done['goals_completed'] == ['k', 't', 'h']
+    expected = Agent(generate_paper_maze(3), AgentConfig()).run('k t h')
+    assert expected.success
+    run.listener.spin(0.5)
+    assert run.proc.proc.wait(timeout=30) == 0
+    assert done['moves'] == expected.moves
+    # every node ran as a separate process and all are gone after the launcher exits
+    for name in NODES:
+        assert f'[{name}]' in run.proc.output or name in run.proc.output
+        assert node_pids(int(os.environ['ROS_DOMAIN_ID']), name) == []
+
+
+def test_new_policy_mid_run_starts_from_where_robot_stands(start_node, listener, tmp_path):
+    run = Run(start_node, listener, tmp_path, 'step_period:=0.03', seed=1)
+    run.wait_state('goal_reached')                 # the key is done
+    run.publish('policy_names', ros_io.text_to_msg('t h'))
+    accepted = run.wait_state('policy_accepted',
+                              where=lambda e: e.get('source') == "policy_names 't h'")
+    assert accepted['goal'] == 't' and accepted['goals_completed'] == []
+    done = run.final()
+    assert done['state'] == 'complete'
+    assert done['goals_completed'] == ['t', 'h']
+
+
+def test_closing_door_on_route_reroutes(start_node, listener, tmp_path):
+    seed = 2
+    agent = Agent(generate_paper_maze(seed), AgentConfig())
+    route = agent.run('k t h').object_path
+    door = next(o for o in route if o in 'abcde')      # first door the plan uses
+    run = Run(start_node, listener, tmp_path, 'step_period:=0.1', seed=seed)
+    run.wait_state('goal_reached')                      # at the key, before any door
+    run.publish('close_door', ros_io.text_to_msg(door))
+    done = run.final()
+    assert done['state'] == 'complete', done
+    reached = [e['object'] for e in run.events() if e['state'] == 'subgoal_reached']
+    after_close = reached[reached.index('k') + 1:]
+    assert door not in after_close
+
+
+def test_closing_the_only_ways_gives_unreachable(start_node, listener, tmp_path):
+    run = Run(start_node, listener, tmp_path, 'step_period:=0.1', seed=4)
+    run.wait_state('goal_reached')
+    for door in ('d', 'e'):                             # both doors of the treasure's room
+        run.publish('close_door', ros_io.text_to_msg(door))
+    done = run.final()
+    assert done['state'] == 'failed'
+    assert 'unreachable' in done['error']
+
+
+@pytest.mark.parametrize('victim', NODES)
+def test_sigkill_a_node_mid_run_respawns_and_completes(start_node, listener, tmp_path, victim):
+    run = Run(start_node, listener, tmp_path, 'step_period:=0.04', seed=5)
+    run.wait_state('subgoal_reached', where=lambda e: e.get('moves', 0) >= 3)
+    domain = int(os.environ['ROS_DOMAIN_ID'])
+    pids = node_pids(domain, victim)
+    assert pids, f'{victim} is not running'
+    for pid in pids:
+        os.kill(pid, signal.SIGKILL)
+    done = run.final(timeout=90)
+    assert done['state'] == 'complete', done
+    assert done['goals_completed'] == ['k', 't', 'h']
+    assert goal_events(run).count('t') <= 1           # no goal repeated ...
+    assert 'respawn' in run.proc.output               # ... and the launcher did respawn it
+
+
+def test_bad_input_is_rejected_and_run_continues(start_node, listener, tmp_path):
+    from std_msgs.msg import Int8MultiArray
+    run = Run(start_node, listener, tmp_path, 'step_period:=0.03', seed=6)
+    run.wait_state('subgoal')
+    bad = []
+    short = Int8MultiArray()
+    short.data = [1, -1, 1]
+    bad.append(('policy', short))
+    zeros = Int8MultiArray()
+    zeros.data = [0] * 1000
+    bad.append(('policy', zeros))
+    nonbip = Int8MultiArray()
+    nonbip.data = [2] * 1000
+    bad.append(('policy', nonbip))
+    random_policy = ros_io.hv_to_int8_msg(
+        np.random.default_rng(1).choice([-1, 1], size=1000).astype(np.int8), 1000)
+    bad.append(('policy', random_policy))               # bipolar but names no object
+    for text in ('', 'dragon', 'k dragon'):
+        bad.append(('policy_names', ros_io.text_to_msg(text)))
+    bad.append(('close_door', ros_io.text_to_msg('zz')))
+    bad.append(('move_object', ros_io.text_to_msg('k three 4')))
+    for topic, msg in bad:
+        run.publish(topic, msg)
+    done = run.final()
+    rejected = [e for e in run.events() if e['state'] == 'input_rejected']
+    assert len(rejected) >= 8, [e.get('error') for e in rejected]
+    assert all(e['error'] for e in rejected)
+    assert done['state'] == 'complete'
+    assert done['goals_completed'] == ['k', 't', 'h']

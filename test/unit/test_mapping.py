@@ -1,0 +1,224 @@
+"""The map hypervector (Eq. 16-19) and the policy hypervector (Eq. 13)."""
+import numpy as np
+import pytest
+
+from cml_maze_ros.core import hdc
+from cml_maze_ros.core.grid import shared_grid
+from cml_maze_ros.core.hierarchy import Agent, AgentConfig, object_symbol, parse_policy_names
+from cml_maze_ros.core.mapping import (ObjectMap, SymbolError, decode_next, decode_policy,
+                                       encode_policy, position_keys)
+from cml_maze_ros.core.world import generate_paper_maze
+
+D = 1000
+NAMES = list('abcdehkt')
+
+
+@pytest.fixture(scope='module')
+def grid():
+    return shared_grid(10, 20, D, 0)
+
+
+def symbols(seed=0):
+    return np.stack([object_symbol(n, D, seed) for n in NAMES])
+
+
+def make_map(maze, encoding, grid, seed):
+    rng = np.random.default_rng(seed)
+    keys = position_keys(encoding, grid, rng)
+    return ObjectMap(maze.object_names, symbols(), keys, maze.cols, maze.objects, rng)
+
+
+# --- position keys -------------------------------------------------------------------
+
+def test_position_keys_per_encoding(grid):
+    rng = np.random.default_rng(0)
+    ours = position_keys('ours', grid, rng)
+    phasor = position_keys('phasor', grid, rng)
+    paper = position_keys('paper', grid, rng)
+    assert ours.shape == phasor.shape == paper.shape == (200, D)
+    assert set(np.unique(ours)) == {-1, 1} and set(np.unique(phasor)) == {-1, 1}
+    assert np.array_equal(paper, grid.P.T)
+    with pytest.raises(ValueError, match='unknown encoding'):
+        position_keys('bogus', grid, rng)
+
+
+# --- map viability ----------------------------------------------------------------
+
+@pytest.mark.parametrize('encoding', ['ours', 'phasor'])
+def test_map_is_viable_for_many_random_paper_mazes(grid, encoding):
+    for seed in range(60):
+        maze = generate_paper_maze(seed)
+        assert make_map(maze, encoding, grid, seed).viable(), seed
+
+
+def test_paper_lattice_encoding_is_rarely_viable(grid):
+    """Paper section 4.1 reports 0.21 ± 0.03 viable mazes with the lattice states as keys;
+    this implementation of the 'paper' encoding is viable even less often (0/200 seen)."""
+    viable = [make_map(generate_paper_maze(s), 'paper', grid, s).viable() for s in range(50)]
+    assert np.mean(viable) < 0.5
+
+
+def test_lattice_keys_are_ambiguous_but_random_keys_are_not(grid):
+    """Why: the sign of a lattice state depends only on the direction to the centre, so
+    many cells share one sgn(p); random keys give every cell its own."""
+    paper_signs = np.unique(hdc.sgn(grid.P.T), axis=0)
+    assert len(paper_signs) < 50
+    ours = position_keys('ours', grid, np.random.default_rng(0))
+    assert len(np.unique(ours, axis=0)) == 200
+
+
+def test_query_position_recovers_each_object_in_ours(grid):
+    maze = generate_paper_maze(3)
+    m = make_map(maze, 'ours', grid, 3)
+    O = symbols()
+    for i, name in enumerate(maze.object_names):
+        assert m.query_position(O[i]) == (name, maze.objects[name])
+    stranger = hdc.random_bipolar(np.random.default_rng(1), None, D)
+    assert m.query_position(stranger) is None
+
+
+@pytest.mark.parametrize('encoding', ['ours', 'phasor'])
+def test_object_at_names_every_object_and_rarely_a_phantom(grid, encoding):
+    """o_t = rec(map ⊙ key(p), O, θ) finds the right object on every object cell. On the
+    other cells it should find nothing; at d=1000 and θ=0.1 (~3.2σ of the noise) a
+    phantom above θ turns up on ~0.6% of them (max δ seen ~0.16, true objects >= 0.17)."""
+    phantoms = cells = 0
+    for seed in range(20):
+        maze = generate_paper_maze(seed)
+        m = make_map(maze, encoding, grid, seed)
+        for r in range(maze.rows):
+            for c in range(maze.cols):
+                truth, found = maze.object_at((r, c)), m.object_at((r, c))
+                if truth is not None:
+                    assert found == truth, (seed, r, c, found)
+                else:
+                    cells += 1
+                    phantoms += found is not None
+    assert phantoms / cells < 0.015
+
+
+def test_object_at_is_none_off_objects_on_a_clean_map(grid):
+    maze = generate_paper_maze(4)
+    m = make_map(maze, 'ours', grid, 4)
+    free = [(r, c) for r in range(maze.rows) for c in range(maze.cols)
+            if maze.object_at((r, c)) is None]
+    assert all(m.object_at(cell) is None for cell in free)
+
+
+def test_set_position_moves_one_entry_and_only_that(grid):
+    maze = generate_paper_maze(5)
+    m = make_map(maze, 'ours', grid, 5)
+    O = symbols()
+    old_k = maze.objects['k']
+    new_k = next((r, c) for r in range(10) for c in range(3)
+                 if maze.object_at((r, c)) is None and (r, c) != old_k)
+    old_term = m._term('k', old_k)
+    before = m.accumulator.copy()
+    m.set_position('k', new_k)
+    # the sum changes by exactly the k term (a local edit)
+    assert np.array_equal(m.accumulator - before, m._term('k', new_k) - old_term)
+    assert m.query_position(O[NAMES.index('k')]) == ('k', new_k)
+    assert m.object_at(new_k) == 'k'
+    assert m.object_at(old_k) is None
+    for name in maze.object_names:
+        if name != 'k':
+            assert m.query_position(O[NAMES.index(name)]) == (name, maze.objects[name])
+    assert m.viable()
+    # identical to building the map afresh with the new position (same η)
+    moved = dict(maze.objects, k=new_k)
+    fresh = ObjectMap(maze.object_names, O, m.keys, maze.cols, moved, _rng_after_keys(grid, 5))
+    assert np.array_equal(fresh.eta, m.eta)
+    assert np.array_equal(fresh.vector, m.vector)
+
+
+def _rng_after_keys(grid, seed):
+    """The rng state make_map hands to ObjectMap (after drawing the keys)."""
+    rng = np.random.default_rng(seed)
+    position_keys('ours', grid, rng)
+    return rng
+
+
+def test_set_position_of_unknown_object_raises(grid):
+    m = make_map(generate_paper_maze(0), 'ours', grid, 0)
+    with pytest.raises(SymbolError, match="unknown object 'z'"):
+        m.set_position('z', (0, 0))
+
+
+# --- policies ------------------------------------------------------------------------
+
+def test_random_policies_of_length_1_to_10_decode_their_goals_exactly():
+    O = symbols()
+    rng = np.random.default_rng(0)
+    exact = invented = 0
+    for _ in range(1000):
+        goals = [int(g) for g in rng.integers(0, len(NAMES), size=int(rng.integers(1, 11)))]
+        decoded = decode_policy(encode_policy(O[goals], rng), O, 0.1)
+        assert decoded[:len(goals)] == goals          # every goal, in order, never a wrong one
+        exact += decoded == goals
+        invented += len(decoded) > len(goals)
+    # decode_policy stops at the first position where nothing matches. At d=1000 and
+    # θ=0.1 (~3.2σ) a spurious match there is rare but not impossible: ρ_-k of one symbol
+    # can reach δ ≈ 0.11-0.13 with another (seen for 0.3-3% of policies across seeds).
+    assert exact >= 990
+    assert invented <= 10
+
+
+def test_policy_kth_decodes_and_stops_for_the_agent_symbols():
+    O = symbols()
+    for trial in range(50):
+        rng = np.random.default_rng(trial)
+        goals = [NAMES.index(g) for g in 'kth']
+        assert decode_policy(encode_policy(O[goals], rng), O, 0.1) == goals
+
+
+def test_long_policies_decode_up_to_about_fifteen_goals():
+    O = symbols()
+    rng = np.random.default_rng(1)
+    for length, min_exact in [(15, 18), (20, 12)]:
+        exact = 0
+        for _ in range(20):
+            goals = [int(g) for g in rng.integers(0, len(NAMES), size=length)]
+            exact += decode_policy(encode_policy(O[goals], rng), O, 0.1) == goals
+        assert exact >= min_exact, (length, exact)
+    # far beyond capacity the bundle no longer decodes
+    goals = [int(g) for g in rng.integers(0, len(NAMES), size=60)]
+    assert decode_policy(encode_policy(O[goals], rng), O, 0.1) != goals
+
+
+def test_decode_next_unpermutes_once():
+    O = symbols()
+    rng = np.random.default_rng(2)
+    policy = encode_policy(O[[6, 7]], rng)
+    rest, first = decode_next(policy, O, 0.1)
+    assert first == 6
+    assert np.array_equal(rest, hdc.permute(policy, -1))
+    assert decode_next(rest, O, 0.1)[1] == 7
+
+
+def test_policy_is_bipolar_and_single_goal_policy_is_a_permuted_symbol():
+    O = symbols()
+    rng = np.random.default_rng(3)
+    p1 = encode_policy(O[[2]], rng)
+    assert np.array_equal(p1, hdc.permute(O[2], 1))
+    p2 = encode_policy(O[[2, 5]], rng)                # even count: tie-broken, bipolar
+    assert set(np.unique(p2)) == {-1, 1}
+
+
+def test_empty_policy_and_unknown_names_raise_symbol_error():
+    with pytest.raises(SymbolError, match='at least one goal'):
+        encode_policy([], np.random.default_rng(0))
+    assert parse_policy_names('k t h', NAMES) == ['k', 't', 'h']
+    assert parse_policy_names('key, treasure -> home', NAMES) == ['k', 't', 'h']
+    assert parse_policy_names('door_c KEY', NAMES) == ['c', 'k']
+    with pytest.raises(SymbolError, match="unknown object 'dragon'"):
+        parse_policy_names('k dragon h', NAMES)
+    with pytest.raises(SymbolError, match='policy is empty'):
+        parse_policy_names('  ', NAMES)
+
+
+def test_agent_encode_policy_rejects_unknown_names():
+    agent = Agent(generate_paper_maze(0), AgentConfig())
+    with pytest.raises(SymbolError, match='unknown object'):
+        agent.encode_policy('k x h')
+    with pytest.raises(SymbolError, match='unknown object'):
+        agent.encode_policy(['k', 'z'])
