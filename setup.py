@@ -21,7 +21,6 @@ setup(
     maintainer_email='dev@cml-maze.invalid',
     description='CML + HDC sequential goal completion in a maze, as a ROS 2 node graph',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             'cml-maze = cml_maze_ros.cli:main',

@@ -754,8 +754,72 @@ def capacity_dim(n_objects: int, theta: float = 0.1, z: float = 5.0) -> int:
     return next((d for d in DIMS if d >= need), DIMS[-1])
 
 
+def _arrived(cell, target, mode, maze) -> bool:
+    if mode == 'stand' or (mode == 'pass' and maze.is_free(*target)):
+        return tuple(cell) == tuple(target)
+    return _adjacent(cell, target)
+
+
+def imagined_leg(grid, maze, p_star, p, cell, heading, visited, dead, target, mode,
+                 limit: int) -> float:
+    """Minigrid steps of C_P's own route to ``target`` in imagination (Fig. 3b): feed
+    p̂_{t+1} = p_t + a back, read the touch sensors of the imagined cell from the maze,
+    keep the path tracker; turns and forward moves count, as does facing the object
+    at the end. inf when it does not arrive within ``limit`` moves."""
+    visited, dead, cost = set(visited), set(dead), 0
+    for _ in range(limit):
+        if _arrived(cell, target, mode, maze):
+            if mode in ('goto', 'pickup', 'open', 'pass') and tuple(cell) != tuple(target):
+                cost += turns_between(heading, DIR_DELTA.index(
+                    (target[0] - cell[0], target[1] - cell[1])))
+            return float(cost)
+        touch = maze.touch(cell)
+        step = grid.step(p_star, p, turn_weighted_gating(touch, heading),
+                         path_tracker(cell, touch, visited, dead))
+        if step is None:
+            return float('inf')
+        d = MOVE_TO_DIR[MOVES[step.move]]
+        cost += turns_between(heading, d) + 1
+        heading, cell, p = d, _next_cell(cell, MOVES[step.move]), step.next_state
+        visited.add(cell)
+    return float('inf')
+
+
+def lookahead_step(grid, maze, p_star, p_t, pos, heading, visited, dead, target, mode,
+                   limit: int):
+    """C_P's next move with the object planner's lookahead (ObjectPlanner.lookahead,
+    applied to the grid CML): for each legal move, imagine C_P's own route on from the
+    cell it leads to (:func:`imagined_leg`) and commit to the shortest total; ties keep
+    the CML's utility order. The chosen move is then taken by GridCML.step itself."""
+    touch = maze.touch(pos)
+    gating = turn_weighted_gating(touch, heading)
+    inhibit = path_tracker(pos, touch, visited, dead)
+    greedy = grid.step(p_star, p_t, gating, inhibit)
+    if greedy is None:
+        return None
+    legal = [m for m in range(4) if greedy.gating[m] > 0]
+    if len(legal) == 1:
+        return greedy
+    score = {m: greedy.gating[m] * greedy.utilities[m] for m in legal}
+    order = [greedy.move] + sorted((m for m in legal if m != greedy.move), key=lambda m: -score[m])
+    best, best_cost = greedy.move, float('inf')
+    for m in order:
+        nxt = _next_cell(pos, MOVES[m])
+        d = MOVE_TO_DIR[MOVES[m]]
+        cost = turns_between(heading, d) + 1 + imagined_leg(
+            grid, maze, p_star, p_t + grid.A[:, m], nxt, d, set(visited) | {nxt}, dead,
+            target, mode, limit)
+        if cost < best_cost - 1e-9:
+            best, best_cost = m, cost
+    if best == greedy.move:
+        return greedy
+    only = [k != best for k in range(4)]
+    return grid.step(p_star, p_t, gating, only)
+
+
 def run_cml_episode(env, world: MinigridWorld | None = None,
-                    config: AgentConfig | None = None, max_leg_moves: int = 0) -> EpisodeOutcome:
+                    config: AgentConfig | None = None, max_leg_moves: int = 0,
+                    lookahead: bool = True) -> EpisodeOutcome:
     """One episode of the CML-HDC hierarchy on a reset Minigrid env.
 
     Executive (policy decode + map) -> ObjectPlanner (subgoal) -> GridCML.step (N/E/S/W,
@@ -890,10 +954,14 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
         if target != leg_target:
             leg_target, leg_cells, leg_dead, leg_moves = target, {pos}, set(), 0
             p_t = grid.state(pos)
-        touch = maze.touch(pos)
-        gating = turn_weighted_gating(touch, drv.dir)
-        inhibit = path_tracker(pos, touch, leg_cells, leg_dead)
-        step = grid.step(grid.state(target), p_t, gating, inhibit)
+        p_star = grid.state(target)
+        if lookahead:
+            step = lookahead_step(grid, maze, p_star, p_t, pos, drv.dir, leg_cells, leg_dead,
+                                  target, mode, limit=leg_budget)
+        else:
+            touch = maze.touch(pos)
+            step = grid.step(p_star, p_t, turn_weighted_gating(touch, drv.dir),
+                             path_tracker(pos, touch, leg_cells, leg_dead))
         if step is None:
             fail(f'robot at {pos} is boxed in: every touch sensor reads a wall')
             break

@@ -159,7 +159,7 @@ def test_sigkill_a_node_mid_run_respawns_and_completes(start_node, listener, tmp
 
 def test_bad_input_is_rejected_and_run_continues(start_node, listener, tmp_path):
     from std_msgs.msg import Int8MultiArray
-    run = Run(start_node, listener, tmp_path, 'step_period:=0.03', seed=6)
+    run = Run(start_node, listener, tmp_path, 'step_period:=0.1', seed=6)
     run.wait_state('subgoal')
     bad = []
     short = Int8MultiArray()
