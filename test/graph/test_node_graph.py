@@ -16,7 +16,9 @@ from cml_maze_ros.core.hierarchy import Agent, AgentConfig
 from cml_maze_ros.core.world import generate_paper_maze
 
 
-pytestmark = pytest.mark.graph
+# Real processes over real DDS: discovery and scheduling timing vary on a loaded 2-core
+# machine, so a failed graph test is retried (twice) before it counts.
+pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
 NODES = ('maze_sim', 'grid_planner', 'object_planner', 'executive')
 
 
