@@ -215,6 +215,34 @@ class MinigridMaze(Maze):
             for b in names[i + 1:]:
                 if (a, b) not in have and _adjacent(self.objects[a], self.objects[b]):
                     edges.append((a, b))
+                    have.add((a, b))
+        # Line of sight can leave a non-convex room (an L-shaped region, a room around a
+        # lava strip) in pieces: join its pieces by their nearest pair of objects.
+        for room in range(self.n_rooms):
+            members = [n for n in names if room in self.object_rooms[n]]
+            comp = {n: n for n in members}
+
+            def find(n):
+                while comp[n] != n:
+                    n = comp[n]
+                return n
+
+            for a, b in edges:
+                if a in comp and b in comp:
+                    comp[find(a)] = find(b)
+            while len({find(n) for n in members}) > 1:
+                best = None
+                for i, a in enumerate(members):
+                    for b in members[i + 1:]:
+                        if find(a) != find(b):
+                            dist = self.room_distance(a, b)
+                            if dist is not None and (best is None or dist < best[0]):
+                                best = (dist, a, b)
+                if best is None:
+                    break
+                _, a, b = best
+                edges.append((a, b))
+                comp[find(a)] = find(b)
         self.edges = edges
 
     def room_distance(self, a: str, b: str) -> int | None:
@@ -396,6 +424,9 @@ class MinigridWorld:
             maze = MinigridMaze(walls, objects, [f'minigrid: {mission}'], set(), obstacles)
         except MazeError as err:
             raise MinigridError(f'cannot build a maze from this grid: {err}') from None
+        if not maze.edges:
+            raise MinigridError('no reachable goal: the object graph has no edges '
+                                f'(objects {sorted(objects)})')
         maze.closed_doors = set(locked)
         maze.blocked = {i.cell for i in info.values()
                         if i.kind in ('key', 'ball', 'box') or (i.kind == 'door' and i.closed)}
@@ -477,7 +508,10 @@ class MinigridWorld:
                             queue.append((nr, nc))
                 n += 1
         sizes = np.bincount(region[region >= 0], minlength=n)
-        # A doorway joins two rooms: not a dead-end cell, not a corridor cell.
+        for cell in items:
+            if region[cell] >= 0:
+                sizes[region[cell]] += 1          # a region holding an object counts
+        # A doorway joins two rooms: not a lone dead-end cell, not a corridor cell.
         return {g for g, (a, b) in isolated
                 if region[a] != region[b] and sizes[region[a]] > 1 and sizes[region[b]] > 1}
 
@@ -607,22 +641,29 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
         if depth > len(world.info):
             raise MinigridError('no reachable goal: keys and locked doors depend on each other')
         for d in cut_doors(world, adj, anchor, target):
-            inf = world.info[d]
-            if inf.locked and d not in unlocked:
-                keys = [k for k, i in sorted(world.info.items())
-                        if i.kind == 'key' and i.color == inf.color]
-                if not keys:
-                    raise MinigridError(f'no reachable goal: {inf.label} {d!r} blocks the way '
-                                        f'and there is no {inf.color} key')
-                key = choose(keys, f'the key of {inf.label}')
-                expand(key, 'pickup', f'key for door {d}', depth + 1)
-                unlocked.add(d)
-                planner.open(d)
+            unlock(d, depth)
             if not steps or steps[-1].letter != d:
                 steps.append(PolicyStep(d, 'pass', 'door on the way'))
             anchor = d
+        if verb in ('open', 'pass'):
+            unlock(target, depth)
         steps.append(PolicyStep(target, verb, why))
         anchor = target
+
+    def unlock(d, depth):
+        """Rule 4: a locked door to open needs a key of its colour first."""
+        inf = world.info[d]
+        if inf.kind != 'door' or not inf.locked or d in unlocked:
+            return
+        keys = [k for k, i in sorted(world.info.items())
+                if i.kind == 'key' and i.color == inf.color]
+        if not keys:
+            raise MinigridError(f'no reachable goal: {inf.label} {d!r} must be opened '
+                                f'and there is no {inf.color} key')
+        key = choose(keys, f'the key of {inf.label}')
+        expand(key, 'pickup', f'key for door {d}', depth + 1)
+        unlocked.add(d)
+        planner.open(d)
 
     try:
         for clause, cands in zip(world.clauses, world.candidates):
@@ -691,6 +732,46 @@ class Driver:
         """One N/E/S/W move: the turns to face it, then forward."""
         self.face(MOVE_TO_DIR[move])
         self.act(ACT_FORWARD)
+
+    def open_ahead(self, cell) -> bool:
+        """Face a door and toggle it unless it is open; True when it is open then."""
+        self.face_cell(cell)
+        door = self.front()
+        if door is not None and door.type == 'door' and not door.is_open:
+            self.act(ACT_TOGGLE)
+        return door is None or door.type != 'door' or door.is_open
+
+    def drop_aside(self, avoid):
+        """Put down what is carried on an empty neighbouring cell (the fewest turns away,
+        not ``avoid``); returns that cell or None."""
+        r, c = self.pos
+        best = None
+        for d, (dr, dc) in enumerate(DIR_DELTA):
+            cell = (r + dr, c + dc)
+            if cell == tuple(avoid) or not (0 <= cell[0] < self.u.grid.height
+                                            and 0 <= cell[1] < self.u.grid.width):
+                continue
+            if self.u.grid.get(cell[1], cell[0]) is None:
+                key = (turns_between(self.dir, d), d)
+                if best is None or key < best[0]:
+                    best = (key, cell)
+        if best is None:
+            return None
+        self.face_cell(best[1])
+        self.act(ACT_DROP)
+        return best[1] if self.u.carrying is None else None
+
+    def pickup(self, cell):
+        """Pick up the object at a neighbouring cell, first putting down what is carried
+        (Minigrid carries one object). Returns (picked up?, cell dropped on or None)."""
+        dropped = None
+        if self.u.carrying is not None:
+            dropped = self.drop_aside(cell)
+            if dropped is None:
+                return False, None
+        self.face_cell(cell)
+        self.act(ACT_PICKUP)
+        return self.u.carrying is not None, dropped
 
 
 @dataclass
@@ -872,13 +953,9 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
                 planner.open(d)
 
     def open_door_ahead(letter) -> bool:
-        """Facing a door: toggle it if it is not open; True when it is open."""
+        """Face a door and open it (toggle) unless it is open; True when it is open."""
         cell = world.info[letter].cell
-        drv.face_cell(cell)
-        door = drv.front()
-        if door is not None and door.type == 'door' and not door.is_open:
-            drv.act(ACT_TOGGLE)
-        if door is None or door.type != 'door' or door.is_open:
+        if drv.open_ahead(cell):
             maze.blocked.discard(cell)
             return True
         return False
@@ -896,8 +973,17 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
         pos = drv.pos
         out.path.append(pos)
 
+    reclose = None
     while ex.state == 'running' and not drv.done:
+        if reclose is not None and ex.goal is not None and names[ex.goal] != reclose:
+            if reclose in maze.closed_doors:
+                planner.close(reclose)
+            reclose = None
         if ex.needs_subgoal:
+            goal = names[ex.goal]
+            if goal in planner.closed and goal_verb() == 'goto':
+                planner.open(goal)            # "go to" a locked door: its face is reachable
+                reclose = goal
             try:
                 _, hv, _ = planner.plan(*ex.subgoal_request())
             except PlanningError as err:
@@ -932,12 +1018,10 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
             else:
                 drv.face_cell(target)
                 if mode == 'pickup':
-                    if drv.u.carrying is not None:
-                        fail(f'cannot pick up {world.info[sub].label}: already carrying '
-                             f'{drv.u.carrying.color} {drv.u.carrying.type}')
-                        break
-                    drv.act(ACT_PICKUP)
-                    if drv.u.carrying is None:
+                    ok, dropped = drv.pickup(target)
+                    if dropped is not None:
+                        maze.obstacles[dropped] = True     # what was put down is in the way
+                    if not ok:
                         fail(f'pickup of {world.info[sub].label} failed')
                         break
                     on_key_picked(sub)
@@ -980,6 +1064,8 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
             break
         ex.observe(pos)
 
+    if ex.state == 'complete' and not drv.done:
+        drv.act(ACT_DONE)                     # missions that ask to declare completion
     out.steps, out.reward = drv.steps, drv.reward
     out.object_path = [f'{n}:{world.info[n].label}' for n in ex.object_path]
     out.success = drv.terminated and drv.reward > 0
@@ -999,18 +1085,18 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
 # --- the BFS oracle ----------------------------------------------------------------------
 
 def oracle_tasks(world: MinigridWorld):
-    """The oracle's task: the mission clauses (candidate cells), with a key pickup before
-    a clause whose every candidate lies behind locked doors (found by grid BFS)."""
+    """The oracle's task: the mission clauses in order, as (verb, candidate cells)."""
     return [(cl.verb, [world.info[c].cell for c in cands])
             for cl, cands in zip(world.clauses, world.candidates)]
 
 
 def _shortest(u, start, d0, verb, targets, carrying):
     """Dijkstra over (cell, heading) with Minigrid's costs: turn 1, forward 1, entering a
-    closed (or, with its key, locked) door 2 (toggle + forward). Returns the action list
-    that reaches the goal state for ``verb`` (incl. the final pickup/toggle) or None."""
+    closed (or, with its key, locked) door 2 (toggle + forward). The goal state is on a
+    target for ``reach``, else on a neighbour facing one. Returns (actions, target) or
+    None."""
     H, W = u.grid.height, u.grid.width
-    targets = set(targets)
+    targets = set(map(tuple, targets))
 
     def passable(r, c):
         obj = u.grid.get(c, r)
@@ -1027,11 +1113,11 @@ def _shortest(u, start, d0, verb, targets, carrying):
             return 2
         return None
 
-    def done(r, c, d):
+    def reached(r, c, d):
         if verb == 'reach':
-            return (r, c) in targets
+            return (r, c) if (r, c) in targets else None
         dr, dc = DIR_DELTA[d]
-        return (r + dr, c + dc) in targets
+        return (r + dr, c + dc) if (r + dr, c + dc) in targets else None
 
     s0 = (start[0], start[1], d0)
     dist, prev = {s0: 0}, {}
@@ -1040,16 +1126,13 @@ def _shortest(u, start, d0, verb, targets, carrying):
         cost, s = heapq.heappop(heap)
         if cost > dist[s]:
             continue
-        if done(*s):
+        hit = reached(*s)
+        if hit is not None:
             acts = []
             while s in prev:
                 s, a = prev[s]
                 acts[:0] = a
-            if verb == 'pickup':
-                acts.append(ACT_PICKUP)
-            elif verb == 'open':
-                acts.append(ACT_TOGGLE)
-            return acts
+            return acts, hit
         r, c, d = s
         nexts = [((r, c, (d - 1) % 4), 1, [ACT_LEFT]), ((r, c, (d + 1) % 4), 1, [ACT_RIGHT])]
         dr, dc = DIR_DELTA[d]
@@ -1067,33 +1150,57 @@ def _shortest(u, start, d0, verb, targets, carrying):
 
 
 def run_oracle_episode(env, world: MinigridWorld | None = None) -> EpisodeOutcome:
-    """The BFS oracle: full-grid shortest plans (N/E/S/W moves as turns + forward, plus
-    pickup/toggle) for each clause in turn, choosing the nearest candidate; when a clause
-    is out of reach behind locked doors it first fetches the nearest key that opens one."""
+    """The BFS oracle: shortest plans on the full grid (Dijkstra over cell x heading, so
+    N/E/S/W moves cost their turns + forward as in Minigrid, plus toggle/pickup), for each
+    clause in turn, taking the nearest candidate. A clause out of reach behind locked
+    doors, or a locked door to open, first sends it to the nearest key of a locked door."""
     world = world or MinigridWorld.from_env(env)
     drv = Driver(env)
     out = EpisodeOutcome(False, 0, 0.0, path=[drv.pos])
-    tasks = oracle_tasks(world)
-    for verb, cells in tasks:
-        if drv.done:
-            break
-        acts = _shortest(drv.u, drv.pos, drv.dir, verb, cells, drv.u.carrying)
-        if acts is None and drv.u.carrying is None:
-            keys = [i.cell for i in world.info.values() if i.kind == 'key'
-                    and getattr(drv.u.grid.get(i.cell[1], i.cell[0]), 'type', None) == 'key']
-            kacts = _shortest(drv.u, drv.pos, drv.dir, 'pickup', keys, None) if keys else None
-            if kacts is not None:
-                for a in kacts:
-                    drv.act(a)
-                acts = _shortest(drv.u, drv.pos, drv.dir, verb, cells, drv.u.carrying)
-        if acts is None:
-            out.reason = f'oracle: no route for {verb} {cells}'
-            break
+
+    def run(acts):
         for a in acts:
             drv.act(a)
             out.path.append(drv.pos)
             if drv.done:
-                break
+                return
+
+    def fetch_key(colors):
+        keys = [i.cell for i in world.info.values() if i.kind == 'key' and i.color in colors
+                and getattr(drv.u.grid.get(i.cell[1], i.cell[0]), 'type', None) == 'key']
+        found = _shortest(drv.u, drv.pos, drv.dir, 'pickup', keys, drv.u.carrying) if keys else None
+        if found is None:
+            return False
+        run(found[0])
+        return drv.pickup(found[1])[0]
+
+    for verb, cells in oracle_tasks(world):
+        if drv.done:
+            break
+        locked = [c for c in cells if (verb == 'open' and getattr(
+            drv.u.grid.get(c[1], c[0]), 'is_locked', False))]
+        carrying = drv.u.carrying
+        if locked and not (carrying is not None and carrying.type == 'key' and any(
+                drv.u.grid.get(c[1], c[0]).color == carrying.color for c in locked)):
+            fetch_key({drv.u.grid.get(c[1], c[0]).color for c in locked})
+        found = _shortest(drv.u, drv.pos, drv.dir, verb, cells, drv.u.carrying)
+        if found is None:
+            locked_colors = {i.color for i in world.info.values() if i.kind == 'door' and i.locked}
+            if fetch_key(locked_colors):
+                found = _shortest(drv.u, drv.pos, drv.dir, verb, cells, drv.u.carrying)
+        if found is None:
+            out.reason = f'oracle: no route to {verb} {cells}'
+            break
+        acts, hit = found
+        run(acts)
+        if drv.done:
+            break
+        if verb == 'pickup':
+            drv.pickup(hit)
+        elif verb == 'open':
+            drv.open_ahead(hit)
+    if not drv.done and not out.reason:
+        drv.act(ACT_DONE)
     out.steps, out.reward = drv.steps, drv.reward
     out.success = drv.terminated and drv.reward > 0
     if not out.success and not out.reason:

@@ -420,7 +420,10 @@ def test_killed_launcher_leaves_no_node_behind(start_node, fake_nodes):
     env, pids, cleans = fake_nodes
     proc = start_node('-m cml_maze_ros.launcher', *LAUNCH_ARGS, '--no-status', name='launcher',
                       env=env())
-    proc.wait_for_output(r'executive: up as', timeout=30)
+    # Every node must be spinning (its SIGINT/SIGTERM handling installed by rclpy.init)
+    # before the launcher dies; a pid file alone is written before rclpy.init.
+    for name in ('executive', 'grid_planner', 'maze_sim', 'object_planner'):
+        proc.wait_for_output(rf'{name}: up as', timeout=30)
     started = wait_until(lambda: len(pids()) == 4 and pids(), 10, what='four node pids')
     os.kill(proc.pid, signal.SIGKILL)
     proc.proc.wait(timeout=5)

@@ -1,0 +1,167 @@
+"""``cml-maze minigrid ENV_ID``: the CML-HDC planner on Minigrid / BabyAI, against a BFS oracle.
+
+    python -m cml_maze_ros.worlds.minigrid_cli MiniGrid-DoorKey-8x8-v0 --seeds 0-99 [--json]
+                                               [--render out.png]
+
+For every seed both agents run on the same freshly reset episode: the CML-HDC hierarchy
+(no training; see minigrid_adapter) and a BFS oracle that plans on the full grid with the
+same N/E/S/W + pickup/toggle actions and the same turn/forward step accounting. Prints
+success rate, mean steps and mean reward of each, and the ratio of mean steps.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from .minigrid_adapter import (MinigridError, MinigridWorld, capacity_dim, make_env,
+                               render_episode, reset_env, run_cml_episode,
+                               run_oracle_episode)
+
+
+def parse_seeds(text: str) -> list[int]:
+    """'0-99' / '3' / '0-4,10,20-22' -> sorted unique seeds; ValueError on bad input."""
+    seeds = set()
+    for part in str(text).replace(' ', '').split(','):
+        if not part:
+            continue
+        try:
+            if '-' in part[1:]:
+                i = part.index('-', 1)
+                lo, hi = int(part[:i]), int(part[i + 1:])
+                if hi < lo:
+                    raise ValueError
+                seeds.update(range(lo, hi + 1))
+            else:
+                seeds.add(int(part))
+        except ValueError:
+            raise ValueError(f'bad --seeds {text!r}: use e.g. 0-99, 7 or 0-4,10') from None
+    if not seeds or min(seeds) < 0:
+        raise ValueError(f'bad --seeds {text!r}: need at least one seed >= 0')
+    return sorted(seeds)
+
+
+def add_arguments(parser: argparse.ArgumentParser):
+    parser.add_argument('env_id', metavar='ENV_ID',
+                        help='a Minigrid/BabyAI id, e.g. MiniGrid-DoorKey-8x8-v0, BabyAI-GoToSeq-v0')
+    parser.add_argument('--seeds', default='0-9', help='seeds to run, e.g. 0-99 or 0-4,10 (default 0-9)')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--render', metavar='PNG', default=None,
+                        help="save a PNG of the planner's episode on the first seed")
+    parser.add_argument('--d', type=int, default=0,
+                        help='hypervector length (default 0: from the object count, see capacity_dim)')
+    parser.add_argument('--no-lookahead', action='store_true',
+                        help='plain greedy grid CML (no imagined-route lookahead)')
+    parser.add_argument('--episodes', action='store_true',
+                        help='with --json: include every episode')
+    return parser
+
+
+def _summary(outcomes):
+    return {'success_rate': float(np.mean([o.success for o in outcomes])),
+            'mean_steps': float(np.mean([o.steps for o in outcomes])),
+            'mean_reward': float(np.mean([o.reward for o in outcomes]))}
+
+
+def evaluate(env_id: str, seeds, d: int = 0, lookahead: bool = True, render: str | None = None):
+    """Run planner and oracle on every seed; returns the result dict (see run)."""
+    from ..core.hierarchy import AgentConfig
+    env = make_env(env_id)
+    t0 = time.time()
+    ours, oracle, episodes = [], [], []
+    try:
+        for seed in seeds:
+            reset_env(env, seed)
+            try:
+                world = MinigridWorld.from_env(env)
+            except MinigridError as err:
+                raise MinigridError(f'{env_id} seed {seed}: {err}') from None
+            config = AgentConfig(d=d or capacity_dim(len(world.info)))
+            o = run_cml_episode(env, world, config, lookahead=lookahead)
+            reset_env(env, seed)
+            q = run_oracle_episode(env)
+            ours.append(o)
+            oracle.append(q)
+            episodes.append({'seed': seed, 'mission': world.mission, 'objects': len(world.info),
+                             'd': config.d, **o.to_json(), 'oracle_steps': q.steps,
+                             'oracle_success': q.success, 'oracle_reward': q.reward})
+    finally:
+        env.close()
+    if render:
+        renv = make_env(env_id, render_mode='rgb_array')
+        try:
+            reset_env(renv, seeds[0])
+            o = run_cml_episode(renv, None, AgentConfig(d=d or capacity_dim(
+                len(MinigridWorld.from_env(renv).info))), lookahead=lookahead)
+            render_episode(renv, o, render)
+        finally:
+            renv.close()
+    mine, theirs = _summary(ours), _summary(oracle)
+    both = [(o.steps, q.steps) for o, q in zip(ours, oracle) if o.success and q.success]
+    result = {
+        'env_id': env_id, 'planner': 'cml-hdc', 'n_episodes': len(seeds),
+        'seeds': f'{seeds[0]}-{seeds[-1]}' if seeds == list(range(seeds[0], seeds[-1] + 1))
+        else ','.join(map(str, seeds)),
+        **mine,
+        'oracle_success_rate': theirs['success_rate'],
+        'oracle_mean_steps': theirs['mean_steps'],
+        'oracle_mean_reward': theirs['mean_reward'],
+        'steps_ratio': mine['mean_steps'] / theirs['mean_steps'] if theirs['mean_steps'] else None,
+        'steps_ratio_both_succeeded': (float(np.mean([a for a, _ in both]) / np.mean([b for _, b in both]))
+                                       if both else None),
+        'lookahead': lookahead,
+        'failures': [{'seed': e['seed'], 'reason': e['reason']} for e in episodes if not e['success']],
+        'seconds': round(time.time() - t0, 2),
+    }
+    if render:
+        result['render'] = render
+    return result, episodes
+
+
+def _print_table(r):
+    print(f"{r['env_id']}  seeds {r['seeds']} ({r['n_episodes']} episodes)")
+    print(f"{'':12s} {'success':>8s} {'mean steps':>11s} {'mean reward':>12s}")
+    print(f"{'CML-HDC':12s} {r['success_rate']:8.3f} {r['mean_steps']:11.2f} {r['mean_reward']:12.4f}")
+    print(f"{'BFS oracle':12s} {r['oracle_success_rate']:8.3f} {r['oracle_mean_steps']:11.2f} "
+          f"{r['oracle_mean_reward']:12.4f}")
+    if r['steps_ratio'] is not None:
+        print(f"steps ratio (CML-HDC / oracle): {r['steps_ratio']:.3f}")
+    for f in r['failures'][:10]:
+        print(f"  seed {f['seed']}: {f['reason']}")
+    if len(r['failures']) > 10:
+        print(f"  ... {len(r['failures']) - 10} more failures")
+    if r.get('render'):
+        print(f"rendered seed {r['seeds'].split('-')[0].split(',')[0]} to {r['render']}")
+
+
+def run(args) -> int:
+    """Entry point for ``cml-maze minigrid``; returns the exit status."""
+    try:
+        seeds = parse_seeds(args.seeds)
+        if args.d and args.d < 64:
+            raise ValueError(f'--d {args.d} is too short: need d >= 64')
+        result, episodes = evaluate(args.env_id, seeds, d=args.d,
+                                    lookahead=not args.no_lookahead, render=args.render)
+    except (ValueError, OSError) as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
+    if args.json:
+        if getattr(args, 'episodes', False):
+            result['episodes'] = episodes
+        print(json.dumps(result))
+    else:
+        _print_table(result)
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog='cml-maze minigrid', description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == '__main__':
+    sys.exit(main())
