@@ -105,7 +105,7 @@ topics:
     values: text
     seq: none
     publisher: user
-    subscribers: [maze_sim, object_planner, executive]
+    subscribers: [maze_sim, executive]
     meaning: >-
       "<name> <row> <col>", name = letter or long name (e.g. "k 3 4" or "key 3 4"): move an object to a free cell. maze_sim changes the world and
       republishes layout; the executive reports it on status.
