@@ -199,30 +199,37 @@ def shortest_cost(planner, a: str, b: str) -> float:
 
 # --- policy capacity -----------------------------------------------------------------
 def policy_decoding(n_policies: int, seed: int, d: int = 1000, theta: float = 0.1,
-                    alphabet: int = 8):
-    """Random policies of length 1-10 over ``alphabet`` objects: exact decodes, spurious goals."""
+                    alphabet: int = 8, end_marker: bool = False):
+    """Random policies of length 1-10 over ``alphabet`` objects: exact decodes, spurious goals.
+
+    ``end_marker``: bundle an end-of-policy symbol after the last goal (ours) instead of
+    relying on θ alone to stop (Eq. 13 as written).
+    """
     rng = np.random.default_rng([seed, 99, d])
     symbols = hdc.random_bipolar(rng, alphabet, d)
+    end = hdc.random_bipolar(rng, None, d) if end_marker else None
     exact = spurious = 0
     for _ in progress(range(n_policies), f'policies[d={d}]'):
         goals = list(rng.integers(0, alphabet, size=int(rng.integers(1, 11))))
-        decoded = decode_policy(encode_policy(symbols[goals], rng), symbols, theta, limit=40)
+        decoded = decode_policy(encode_policy(symbols[goals], rng, end), symbols, theta,
+                                limit=40, end=end)
         exact += decoded == goals
         spurious += max(0, len(decoded) - len(goals))
     return exact, spurious
 
 
 def longest_exact_sequence(seed: int, d: int, theta: float, alphabet: int = 8,
-                           repeats: int = 20, limit: int = 400) -> int:
+                           repeats: int = 20, limit: int = 400, end_marker: bool = False) -> int:
     """Largest n such that every one of ``repeats`` random length-n policies decodes exactly."""
     rng = np.random.default_rng([seed, 123, d])
     symbols = hdc.random_bipolar(rng, alphabet, d)
+    end = hdc.random_bipolar(rng, None, d) if end_marker else None
     best = 0
     for n in range(1, limit + 1):
         for _ in range(repeats):
             goals = list(rng.integers(0, alphabet, size=n))
-            if decode_policy(encode_policy(symbols[goals], rng), symbols, theta,
-                             limit=n + 5) != goals:
+            if decode_policy(encode_policy(symbols[goals], rng, end), symbols, theta,
+                             limit=n + 5, end=end) != goals:
                 return best
         best = n
     return best
@@ -281,12 +288,16 @@ def reproduce(trials: int = 2000, seed: int = 0) -> list[Row]:
                         f'{ok}/{total} shortest', '56 ordered pairs x 50 mazes; shortest = BFS hops'
                         ' (paper) / Dijkstra on room distances (ours)', enc, value=ok / total))
 
-    exact, spurious = policy_decoding(10000, seed)
-    rows.append(Row('policy decoding, length 1-10', 'decodes; no invented goals',
-                    f'{exact}/10000 exact, {spurious} spurious goals', 'd=1000, θ=0.1'))
-    for d in (1000, 4000):
-        for theta in sorted({0.1, round(3.2 / np.sqrt(d), 3)}):
-            n = longest_exact_sequence(seed, d, theta)
-            rows.append(Row('longest policy decoding exactly', '(not given)', f'{n} goals',
-                            f'd={d}, θ={theta}, 20 random sequences per length', value=n))
+    for enc, end_marker in (('paper', False), ('ours', True)):
+        how = 'end-of-policy symbol after the last goal' if end_marker else 'Eq. 13, stop by θ'
+        exact, spurious = policy_decoding(10000, seed, end_marker=end_marker)
+        rows.append(Row('policy decoding, length 1-10', 'decodes; no invented goals',
+                        f'{exact}/10000 exact, {spurious} spurious goals',
+                        f'd=1000, θ=0.1, {how}', enc, value=exact / 10000))
+        for d in (1000, 4000):
+            for theta in sorted({0.1, round(3.2 / np.sqrt(d), 3)}):
+                n = longest_exact_sequence(seed, d, theta, end_marker=end_marker)
+                rows.append(Row('longest policy decoding exactly', '(not given)', f'{n} goals',
+                                f'd={d}, θ={theta}, 20 random sequences per length; {how}',
+                                enc, value=n))
     return rows

@@ -55,6 +55,22 @@ def _object_symbol(letter: str, d: int, seed: int) -> np.ndarray:
     return v
 
 
+def policy_end_symbol(d: int, seed: int) -> np.ndarray:
+    """The end-of-policy symbol that ``PolicyEncoder`` bundles after the last goal.
+
+    Drawn from its own stream (no object letter has code point 0), so it is quasi-orthogonal
+    to every object symbol and the same in every process.
+    """
+    return _end_symbol(d, seed).copy()
+
+
+@lru_cache(maxsize=64)
+def _end_symbol(d: int, seed: int) -> np.ndarray:
+    v = hdc.random_bipolar(np.random.default_rng([seed, 7919, 0]), None, d)
+    v.flags.writeable = False
+    return v
+
+
 def parse_policy_names(text: str, names) -> list[str]:
     """'k t h' or 'key treasure home' or 'door_a' -> object letters; unknown names raise."""
     known = {n: n for n in names}
@@ -214,7 +230,9 @@ class Executive:
     """
 
     def __init__(self, names, symbols, object_map: ObjectMap, theta: float = 0.1,
-                 leg_budget: int = 400, fail_on_revisit: bool = False):
+                 leg_budget: int = 400, fail_on_revisit: bool = False,
+                 end_symbol: np.ndarray | None = None):
+        self.end_symbol = end_symbol           # stops decoding; None: θ alone (the paper)
         self.leg_budget = leg_budget
         self.fail_on_revisit = fail_on_revisit   # paper mode: a revisited cell is dithering
         self.leg_cells: set = set()
@@ -238,7 +256,7 @@ class Executive:
     def set_policy(self, policy_hv: np.ndarray):
         """Accept a policy hypervector (Eq. 13) and start its first goal from here."""
         policy_hv = hdc.validate(policy_hv, self.symbols.shape[1], bipolar=True, name='policy')
-        _, first = decode_next(policy_hv, self.symbols, self.theta)
+        _, first = decode_next(policy_hv, self.symbols, self.theta, self.end_symbol)
         if first is None:
             raise SymbolError('policy names no known object: its first goal matches nothing')
         self.policy = policy_hv
@@ -263,7 +281,7 @@ class Executive:
 
     def _advance_goal(self):
         """ρ_-1(policy) -> next goal o*, or complete when no object matches (Alg. A.2)."""
-        self.policy, idx = decode_next(self.policy, self.symbols, self.theta)
+        self.policy, idx = decode_next(self.policy, self.symbols, self.theta, self.end_symbol)
         self.goal = idx
         if idx is None:
             self.state = 'complete'
@@ -424,14 +442,17 @@ def _cached_position_keys(encoding: str, grid: GridCML, seed, rng: np.random.Gen
 def build_executive(names, symbols, object_map, maze: Maze, config: AgentConfig) -> Executive:
     budget = config.max_leg_moves or 2 * maze.rows * maze.cols
     return Executive(names, symbols, object_map, config.theta, leg_budget=budget,
-                     fail_on_revisit=config.paper)
+                     fail_on_revisit=config.paper,
+                     end_symbol=policy_end_symbol(config.d, config.seed))
 
 
 class PolicyEncoder:
-    """Names ('k t h', ['k', 't']) -> policy hypervector (Eq. 13), seeded per config."""
+    """Names ('k t h', ['k', 't']) -> policy hypervector (Eq. 13) ending in the end-of-policy
+    symbol, seeded per config."""
 
     def __init__(self, names, symbols, config: AgentConfig):
         self.names, self.symbols = list(names), symbols
+        self.end = policy_end_symbol(config.d, config.seed)
         self.rng = np.random.default_rng([config.seed, 15485863])
 
     def __call__(self, goals) -> np.ndarray:
@@ -440,7 +461,8 @@ class PolicyEncoder:
         for g in goals:
             if g not in self.names:
                 raise SymbolError(f'unknown object {g!r}: known are {self.names}')
-        return encode_policy([self.symbols[self.names.index(g)] for g in goals], self.rng)
+        return encode_policy([self.symbols[self.names.index(g)] for g in goals], self.rng,
+                             end=self.end)
 
 
 class Agent:

@@ -92,25 +92,43 @@ class ObjectMap:
                    for i, name in enumerate(self.names))
 
 
-def encode_policy(symbols, rng: np.random.Generator) -> np.ndarray:
-    """policy = sgn(Σ_i ρ_i(o_i)), i = 1..n (Eq. 13), with η when n is even (Eq. 8-9)."""
+def encode_policy(symbols, rng: np.random.Generator, end: np.ndarray | None = None) -> np.ndarray:
+    """policy = sgn(Σ_i ρ_i(o_i)), i = 1..n (Eq. 13), with η when the count is even (Eq. 8-9).
+
+    ``end``: an end-of-policy symbol bundled at position n+1 (ours, not the paper's). Without
+    it decoding can only stop when nothing clears θ, and at d=1000, θ=0.1 noise clears it
+    for ~0.5% of policies (an invented trailing goal); with it, the position after the last
+    goal holds a real item that wins the recovery.
+    """
     symbols = list(symbols)
     if not symbols:
         raise SymbolError('a policy needs at least one goal')
+    if end is not None:
+        symbols.append(end)
     return hdc.bundle([hdc.permute(s, i + 1) for i, s in enumerate(symbols)], rng)
 
 
-def decode_next(policy: np.ndarray, symbols: np.ndarray, theta: float):
-    """Unpermute once and recover the goal: (ρ_-1(policy), index or None) (Alg. A.2 line 2-3)."""
+def decode_next(policy: np.ndarray, symbols: np.ndarray, theta: float,
+                end: np.ndarray | None = None):
+    """Unpermute once and recover the goal: (ρ_-1(policy), index or None) (Alg. A.2 line 2-3).
+
+    None when no object clears θ (Eq. 11) or when ``end`` matches better than every object.
+    """
     unpermuted = hdc.permute(policy, -1)
-    return unpermuted, hdc.recover(unpermuted, symbols, theta)
+    idx = hdc.recover(unpermuted, symbols, theta)
+    if idx is not None and end is not None:
+        if hdc.cosine(unpermuted, end) >= hdc.cosine(unpermuted, symbols[idx]):
+            idx = None
+    return unpermuted, idx
 
 
-def decode_policy(policy: np.ndarray, symbols: np.ndarray, theta: float, limit: int = 1000):
-    """Every goal of a policy in order; stops at the first position where no object matches."""
+def decode_policy(policy: np.ndarray, symbols: np.ndarray, theta: float, limit: int = 1000,
+                  end: np.ndarray | None = None):
+    """Every goal of a policy in order; stops at the first position where no object matches
+    (or where the end-of-policy symbol ``end`` does)."""
     goals = []
     for _ in range(limit):
-        policy, idx = decode_next(policy, symbols, theta)
+        policy, idx = decode_next(policy, symbols, theta, end)
         if idx is None:
             break
         goals.append(idx)

@@ -4,7 +4,8 @@ import pytest
 
 from cml_maze_ros.core import hdc
 from cml_maze_ros.core.grid import shared_grid
-from cml_maze_ros.core.hierarchy import Agent, AgentConfig, object_symbol, parse_policy_names
+from cml_maze_ros.core.hierarchy import (Agent, AgentConfig, object_symbol, parse_policy_names,
+                                         policy_end_symbol)
 from cml_maze_ros.core.mapping import (ObjectMap, SymbolError, decode_next, decode_policy,
                                        encode_policy, position_keys)
 from cml_maze_ros.core.world import generate_paper_maze
@@ -147,6 +148,7 @@ def test_set_position_of_unknown_object_raises(grid):
 # --- policies ------------------------------------------------------------------------
 
 def test_random_policies_of_length_1_to_10_decode_their_goals_exactly():
+    """Eq. 13 as written: every goal comes out in order; only the stop can be wrong."""
     O = symbols()
     rng = np.random.default_rng(0)
     exact = invented = 0
@@ -156,11 +158,33 @@ def test_random_policies_of_length_1_to_10_decode_their_goals_exactly():
         assert decoded[:len(goals)] == goals          # every goal, in order, never a wrong one
         exact += decoded == goals
         invented += len(decoded) > len(goals)
-    # decode_policy stops at the first position where nothing matches. At d=1000 and
-    # θ=0.1 (~3.2σ) a spurious match there is rare but not impossible: ρ_-k of one symbol
-    # can reach δ ≈ 0.11-0.13 with another (seen for 0.3-3% of policies across seeds).
+    # Without an end marker decoding stops only when nothing clears θ=0.1 (~3.2σ at
+    # d=1000): with 8 objects noise clears it after ~0.5% of policies.
     assert exact >= 990
     assert invented <= 10
+
+
+def test_end_of_policy_symbol_stops_decoding_with_no_invented_goal():
+    """10,000 random policies of length 1-10 at d=1000: all exact, zero spurious goals."""
+    O = symbols()
+    end = policy_end_symbol(O.shape[1], 0)
+    assert abs(hdc.similarities(end, O)).max() < 0.15      # quasi-orthogonal to the objects
+    rng = np.random.default_rng(4)
+    wrong = 0
+    for _ in range(10000):
+        goals = [int(g) for g in rng.integers(0, len(NAMES), size=int(rng.integers(1, 11)))]
+        wrong += decode_policy(encode_policy(O[goals], rng, end), O, 0.1, end=end) != goals
+    assert wrong == 0
+
+
+def test_policy_encoder_policies_stop_at_the_end_symbol_in_the_executive(grid):
+    agent = Agent(generate_paper_maze(0), AgentConfig(), grid=grid)
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        goals = [NAMES[i] for i in rng.integers(0, len(NAMES), size=int(rng.integers(1, 11)))]
+        policy = agent.encode_policy(goals)
+        decoded = decode_policy(policy, agent.symbols, 0.1, end=agent.executive.end_symbol)
+        assert [agent.names[i] for i in decoded] == goals
 
 
 def test_policy_kth_decodes_and_stops_for_the_agent_symbols():
