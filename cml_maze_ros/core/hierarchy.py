@@ -122,16 +122,27 @@ class ObjectPlanner:
             self.weights = np.ones(len(self.edges))
         S = self.symbols.T.astype(float)
         self.cml = CML.computed(S, self.edges, None, self.theta)
-        if self.distance_aware:
-            # Resistance-weighted A⁺: u minimises Σ w_k u_k² subject to A u = s* − s_t, so
-            # the largest utility follows the short (low-resistance) routes.
-            root = np.sqrt(self.weights)
-            self.cml.set_pseudo_inverse(
-                (CML.pseudo_inverse(self.cml.A / root, self.cml.rcond).T / root).T)
         for name in self.closed:
             self.cml.close_node(idx[name])
+        self._weigh_utilities()
         self._inhibited: set[int] = set()
         self._inhibit_key = None
+
+    def _weigh_utilities(self):
+        """Resistance-weighted A⁺ (ours): u minimises Σ w_k u_k² subject to A u = s* − s_t,
+        so the largest utility follows the short (low-resistance) routes. The resistance of
+        an edge is 1/G (weights as G = 1/w, section 2.1): a closed door's edges have G = 0,
+        infinite resistance, so they drop out and utilities route around the door instead of
+        pointing at it (and at the detours that lead back to it)."""
+        if not self.distance_aware:
+            return
+        open_ = self.cml.G.sum(axis=1) > 0
+        root = np.sqrt(self.weights[open_])
+        A_pinv = np.zeros((len(self.edges), self.cml.A.shape[0]))
+        if open_.any():
+            A_pinv[open_] = (CML.pseudo_inverse(self.cml.A[:, open_] / root,
+                                                self.cml.rcond).T / root).T
+        self.cml.set_pseudo_inverse(A_pinv)
 
     def index(self, name: str) -> int:
         if name not in self.names:
@@ -141,10 +152,12 @@ class ObjectPlanner:
     def close(self, name: str):
         self.closed.add(name)
         self.cml.close_node(self.index(name))
+        self._weigh_utilities()
 
     def open(self, name: str):
         self.closed.discard(name)
         self.cml.open_node(self.index(name))
+        self._weigh_utilities()
 
     def reachable(self, source: int, target: int) -> bool:
         """Is ``target`` reachable from ``source`` over edges whose gating is open?"""

@@ -127,6 +127,21 @@ def test_closing_a_door_on_the_route_reroutes_and_still_succeeds(path):
         assert result.optimal_moves >= open_run.optimal_moves
 
 
+def test_with_one_door_closed_the_detour_stays_near_the_shortest():
+    """Closed door = infinite resistance: utilities route around it, not toward it
+    (before, A⁺ kept pointing at the door and the detour could be 1.3x BFS)."""
+    rng = np.random.default_rng(11)
+    ratios = []
+    for seed in range(200):
+        maze = generate_paper_maze(50_000 + seed)
+        agent = Agent(maze)
+        agent.close_door(str(rng.choice(maze.doors)))
+        result = agent.run('k t h')
+        check_success(result)
+        ratios.append(result.moves / result.optimal_moves)
+    assert max(ratios) <= 1.25 and np.mean(ratios) <= 1.05, (max(ratios), np.mean(ratios))
+
+
 def test_closing_a_door_mid_episode_reroutes():
     maze = load_maze(FIG1)
     first_door = doors_on_route(Agent(maze.copy()).run('k t h'), maze)[0]
