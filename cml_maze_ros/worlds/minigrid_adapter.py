@@ -900,20 +900,25 @@ def lookahead_step(grid, maze, p_star, p_t, pos, heading, visited, dead, target,
 
 def run_cml_episode(env, world: MinigridWorld | None = None,
                     config: AgentConfig | None = None, max_leg_moves: int = 0,
-                    lookahead: bool = True) -> EpisodeOutcome:
+                    lookahead: bool = True, grid=None) -> EpisodeOutcome:
     """One episode of the CML-HDC hierarchy on a reset Minigrid env.
 
     Executive (policy decode + map) -> ObjectPlanner (subgoal) -> GridCML.step (N/E/S/W,
     touch sensors as gating, path-tracker inhibition) -> Minigrid turns + forward. A
     subgoal you cannot stand on is reached on a neighbouring cell facing it, then picked
     up (key) / toggled (closed door, which is then entered); a goal "go to" is reached by
-    facing it.
+    facing it. ``grid`` is the grid CML to use (default: the learned one, shared_grid;
+    GridCML(..., trained=False) gives its computed fixed point without the training time).
     """
     world = world or MinigridWorld.from_env(env)
     maze = world.maze
     if config is None:
         config = AgentConfig(d=capacity_dim(len(world.info)))
-    grid = shared_grid(maze.rows, maze.cols, config.d, config.seed)
+    if grid is None:
+        grid = shared_grid(maze.rows, maze.cols, config.d, config.seed)
+    elif (grid.rows, grid.cols, grid.d) != (maze.rows, maze.cols, config.d):
+        raise MinigridError(f'grid CML is {grid.rows}x{grid.cols} with d={grid.d}, the maze '
+                            f'needs {maze.rows}x{maze.cols} with d={config.d}')
     agent = Agent(maze, config, grid=grid)
     planner, ex, names = agent.planner, agent.executive, agent.names
     plan = derive_policy(world, planner)
@@ -1184,10 +1189,16 @@ def run_oracle_episode(env, world: MinigridWorld | None = None) -> EpisodeOutcom
                 drv.u.grid.get(c[1], c[0]).color == carrying.color for c in locked)):
             fetch_key({drv.u.grid.get(c[1], c[0]).color for c in locked})
         found = _shortest(drv.u, drv.pos, drv.dir, verb, cells, drv.u.carrying)
-        if found is None:
-            locked_colors = {i.color for i in world.info.values() if i.kind == 'door' and i.locked}
-            if fetch_key(locked_colors):
-                found = _shortest(drv.u, drv.pos, drv.dir, verb, cells, drv.u.carrying)
+        tries = sum(1 for i in world.info.values() if i.kind == 'key')
+        while found is None and tries > 0 and not drv.done:
+            # Behind locked doors: fetch the nearest key of a still locked door (through
+            # the doors the carried key opens), then plan again; once per key at most.
+            tries -= 1
+            locked_colors = {i.color for i in world.info.values() if i.kind == 'door' and i.locked
+                             and getattr(drv.u.grid.get(i.cell[1], i.cell[0]), 'is_locked', False)}
+            if not fetch_key(locked_colors):
+                break
+            found = _shortest(drv.u, drv.pos, drv.dir, verb, cells, drv.u.carrying)
         if found is None:
             out.reason = f'oracle: no route to {verb} {cells}'
             break
