@@ -68,6 +68,21 @@ def _delegate(module: str, func: str = 'main'):
     return run
 
 
+# Sub-tools that parse their own arguments: `cml-maze NAME ARGS...` hands ARGS over as is
+# (argparse.REMAINDER alone would refuse ARGS that start with an option, e.g. --maze).
+DELEGATED = {
+    'launch': ('launcher', 'main', 'start the ROS node graph (same as `ros2 run cml_maze_ros launcher`)'),
+    'policy': ('tools', 'policy_main', 'publish a new policy to a running graph'),
+    'close-door': ('tools', 'close_door_main', 'close a door in a running graph'),
+    'open-door': ('tools', 'open_door_main', 'open a door in a running graph'),
+    'move-object': ('tools', 'move_object_main', 'move an object: NAME ROW COL'),
+    'echo': ('tools', 'echo_main', 'echo a topic, decoding hypervectors to symbols'),
+    'bench': ('bench', 'main', 'benchmarks (see docs/benchmarks.md)'),
+    'figures': ('figures', 'main', 'regenerate docs/figures/*.png'),
+    'minigrid': ('worlds.minigrid_cli', 'main', 'solve Minigrid/BabyAI envs'),
+}
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='cml-maze', description=__doc__)
     sub = parser.add_subparsers(dest='command', required=True)
@@ -92,16 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument('--json', metavar='FILE')
     rep.set_defaults(func=_reproduce)
 
-    for name, module, func, text in [
-            ('launch', 'launcher', 'main', 'start the ROS node graph (same as `ros2 run cml_maze_ros launcher`)'),
-            ('policy', 'tools', 'policy_main', 'publish a new policy to a running graph'),
-            ('close-door', 'tools', 'close_door_main', 'close a door in a running graph'),
-            ('open-door', 'tools', 'open_door_main', 'open a door in a running graph'),
-            ('move-object', 'tools', 'move_object_main', 'move an object: NAME ROW COL'),
-            ('echo', 'tools', 'echo_main', 'echo a topic, decoding hypervectors to symbols'),
-            ('bench', 'bench', 'main', 'benchmarks (see docs/benchmarks.md)'),
-            ('figures', 'figures', 'main', 'regenerate docs/figures/*.png'),
-            ('minigrid', 'worlds.minigrid_cli', 'main', 'solve Minigrid/BabyAI envs')]:
+    for name, (module, func, text) in DELEGATED.items():
         p = sub.add_parser(name, help=text, add_help=False)
         p.add_argument('rest', nargs=argparse.REMAINDER)
         p.set_defaults(func=_delegate(module, func))
@@ -109,6 +115,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] in DELEGATED:
+        module, func, _ = DELEGATED[argv[0]]
+        try:
+            return _delegate(module, func)(argparse.Namespace(rest=argv[1:]))
+        except KeyboardInterrupt:
+            return 130
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

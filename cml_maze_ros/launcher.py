@@ -480,8 +480,10 @@ class Launcher:
                  print_statuses: bool = True, timeout: float | None = None,
                  status_hooks: Iterable[Callable[[dict], None]] = (),
                  topic_hooks: Mapping[str, Callable] | None = None,
+                 loop_hooks: Iterable[Callable[[], None]] = (),
                  log: Callable[[str], None] | None = None, **supervisor_kwargs):
         self.log = log or _default_log
+        self.loop_hooks = list(loop_hooks)     # called every main-loop turn (~20 Hz)
         self.supervisor = ProcessSupervisor(specs, log=self.log, **supervisor_kwargs)
         self.listen = listen
         self.namespace = namespace
@@ -561,6 +563,8 @@ class Launcher:
                     listener.spin_once(0.05)
                 else:
                     time.sleep(0.05)
+                for hook in self.loop_hooks:
+                    hook()
         finally:
             self.supervisor.stop()
             if listener is not None:
@@ -574,7 +578,16 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog='launcher',
         description='Start the cml_maze_ros nodes as supervised processes and print their status.')
-    p.add_argument('--params-file', help='ROS 2 params file (default: config/params.yaml of the package)')
+    p.add_argument('--params-file', '--params',
+                   help='ROS 2 params file (default: config/params.yaml of the package)')
+    p.add_argument('--policy', help='initial policy for the executive, e.g. "k t h" (= -p policy:=...)')
+    source = p.add_mutually_exclusive_group()
+    source.add_argument('--maze', metavar='FILE', help='maze text file for maze_sim (= -p maze_file:=FILE)')
+    source.add_argument('--seed', type=int, metavar='N',
+                        help='generate the paper-class maze of this seed (= -p maze_seed:=N)')
+    p.add_argument('--view', choices=('auto', 'live', 'plain', 'none'), default='auto',
+                   help='live: redraw the maze, robot and path in place; plain: status lines and '
+                        'the final maze; auto (default): live on a terminal, plain otherwise')
     p.add_argument('-p', '--param', action='append', default=[], metavar='NAME:=VALUE',
                    help='parameter override for every node (repeatable), e.g. -p d:=2000')
     p.add_argument('--nodes', default=','.join(NODE_NAMES),
@@ -621,21 +634,89 @@ def main(argv: Sequence[str] | None = None, *,
             print(f'launcher: -p expects NAME:=VALUE, got {item!r}', file=sys.stderr)
             return EXIT_USAGE
     ns = args.namespace or ros_io.namespace()
-    ros_args = [a for item in args.param for a in ('-p', item)]
+    params = list(args.param)
+    if args.policy is not None:
+        params.append(f'policy:={_yaml_string(args.policy)}')
+    if args.maze is not None:
+        if not os.path.isfile(args.maze):
+            print(f'launcher: maze file {args.maze!r} does not exist', file=sys.stderr)
+            return EXIT_USAGE
+        params.append(f'maze_file:={_yaml_string(os.path.abspath(args.maze))}')
+    elif args.seed is not None:
+        params += [f'maze_file:={_yaml_string("")}', f'maze_seed:={args.seed}']
+    ros_args = [a for item in params for a in ('-p', item)]
     specs = [ChildSpec(name=n,
                        cmd=node_command(n, params_file, namespace=ns, ros_args=ros_args,
                                         module_prefix=args.node_module_prefix),
                        respawn=not args.no_respawn, respawn_delay=args.respawn_delay,
                        max_respawns=args.max_respawns)
              for n in nodes]
+    view_mode = args.view
+    if view_mode == 'auto':
+        view_mode = 'live' if sys.stdout.isatty() else 'plain'
+    if args.no_status:
+        view_mode = 'none'
+    status_hooks, topic_hooks = list(status_hooks), dict(topic_hooks or {})
+    log, loop_hooks, view = _default_log, [], None
+    log_dir, output, print_statuses = args.log_dir, args.output, not args.quiet_status
+    if view_mode != 'none':
+        from cml_maze_ros.live_view import TerminalView
+        view = TerminalView(live=view_mode == 'live')
+        status_hooks.append(view.on_status)
+        _add_view_topic_hooks(topic_hooks, view, ros_io)
+        if view.live:
+            # The screen belongs to the view: node output goes to log files and status
+            # lines / launcher messages to the view's event list.
+            print_statuses = False
+            if log_dir is None:
+                import tempfile
+                log_dir = tempfile.mkdtemp(prefix='cml_maze_logs_')
+            loop_hooks.append(view.tick)
+
+            def log(line, _view=view):
+                _view.view.events.append(f'[launcher] {line}')
+                _view.tick(force=True)
     launcher = Launcher(specs, listen=not args.no_status, namespace=ns,
                         exit_on_complete=args.exit_on_complete,
-                        print_statuses=not args.quiet_status, timeout=args.timeout,
+                        print_statuses=print_statuses, timeout=args.timeout,
                         status_hooks=status_hooks, topic_hooks=topic_hooks,
-                        output=args.output, log_dir=args.log_dir,
+                        loop_hooks=loop_hooks, log=log,
+                        output=output, log_dir=log_dir,
                         sigint_timeout=args.sigint_timeout, sigterm_timeout=args.sigterm_timeout)
-    _default_log(f'starting {", ".join(nodes)} with {params_file}')
-    return launcher.run()
+    log(f'starting {", ".join(nodes)} with {params_file}')
+    if view is not None:
+        view.start()
+    try:
+        return launcher.run()
+    finally:
+        if view is not None:
+            view.close()
+            if view.live:
+                _default_log(f'node logs in {log_dir}')
+
+
+def _yaml_string(text: str) -> str:
+    """A value for ``-p name:=value`` that ROS parses as this exact string."""
+    return "'" + str(text).replace("'", "''") + "'"
+
+
+def _add_view_topic_hooks(topic_hooks: dict, view, ros_io) -> None:
+    """Feed layout and pose messages, decoded, to the view (after any user hook)."""
+    def chain(topic, decode, feed):
+        user = topic_hooks.get(topic)
+
+        def hook(msg):
+            if user is not None:
+                user(msg)
+            try:
+                value = decode(msg)
+            except ValueError as err:           # MessageError: a malformed message
+                _default_log(f'view: ignoring malformed {topic}: {err}')
+                return
+            feed(value)
+        topic_hooks[topic] = hook
+    chain('layout', lambda m: ros_io.msg_to_json(m, 'layout'), view.on_layout)
+    chain('pose', ros_io.msg_to_pose, view.on_pose)
 
 
 if __name__ == '__main__':

@@ -16,4 +16,5 @@
     encoding: 'ours'      # position encoding of the map
     policy: 'k t h'       # initial policy (object letters or names, visiting order); '' = wait
     step_period: 0.0      # seconds between moves (0.0 = as fast as possible)
+    wait_for_listener: 5.0  # executive: with a policy parameter, wait up to this long (s) for a status subscriber before the first move
     state_dir: ''         # folder where each node saves its run state (resumed after a crash); '' = none

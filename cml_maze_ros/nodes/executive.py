@@ -9,6 +9,8 @@ after each change, so a respawned executive continues the same run.
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from rclpy.node import Node
 
@@ -138,7 +140,7 @@ class ExecutiveNode(Node):
             if not resumed and self.cell is not None:
                 self.ex.observe(self.cell)
                 if self.params['policy']:
-                    self.accept_policy(self.encoder(self.params['policy']), 'policy parameter')
+                    self.start_initial_policy()
             self.drive()
             return
         changed = [n for n in self.names if self.map.positions[n] != tuple(maze.objects[n])]
@@ -151,6 +153,26 @@ class ExecutiveNode(Node):
         if changed:
             self.publish_map()
         self.drive()
+
+    def start_initial_policy(self):
+        """Accept the ``policy`` parameter once someone watches status (the launcher's view,
+        ``cml-maze echo``), or after ``wait_for_listener`` seconds: DDS discovery takes a
+        few seconds here, and a fast run would otherwise be over before the view sees it."""
+        deadline = time.monotonic() + float(self.params.get('wait_for_listener', 0.0))
+
+        def start():
+            if self.status_pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+                return
+            timer.cancel()
+            if self.ex.policy is None and self.ex.state == 'idle':   # no user policy came first
+                try:
+                    hv = self.encoder(self.params['policy'])
+                except ValueError as err:          # SymbolError: an unknown object name
+                    self.reject('policy parameter', err)
+                    return
+                self.accept_policy(hv, 'policy parameter')
+                self.drive()
+        timer = self.create_timer(0.05, start)
 
     def publish_map(self):
         self.map_pub.publish(ros_io.hv_to_int8_msg(self.map.vector, self.config.d,
