@@ -13,8 +13,10 @@
     cols: 20
     maze_file: ''         # maze text file (mazes/*.txt); '' = generate from maze_seed
     maze_seed: 0          # seed of the generated paper-class maze
+    world: ''             # '' = maze_file / maze_seed; 'minigrid:<ENV_ID>' = host a Minigrid/BabyAI env (rows/cols from it)
+    world_seed: 0         # env.reset(seed=...) of a minigrid world
     encoding: 'ours'      # position encoding of the map
-    policy: 'k t h'       # initial policy (object letters or names, visiting order); '' = wait
+    policy: 'k t h'       # initial policy (object letters or names, visiting order); '' = wait; 'mission' = a minigrid world's goal sequence
     step_period: 0.0      # seconds between moves (0.0 = as fast as possible)
     wait_for_listener: 5.0  # executive: with a policy parameter, wait up to this long (s) for a status subscriber before the first move
     state_dir: ''         # folder where each node saves its run state (resumed after a crash); '' = none

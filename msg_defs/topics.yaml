@@ -179,6 +179,8 @@ topics:
       doors: "list of door letters"
       closed_doors: "list of closed door letters"
       robot: "optional: [row, col] of the agent"
+      edges: "optional: [[a, b], ...] the world's own object graph (a Minigrid world); object_planner then uses it instead of line of sight"
+      minigrid: "optional: the Minigrid episode {env_id, env_seed, env_steps, reward, terminated, truncated, success, mission} (world: minigrid:<ENV_ID>)"
     publisher: maze_sim
     subscribers: [executive, launcher]
     meaning: >-

@@ -19,6 +19,35 @@ def declare_parameters(node) -> dict:
     for name, default in ros_io.default_params().items():
         node.declare_parameter(name, default)
         values[name] = node.get_parameter(name).value
+    return resolve_world(values)
+
+
+MINIGRID_PREFIX = 'minigrid:'
+
+
+def minigrid_sim(params: dict):
+    """The MinigridSim of ``world: minigrid:<ENV_ID>`` (reset with ``world_seed``), or None
+    for an ordinary maze world. Raises ValueError (MinigridError) on a bad world."""
+    world = str(params.get('world', '') or '').strip()
+    if not world:
+        return None
+    from ..worlds.minigrid_sim import MinigridSim, minigrid_env_id
+    return MinigridSim(minigrid_env_id(world), int(params.get('world_seed', 0)))
+
+
+def resolve_world(values: dict) -> dict:
+    """With a Minigrid world, ``rows``/``cols`` are the env's grid (the grid CML's size in
+    every node) and ``policy: mission`` becomes the goal sequence derived from its mission
+    (minigrid_adapter.derive_policy), as layout letters. Other worlds: unchanged."""
+    sim = minigrid_sim(values)
+    if sim is None:
+        return values
+    try:
+        values['rows'], values['cols'] = (int(n) for n in sim.maze.shape)
+        if str(values.get('policy', '')).strip().lower() == 'mission':
+            values['policy'] = ' '.join(sim.policy_letters(agent_config(values)))
+    finally:
+        sim.close()
     return values
 
 
@@ -29,7 +58,12 @@ def agent_config(params: dict) -> AgentConfig:
 
 
 def load_world(params: dict):
-    """The maze from ``maze_file`` if set, else a paper-class maze from ``maze_seed``."""
+    """The maze of a Minigrid ``world`` if set, else from ``maze_file`` if set, else a
+    paper-class maze from ``maze_seed``."""
+    sim = minigrid_sim(params)
+    if sim is not None:
+        sim.close()
+        return sim.maze
     if params.get('maze_file'):
         return load_maze(params['maze_file'])
     return generate_paper_maze(int(params['maze_seed']), int(params['rows']), int(params['cols']))

@@ -4,6 +4,11 @@ Publishes layout (latched), pose and touch; executes each move it receives and a
 move_result (a move into a wall is refused and says so). Door and object edits from users
 change the world. Its state is saved after every change, so a killed and respawned
 maze_sim resumes the same trial with the robot where it was.
+
+With ``world: minigrid:<ENV_ID>`` the world is a Minigrid env (worlds/minigrid_sim.py):
+the layout is its grid as a maze (plus the object graph, ``edges``, and the episode's
+``minigrid`` summary), and each move runs on the env as turns + forward, with pickup /
+toggle when the move enters a key / closed door. World edits are refused there.
 """
 from __future__ import annotations
 
@@ -12,7 +17,7 @@ from rclpy.node import Node
 from .. import ros_io
 from ..core.hierarchy import parse_policy_names
 from ..core.world import MazeError
-from .common import StateFile, declare_parameters, load_world, spin
+from .common import StateFile, declare_parameters, load_world, minigrid_sim, spin
 
 
 class MazeSim(Node):
@@ -20,8 +25,14 @@ class MazeSim(Node):
     def __init__(self):
         super().__init__('maze_sim')
         self.params = declare_parameters(self)
-        self.maze = load_world(self.params)
-        self.robot = self.maze.objects['h']
+        self.sim = minigrid_sim(self.params)      # None unless world: minigrid:<ENV_ID>
+        if self.sim is not None:
+            self.maze = self.sim.maze
+            self._initial = self.maze.to_text()
+            self.robot = self.sim.robot
+        else:
+            self.maze = load_world(self.params)
+            self.robot = self.maze.objects['h']
         self.moves = 0
         self.layout_seq = 0
         self.last_move = None          # (session, seq) of the last executed move
@@ -46,6 +57,13 @@ class MazeSim(Node):
         saved = self.state.load()
         if not saved or saved.get('maze') != self._initial_text():
             return
+        if self.sim is not None:
+            if saved.get('world') != self.params['world'] or \
+                    saved.get('world_seed') != int(self.params['world_seed']):
+                return
+            self.sim.replay(saved.get('env_actions', []))
+            saved['robot'], saved['closed_doors'] = list(self.sim.robot), []
+            saved['objects'] = {}
         for name, cell in saved['objects'].items():
             if self.maze.objects.get(name) != tuple(cell):
                 self.maze.move_object(name, tuple(cell))
@@ -68,16 +86,23 @@ class MazeSim(Node):
                          'objects': {k: list(v) for k, v in self.maze.objects.items()},
                          'closed_doors': sorted(self.maze.closed_doors),
                          'last_move': list(self.last_move) if self.last_move else None,
-                         'last_result': self.last_result})
+                         'last_result': self.last_result,
+                         **({'world': self.params['world'],
+                             'world_seed': int(self.params['world_seed']),
+                             'env_actions': list(self.sim.actions)} if self.sim else {})})
 
     # --- publishing -------------------------------------------------------------------
     def publish_world(self):
         self.layout_seq += 1
-        self.layout_pub.publish(ros_io.json_to_msg({
+        layout = {
             'seq': self.layout_seq, 'rows': self.maze.rows, 'cols': self.maze.cols,
             'maze': self.maze.to_text(), 'objects': self.maze.objects,
             'doors': self.maze.doors, 'closed_doors': sorted(self.maze.closed_doors),
-            'robot': self.robot, 'moves': self.moves}, 'layout'))
+            'robot': self.robot, 'moves': self.moves}
+        if self.sim is not None:
+            layout['edges'] = self.sim.layout_edges()
+            layout['minigrid'] = self.sim.summary()
+        self.layout_pub.publish(ros_io.json_to_msg(layout, 'layout'))
         self.publish_pose()
         self._save()
 
@@ -97,19 +122,30 @@ class MazeSim(Node):
             # A re-sent request (its answer was lost): answer again, do not move twice.
             self.result_pub.publish(ros_io.json_to_msg(self.last_result, 'move_result'))
             return
-        accepted, error = True, None
-        try:
-            self.robot = self.maze.move(self.robot, request['move'])
-            self.moves += 1
-        except MazeError as err:
-            accepted, error = False, f'blocked: {err}'
-            self.get_logger().warning(error)
+        accepted, error, changed = True, None, False
+        if self.sim is not None:
+            accepted, error, changed = self.sim.move(request['move'])
+            self.robot = self.sim.robot
+            self.moves += int(accepted)
+            if error:
+                self.get_logger().warning(error)
+        else:
+            try:
+                self.robot = self.maze.move(self.robot, request['move'])
+                self.moves += 1
+            except MazeError as err:
+                accepted, error = False, f'blocked: {err}'
+                self.get_logger().warning(error)
         touch = self.maze.touch(self.robot)
         self.last_move = key
         self.last_result = {'seq': request['seq'], 'row': self.robot[0], 'col': self.robot[1],
                             'touch': touch.astype(int).tolist(), 'accepted': accepted,
                             'error': error, 'moves': self.moves,
                             'session': request.get('session', '')}
+        if self.sim is not None:
+            self.last_result['minigrid'] = self.sim.summary()
+        if changed:
+            self.publish_world()      # a key picked up unlocks its door: layout first
         self._save()
         self.result_pub.publish(ros_io.json_to_msg(self.last_result, 'move_result'))
         self.publish_pose()
@@ -134,6 +170,10 @@ class MazeSim(Node):
         self._edit(edit, 'move_object', msg)
 
     def _edit(self, edit, what, msg):
+        if self.sim is not None:
+            self.get_logger().warning(f'rejected {what} {msg.data!r}: the world is a Minigrid '
+                                      'env, edit it in Minigrid')
+            return
         try:
             edit()
         except ValueError as err:

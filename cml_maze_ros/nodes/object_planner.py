@@ -36,6 +36,10 @@ class ObjectPlannerNode(Node):
         try:
             layout = ros_io.msg_to_json(msg, 'layout')
             maze = parse_maze(layout['maze'].lower(), source='layout')
+            if layout.get('edges') is not None:   # the world's own object graph (Minigrid)
+                maze.edges = [(str(a), str(b)) for a, b in layout['edges']]
+                if any(n not in maze.objects for e in maze.edges for n in e):
+                    raise ValueError(f'layout edges name unknown objects: {layout["edges"]}')
             maze.closed_doors = set()
             for door in layout['closed_doors']:
                 maze.close_door(door)
