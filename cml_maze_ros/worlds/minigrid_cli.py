@@ -55,6 +55,9 @@ def add_arguments(parser: argparse.ArgumentParser):
                         help='hypervector length (default 0: from the object count, see capacity_dim)')
     parser.add_argument('--no-lookahead', action='store_true',
                         help='plain greedy grid CML (no imagined-route lookahead)')
+    parser.add_argument('--graph-chain', action='store_true',
+                        help="run the node graph's chain instead (maze_sim's Minigrid world + the "
+                             'core planners as the nodes use them, in process; see minigrid_sim)')
     parser.add_argument('--episodes', action='store_true',
                         help='with --json: include every episode')
     return parser
@@ -66,7 +69,27 @@ def _summary(outcomes):
             'mean_reward': float(np.mean([o.reward for o in outcomes]))}
 
 
-def evaluate(env_id: str, seeds, d: int = 0, lookahead: bool = True, render: str | None = None):
+def graph_chain_episode(env_id: str, seed: int):
+    """One episode of the node graph's chain in process (minigrid_sim.run_graph_semantics)."""
+    from .minigrid_adapter import EpisodeOutcome
+    from .minigrid_sim import MinigridSim, run_graph_semantics
+    sim = MinigridSim(env_id, seed)
+    try:
+        try:
+            result = run_graph_semantics(sim)
+            reason = result.reason
+        except ValueError as err:          # MinigridError / MazeError: a refused move, a bad task
+            result, reason = None, str(err)
+        out = EpisodeOutcome(sim.success, sim.drv.steps, sim.drv.reward,
+                             '' if sim.success else (reason or 'mission not accomplished'),
+                             path=list(result.path) if result else [])
+        return out
+    finally:
+        sim.close()
+
+
+def evaluate(env_id: str, seeds, d: int = 0, lookahead: bool = True, render: str | None = None,
+             graph_chain: bool = False):
     """Run planner and oracle on every seed; returns the result dict (see run)."""
     from ..core.hierarchy import AgentConfig
     env = make_env(env_id)
@@ -80,7 +103,11 @@ def evaluate(env_id: str, seeds, d: int = 0, lookahead: bool = True, render: str
             except MinigridError as err:
                 raise MinigridError(f'{env_id} seed {seed}: {err}') from None
             config = AgentConfig(d=d or capacity_dim(len(world.info)))
-            o = run_cml_episode(env, world, config, lookahead=lookahead)
+            if graph_chain:
+                config = AgentConfig(d=d or 1000)   # the nodes' params.yaml default
+                o = graph_chain_episode(env_id, seed)
+            else:
+                o = run_cml_episode(env, world, config, lookahead=lookahead)
             reset_env(env, seed)
             q = run_oracle_episode(env)
             ours.append(o)
@@ -102,7 +129,7 @@ def evaluate(env_id: str, seeds, d: int = 0, lookahead: bool = True, render: str
     mine, theirs = _summary(ours), _summary(oracle)
     both = [(o.steps, q.steps) for o, q in zip(ours, oracle) if o.success and q.success]
     result = {
-        'env_id': env_id, 'planner': 'cml-hdc', 'n_episodes': len(seeds),
+        'env_id': env_id, 'planner': 'cml-hdc node-graph chain' if graph_chain else 'cml-hdc', 'n_episodes': len(seeds),
         'seeds': f'{seeds[0]}-{seeds[-1]}' if seeds == list(range(seeds[0], seeds[-1] + 1))
         else ','.join(map(str, seeds)),
         **mine,
@@ -124,7 +151,8 @@ def evaluate(env_id: str, seeds, d: int = 0, lookahead: bool = True, render: str
 def _print_table(r):
     print(f"{r['env_id']}  seeds {r['seeds']} ({r['n_episodes']} episodes)")
     print(f"{'':12s} {'success':>8s} {'mean steps':>11s} {'mean reward':>12s}")
-    print(f"{'CML-HDC':12s} {r['success_rate']:8.3f} {r['mean_steps']:11.2f} {r['mean_reward']:12.4f}")
+    label = 'CML-HDC' if r['planner'] == 'cml-hdc' else 'graph chain'
+    print(f"{label:12s} {r['success_rate']:8.3f} {r['mean_steps']:11.2f} {r['mean_reward']:12.4f}")
     print(f"{'BFS oracle':12s} {r['oracle_success_rate']:8.3f} {r['oracle_mean_steps']:11.2f} "
           f"{r['oracle_mean_reward']:12.4f}")
     if r['steps_ratio'] is not None:
@@ -144,7 +172,8 @@ def run(args) -> int:
         if args.d and args.d < 64:
             raise ValueError(f'--d {args.d} is too short: need d >= 64')
         result, episodes = evaluate(args.env_id, seeds, d=args.d,
-                                    lookahead=not args.no_lookahead, render=args.render)
+                                    lookahead=not args.no_lookahead, render=args.render,
+                                    graph_chain=getattr(args, 'graph_chain', False))
     except (ValueError, OSError) as err:
         print(f'error: {err}', file=sys.stderr)
         return 2

@@ -121,3 +121,13 @@ def test_graph_chain_in_process_succeeds(env_id, seeds):
             assert np.all([not sim.maze.walls[c] for c in result.path])
         finally:
             sim.close()
+
+
+def test_cli_graph_chain(capsys):
+    import json
+    from cml_maze_ros.worlds import minigrid_cli
+    assert minigrid_cli.main(['MiniGrid-DoorKey-5x5-v0', '--seeds', '0-2', '--graph-chain',
+                              '--json']) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r['planner'] == 'cml-hdc node-graph chain'
+    assert r['success_rate'] == 1.0 and r['mean_reward'] > 0 and r['failures'] == []
