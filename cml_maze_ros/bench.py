@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import functools
 import json
 import os
 import platform
@@ -56,7 +57,7 @@ SECTIONS = ('quality', 'latency', 'scale', 'batch', 'ros')
 
 # Targets of issue 4, checked (and marked) in the report.
 TARGETS = {'success': 1.0, 'ratio_mean': 1.05, 'ratio_max': 1.25, 'grid_step_us': 20.0,
-           'batch_1000_s': 5.0}
+           'batch_1000_s': 5.0, 'ros_moves_per_s': 500.0, 'ros_of_bound': 0.5}
 
 
 def progress(iterable, desc: str, total: int | None = None):
@@ -941,16 +942,72 @@ def dds_round_trip(n: int = 300, payload: int = 120) -> dict:
             'min_ms': float(r.min())}
 
 
-def ros_episode(maze_seed: int, timeout: float = 120.0) -> dict:
-    """One launcher run (four node processes) with --exit-on-complete; parse its status."""
+# The step path is traced in the node processes by a sitecustomize module on PYTHONPATH
+# (written to a temporary folder by ros_trace_run; active only with CML_BENCH_TRACE set):
+# it timestamps every rclpy publish (start, end) and every subscription callback (start,
+# end) with time.monotonic(), which is one clock for all processes of the machine, and
+# writes them at exit. No node file is changed for it.
+_TRACE_SITECUSTOMIZE = r'''
+import os
+if os.environ.get('CML_BENCH_TRACE'):
+    try:
+        import atexit, sys, time
+        import rclpy.node, rclpy.publisher
+    except ImportError:
+        pass
+    else:
+        _events, _mono = [], time.monotonic
+
+        def _dump():
+            mod = next((a for a in getattr(sys, 'orig_argv', sys.argv) if a.startswith('cml_maze_ros.')), 'other')
+            path = os.path.join(os.environ['CML_BENCH_TRACE'], f'{mod}.{os.getpid()}.trace')
+            with open(path, 'w') as fh:
+                fh.write(f'# {mod}\n')
+                fh.writelines(f'{t:.9f} {k} {topic}\n' for t, k, topic in _events)
+        atexit.register(_dump)
+        _publish = rclpy.publisher.Publisher.publish
+
+        def publish(self, msg):
+            _events.append((_mono(), 'pub', self.topic_name))
+            try:
+                return _publish(self, msg)
+            finally:
+                _events.append((_mono(), 'pubend', self.topic_name))
+        rclpy.publisher.Publisher.publish = publish
+        _create = rclpy.node.Node.create_subscription
+
+        def create_subscription(self, msg_type, topic, callback, *args, **kwargs):
+            def traced(msg, _cb=callback, _topic=topic):
+                _events.append((_mono(), 'cb', _topic))
+                try:
+                    return _cb(msg)
+                finally:
+                    _events.append((_mono(), 'end', _topic))
+            return _create(self, msg_type, topic, traced, *args, **kwargs)
+        rclpy.node.Node.create_subscription = create_subscription
+'''
+
+LONG_POLICY = ' '.join(['k t h'] * 8)       # 24 goals, 416 moves on maze seed 0
+
+
+def ros_episode(maze_seed: int, timeout: float = 120.0, policy: str | None = None,
+                env_extra: dict | None = None, prefix=()) -> dict:
+    """One launcher run (four node processes) with --exit-on-complete; parse its status.
+
+    The rate is taken between the first status that carries a move count (normally
+    policy_accepted at 0 moves) and the final one, from the executive's own stamps."""
     env = _ros_env()
-    cmd = [sys.executable, '-m', 'cml_maze_ros.launcher', '--exit-on-complete', '--output', 'null',
-           '--timeout', str(timeout), '-p', f'maze_seed:={maze_seed}']
+    env.update(env_extra or {})
+    cmd = list(prefix) + [sys.executable, '-m', 'cml_maze_ros.launcher', '--exit-on-complete',
+                          '--output', 'null', '--timeout', str(timeout), '-p', f'maze_seed:={maze_seed}']
+    if policy:
+        cmd += ['-p', f'policy:={policy}']
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                             stdin=subprocess.DEVNULL, start_new_session=True, text=True)
     statuses = []
     first_status = None
+    rc = None
     try:
         for line in proc.stdout:
             if line.startswith('[status] '):
@@ -967,32 +1024,345 @@ def ros_episode(maze_seed: int, timeout: float = 120.0) -> dict:
     finally:
         _stop(proc)
     wall = time.perf_counter() - t0
-    accepted = [s for s in statuses if s['state'] == 'policy_accepted']
+    counted = [s for s in statuses if 'moves' in s and 'stamp' in s and
+               s['state'] in ('policy_accepted', 'subgoal', 'subgoal_reached', 'goal_reached')]
     end = [s for s in statuses if s['state'] in ('complete', 'failed')]
-    if not accepted or not end:
-        return {'maze_seed': maze_seed, 'rc': rc, 'ok': False, 'wall_s': wall,
+    if not counted or not end:
+        return {'maze_seed': maze_seed, 'rc': rc, 'ok': False, 'wall_s': wall, 'policy': policy,
                 'reason': 'no policy_accepted/complete status', 'statuses': len(statuses)}
     moves = int(end[-1].get('moves', 0))
-    run_s = float(end[-1]['stamp']) - float(accepted[0]['stamp'])
+    timed = moves - int(counted[0]['moves'])
+    run_s = float(end[-1]['stamp']) - float(counted[0]['stamp'])
     return {'maze_seed': maze_seed, 'rc': rc, 'ok': end[-1]['state'] == 'complete', 'moves': moves,
-            'run_s': run_s, 'moves_per_s': moves / run_s if run_s > 0 else None,
-            'ms_per_move': run_s / moves * 1e3 if moves else None, 'wall_s': wall,
-            'startup_s': first_status}
+            'run_s': run_s, 'moves_per_s': timed / run_s if run_s > 0 else None,
+            'ms_per_move': run_s / timed * 1e3 if timed else None, 'wall_s': wall,
+            'startup_s': first_status, 'policy': policy, 'goals': len((policy or 'k t h').split())}
 
 
-def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300) -> dict:
+def read_traces(folder) -> dict:
+    """{node: [(t, kind, topic)]} from the .trace files of a traced run."""
+    out = {}
+    for f in sorted(Path(folder).glob('*.trace')):
+        lines = f.read_text(encoding='utf-8').splitlines()
+        if not lines:
+            continue
+        node = lines[0].lstrip('# ').strip().rsplit('.', 1)[-1]
+        events = []
+        for line in lines[1:]:
+            t, kind, topic = line.split(' ', 2)
+            events.append((float(t), kind, topic.rsplit('/', 1)[-1]))
+        out[node] = events
+    return out
+
+
+def analyse_trace(ev: dict) -> dict:
+    """Cut each move into its four segments on the critical path and account for the rest.
+
+    Per move i: grid_planner publishes move_i -> maze_sim's move callback starts (hop 1:
+    publish + DDS + wake-up + rclpy take) -> maze_sim publishes move_result (its work) ->
+    grid_planner's move_result callback starts (hop 2) -> grid_planner publishes move_i+1
+    (its work, or the wait for a new grid_target after an arrival: the executive and
+    object_planner round of a subgoal). Also callbacks, busy time and publishes per move
+    in every process over the same window."""
+    def times(node, kind, topic):
+        return np.array([t for t, k, tp in ev.get(node, ()) if k == kind and tp == topic])
+    gp_pub = times('grid_planner', 'pub', 'move')
+    ms_cb = times('maze_sim', 'cb', 'move')
+    ms_pub = times('maze_sim', 'pub', 'move_result')
+    gp_cb = times('grid_planner', 'cb', 'move_result')
+    gp_target = times('grid_planner', 'cb', 'grid_target')
+    n = min(len(gp_pub), len(ms_cb), len(ms_pub), len(gp_cb))
+    if n < 3:
+        return {'moves': n}
+    gp_pub, ms_cb, ms_pub, gp_cb = gp_pub[:n], ms_cb[:n], ms_pub[:n], gp_cb[:n]
+    t0, t1 = gp_pub[0], gp_pub[-1]
+    hop1, ms_work, hop2 = ms_cb - gp_pub, ms_pub - ms_cb, gp_cb - ms_pub
+    gap = gp_pub[1:] - gp_cb[:-1]                        # result received -> next move sent
+    # a gap with a grid_target callback inside it waited for the next subgoal
+    waited = np.array([bool(((gp_target > a) & (gp_target < b)).any())
+                       for a, b in zip(gp_cb[:-1], gp_pub[1:])])
+    per_move = (t1 - t0) / (n - 1)
+
+    def st(x):
+        x = np.asarray(x, dtype=float)
+        if x.size == 0:
+            return {'median_ms': None, 'mean_ms': None, 'per_move_ms': 0.0, 'n': 0}
+        return {'median_ms': float(np.median(x) * 1e3), 'mean_ms': float(x.mean() * 1e3),
+                'p90_ms': float(np.percentile(x, 90) * 1e3), 'n': int(x.size),
+                'per_move_ms': float(x.sum() / (n - 1) * 1e3)}
+    segments = {'hop1': st(hop1[:-1]), 'maze_sim': st(ms_work[:-1]), 'hop2': st(hop2[:-1]),
+                'grid_planner': st(gap[~waited]), 'subgoal_wait': st(gap[waited])}
+    nodes = {}
+    for node, events in ev.items():
+        calls, busy, pubs, pub_s, start, pstart = Counter(), Counter(), Counter(), Counter(), {}, {}
+        for t, kind, topic in events:
+            if not t0 <= t <= t1:
+                continue
+            if kind == 'cb':
+                start[topic] = t
+                calls[topic] += 1
+            elif kind == 'end' and topic in start:
+                busy[topic] += t - start.pop(topic)
+            elif kind == 'pub':
+                pstart[topic] = t
+                pubs[topic] += 1
+            elif kind == 'pubend' and topic in pstart:
+                pub_s[topic] += t - pstart.pop(topic)
+        nodes[node] = {'callbacks': {k: v / (n - 1) for k, v in calls.items()},
+                       'busy_ms': {k: v / (n - 1) * 1e3 for k, v in busy.items()},
+                       'publishes': {k: v / (n - 1) for k, v in pubs.items()},
+                       'publish_ms': {k: v / (n - 1) * 1e3 for k, v in pub_s.items()}}
+    return {'moves': n, 'ms_per_move': per_move * 1e3, 'segments': segments,
+            'subgoal_waits': int(waited.sum()), 'nodes': nodes}
+
+
+def ros_trace_run(maze_seed: int = 0, policy: str = LONG_POLICY) -> dict:
+    """One long launcher run with the tracing sitecustomize on PYTHONPATH."""
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix='cml_bench_trace_') as tmp:
+        hook, out = Path(tmp) / 'hook', Path(tmp) / 'trace'
+        hook.mkdir()
+        out.mkdir()
+        (hook / 'sitecustomize.py').write_text(_TRACE_SITECUSTOMIZE, encoding='utf-8')
+        env = _ros_env()
+        extra = {'CML_BENCH_TRACE': str(out),
+                 'PYTHONPATH': os.pathsep.join([str(hook), env['PYTHONPATH']])}
+        run = ros_episode(maze_seed, policy=policy, env_extra=extra)
+        trace = analyse_trace(read_traces(out))
+    trace['run'] = run
+    return trace
+
+
+def _pyspy() -> str | None:
+    import shutil
+    exe = Path(sys.executable).with_name('py-spy')
+    return str(exe) if exe.exists() else shutil.which('py-spy')
+
+
+def _rcl_wait_frame() -> str:
+    """The py-spy frame of rclpy's blocking ``wait_set.wait(...)`` line (idle time)."""
+    try:
+        import inspect
+        import rclpy.executors as ex
+        lines, first = inspect.getsourcelines(ex.Executor._wait_for_ready_callbacks)
+        k = next(i for i, line in enumerate(lines) if 'wait_set.wait(' in line)
+        return f'Executor._wait_for_ready_callbacks (rclpy/executors.py:{first + k})'
+    except Exception:                                         # pragma: no cover
+        return 'Executor._wait_for_ready_callbacks (rclpy/executors.py:?)'
+
+
+PROFILE_CATEGORIES = (
+    # (category, test on a frame 'function (file:line)'), first match from the leaf up wins
+    ('wait (rcl_wait: idle until a message)', lambda f: f == _rcl_wait_frame()),
+    ('publish (rclpy + DDS write)', lambda f: f.startswith('Publisher.publish (rclpy/')),
+    ('message <-> numpy/JSON (ros_io)', lambda f: 'cml_maze_ros/ros_io.py' in f),
+    ('core compute (cml_maze_ros/core)', lambda f: 'cml_maze_ros/core/' in f),
+    ('node callback code (cml_maze_ros/nodes)', lambda f: 'cml_maze_ros/nodes/' in f and 'common.py' not in f),
+    ('rclpy executor (wait set, take, tasks)', lambda f: 'rclpy/' in f),
+)
+
+
+@functools.lru_cache(maxsize=None)
+def _classify_frame(frame: str) -> str | None:
+    return next((name for name, test in PROFILE_CATEGORIES if test(frame)), None)
+
+
+def classify_stack(frames) -> str:
+    """Category of one sampled stack (outermost first), judged from the leaf upwards."""
+    for frame in reversed(frames):
+        name = _classify_frame(frame)
+        if name:
+            return name
+    return 'other (Python, numpy, json)'
+
+
+def aggregate_pyspy(raw_text: str) -> dict:
+    """py-spy --format raw (collapsed stacks, with --subprocesses and --idle): per node, the
+    samples taken while it spins (start-up and imports left out), split into categories."""
+    out = {}
+    for line in raw_text.splitlines():
+        stack, _, count = line.rpartition(' ')
+        if not stack or not count.isdigit():
+            continue
+        frames = stack.split(';')
+        node = next((f.split('cml_maze_ros.nodes.')[1].split(' ')[0].split('"')[0]
+                     for f in frames[:3] if 'cml_maze_ros.nodes.' in f), None)
+        if node is None or not any(f.startswith('spin (rclpy/') for f in frames):
+            continue
+        cat = classify_stack(frames)
+        rec = out.setdefault(node, Counter())
+        rec[cat] += int(count)
+    return {k: dict(v) for k, v in out.items()}
+
+
+def ros_profile_run(maze_seed: int = 0, policy: str = LONG_POLICY, rate: int = 250) -> dict:
+    """One long launcher run under py-spy (all four node processes, idle included)."""
+    exe = _pyspy()
+    if exe is None:
+        return {'skipped': 'py-spy not installed (pip install -r requirements.txt)'}
+    import tempfile
+    with tempfile.TemporaryDirectory(prefix='cml_bench_pyspy_') as tmp:
+        raw = Path(tmp) / 'profile.txt'
+        prefix = [exe, 'record', '--subprocesses', '--idle', '--nonblocking', '--rate', str(rate),
+                  '--format', 'raw', '--output', str(raw), '--']
+        run = ros_episode(maze_seed, policy=policy, prefix=prefix)
+        if not raw.exists():
+            return {'skipped': 'py-spy wrote no profile (needs ptrace permission)', 'run': run}
+        prof = aggregate_pyspy(raw.read_text(encoding='utf-8'))
+    return {'run': run, 'rate': rate, 'nodes': prof}
+
+
+def inprocess_step_path(n: int = 2000) -> dict:
+    """The Python work of one move without DDS: grid_planner.maybe_step (step + move
+    publish) and maze_sim.on_move (move, touch, move_result/pose/touch publishes) and
+    grid_planner.on_result, on real node objects in this process (publishers matched by
+    nobody, so a publish costs its serialisation only)."""
+    import rclpy
+    from .nodes.grid_planner import GridPlanner
+    from .nodes.maze_sim import MazeSim
+    from . import ros_io
+    ctx_env = _ros_env()
+    old = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
+    os.environ['ROS_DOMAIN_ID'] = ctx_env['ROS_DOMAIN_ID']
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    rclpy.init(args=['bench', '--ros-args', '-r', '__ns:=/cml_maze_bench', '--log-level', 'error'])
+    try:
+        gp, ms = GridPlanner(), MazeSim()
+        home, goal = ms.maze.objects['h'], ms.maze.objects['t']
+        gp.target = (1, gp.grid.state(goal).astype(float))
+        t_step = t_sim = t_result = 0.0
+        for _ in range(n):
+            ms.robot = home
+            gp.pending, gp.cell, gp.visited = None, home, set()
+            gp.touch, gp.p_t, gp.immediate = ms.maze.touch(home), gp.grid.state(home), True
+            a = time.perf_counter()
+            gp.maybe_step()
+            b = time.perf_counter()
+            seq, move, _pred, _sent = gp.pending
+            req = ros_io.json_to_msg({'move': MOVES[move], 'seq': seq, 'target_seq': 1,
+                                      'session': gp.session}, 'move')
+            c = time.perf_counter()
+            ms.on_move(req)
+            d = time.perf_counter()
+            res = ros_io.json_to_msg(ms.last_result, 'move_result')
+            gp.immediate = False                 # on_result without starting the next step
+            e = time.perf_counter()
+            gp.on_result(res)
+            f = time.perf_counter()
+            t_step += b - a
+            t_sim += d - c
+            t_result += f - e
+        gp.destroy_node()
+        ms.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return {'n': n, 'grid_step_us': t_step / n * 1e6, 'maze_sim_us': t_sim / n * 1e6,
+            'grid_result_us': t_result / n * 1e6,
+            'total_us': (t_step + t_sim + t_result) / n * 1e6}
+
+
+def _message_sizes() -> dict:
+    from . import ros_io
+    move = ros_io.json_to_msg({'move': 'E', 'seq': 412, 'target_seq': 57, 'session': 'a1b2c3d4'}, 'move')
+    result = ros_io.json_to_msg({'seq': 412, 'row': 3, 'col': 15, 'touch': [1, 0, 1, 1], 'accepted': True,
+                                 'error': None, 'moves': 412, 'session': 'a1b2c3d4'}, 'move_result')
+    return {'move': len(move.data), 'move_result': len(result.data)}
+
+
+def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace: bool = True,
+              profile: bool = True) -> dict:
     why = ros_available()
     if why:
         return {'skipped': why}
-    rtt = dds_round_trip(rtt_n)
+    sizes = _message_sizes()
+    log(f'[bench] ros: DDS round trip, {rtt_n} pings of {sizes["move_result"]} bytes')
+    rtt = dds_round_trip(rtt_n, payload=sizes['move_result'] - 4)
+    log(f'[bench] ros: {len(maze_seeds)} short + {long_runs} long launcher runs')
     runs = [ros_episode(s) for s in maze_seeds]
+    long = [ros_episode(0, policy=LONG_POLICY) for _ in range(long_runs)]
     inproc = []
     for s in maze_seeds:
         agent = Agent(generate_paper_maze(s), AgentConfig())
         t0 = time.perf_counter()
         r = agent.run('k t h')
         inproc.append({'moves': r.moves, 's': time.perf_counter() - t0})
-    return {'rtt': rtt, 'runs': runs, 'inproc': inproc}
+    out = {'rtt': rtt, 'runs': runs, 'long': long, 'inproc': inproc, 'sizes': sizes}
+    try:
+        out['step_path'] = inprocess_step_path()
+    except Exception as err:                                  # pragma: no cover
+        out['step_path'] = {'skipped': repr(err)}
+    if trace:
+        log('[bench] ros: traced run')
+        out['trace'] = ros_trace_run()
+    if profile:
+        log('[bench] ros: py-spy run')
+        out['profile'] = ros_profile_run()
+    ok = [r['moves_per_s'] for r in long if r.get('ok') and r.get('moves_per_s')]
+    out['moves_per_s'] = float(np.median(ok)) if ok else None
+    out['bound_moves_per_s'] = 1e3 / rtt['median_ms']
+    out['of_bound'] = out['moves_per_s'] / out['bound_moves_per_s'] if ok else None
+    return out
+
+
+SEGMENT_LABELS = {
+    'hop1': 'hop 1: grid_planner publishes `move` -> maze_sim callback starts',
+    'maze_sim': 'maze_sim: move callback start -> `move_result` published',
+    'hop2': 'hop 2: maze_sim publishes `move_result` -> grid_planner callback starts',
+    'grid_planner': 'grid_planner: `move_result` callback -> next `move` published',
+    'subgoal_wait': 'arrivals: `move_result` -> next `move` via executive + object_planner + `grid_target`',
+}
+
+
+def trace_markdown(T: dict) -> str:
+    if T.get('moves', 0) < 3 or 'segments' not in T:
+        return f'Trace: too few moves traced ({T.get("moves", 0)}); run: {T.get("run")}.'
+    rows = []
+    total = T['ms_per_move']
+    for key, label in SEGMENT_LABELS.items():
+        s = T['segments'][key]
+        rows.append([label, s['n'], fmt(s['median_ms'], '.3f'), fmt(s['mean_ms'], '.3f'),
+                     f'{s["per_move_ms"]:.3f}', f'{s["per_move_ms"] / total * 100:.0f} %'])
+    t1 = md_table(['segment of the critical path', 'count', 'median ms', 'mean ms', 'ms per move',
+                   'share'], rows)
+    rows = []
+    for node in ('grid_planner', 'maze_sim', 'executive', 'object_planner', 'launcher'):
+        rec = T['nodes'].get(node)
+        if not rec:
+            continue
+        cbs = ', '.join(f'{k} {v:.2f}' for k, v in sorted(rec['callbacks'].items()))
+        busy = sum(rec['busy_ms'].values())
+        pubs = ', '.join(f'{k} {v:.2f}' for k, v in sorted(rec['publishes'].items()))
+        pub_ms = sum(rec['publish_ms'].values())
+        rows.append([node, cbs or '-', f'{busy:.3f}', pubs or '-', f'{pub_ms:.3f}'])
+    t2 = md_table(['process', 'callbacks per move', 'ms in callbacks per move', 'publishes per move',
+                   'ms in publish per move'], rows)
+    return (f'Traced run ({T["moves"]} moves, {total:.2f} ms per move with tracing on):\n\n' + t1
+            + '\n\n' + t2)
+
+
+def profile_markdown(P: dict) -> str:
+    if 'skipped' in P:
+        return f'py-spy profile skipped: {P["skipped"]}.'
+    cats = [c for c, _ in PROFILE_CATEGORIES] + ['other (Python, numpy, json)']
+    nodes = [n for n in ('grid_planner', 'maze_sim', 'executive', 'object_planner') if n in P['nodes']]
+    rows = []
+    for cat in cats:
+        row = [cat]
+        for n in nodes:
+            tot = sum(P['nodes'][n].values()) or 1
+            row.append(f'{P["nodes"][n].get(cat, 0) / tot * 100:.1f} %')
+        rows.append(row)
+    rows.append(['samples while spinning'] + [str(sum(P['nodes'][n].values())) for n in nodes])
+    run = P.get('run', {})
+    return (f'py-spy (`py-spy record --subprocesses --idle --nonblocking --rate {P["rate"]}`) over one '
+            f'run of {run.get("moves", "?")} moves ({fmt(run.get("moves_per_s"), ".0f")} moves/s under the '
+            'profiler); share of each process\'s wall time after start-up:\n\n'
+            + md_table(['where'] + nodes, rows))
 
 
 def ros_markdown(R: dict) -> str:
@@ -1000,19 +1370,39 @@ def ros_markdown(R: dict) -> str:
         return f'Skipped: {R["skipped"]}.'
     rtt = R['rtt']
     rows = []
-    for run, ip in zip(R['runs'], R['inproc']):
+    for run, ip in zip(R['runs'] + R.get('long', []), R['inproc'] + [None] * len(R.get('long', []))):
         if not run.get('ok'):
-            rows.append([run['maze_seed'], 'FAILED', run.get('reason', f'rc {run.get("rc")}'), '', '', '', '', ''])
+            rows.append([run['maze_seed'], run.get('goals', ''), 'FAILED',
+                         run.get('reason', f'rc {run.get("rc")}'), '', '', '', '', ''])
             continue
-        rows.append([run['maze_seed'], run['moves'], f'{run["run_s"]:.3f}', f'{run["moves_per_s"]:.0f}',
-                     f'{run["ms_per_move"]:.2f}', f'{run["ms_per_move"] / rtt["median_ms"]:.1f}',
-                     f'{ip["moves"] / ip["s"]:.0f}', f'{run["startup_s"]:.1f} / {run["wall_s"]:.1f}'])
-    t = md_table(['maze seed', 'moves', 'run s (policy accepted -> complete)', 'moves/s (4 processes)',
+        rows.append([run['maze_seed'], run['goals'], run['moves'], f'{run["run_s"]:.3f}',
+                     f'{run["moves_per_s"]:.0f}', f'{run["ms_per_move"]:.2f}',
+                     f'{run["ms_per_move"] / rtt["median_ms"]:.1f}',
+                     f'{ip["moves"] / ip["s"]:.0f}' if ip else '',
+                     f'{run["startup_s"]:.1f} / {run["wall_s"]:.1f}'])
+    t = md_table(['maze seed', 'goals', 'moves', 'run s (first status -> complete)', 'moves/s (4 processes)',
                   'ms per move', 'DDS round trips per move', 'moves/s in-process',
                   'first status / launcher wall s'], rows)
-    return (f'DDS round trip (rclpy, std_msgs/String of ~130 bytes, reliable, two processes, '
-            f'localhost): median **{rtt["median_ms"]:.3f} ms**, p95 {rtt["p95_ms"]:.3f} ms, '
-            f'min {rtt["min_ms"]:.3f} ms over {rtt["n"]} pings.\n\n' + t)
+    head = (f'DDS round trip (rclpy, std_msgs/String of {R["sizes"]["move_result"]} bytes = one '
+            f'`move_result`, reliable, two processes, localhost): median **{rtt["median_ms"]:.3f} ms**, '
+            f'p95 {rtt["p95_ms"]:.3f} ms, min {rtt["min_ms"]:.3f} ms over {rtt["n"]} pings. A move needs '
+            'one such round trip (`move` out, `move_result` back), so the bound is '
+            f'**{R["bound_moves_per_s"]:.0f} moves/s**; the long runs (24 goals) make '
+            f'**{fmt(R.get("moves_per_s"), ".0f")} moves/s** (median), '
+            f'**{fmt((R.get("of_bound") or 0) * 100, ".0f")} %** of the bound.\n\n')
+    parts = [head + t]
+    sp = R.get('step_path')
+    if sp and 'skipped' not in sp:
+        parts.append(f'Python work of one move without DDS (real node objects in one process, '
+                     f'{sp["n"]} moves): grid_planner step + `move` publish {sp["grid_step_us"]:.0f} µs, '
+                     f'maze_sim `on_move` (move, touch, 3 publishes) {sp["maze_sim_us"]:.0f} µs, '
+                     f'grid_planner `on_result` {sp["grid_result_us"]:.0f} µs: **{sp["total_us"]:.0f} µs** '
+                     'per move in all.')
+    if R.get('trace'):
+        parts.append(trace_markdown(R['trace']))
+    if R.get('profile'):
+        parts.append(profile_markdown(R['profile']))
+    return '\n\n'.join(parts)
 
 
 # ======================================================================================
@@ -1044,6 +1434,15 @@ def summary_markdown(results: dict) -> str:
     if L:
         rows.append(['grid-CML step', '<= 20 µs', f'{L["grid_step"]:.1f} µs',
                      mark(L['grid_step'] <= TARGETS['grid_step_us'])])
+    R = results.get('ros')
+    if R and 'skipped' not in R:
+        mps = R.get('moves_per_s')
+        rows.append(['moves/s through the ROS graph (4 processes, median of the long runs)', '>= 500',
+                     fmt(mps, '.0f'), mark(mps is not None and mps >= TARGETS['ros_moves_per_s'])])
+        ob = R.get('of_bound')
+        rows.append(['... as a share of the DDS-latency bound (1 / round trip)', '>= 50 %',
+                     f'{ob * 100:.0f} % of {R["bound_moves_per_s"]:.0f}/s' if ob else 'n/a',
+                     mark(ob is not None and ob >= TARGETS['ros_of_bound'])])
     B = results.get('batch')
     if B:
         rows.append([f'1000 episodes (measured {B["n"]})', '<= 5 s', f'{B["wall_1000_s"]:.2f} s',
@@ -1129,13 +1528,15 @@ QUICK = dict(quality_n=100, latency_seeds=(0,), latency_number=100, latency_repe
              grid_sizes=((10, 20), (50, 50)), grid_mazes=(10, 4), grid_extra=(),
              object_scales=OBJECT_SCALES[:3], object_mazes=6, object_extra=(),
              ds=(256, 1000, 4000), d_mazes=10, curve_ds=(256, 1000, 4000), scale_number=60,
-             scale_repeat=3, batch_n=200, train_sizes=((10, 20),), ros_seeds=(0,), rtt_n=50)
+             scale_repeat=3, batch_n=200, train_sizes=((10, 20),), ros_seeds=(0,), rtt_n=50, ros_long=1, ros_trace=False,
+             ros_profile=False)
 FULL = dict(quality_n=2000, latency_seeds=(0, 1, 2, 3, 4), latency_number=300, latency_repeat=7,
             episode_reps=20, grid_sizes=((10, 20), (50, 50), (100, 100)), grid_mazes=(200, 100, 30),
             grid_extra=((100, 100, 10000, 10),), object_scales=OBJECT_SCALES, object_mazes=100,
             object_extra=((26, 10000, 0.1), (32, 10000, 0.1), (64, 10000, 0.1), (64, 10000, 0.05)), ds=(256, 1000, 4000, 10000), d_mazes=200,
             curve_ds=(256, 512, 1000, 2000, 4000, 10000), scale_number=200, scale_repeat=5,
-            batch_n=1000, train_sizes=((10, 20), (15, 30), (20, 40)), ros_seeds=(0, 1, 2), rtt_n=300)
+            batch_n=1000, train_sizes=((10, 20), (15, 30), (20, 40)), ros_seeds=(0, 1, 2), rtt_n=300, ros_long=3, ros_trace=True,
+            ros_profile=True)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -1197,7 +1598,8 @@ def main(argv=None) -> int:
     if 'ros' in sections:
         log('[bench] ros graph')
         try:
-            results['ros'] = ros_graph(cfg['ros_seeds'], cfg['rtt_n'])
+            results['ros'] = ros_graph(cfg['ros_seeds'], cfg['rtt_n'], cfg['ros_long'],
+                                         cfg['ros_trace'], cfg['ros_profile'])
         except Exception as err:       # a broken graph must not lose the other sections
             results['ros'] = {'skipped': f'error: {err!r}'}
         print('\n## ROS graph\n\n' + ros_markdown(results['ros']), flush=True)
