@@ -2,9 +2,10 @@
 processes with ``world: minigrid:<ENV_ID>``; maze_sim executes the moves on the env."""
 from __future__ import annotations
 
+import json
+
 import pytest
 
-from cml_maze_ros import ros_io
 from cml_maze_ros.worlds.minigrid_sim import MinigridSim, run_graph_semantics
 
 pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
@@ -12,7 +13,7 @@ pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
 ENV_ID, SEED = 'MiniGrid-DoorKey-8x8-v0', 1
 
 
-def test_launcher_solves_doorkey_on_the_minigrid_env(start_node, listener, tmp_path):
+def test_launcher_solves_doorkey_on_the_minigrid_env(start_node, tmp_path):
     sim = MinigridSim(ENV_ID, SEED)
     try:
         letters = sim.policy_letters()
@@ -24,32 +25,27 @@ def test_launcher_solves_doorkey_on_the_minigrid_env(start_node, listener, tmp_p
         sim.close()
     assert kinds == ['key', 'door', 'goal']
 
-    status = listener.subscribe('status')
-    layouts = listener.subscribe('layout')
     proc = start_node('-m cml_maze_ros.launcher', '--exit-on-complete', '--timeout', '60',
-                      '--respawn-delay', '0.2', '-p', f'state_dir:={tmp_path / "state"}',
+                      '--view', 'plain', '--respawn-delay', '0.2',
+                      '-p', f'state_dir:={tmp_path / "state"}',
                       '-p', f'world:=minigrid:{ENV_ID}', '-p', f'world_seed:={SEED}',
                       '-p', 'policy:=mission', name='launcher')
-
-    def final():
-        for msg in status:
-            e = ros_io.msg_to_status(msg)
-            if e['state'] in ('complete', 'failed'):
-                return e
-        return None
-    done = listener.spin_until(final, 60, 'complete/failed')
-    assert done['state'] == 'complete', done
+    # The launcher's own status view: it exits 0 on "complete", 1 on "failed". (An extra
+    # listener here could miss the run: it takes well under a second once the launcher's
+    # view is connected, and the graph is stopped right after.)
+    assert proc.proc.wait(timeout=90) == 0, proc.output
+    events = [json.loads(line.split(' ', 2)[2]) for line in proc.output.splitlines()
+              if line.startswith('[status] complete ')]
+    assert events, proc.output
+    done = events[-1]
     assert done['goals_completed'] == letters
     assert (done['row'], done['col']) == goal_cell
     assert done['moves'] == expected.moves          # nodes = in-process chain, move for move
-
-    def episode_over():
-        for msg in reversed(layouts):
-            mg = ros_io.msg_to_json(msg, 'layout').get('minigrid')
-            if mg and mg['terminated']:
-                return mg
-        return None
-    episode = listener.spin_until(episode_over, 20, 'layout with the ended Minigrid episode')
-    assert episode['success'] and episode['reward'] > 0, episode
+    # maze_sim's saved run state holds the Minigrid episode (no DDS timing involved: the
+    # graph is stopped at once on complete, maybe before a late layout would arrive here)
+    saved = json.loads((tmp_path / 'state' / 'maze_sim.json').read_text())
+    episode = saved['last_result']['minigrid']
+    assert episode['terminated'] and episode['success'] and episode['reward'] > 0, episode
     assert episode['env_id'] == ENV_ID and episode['env_seed'] == SEED
-    assert proc.proc.wait(timeout=30) == 0
+    assert saved['world'] == f'minigrid:{ENV_ID}' and len(saved['env_actions']) == episode['env_steps']
+    assert tuple(saved['robot']) == goal_cell
