@@ -586,7 +586,9 @@ def msg_to_touch(msg) -> np.ndarray:
 def _check_touch(arr):
     if arr.shape != (4,):
         raise MessageError(f'touch must have 4 values [E, S, N, W], got shape {arr.shape}')
-    if not np.isin(arr, (0, 1)).all():
+    # (arr == 0) | (arr == 1) is np.isin(arr, (0, 1)) without its per-call set-up (~50 µs
+    # on a 4-vector; this check runs on every touch and move_result message).
+    if not ((arr == 0) | (arr == 1)).all():
         raise MessageError(f'touch values must be 0 or 1, got {arr.tolist()}')
 
 
@@ -615,10 +617,15 @@ def _json_default(obj):
     raise TypeError(f'{type(obj).__name__} is not JSON serialisable')
 
 
+@functools.lru_cache(maxsize=64)
+def _required_fields(topic: str) -> tuple[str, ...]:
+    return tuple(topic_spec(topic).required_fields())
+
+
 def _check_fields(obj, topic, direction):
     if topic is None:
         return
-    missing = [k for k in topic_spec(topic).required_fields() if k not in obj]
+    missing = [k for k in _required_fields(topic) if k not in obj]
     if missing:
         raise MessageError(f'{topic} {direction} is missing field(s) {missing}: {obj!r}')
 

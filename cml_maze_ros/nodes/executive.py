@@ -51,7 +51,7 @@ class ExecutiveNode(Node):
         self.query_pub = ros_io.make_publisher(self, 'object_query')
         self.target_pub = ros_io.make_publisher(self, 'grid_target')
         ros_io.make_subscription(self, 'layout', self.on_layout)
-        ros_io.make_subscription(self, 'pose', self.on_pose)
+        self.pose_sub = ros_io.make_subscription(self, 'pose', self.on_pose)
         ros_io.make_subscription(self, 'move_result', self.on_move_result)
         ros_io.make_subscription(self, 'subgoal', self.on_subgoal)
         ros_io.make_subscription(self, 'planner_error', self.on_planner_error)
@@ -186,6 +186,11 @@ class ExecutiveNode(Node):
             if self.ex is not None:
                 self.ex.observe(self.cell)
                 self.drive()
+        elif self.ex is not None and self.pose_sub is not None:
+            # Start cell known: every later pose is a no-op here, and one wake-up per move
+            # in this process costs the graph more than the whole callback.
+            self.destroy_subscription(self.pose_sub)
+            self.pose_sub = None
 
     def on_move_result(self, msg):
         try:
@@ -197,7 +202,15 @@ class ExecutiveNode(Node):
         if self.ex is None or cell == self.cell:
             return
         self.cell = cell
-        for event in self.ex.observe(cell, moved=True):
+        events = self.ex.observe(cell, moved=True)
+        if self.ex.needs_subgoal and not self.query_seq:
+            # Arrived at an object: send the next object_query before the status lines, so
+            # that the planners work while the statuses go out (the robot waits for them).
+            self.drive()
+            for event in events:
+                self.report(event)
+            return
+        for event in events:
             self.report(event)
         self.drive()
 
@@ -255,9 +268,9 @@ class ExecutiveNode(Node):
         if self.ex.state == 'failed':
             self.status('failed', error=self.ex.reason)
             return
+        self.drive()                               # grid_target first: the robot waits on it
         self.status('subgoal', target_row=self.ex.target_cell[0],
                     target_col=self.ex.target_cell[1])
-        self.drive()
 
     def on_planner_error(self, msg):
         try:

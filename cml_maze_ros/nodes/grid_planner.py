@@ -39,13 +39,18 @@ class GridPlanner(Node):
         self.pending = None                   # (seq, move index, predicted state, sent at)
         self.move_pub = ros_io.make_publisher(self, 'move')
         self.state_pub = ros_io.make_publisher(self, 'grid_state')
+        # move_result first: rclpy's executor serves the entities that are ready in one wait
+        # in creation order, and maze_sim sends move_result before pose and touch, so the
+        # next move is not queued behind two callbacks that change nothing mid-move.
+        ros_io.make_subscription(self, 'move_result', self.on_result)
         ros_io.make_subscription(self, 'grid_target', self.on_target)
         ros_io.make_subscription(self, 'pose', self.on_pose)
         ros_io.make_subscription(self, 'touch', self.on_touch)
-        ros_io.make_subscription(self, 'move_result', self.on_result)
         period = float(self.params['step_period'])
-        self.create_timer(max(period, 0.01), self.tick)
         self.immediate = period <= 0.0
+        # As fast as possible, moves are driven by move_result and the timer only re-sends
+        # lost moves: a 10 ms timer would wake the process 100 times a second for nothing.
+        self.create_timer(RESEND_AFTER / 5 if self.immediate else max(period, 0.01), self.tick)
 
     def on_target(self, msg):
         try:
@@ -120,8 +125,9 @@ class GridPlanner(Node):
         self.seq = ros_io.next_seq(self.seq)
         self.pending = (self.seq, step.move, step.next_state, self._now())
         self._send(self.seq, step.move)
-        self.state_pub.publish(ros_io.float_to_msg(step.next_state, self.config.d,
-                                                   seq=target_seq, name='grid_state'))
+        if self.state_pub.get_subscription_count():   # d floats per move: only when watched
+            self.state_pub.publish(ros_io.float_to_msg(step.next_state, self.config.d,
+                                                       seq=target_seq, name='grid_state'))
 
     def _send(self, seq, move):
         msg = ros_io.json_to_msg({'move': MOVES[move], 'seq': seq, 'target_seq': self.target[0],

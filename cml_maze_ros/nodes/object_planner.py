@@ -93,12 +93,14 @@ class ObjectPlannerNode(Node):
             self.answered = seq
             return
         self.answered = seq
+        # subgoal first: the executive (and behind it the robot) waits for it; edge_action
+        # is for watchers, and its utilities are computed after the answer is out.
+        self.subgoal_pub.publish(ros_io.hv_to_int8_msg(subgoal, self.config.d, seq=seq,
+                                                       name='subgoal'))
         u = self.planner.cml._U[:, self.planner.cml.recover(target)] - \
             self.planner.cml._U[:, self.planner.cml.recover(current)]
         self.edge_pub.publish(ros_io.float_to_msg(u, len(u), seq=seq, name='edge utilities',
                                                   label='a', allow_zero=True))
-        self.subgoal_pub.publish(ros_io.hv_to_int8_msg(subgoal, self.config.d, seq=seq,
-                                                       name='subgoal'))
 
 
 def main(args=None):
