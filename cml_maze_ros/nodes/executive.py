@@ -92,7 +92,7 @@ class ExecutiveNode(Node):
         state.update(policy=None if ex.policy is None else ex.policy.astype(int).tolist(),
                      target_cell=ex.target_cell, leg_cells=sorted(ex.leg_cells),
                      names=ex.names, status_seq=self.status_seq, target_seq=self.target_seq,
-                     query_seq=self.query_seq, policy_rev=self.policy_rev)
+                     query_seq=self.query_seq, policy_rev=self.policy_rev, moves=self.moves)
         self.store.save(state)
 
     def restore(self) -> bool:
@@ -106,10 +106,12 @@ class ExecutiveNode(Node):
         ex.target_cell = None if saved['target_cell'] is None else tuple(saved['target_cell'])
         ex.leg_cells = {tuple(c) for c in saved['leg_cells']}
         self.status_seq = saved['status_seq']
-        self.target_seq, self.policy_rev = saved['target_seq'], saved['policy_rev']
-        self.query_seq = saved['query_seq'] + 1000   # answers to the old queries are stale
-        if ex.subgoal is None:
-            self.query_seq = 0
+        self.moves = int(saved.get('moves', self.moves))
+        self.policy_rev = saved['policy_rev']
+        # No query is outstanding for this process; the next one is numbered past every
+        # seq the old process may have used, so a late answer to an old query is dropped.
+        self.target_seq = ros_io.next_seq(max(saved['target_seq'], saved['query_seq']) + 1000)
+        self.query_seq = 0
         return True
 
     # --- world ------------------------------------------------------------------------
@@ -134,13 +136,15 @@ class ExecutiveNode(Node):
                 self.status('resumed', message='continuing the saved run')
                 if self.ex.target_cell is not None:
                     self.send_target(force=True)
-            if 'robot' in layout and self.cell is None:
+            elif 'robot' in layout and self.cell is None:
+                # A fresh run: the layout's robot is the start cell. A resumed run waits for
+                # the latched pose instead: the layout is only republished on world edits,
+                # so its robot may be many moves old.
                 self.cell = tuple(layout['robot'])
-                self.ex.cell = self.cell
-            if not resumed and self.cell is not None:
-                self.ex.observe(self.cell)
-                if self.params['policy']:
-                    self.start_initial_policy()
+            if self.cell is not None:
+                self.observe_here()
+            if not resumed and self.cell is not None and self.params['policy']:
+                self.start_initial_policy()
             self.drive()
             return
         changed = [n for n in self.names if self.map.positions[n] != tuple(maze.objects[n])]
@@ -184,13 +188,19 @@ class ExecutiveNode(Node):
         if self.cell is None:
             self.cell = ros_io.msg_to_pose(msg)
             if self.ex is not None:
-                self.ex.observe(self.cell)
+                self.observe_here()
                 self.drive()
         elif self.ex is not None and self.pose_sub is not None:
             # Start cell known: every later pose is a no-op here, and one wake-up per move
             # in this process costs the graph more than the whole callback.
             self.destroy_subscription(self.pose_sub)
             self.pose_sub = None
+
+    def observe_here(self):
+        """Observe the robot's cell without a move (start, or resumed after a respawn: the
+        robot may have reached the subgoal while this node was down)."""
+        for event in self.ex.observe(self.cell):
+            self.report(event)
 
     def on_move_result(self, msg):
         try:
