@@ -135,7 +135,7 @@ topics:
     values: point
     seq: none
     publisher: maze_sim
-    subscribers: [executive, launcher, user]
+    subscribers: [executive, grid_planner, launcher, user]
     meaning: Agent position after every move and at start, x = column, y = row, z = 0.
 
   # ---- state owned by the executive (latched) ---------------------------------------
@@ -147,7 +147,7 @@ topics:
     values: bipolar
     seq: data_offset
     publisher: executive
-    subscribers: [object_planner, launcher, user]
+    subscribers: [launcher, user]
     meaning: >-
       The policy hypervector the executive is executing; data_offset = policy revision.
 
@@ -158,7 +158,7 @@ topics:
     values: bipolar
     seq: data_offset
     publisher: executive
-    subscribers: [object_planner, launcher, user]
+    subscribers: [launcher, user]
     meaning: >-
       The map hypervector (bundle of object ⊙ position bindings) as currently learned;
       data_offset = map revision, incremented on every change.
@@ -182,7 +182,7 @@ topics:
       edges: "optional: [[a, b], ...] the world's own object graph (a Minigrid world); object_planner then uses it instead of line of sight"
       minigrid: "optional: the Minigrid episode {env_id, env_seed, env_steps, reward, terminated, truncated, success, mission} (world: minigrid:<ENV_ID>)"
     publisher: maze_sim
-    subscribers: [executive, launcher]
+    subscribers: [executive, object_planner, launcher]
     meaning: >-
       The whole world as maze_sim holds it (maze, doors, objects), latched; republished on
       every change. Ground truth for the live view and for the executive's object
@@ -196,7 +196,7 @@ topics:
     values: binary
     seq: none
     publisher: maze_sim
-    subscribers: [executive, grid_planner]
+    subscribers: [grid_planner]
     meaning: >-
       Touch sensors g at the current cell (paper Eq. 15, core/world.py Maze.touch), in
       the order [E, S, N, W]: 1 = that move is open, 0 = blocked (wall, closed door or
@@ -254,7 +254,7 @@ topics:
     values: real
     seq: data_offset
     publisher: grid_planner
-    subscribers: [executive]
+    subscribers: [user]
     meaning: >-
       Predicted grid state p_{t+1} after the chosen move; data_offset = seq of the
       grid_target being worked on.
@@ -291,11 +291,12 @@ topics:
     values: real
     seq: data_offset
     publisher: object_planner
-    subscribers: [executive]
+    subscribers: [user]
     meaning: >-
       Action vector of the object-level CML for the same query (its utility per
       edge/action; length fixed by the object CML and stated in layout.dim[0].size);
-      data_offset = the object_query seq (the executive pairs it with subgoal by seq).
+      data_offset = the object_query seq it answers. Published for users and
+      diagnostics (`cml-maze echo edge_action`); the executive needs only subgoal.
 
   - name: planner_error
     type: std_msgs/msg/String

@@ -10,5 +10,5 @@ state=$(mktemp -d)
 trap 'rm -rf "$state"' EXIT
 .venv/bin/cml-maze solve --seed "${MAZE_SEED:-0}" | tail -n 6
 echo "--- the same maze through the ROS 2 node graph (ROS_DOMAIN_ID=$ROS_DOMAIN_ID) ---"
-exec .venv/bin/launcher --exit-on-complete --timeout 120 \
+.venv/bin/launcher --exit-on-complete --timeout 120 \
   -p "maze_seed:=${MAZE_SEED:-0}" -p "state_dir:=$state" "$@"

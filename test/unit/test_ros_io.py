@@ -306,3 +306,17 @@ def test_no_python_lists_in_payload(rng):
     assert isinstance(ros_io.hv_to_int8_msg(bipolar(rng)).data, array.array)
     assert isinstance(ros_io.float_to_msg(rng.standard_normal(10)).data, array.array)
 
+
+
+def test_topics_yaml_names_exactly_the_publishers_and_subscribers_of_each_node():
+    """topics.yaml is the one definition of the graph: it must match what the nodes do."""
+    import re
+    from pathlib import Path
+    nodes = Path(ros_io.__file__).parent / 'nodes'
+    table = ros_io.load_topics()
+    for name in ('maze_sim', 'grid_planner', 'object_planner', 'executive'):
+        src = (nodes / f'{name}.py').read_text()
+        subs = set(re.findall(r"make_subscription\(self, '(\w+)'", src))
+        pubs = set(re.findall(r"make_publisher\(self, '(\w+)'", src))
+        assert subs == {t for t in table.topics if name in table[t].subscribers}, name
+        assert pubs == {t for t in table.topics if table[t].publisher == name}, name
