@@ -39,13 +39,14 @@ class GridPlanner(Node):
         self.pending = None                   # (seq, move index, predicted state, sent at)
         self.move_pub = ros_io.make_publisher(self, 'move')
         self.state_pub = ros_io.make_publisher(self, 'grid_state')
-        # move_result first: rclpy's executor serves the entities that are ready in one wait
-        # in creation order, and maze_sim sends move_result before pose and touch, so the
-        # next move is not queued behind two callbacks that change nothing mid-move.
-        ros_io.make_subscription(self, 'move_result', self.on_result)
+        # pose and touch before move_result: rclpy's executor serves what is ready in one wait
+        # in creation order, and on_pose re-synchronises to any pose that arrives with no move
+        # pending, so a pose of the previous move served after the next move_result (robot
+        # at a subgoal, waiting) would set the cell one move back (and p_t with it).
         ros_io.make_subscription(self, 'grid_target', self.on_target)
         ros_io.make_subscription(self, 'pose', self.on_pose)
         ros_io.make_subscription(self, 'touch', self.on_touch)
+        ros_io.make_subscription(self, 'move_result', self.on_result)
         period = float(self.params['step_period'])
         self.immediate = period <= 0.0
         # As fast as possible, moves are driven by move_result and the timer only re-sends
