@@ -1127,7 +1127,7 @@ def ros_trace_run(maze_seed: int = 0, policy: str = LONG_POLICY) -> dict:
         env = _ros_env()
         extra = {'CML_BENCH_TRACE': str(out),
                  'PYTHONPATH': os.pathsep.join([str(hook), env['PYTHONPATH']])}
-        run = ros_episode(maze_seed, policy=policy, env_extra=extra)
+        run = ros_episode(maze_seed, timeout=60.0, policy=policy, env_extra=extra)
         trace = analyse_trace(read_traces(out))
     trace['run'] = run
     return trace
@@ -1205,7 +1205,7 @@ def ros_profile_run(maze_seed: int = 0, policy: str = LONG_POLICY, rate: int = 2
         raw = Path(tmp) / 'profile.txt'
         prefix = [exe, 'record', '--subprocesses', '--idle', '--nonblocking', '--rate', str(rate),
                   '--format', 'raw', '--output', str(raw), '--']
-        run = ros_episode(maze_seed, policy=policy, prefix=prefix)
+        run = ros_episode(maze_seed, timeout=60.0, policy=policy, prefix=prefix)
         if not raw.exists():
             return {'skipped': 'py-spy wrote no profile (needs ptrace permission)', 'run': run}
         prof = aggregate_pyspy(raw.read_text(encoding='utf-8'))
@@ -1284,7 +1284,7 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
     rtt = dds_round_trip(rtt_n, payload=sizes['move_result'] - 4)
     log(f'[bench] ros: {len(maze_seeds)} short + {long_runs} long launcher runs')
     runs = [ros_episode(s) for s in maze_seeds]
-    long = [ros_episode(0, policy=LONG_POLICY) for _ in range(long_runs)]
+    long = [ros_episode(0, timeout=60.0, policy=LONG_POLICY) for _ in range(long_runs)]
     inproc = []
     for s in maze_seeds:
         agent = Agent(generate_paper_maze(s), AgentConfig())
@@ -1341,8 +1341,25 @@ def trace_markdown(T: dict) -> str:
         rows.append([node, cbs or '-', f'{busy:.3f}', pubs or '-', f'{pub_ms:.3f}'])
     t2 = md_table(['process', 'callbacks per move', 'ms in callbacks per move', 'publishes per move',
                    'ms in publish per move'], rows)
+    run = T.get('run') or {}
+    if not run.get('ok', True):
+        t2 += (f'\n\n**This traced run did not complete** ({run.get("reason")}, launcher rc '
+               f'{run.get("rc")}); the table covers the {T["moves"]} moves it made.')
+    seg = T['segments']
+    hops = seg['hop1']['per_move_ms'] + seg['hop2']['per_move_ms']
+    work = seg['maze_sim']['per_move_ms'] + seg['grid_planner']['per_move_ms']
+    arr = seg['subgoal_wait']['per_move_ms']
+    words = (f'Where the time of a move goes: **{hops / total * 100:.0f} %** in the two DDS hops of '
+             f'the move round trip ({hops:.2f} ms per move, against {total:.2f} ms in all), '
+             f'**{arr / total * 100:.0f} %** in the arrivals at objects ({T["subgoal_waits"]} of '
+             f'{T["moves"]} moves wait for the executive -> object_planner -> executive -> grid_planner '
+             f'round, {fmt(seg["subgoal_wait"]["median_ms"], ".1f")} ms each), and only '
+             f'**{work / total * 100:.0f} %** in the two nodes\' own work on the path. A hop costs more '
+             'than half the bare round trip because every move also fans out to processes off the '
+             'critical path (pose and touch to grid_planner, move_result to the executive), whose '
+             'wake-ups and rclpy executor passes compete for the same two cores.')
     return (f'Traced run ({T["moves"]} moves, {total:.2f} ms per move with tracing on):\n\n' + t1
-            + '\n\n' + t2)
+            + '\n\n' + t2 + '\n\n' + words)
 
 
 def profile_markdown(P: dict) -> str:
@@ -1359,6 +1376,9 @@ def profile_markdown(P: dict) -> str:
         rows.append(row)
     rows.append(['samples while spinning'] + [str(sum(P['nodes'][n].values())) for n in nodes])
     run = P.get('run', {})
+    if not run.get('ok'):
+        return (f'py-spy profile: the profiled run did not complete ({run.get("reason")}, launcher rc '
+                f'{run.get("rc")}); no table.')
     return (f'py-spy (`py-spy record --subprocesses --idle --nonblocking --rate {P["rate"]}`) over one '
             f'run of {run.get("moves", "?")} moves ({fmt(run.get("moves_per_s"), ".0f")} moves/s under the '
             'profiler); share of each process\'s wall time after start-up:\n\n'
@@ -1492,9 +1512,47 @@ def render_markdown(results: dict, args, command: str) -> str:
         out += [SCALE_NOTES, '']
     if 'batch' in results:
         out += ['## 5. Batch throughput', '', batch_markdown(results['batch']), '']
+    figs = sorted((REPO_ROOT / 'docs' / 'figures').glob('*.png'))
+    if figs:
+        out += ['## Figures', '', 'Made by `cml-maze figures` (`python -m cml_maze_ros.figures`, '
+                'from the core library; `step_cost.png` by this bench):', '']
+        out += [f'* [`{f.name}`](figures/{f.name})' for f in figs] + ['']
+    out += ['## Performance work', '', PERF_NOTES, '']
     if results.get('perf_notes'):
-        out += ['## Performance work', '', results['perf_notes'], '']
+        out += [results['perf_notes'], '']
     return '\n'.join(out).rstrip() + '\n'
+
+
+PERF_NOTES = """Changes made for the targets (commit dc9c5ff), with before/after as measured once while
+making them (not re-measured by this bench: the "before" code is gone):
+
+* **In-process Python per move on the ROS step path** (`inprocess_step_path`: grid_planner step +
+  `move` publish, maze_sim `on_move`, grid_planner `on_result`, real node objects, no DDS):
+  ~300 µs -> ~140 µs. Causes found with a profiler: `np.isin` in the touch check of every `touch`
+  and `move_result` message (~50 µs each -> ~2 µs), and a `grid_state` message (d floats, converted
+  and published) that nobody subscribes to (now only sent while someone listens).
+* **Fewer wake-ups per move**: the executive drops its `pose` subscription once the start cell is
+  known (its handler was a no-op for every later pose); grid_planner's timer runs at 100 ms instead
+  of 10 ms when moves are driven by `move_result`. (Serving `move_result` before `pose`/`touch` in
+  grid_planner was tried and reverted: grid_planner re-synchronises its cell to any pose that
+  arrives while no move is pending, so a pose of the previous move served after the next
+  `move_result` - robot waiting at a subgoal - set the cell and p_t one move back, and about one
+  long run in three dithered. The old order makes that race rare, not impossible: `pose` carries
+  no sequence number, so on_pose cannot tell a stale pose from a teleport.)
+* **Arrivals**: the executive sends `object_query` (and `grid_target`) before its status lines, and
+  object_planner publishes `subgoal` before `edge_action`.
+* **Graph-level effect: within the noise.** Five alternating runs of the 24-goal policy on this
+  2-core machine shared with other jobs: before 336/398/342/355/340 moves/s (median 342), after
+  254/398/319/368/462 (median 368). The Python work is a few per cent of a move (see the trace and
+  the py-spy table); the time is in DDS hops and the per-arrival round trip.
+* **What would reach the target** (outside the files of this change): (1) maze_sim publishes
+  `pose` and `touch` after every move (two extra publishes on its side, two extra wake-ups of
+  grid_planner) although `move_result` carries both: publishing them only on world edits and at
+  start, or at a lower rate, takes them off the hop; (2) pipelining the object level: the executive
+  can send the next `object_query` (o*, ô_{t+1}) as soon as it accepts a subgoal, so the answer is
+  there when the robot arrives, removing the arrival round trip (~25-30 % of the time per move in
+  the traced run); (3) an executor with less per-callback Python than rclpy's SingleThreadedExecutor
+  (which rebuilds its wait set in Python on every spin)."""
 
 
 SCALE_NOTES = """Notes on the scale runs:
