@@ -44,7 +44,7 @@ class GridPlanner(Node):
         # pending, so a pose of the previous move served after the next move_result (robot
         # at a subgoal, waiting) would set the cell one move back (and p_t with it).
         ros_io.make_subscription(self, 'grid_target', self.on_target)
-        ros_io.make_subscription(self, 'pose', self.on_pose)
+        self.pose_sub = ros_io.make_subscription(self, 'pose', self.on_pose)
         ros_io.make_subscription(self, 'touch', self.on_touch)
         ros_io.make_subscription(self, 'move_result', self.on_result)
         period = float(self.params['step_period'])
@@ -94,6 +94,12 @@ class GridPlanner(Node):
             return
         _seq, _move, predicted, _sent = self.pending
         self.pending = None
+        if self.pose_sub is not None:
+            # From the first answered move on, move_result is where the robot is: a pose
+            # (one per move, no seq) could only arrive late and set the cell one move back,
+            # and each one wakes this process on the step path for nothing.
+            self.destroy_subscription(self.pose_sub)
+            self.pose_sub = None
         self.cell = (int(result['row']), int(result['col']))
         self.touch = np.asarray(result['touch'], dtype=np.int8)
         self.p_t = predicted if result['accepted'] else self.grid.state(self.cell)

@@ -56,9 +56,13 @@ class Run:
         # user-input publishers made up front, so discovery is done before they are needed
         self.pubs = {t: listener.publisher(t) for t in
                      ('policy', 'policy_names', 'close_door', 'open_door', 'move_object')}
+        self.maps = listener.subscribe('map')
         self.proc = start_node(args[0] + ' ' + args[1], *args[2:], name='launcher')
         # The graph waits with no policy until this listener is connected, then gets one.
+        # The executive publishes its map once it has the layout: a policy before that
+        # would be rejected ("no layout yet").
         self.wait_state('started', timeout=30)
+        listener.spin_until(lambda: self.maps, 30, 'the executive\'s map (layout received)')
         self.publish('policy_names', ros_io.text_to_msg(policy))
         self.wait_state('policy_accepted', timeout=30)
 
