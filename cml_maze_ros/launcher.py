@@ -79,6 +79,8 @@ class ChildSpec:
     The n-th respawn waits ``min(respawn_delay * backoff**(n-1), max_delay)`` seconds; after
     ``max_respawns`` respawns (-1 = no limit) the child is given up. A child that ran for
     ``stable_after`` seconds or more before dying has its respawn count reset.
+    ``start_when``: the first start waits until it returns true (polled by ``poll()``), or
+    ``start_timeout`` seconds at most; respawns do not wait.
     """
 
     name: str
@@ -92,6 +94,8 @@ class ChildSpec:
     max_respawns: int = 5
     respawn_on_success: bool = False
     stable_after: float = 60.0
+    start_when: Callable[[], bool] | None = None
+    start_timeout: float = 10.0
 
 
 @dataclass
@@ -211,9 +215,13 @@ class ProcessSupervisor:
         """Start every child that has not been started yet."""
         with self._lock:
             self._stopping = False
+            now = time.monotonic()
             for child in self._children.values():
                 if child.proc is None and not child.done:
-                    self._spawn(child)
+                    if child.spec.start_when is not None and child.starts == 0:
+                        child.next_start = now + child.spec.start_timeout  # or when ready
+                    else:
+                        self._spawn(child)
 
     def _spawn(self, child: _Child) -> None:
         spec = child.spec
@@ -280,8 +288,11 @@ class ProcessSupervisor:
                         child.history.append((child.proc.pid, rc))
                         child.proc = None
                         self._after_exit(child, rc, ran_for=time.monotonic() - child.started_at)
-                if (child.next_start is not None and now >= child.next_start
-                        and not self._stopping):
+                due = child.next_start is not None and now >= child.next_start
+                if (child.next_start is not None and child.starts == 0 and not due
+                        and child.spec.start_when is not None):
+                    due = bool(child.spec.start_when())
+                if due and not self._stopping:
                     self._spawn(child)
 
     def _after_exit(self, child: _Child, rc: int, ran_for: float) -> None:
@@ -676,6 +687,13 @@ def main(argv: Sequence[str] | None = None, *,
             def log(line, _view=view):
                 _view.view.events.append(f'[launcher] {line}')
                 _view.tick(force=True)
+    if view is not None:
+        # The executive starts once the view has the layout: DDS discovery between this
+        # process and maze_sim can lag seconds behind the others, and a fast run would be
+        # over before the view had a maze to draw the path on.
+        for spec in specs:
+            if spec.name == 'executive' and 'maze_sim' in nodes:
+                spec.start_when = lambda v=view: v.view.grid is not None
     launcher = Launcher(specs, listen=not args.no_status, namespace=ns,
                         exit_on_complete=args.exit_on_complete,
                         print_statuses=print_statuses, timeout=args.timeout,

@@ -168,3 +168,14 @@ class TerminalView:
             self.tick(force=True)
             self.stream.write(SHOW_CURSOR)
             self.stream.flush()
+            _drain(self.stream)
+
+
+def _drain(stream) -> None:
+    """Wait until the terminal has taken the last frame: a terminal hung up when the
+    launcher exits (it led its session) would otherwise drop what it had not read yet."""
+    try:
+        import termios
+        termios.tcdrain(stream.fileno())
+    except (ImportError, OSError, ValueError, AttributeError):
+        pass                   # not a terminal (a StringIO in tests, a pipe): nothing to wait for

@@ -182,7 +182,7 @@ topics:
       edges: "optional: [[a, b], ...] the world's own object graph (a Minigrid world); object_planner then uses it instead of line of sight"
       minigrid: "optional: the Minigrid episode {env_id, env_seed, env_steps, reward, terminated, truncated, success, mission} (world: minigrid:<ENV_ID>)"
     publisher: maze_sim
-    subscribers: [executive, object_planner, launcher]
+    subscribers: [executive, object_planner, grid_planner, launcher]
     meaning: >-
       The whole world as maze_sim holds it (maze, doors, objects), latched; republished on
       every change. Ground truth for the live view and for the executive's object

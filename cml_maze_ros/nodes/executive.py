@@ -147,6 +147,10 @@ class ExecutiveNode(Node):
                 self.start_initial_policy()
             self.drive()
             return
+        # A new layout: a world edit, or maze_sim (re)started. Watch the latched pose until
+        # move_results arrive again, in case moves were made that we did not see.
+        self.moves = max(self.moves, int(layout.get('moves', 0)))
+        self._watch_pose(True)
         changed = [n for n in self.names if self.map.positions[n] != tuple(maze.objects[n])]
         for name in changed:                      # an object moved: update its map entry only
             self.map.set_position(name, maze.objects[name])
@@ -184,15 +188,29 @@ class ExecutiveNode(Node):
                                                    bipolar=False, name='map'))
 
     def on_pose(self, msg):
-        """The latched pose gives the start cell; moves are observed on move_result."""
+        """The latched pose: the start cell, or where the robot is after a maze_sim respawn.
+
+        Moves are observed on move_result; this subscription only lives until the next
+        move_result arrives (one wake-up per move here would cost the graph more than the
+        whole callback), and is made again for every new layout."""
+        cell = ros_io.msg_to_pose(msg)
         if self.cell is None:
-            self.cell = ros_io.msg_to_pose(msg)
+            self.cell = cell
             if self.ex is not None:
                 self.observe_here()
                 self.drive()
-        elif self.ex is not None and self.pose_sub is not None:
-            # Start cell known: every later pose is a no-op here, and one wake-up per move
-            # in this process costs the graph more than the whole callback.
+        elif self.ex is not None and cell != self.cell:
+            # Moves this node did not see: a respawned maze_sim answered grid_planner before
+            # its move_result reached us. Catch up, or the run would stall at the subgoal.
+            self.cell = cell
+            for event in self.ex.observe(cell, moved=True):
+                self.report(event)
+            self.drive()
+
+    def _watch_pose(self, on: bool):
+        if on and self.pose_sub is None:
+            self.pose_sub = ros_io.make_subscription(self, 'pose', self.on_pose)
+        elif not on and self.pose_sub is not None:
             self.destroy_subscription(self.pose_sub)
             self.pose_sub = None
 
@@ -209,6 +227,8 @@ class ExecutiveNode(Node):
             return
         cell = (int(result['row']), int(result['col']))
         self.moves = int(result.get('moves', self.moves))
+        if self.ex is not None:
+            self._watch_pose(False)                # move_result reaches us: pose not needed
         if self.ex is None or cell == self.cell:
             return
         self.cell = cell

@@ -45,8 +45,12 @@ class GridPlanner(Node):
         # at a subgoal, waiting) would set the cell one move back (and p_t with it).
         ros_io.make_subscription(self, 'grid_target', self.on_target)
         self.pose_sub = ros_io.make_subscription(self, 'pose', self.on_pose)
-        ros_io.make_subscription(self, 'touch', self.on_touch)
+        self.touch_sub = ros_io.make_subscription(self, 'touch', self.on_touch)
         ros_io.make_subscription(self, 'move_result', self.on_result)
+        # A world edit (door, object) can change the touch sensors without a move: each new
+        # layout re-subscribes to the latched touch until the next answered move.
+        ros_io.make_subscription(self, 'layout', self.on_layout)
+        self.layout_seq = None
         period = float(self.params['step_period'])
         self.immediate = period <= 0.0
         # As fast as possible, moves are driven by move_result and the timer only re-sends
@@ -75,6 +79,17 @@ class GridPlanner(Node):
             self.p_t = self.grid.state(cell)      # (re)synchronise path integration
             self.maybe_step()
 
+    def on_layout(self, msg):
+        try:
+            seq = ros_io.msg_to_json(msg, 'layout')['seq']
+        except ValueError as err:
+            self.get_logger().warning(f'rejected layout: {err}')
+            return
+        if seq != self.layout_seq:
+            self.layout_seq = seq
+            if self.touch_sub is None:
+                self.touch_sub = ros_io.make_subscription(self, 'touch', self.on_touch)
+
     def on_touch(self, msg):
         try:
             self.touch = ros_io.msg_to_touch(msg)
@@ -100,6 +115,9 @@ class GridPlanner(Node):
             # and each one wakes this process on the step path for nothing.
             self.destroy_subscription(self.pose_sub)
             self.pose_sub = None
+        if self.touch_sub is not None:           # move_result carries the touch sensors too
+            self.destroy_subscription(self.touch_sub)
+            self.touch_sub = None
         self.cell = (int(result['row']), int(result['col']))
         self.touch = np.asarray(result['touch'], dtype=np.int8)
         self.p_t = predicted if result['accepted'] else self.grid.state(self.cell)

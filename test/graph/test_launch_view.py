@@ -29,8 +29,10 @@ def launch_cmd(tmp_path, *extra):
 def run_in_pty(cmd, env, timeout=100.0) -> tuple[int, str]:
     """Run ``cmd`` with a pseudo-terminal as stdin/stdout/stderr; (exit code, output)."""
     master, slave = pty.openpty()
+    # Not a session of its own: as from a shell, the terminal stays up when the launcher
+    # exits (a session leader's exit hangs it up and the kernel drops unread output).
     proc = subprocess.Popen(cmd, stdin=slave, stdout=slave, stderr=slave, env=env,
-                            close_fds=True, start_new_session=True)
+                            close_fds=True)
     os.close(slave)
     chunks, deadline = [], time.monotonic() + timeout
     try:
@@ -68,9 +70,9 @@ def test_launch_in_a_terminal_redraws_the_maze_live(ros_env, tmp_path):
     last = ANSI.sub('', frames[-1]).replace('\r', '')
     grid = last.split('\n')[:maze.rows]
     hr, hc = maze.objects['h']
-    assert grid[hr][hc] == '@'                          # the robot ends at home
+    assert grid[hr][hc] == '@', repr(out[-2500:])      # the robot ends at home
     for r, c in result.path:                            # the whole path is drawn
-        assert grid[r][c] in '*@' + ''.join(maze.objects), (r, c, last)
+        assert grid[r][c] in '*@' + ''.join(maze.objects), (r, c, repr(out[-2500:]))
     assert 'state: complete' in last and 'k -> t -> h' in last
     assert f'moves: {result.moves}' in last
     assert '[status]' not in out                        # status lines live in the view

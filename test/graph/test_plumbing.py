@@ -215,6 +215,32 @@ def test_supervisor_respawns_killed_child_and_stops_all(tmp_path):
     assert sup.starts('a') == 2                      # no respawn after stop
 
 
+def test_supervisor_start_when_defers_the_first_start_until_ready_or_timeout(tmp_path):
+    ready = [False]
+    sup = ProcessSupervisor([
+        ChildSpec('first', SLEEPER),
+        ChildSpec('later', SLEEPER, respawn_delay=0.1, start_when=lambda: ready[0]),
+        ChildSpec('timed_out', SLEEPER, start_when=lambda: False, start_timeout=0.5),
+    ], sigint_timeout=3.0)
+    try:
+        sup.start()
+        assert sup.pid('first') is not None
+        assert sup.pid('later') is None and sup.pid('timed_out') is None
+        sup.poll()
+        assert sup.pid('later') is None and not sup.all_done    # waiting is not done
+        ready[0] = True
+        sup.poll()
+        later = sup.pid('later')
+        assert later is not None
+        wait_until(lambda: (sup.poll(), sup.pid('timed_out'))[1], 10, what='the timeout start')
+        ready[0] = False                      # a respawn does not wait for start_when
+        os.kill(later, signal.SIGKILL)
+        wait_until(lambda: (sup.poll(), sup.pid('later') not in (None, later))[1], 10,
+                   what='later to be respawned')
+    finally:
+        sup.stop()
+
+
 def test_supervisor_escalates_and_gives_up(tmp_path):
     lines: list[str] = []
     stubborn = [sys.executable, '-c',
