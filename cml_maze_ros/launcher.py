@@ -735,6 +735,9 @@ def _add_view_topic_hooks(topic_hooks: dict, view, ros_io) -> None:
         topic_hooks[topic] = hook
     chain('layout', lambda m: ros_io.msg_to_json(m, 'layout'), view.on_layout)
     chain('pose', ros_io.msg_to_pose, view.on_pose)
+    # pose is latched with depth 1, so a busy launcher keeps only the newest; every move's
+    # answer (depth 10) draws the whole path.
+    chain('move_result', ros_io.msg_to_move_result, lambda r: view.on_pose((r['row'], r['col'])))
 
 
 if __name__ == '__main__':

@@ -230,7 +230,7 @@ topics:
       accepted: "true if the agent moved, false if blocked or malformed"
       error: "null, or why the move was refused (e.g. \"blocked\", \"bad direction 'X'\")"
     publisher: maze_sim
-    subscribers: [grid_planner, executive]
+    subscribers: [grid_planner, executive, launcher]
     meaning: >-
       maze_sim's answer to one move, e.g. {"seq": 12, "row": 3, "col": 5,
       "touch": [1, 0, 1, 1], "accepted": true, "error": null}.

@@ -3,4 +3,4 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup_env.sh
-exec .venv/bin/python -m pytest test -q -p no:cacheprovider "$@"
+exec .venv/bin/python -m pytest test -q -rR -p no:cacheprovider "$@"
