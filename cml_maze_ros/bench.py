@@ -45,6 +45,7 @@ from .core.grid import GridCML, shared_grid, train_grid_states
 from .core.hierarchy import Agent, AgentConfig
 from .core.mapping import ENCODINGS
 from .core.world import MOVES, Maze, MazeError, generate_paper_maze
+from .launcher import stop_process
 
 try:  # progress bars on long sweeps (tqdm is in requirements.txt)
     from tqdm import tqdm as _tqdm
@@ -868,21 +869,6 @@ def _ros_env() -> dict:
     return env
 
 
-def _stop(proc: subprocess.Popen) -> None:
-    import signal
-    for sig, wait in ((signal.SIGINT, 5), (signal.SIGTERM, 3), (signal.SIGKILL, 3)):
-        if proc.poll() is not None:
-            return
-        try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            return
-        try:
-            proc.wait(timeout=wait)
-        except subprocess.TimeoutExpired:
-            pass
-
-
 def dds_round_trip(n: int = 300, payload: int = 120) -> dict:
     """Ping-pong over two topics to an echo process on the same machine (std_msgs/String)."""
     env = _ros_env()
@@ -931,7 +917,7 @@ def dds_round_trip(n: int = 300, payload: int = 120) -> dict:
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=ctx)
-        _stop(proc)
+        stop_process(proc)
         for k, v in old.items():
             if v is None:
                 os.environ.pop(k, None)
@@ -1022,7 +1008,7 @@ def ros_episode(maze_seed: int, timeout: float = 120.0, policy: str | None = Non
                     first_status = time.perf_counter() - t0
         rc = proc.wait(timeout=timeout + 30)
     finally:
-        _stop(proc)
+        stop_process(proc)
     wall = time.perf_counter() - t0
     counted = [s for s in statuses if 'moves' in s and 'stamp' in s and
                s['state'] in ('policy_accepted', 'subgoal', 'subgoal_reached', 'goal_reached')]

@@ -70,6 +70,25 @@ def describe_returncode(rc: int | None) -> str:
 # process supervision (no ROS)
 # --------------------------------------------------------------------------------------
 
+def stop_process(proc: subprocess.Popen, sigint_timeout: float = 5.0,
+                 sigterm_timeout: float = 3.0) -> int:
+    """Stop one child that leads its own process group: SIGINT (so Fast DDS cleans its
+    shared memory), then SIGTERM, then SIGKILL; returns its exit code."""
+    for sig, timeout in ((signal.SIGINT, sigint_timeout), (signal.SIGTERM, sigterm_timeout),
+                         (signal.SIGKILL, 5.0)):
+        if proc.poll() is not None:
+            break
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            break
+        try:
+            proc.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            continue
+    return proc.wait(timeout=5.0)
+
+
 @dataclass
 class ChildSpec:
     """How to run and respawn one child process.
@@ -687,7 +706,6 @@ def main(argv: Sequence[str] | None = None, *,
             def log(line, _view=view):
                 _view.view.events.append(f'[launcher] {line}')
                 _view.tick(force=True)
-    if view is not None:
         # The executive starts once the view has the layout: DDS discovery between this
         # process and maze_sim can lag seconds behind the others, and a fast run would be
         # over before the view had a maze to draw the path on.
@@ -719,7 +737,8 @@ def _yaml_string(text: str) -> str:
 
 
 def _add_view_topic_hooks(topic_hooks: dict, view, ros_io) -> None:
-    """Feed layout and pose messages, decoded, to the view (after any user hook)."""
+    """Feed layout, pose and move_result messages, decoded, to the view (after any user
+    hook of the same topic)."""
     def chain(topic, decode, feed):
         user = topic_hooks.get(topic)
 

@@ -55,20 +55,14 @@ def _object_symbol(letter: str, d: int, seed: int) -> np.ndarray:
     return v
 
 
+END_OF_POLICY = '\x00'    # the symbol's "letter": no object letter has code point 0
+
+
 def policy_end_symbol(d: int, seed: int) -> np.ndarray:
-    """The end-of-policy symbol that ``PolicyEncoder`` bundles after the last goal.
-
-    Drawn from its own stream (no object letter has code point 0), so it is quasi-orthogonal
-    to every object symbol and the same in every process.
-    """
-    return _end_symbol(d, seed).copy()
-
-
-@lru_cache(maxsize=64)
-def _end_symbol(d: int, seed: int) -> np.ndarray:
-    v = hdc.random_bipolar(np.random.default_rng([seed, 7919, 0]), None, d)
-    v.flags.writeable = False
-    return v
+    """The end-of-policy symbol that ``PolicyEncoder`` bundles after the last goal: drawn
+    like an object symbol but for a letter no object can have, so it is quasi-orthogonal
+    to every object symbol and the same in every process."""
+    return object_symbol(END_OF_POLICY, d, seed)
 
 
 def parse_policy_names(text: str, names) -> list[str]:

@@ -15,11 +15,24 @@ from .. import ros_io
 def declare_parameters(node) -> dict:
     """Declare every parameter of config/params.yaml on ``node`` (values from --params-file
     or -p override the defaults) and return name -> value."""
+    values, sim = declare_world(node)
+    if sim is not None:
+        sim.close()
+    return values
+
+
+def declare_world(node):
+    """declare_parameters for the node that owns the world (maze_sim): also returns the
+    Minigrid world it was resolved with, still open (None for a maze world), so that the
+    env is built once at start-up."""
     values = {}
     for name, default in ros_io.default_params().items():
         node.declare_parameter(name, default)
         values[name] = node.get_parameter(name).value
-    return resolve_world(values)
+    sim = minigrid_sim(values)
+    if sim is not None:
+        _apply_world(values, sim)
+    return values, sim
 
 
 MINIGRID_PREFIX = 'minigrid:'
@@ -43,11 +56,15 @@ def resolve_world(values: dict) -> dict:
     if sim is None:
         return values
     try:
-        values['rows'], values['cols'] = (int(n) for n in sim.maze.shape)
-        if str(values.get('policy', '')).strip().lower() == 'mission':
-            values['policy'] = ' '.join(sim.policy_letters(agent_config(values)))
+        return _apply_world(values, sim)
     finally:
         sim.close()
+
+
+def _apply_world(values: dict, sim) -> dict:
+    values['rows'], values['cols'] = (int(n) for n in sim.maze.shape)
+    if str(values.get('policy', '')).strip().lower() == 'mission':
+        values['policy'] = ' '.join(sim.policy_letters(agent_config(values)))
     return values
 
 

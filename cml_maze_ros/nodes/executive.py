@@ -142,10 +142,9 @@ class ExecutiveNode(Node):
                 # so its robot may be many moves old.
                 self.cell = tuple(layout['robot'])
             if self.cell is not None:
-                self.observe_here()
-            if not resumed and self.cell is not None and self.params['policy']:
-                self.start_initial_policy()
-            self.drive()
+                self.observe(moved=False)
+                if not resumed and self.params['policy']:
+                    self.start_initial_policy()
             return
         # A new layout: a world edit, or maze_sim (re)started. Watch the latched pose until
         # move_results arrive again, in case moves were made that we did not see.
@@ -197,15 +196,12 @@ class ExecutiveNode(Node):
         if self.cell is None:
             self.cell = cell
             if self.ex is not None:
-                self.observe_here()
-                self.drive()
+                self.observe(moved=False)
         elif self.ex is not None and cell != self.cell:
             # Moves this node did not see: a respawned maze_sim answered grid_planner before
             # its move_result reached us. Catch up, or the run would stall at the subgoal.
             self.cell = cell
-            for event in self.ex.observe(cell, moved=True):
-                self.report(event)
-            self.drive()
+            self.observe(moved=True)
 
     def _watch_pose(self, on: bool):
         if on and self.pose_sub is None:
@@ -214,10 +210,15 @@ class ExecutiveNode(Node):
             self.destroy_subscription(self.pose_sub)
             self.pose_sub = None
 
-    def observe_here(self):
-        """Observe the robot's cell without a move (start, or resumed after a respawn: the
-        robot may have reached the subgoal while this node was down)."""
-        for event in self.ex.observe(self.cell):
+    def observe(self, moved: bool):
+        """Observe p_t = self.cell (map query, arrival, next goal; Alg. A.2), then drive the
+        planners before the status lines go out: the robot waits on the next object_query
+        or grid_target, nobody waits on status. ``moved`` is False for a cell reached
+        without a move of ours (the start, or resumed after a respawn: the robot may have
+        reached the subgoal while this node was down)."""
+        events = self.ex.observe(self.cell, moved=moved)
+        self.drive()
+        for event in events:
             self.report(event)
 
     def on_move_result(self, msg):
@@ -232,17 +233,7 @@ class ExecutiveNode(Node):
         if self.ex is None or cell == self.cell:
             return
         self.cell = cell
-        events = self.ex.observe(cell, moved=True)
-        if self.ex.needs_subgoal and not self.query_seq:
-            # Arrived at an object: send the next object_query before the status lines, so
-            # that the planners work while the statuses go out (the robot waits for them).
-            self.drive()
-            for event in events:
-                self.report(event)
-            return
-        for event in events:
-            self.report(event)
-        self.drive()
+        self.observe(moved=True)
 
     def report(self, event):
         kind = event.kind

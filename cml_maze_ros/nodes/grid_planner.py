@@ -39,10 +39,8 @@ class GridPlanner(Node):
         self.pending = None                   # (seq, move index, predicted state, sent at)
         self.move_pub = ros_io.make_publisher(self, 'move')
         self.state_pub = ros_io.make_publisher(self, 'grid_state')
-        # pose and touch before move_result: rclpy's executor serves what is ready in one wait
-        # in creation order, and on_pose re-synchronises to any pose that arrives with no move
-        # pending, so a pose of the previous move served after the next move_result (robot
-        # at a subgoal, waiting) would set the cell one move back (and p_t with it).
+        # pose and touch give the start (latched); from the first answered move on,
+        # move_result carries both and the two subscriptions are dropped (see on_result).
         ros_io.make_subscription(self, 'grid_target', self.on_target)
         self.pose_sub = ros_io.make_subscription(self, 'pose', self.on_pose)
         self.touch_sub = ros_io.make_subscription(self, 'touch', self.on_touch)

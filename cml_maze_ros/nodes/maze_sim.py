@@ -17,22 +17,22 @@ from rclpy.node import Node
 from .. import ros_io
 from ..core.hierarchy import parse_policy_names
 from ..core.world import MazeError
-from .common import StateFile, declare_parameters, load_world, minigrid_sim, spin
+from .common import StateFile, declare_world, load_world, spin
 
 
 class MazeSim(Node):
 
     def __init__(self):
         super().__init__('maze_sim')
-        self.params = declare_parameters(self)
-        self.sim = minigrid_sim(self.params)      # None unless world: minigrid:<ENV_ID>
+        # self.sim: None unless world: minigrid:<ENV_ID>
+        self.params, self.sim = declare_world(self)
         if self.sim is not None:
             self.maze = self.sim.maze
-            self._initial = self.maze.to_text()
             self.robot = self.sim.robot
         else:
             self.maze = load_world(self.params)
             self.robot = self.maze.objects['h']
+        self._initial = self.maze.to_text()       # the trial's world, before any edit
         self.moves = 0
         self.layout_seq = 0
         self.last_move = None          # (session, seq) of the last executed move
@@ -55,7 +55,7 @@ class MazeSim(Node):
     # --- persistence ------------------------------------------------------------------
     def _restore(self):
         saved = self.state.load()
-        if not saved or saved.get('maze') != self._initial_text():
+        if not saved or saved.get('maze') != self._initial:
             return
         if self.sim is not None:
             if saved.get('world') != self.params['world'] or \
@@ -75,13 +75,8 @@ class MazeSim(Node):
         self.last_move = tuple(saved['last_move']) if saved['last_move'] else None
         self.last_result = saved['last_result']
 
-    def _initial_text(self) -> str:
-        if not hasattr(self, '_initial'):
-            self._initial = load_world(self.params).to_text()
-        return self._initial
-
     def _save(self):
-        self.state.save({'maze': self._initial_text(), 'robot': list(self.robot),
+        self.state.save({'maze': self._initial, 'robot': list(self.robot),
                          'moves': self.moves, 'layout_seq': self.layout_seq,
                          'objects': {k: list(v) for k, v in self.maze.objects.items()},
                          'closed_doors': sorted(self.maze.closed_doors),

@@ -27,6 +27,8 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from cml_maze_ros.launcher import stop_process  # noqa: E402  (the launcher's escalation)
+
 # Domain ids 1..100; a random start per pytest process so that two test runs on one
 # machine rarely share a domain, then one fresh id per test.
 _DOMAIN_BASE = random.Random(os.getpid() ^ time.time_ns()).randrange(100)
@@ -66,24 +68,6 @@ def ros_env(monkeypatch) -> RosEnv:
 # --------------------------------------------------------------------------------------
 # child processes
 # --------------------------------------------------------------------------------------
-
-def stop_process(proc: subprocess.Popen, sigint_timeout: float = 5.0,
-                 sigterm_timeout: float = 3.0) -> int:
-    """SIGINT (so Fast DDS cleans its shared memory), then SIGTERM, then SIGKILL."""
-    for sig, timeout in ((signal.SIGINT, sigint_timeout), (signal.SIGTERM, sigterm_timeout),
-                         (signal.SIGKILL, 5.0)):
-        if proc.poll() is not None:
-            break
-        try:
-            os.killpg(proc.pid, sig)
-        except ProcessLookupError:
-            break
-        try:
-            proc.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            continue
-    return proc.wait(timeout=5.0)
-
 
 def pid_alive(pid: int) -> bool:
     """True if ``pid`` exists and is not a zombie."""
