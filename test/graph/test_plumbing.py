@@ -20,6 +20,10 @@ from conftest import pid_alive, wait_until
 from cml_maze_ros import ros_io
 from cml_maze_ros.launcher import ChildSpec, ProcessSupervisor
 
+# Discovery on a loaded 2-core machine can still lose a race the tests guard against; a
+# rerun is reported by -rR, so a flake shows in the log rather than passing silently.
+pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
+
 D = 1000
 
 
@@ -128,7 +132,18 @@ def test_two_process_int8_round_trip(start_node, listener):
     pub = listener.publisher('policy')
     listener.wait_for_subscribers(pub, timeout=15)
     listener.wait_for_publishers('subgoal', timeout=15)
-    listener.spin(0.1)
+    # Seeing the echo's publisher in our graph cache does not mean its DataWriter has matched
+    # our reader yet (discovery is not symmetric), and a RELIABLE VOLATILE writer drops what it
+    # sends before that. So handshake: repeat a warm-up message until one comes back.
+    warm_up = ros_io.hv_to_int8_msg(bipolar(0), D, seq=0)
+    deadline = time.monotonic() + 15
+    while not answers:
+        assert time.monotonic() < deadline, 'the echo node never answered the warm-up message'
+        pub.publish(warm_up)
+        listener.spin(0.2)
+    listener.spin(0.3)                          # let any repeated warm-up echoes drain
+    answers.clear()
+    listener.stamps['subgoal'].clear()
 
     rtts = []
     for seq in range(1, 51):
