@@ -434,9 +434,9 @@ class StatusListener:
     def __init__(self, status_callback: Callable[[dict], None] | None = None, *,
                  namespace: str | None = None,
                  topic_hooks: Mapping[str, Callable] | None = None,
-                 node_name: str = 'launcher', log: Callable[[str], None] | None = None):
+                 node_name: str = 'launcher', log: Callable[[str], None] | None = None,
+                 executor: str = 'events'):
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.signals import SignalHandlerOptions
 
         from cml_maze_ros import ros_io
@@ -448,7 +448,7 @@ class StatusListener:
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         ns = ros_io.namespace() if namespace is None else namespace
         self.node = rclpy.create_node(node_name, namespace=ns, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = ros_io.make_executor(executor, context=self.context)
         self.executor.add_node(self.node)
         ros_io.make_subscription(self.node, 'status', self._on_status, namespace=ns)
         for topic, callback in (topic_hooks or {}).items():

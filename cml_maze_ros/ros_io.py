@@ -338,6 +338,33 @@ def default_params(path: str | os.PathLike | None = None) -> dict:
 
 
 # --------------------------------------------------------------------------------------
+# executors
+# --------------------------------------------------------------------------------------
+
+EXECUTORS = ('events', 'single')
+
+
+def make_executor(kind: str = 'events', context=None):
+    """An rclpy executor: ``'events'`` is rclpy's C++ EventsExecutor (Kilted's
+    rclpy.experimental; falls back to the single-threaded one where rclpy lacks it),
+    ``'single'`` the Python SingleThreadedExecutor. Each process here is one node with one
+    thread of callbacks, so both run callbacks one at a time; the events executor skips
+    the Python wait-set rebuild on every wake-up, which is most of a hop's cost
+    (docs/benchmarks.md, section 3)."""
+    if kind not in EXECUTORS:
+        raise ValueError(f"parameter executor must be one of {', '.join(EXECUTORS)}; got {kind!r}")
+    if kind == 'events':
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:                    # rclpy before Kilted
+            pass
+        else:
+            return EventsExecutor(context=context)
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(context=context)
+
+
+# --------------------------------------------------------------------------------------
 # sequence numbers
 # --------------------------------------------------------------------------------------
 

@@ -311,6 +311,21 @@ class Executive:
             raise PlanningError('map miss: the robot is not on any object the map knows')
         return self.symbols[self.goal], self.symbols[self.current]
 
+    def next_request(self):
+        """The (o*, o_t) that ``subgoal_request()`` will return once the robot reaches the
+        current subgoal, if nothing changes on the way (no new policy, door or object edit),
+        or None when no object query follows that arrival (no subgoal, or the policy ends
+        there). Lets a caller ask C_O one leg ahead: C_O is deterministic, so its answer to
+        the same (o*, o_t) on the same graph is the one it would give at the arrival."""
+        if self.state != 'running' or self.subgoal is None:
+            return None
+        goal, policy = self.goal, self.policy
+        while goal == self.subgoal:             # arriving completes this goal: peek the next
+            policy, goal = decode_next(policy, self.symbols, self.theta, self.end_symbol)
+            if goal is None:
+                return None
+        return self.symbols[goal], self.symbols[self.subgoal]
+
     def accept_subgoal(self, subgoal_hv: np.ndarray):
         """Take C_O's ô_{t+1}; its position p* = rec(ô ⊙ map, P_O) becomes the grid target."""
         idx = hdc.recover(subgoal_hv, self.symbols, self.theta)

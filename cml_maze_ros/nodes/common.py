@@ -114,17 +114,30 @@ class StateFile:
 
 
 def spin(node_class, args=None):
-    """rclpy init, spin until Ctrl-C / SIGTERM / shutdown, then clean up."""
+    """rclpy init, spin until Ctrl-C / SIGTERM / shutdown, then clean up.
+
+    The executor is the node's ``executor`` parameter (ros_io.make_executor)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     rclpy.init(args=args if args is not None else sys.argv)
-    node = None
+    node = executor = None
     try:
-        node = node_class()
-        rclpy.spin(node)
+        try:
+            node = node_class()
+            executor = ros_io.make_executor(getattr(node, 'params', {}).get('executor', 'events'))
+        except ValueError as err:             # a bad parameter: say which, exit non-zero
+            (node.get_logger().fatal if node is not None else print)(str(err))
+            return 2
+        executor.add_node(node)
+        # spin_once in a loop, not spin(): rclpy 9.1's EventsExecutor.spin() busy-waits at
+        # 100 % CPU; spin_once sleeps in the middleware until there is work.
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=1.0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        if executor is not None:
+            executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

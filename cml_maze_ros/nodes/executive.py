@@ -39,6 +39,7 @@ class ExecutiveNode(Node):
         self.moves = 0
         self.status_seq = 0
         self.query_seq = 0          # outstanding object_query seq (0: none)
+        self.prefetch = None        # the query of the next arrival, asked a leg ahead
         self.target_seq = 0
         self.sent_target = None
         self.policy_rev = 0
@@ -150,6 +151,7 @@ class ExecutiveNode(Node):
         # move_results arrive again, in case moves were made that we did not see.
         self.moves = max(self.moves, int(layout.get('moves', 0)))
         self._watch_pose(True)
+        self.prefetch = None                      # the object graph may have changed
         changed = [n for n in self.names if self.map.positions[n] != tuple(maze.objects[n])]
         for name in changed:                      # an object moved: update its map entry only
             self.map.set_position(name, maze.objects[name])
@@ -259,11 +261,33 @@ class ExecutiveNode(Node):
                 ex.fail(str(err))
                 self.status('failed', error=str(err))
                 return
-            self.query_seq = ros_io.next_seq(max(self.query_seq, self.target_seq))
-            self.query_pub.publish(ros_io.object_query_to_msg(target, current, self.config.d,
-                                                              seq=self.query_seq))
+            prefetch, self.prefetch = self.prefetch, None
+            if prefetch is not None and prefetch['key'] == _query_key(target, current):
+                if prefetch['answer'] is None:
+                    self.query_seq = prefetch['seq']   # asked already: wait for that answer
+                else:
+                    self.take_subgoal(prefetch['answer'])
+                return
+            self.query_seq = self.send_query(target, current)
             return
         self.send_target()
+
+    def send_query(self, target, current) -> int:
+        seq = ros_io.next_seq(max(self.query_seq, self.target_seq,
+                                  self.prefetch['seq'] if self.prefetch else 0))
+        self.query_pub.publish(ros_io.object_query_to_msg(target, current, self.config.d, seq=seq))
+        return seq
+
+    def prefetch_next(self):
+        """Ask C_O now for the subgoal after the one just accepted (Executive.next_request),
+        so that the arrival there needs no object_planner round trip: an arrival used to
+        cost two more DDS round trips than a move (docs/benchmarks.md, section 3). Any
+        policy, door or layout change drops it, and the arrival then asks afresh."""
+        request = self.ex.next_request()
+        if request is None:
+            return
+        self.prefetch = {'key': _query_key(*request), 'answer': None, 'seq': 0}
+        self.prefetch['seq'] = self.send_query(*request)
 
     def send_target(self, force=False):
         ex = self.ex
@@ -276,9 +300,19 @@ class ExecutiveNode(Node):
                                                     name='grid_target'))
 
     def on_subgoal(self, msg):
-        if self.ex is None or ros_io.msg_seq(msg) != self.query_seq:
+        if self.ex is None:
+            return
+        seq = ros_io.msg_seq(msg)
+        if self.prefetch is not None and seq == self.prefetch['seq'] and seq != self.query_seq:
+            self.prefetch['answer'] = msg          # kept for the arrival it was asked for
+            return
+        if seq != self.query_seq:
             return                                 # stale or duplicate answer
         self.query_seq = 0
+        self.take_subgoal(msg)
+
+    def take_subgoal(self, msg):
+        """C_O's answer ô_{t+1} (a subgoal message) becomes the grid target."""
         try:
             hv = ros_io.int8_msg_to_hv(msg, self.config.d, name='subgoal')
             self.ex.accept_subgoal(hv)
@@ -290,6 +324,7 @@ class ExecutiveNode(Node):
             self.status('failed', error=self.ex.reason)
             return
         self.drive()                               # grid_target first: the robot waits on it
+        self.prefetch_next()
         self.status('subgoal', target_row=self.ex.target_cell[0],
                     target_col=self.ex.target_cell[1])
 
@@ -298,6 +333,8 @@ class ExecutiveNode(Node):
             answer = ros_io.msg_to_json(msg)
         except ValueError:
             return
+        if self.prefetch is not None and answer.get('seq') == self.prefetch['seq']:
+            self.prefetch = None                   # the arrival asks again and reports it
         if self.ex is None or answer.get('seq') != self.query_seq:
             return
         self.query_seq = 0
@@ -309,6 +346,7 @@ class ExecutiveNode(Node):
         ex = self.ex
         before = (ex.subgoal, ex.target_cell)
         ex.set_policy(hv)                           # validates; raises on a bad policy
+        self.prefetch = None
         self.policy_rev = ros_io.next_seq(self.policy_rev)
         self.policy_pub.publish(ros_io.hv_to_int8_msg(hv, self.config.d, seq=self.policy_rev,
                                                       name='policy'))
@@ -347,6 +385,7 @@ class ExecutiveNode(Node):
         except ValueError as err:
             return self.reject('door', err)
         ex = self.ex
+        self.prefetch = None                      # asked of the graph before this edit
         self.status('world_changed', message=f'door edit: {object_long_name(names[0])}')
         if ex.state == 'running' and ex.subgoal is not None and ex.names[ex.subgoal] == names[0]:
             # Heading for a door that just closed: replan from the last object reached.
@@ -373,9 +412,13 @@ class ExecutiveNode(Node):
             self.reject('move_object', err)
 
 
+def _query_key(target, current) -> tuple:
+    return (np.asarray(target).tobytes(), np.asarray(current).tobytes())
+
+
 def main(args=None):
     return spin(ExecutiveNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

@@ -65,9 +65,16 @@ class GridPlanner(Node):
         if self.target is not None and self.target[0] == seq:
             return
         self.target = (seq, p_star.astype(float))
-        self.visited = {self.cell} if self.cell else set()
-        if self.cell is not None:
-            self.p_t = self.grid.state(self.cell)
+        if self.pending is not None:
+            # The executive saw the last move's answer before we did (it often does now
+            # that it asks C_O a leg ahead): the leg starts where that move lands, which
+            # on_result adds. Starting it at the cell before would make the path tracker
+            # avoid that cell and detour.
+            self.visited = set()
+        else:
+            self.visited = {self.cell} if self.cell else set()
+            if self.cell is not None:
+                self.p_t = self.grid.state(self.cell)
         self.maybe_step()
 
     def on_pose(self, msg):
@@ -167,4 +174,4 @@ def main(args=None):
 
 
 if __name__ == '__main__':
-    main()
+    raise SystemExit(main())

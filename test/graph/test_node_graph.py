@@ -95,11 +95,14 @@ def goal_events(run):
 
 
 def test_full_run_matches_in_process_core(start_node, listener, tmp_path):
-    run = Run(start_node, listener, tmp_path, seed=3)
+    # Three rounds: each leg start races the planners (grid_target vs the last move's
+    # move_result), so a longer run catches a path that depends on who was faster.
+    policy = 'k t h k t h k t h'
+    run = Run(start_node, listener, tmp_path, seed=3, policy=policy)
     done = run.final()
     assert done['state'] == 'complete', done
-    assert done['goals_completed'] == ['k', 't', 'h']
-    expected = Agent(generate_paper_maze(3), AgentConfig()).run('k t h')
+    assert done['goals_completed'] == policy.split()
+    expected = Agent(generate_paper_maze(3), AgentConfig()).run(policy)
     assert expected.success
     run.listener.spin(0.5)
     assert run.proc.proc.wait(timeout=30) == 0

@@ -335,3 +335,31 @@ def test_hierarchy_solves_the_fig7_case_the_grid_cml_alone_cannot():
     result = Agent(maze).run('t')
     check_success(result, goals=['t'])
     assert 'b' in result.object_path
+
+
+@pytest.mark.parametrize('policy', ['k t h', 'k t h t k h', 'h k k t'])
+def test_next_request_predicts_the_query_made_at_the_next_arrival(policy):
+    """Asking C_O one leg ahead (the executive node's prefetch) must ask exactly what the
+    arrival will ask: every subgoal_request() of a run equals the next_request() made when
+    the previous subgoal was accepted, and the leg into the last goal predicts none."""
+    for seed in range(40):
+        agent = Agent(generate_paper_maze(seed), AgentConfig())
+        ex = agent.executive
+        predicted, asked = [], []
+        accept, request = ex.accept_subgoal, ex.subgoal_request
+
+        def accept_and_predict(hv):
+            accept(hv)
+            nxt = ex.next_request()
+            predicted.append(None if nxt is None else tuple(map(bytes, nxt)))
+
+        def record_request():
+            req = request()
+            asked.append(tuple(map(bytes, req)))
+            return req
+        ex.accept_subgoal, ex.subgoal_request = accept_and_predict, record_request
+        result = agent.run(policy)
+        assert result.success, (seed, result.reason)
+        # The first request is made from the start; each later one was predicted one leg ahead.
+        assert predicted[:-1] == asked[1:], seed
+        assert predicted[-1] is None, seed         # nothing to ask after the final arrival

@@ -320,3 +320,24 @@ def test_topics_yaml_names_exactly_the_publishers_and_subscribers_of_each_node()
         pubs = set(re.findall(r"make_publisher\(self, '(\w+)'", src))
         assert subs == {t for t in table.topics if name in table[t].subscribers}, name
         assert pubs == {t for t in table.topics if table[t].publisher == name}, name
+
+
+def test_make_executor_names_the_bad_value():
+    with pytest.raises(ValueError, match=r"executor must be one of events, single; got 'threads'"):
+        ros_io.make_executor('threads')
+
+
+def test_make_executor_builds_both_kinds():
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        single = ros_io.make_executor('single', context=context)
+        assert isinstance(single, SingleThreadedExecutor)
+        events = ros_io.make_executor('events', context=context)
+        assert hasattr(events, 'spin_once') and hasattr(events, 'add_node')
+        single.shutdown()
+        events.shutdown()
+    finally:
+        rclpy.try_shutdown(context=context)

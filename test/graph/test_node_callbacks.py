@@ -1,0 +1,74 @@
+"""Node callbacks called directly, in the orders DDS may deliver them (real rclpy node
+objects in this process, no spinning): the races a full run hits only now and then."""
+from __future__ import annotations
+
+import pytest
+
+from cml_maze_ros import ros_io
+from cml_maze_ros.core.world import MOVES
+
+pytestmark = pytest.mark.graph
+
+
+@pytest.fixture
+def nodes(ros_env):
+    import rclpy
+    from cml_maze_ros.nodes.grid_planner import GridPlanner
+    from cml_maze_ros.nodes.maze_sim import MazeSim
+    # The node classes take no context argument: build them in this process's default
+    # context, isolated by the test's ROS_DOMAIN_ID.
+    rclpy.init(args=['test', '--ros-args', '--log-level', 'error'])
+    try:
+        gp, ms = GridPlanner(), MazeSim()
+        yield gp, ms
+        gp.destroy_node()
+        ms.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+
+
+def _answer(gp, ms):
+    seq, move, _pred, _sent = gp.pending
+    ms.on_move(ros_io.json_to_msg({'move': MOVES[move], 'seq': seq, 'target_seq': gp.target[0],
+                                   'session': gp.session}, 'move'))
+    return ros_io.json_to_msg(ms.last_result, 'move_result')
+
+
+def test_a_new_target_before_the_last_moves_answer_starts_the_leg_where_that_move_lands(nodes):
+    """The executive can see a move's answer, and send the next grid_target, before
+    grid_planner sees the same answer. The new leg must start at the cell the move lands
+    on, as in the in-process core (leg_cells = {robot cell}); starting it at the cell
+    before made the path tracker avoid that cell and the run detour."""
+    gp, ms = nodes
+    home, key, treasure = (ms.maze.objects[n] for n in 'hkt')
+    gp.cell, gp.p_t, gp.touch = home, gp.grid.state(home), ms.maze.touch(home)
+    gp.immediate = False                               # one step at a time, by hand
+    ms.robot = home
+    gp.on_target(ros_io.float_to_msg(gp.grid.state(key), gp.config.d, seq=1))
+    gp.maybe_step(from_timer=True)
+    before = gp.cell
+    result = _answer(gp, ms)
+    landed = (ros_io.msg_to_move_result(result)['row'], ros_io.msg_to_move_result(result)['col'])
+    assert landed != before
+    # the next target overtakes the answer ...
+    gp.on_target(ros_io.float_to_msg(gp.grid.state(treasure), gp.config.d, seq=2))
+    gp.on_result(result)                               # ... which arrives after it
+    assert gp.cell == landed
+    assert gp.visited == {landed}
+    assert before not in gp.visited
+
+
+def test_a_new_target_between_moves_starts_the_leg_at_the_robot(nodes):
+    gp, ms = nodes
+    home, key = ms.maze.objects['h'], ms.maze.objects['k']
+    gp.cell, gp.p_t, gp.touch = home, gp.grid.state(home), ms.maze.touch(home)
+    gp.immediate = False
+    gp.on_target(ros_io.float_to_msg(gp.grid.state(key), gp.config.d, seq=1))
+    assert gp.visited == {home}
+
+
+def test_a_bad_executor_parameter_stops_the_node_with_a_clear_error(start_node):
+    proc = start_node('-m cml_maze_ros.nodes.grid_planner', '--ros-args', '-p', 'executor:=threads',
+                      name='grid_planner_bad_executor')
+    assert proc.proc.wait(timeout=30) == 2
+    assert "executor must be one of events, single; got 'threads'" in proc.output
