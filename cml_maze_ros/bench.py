@@ -831,16 +831,25 @@ _ECHO = r'''
 import sys, rclpy
 from rclpy.node import Node
 from std_msgs.msg import String
+from cml_maze_ros import ros_io
 rclpy.init()
 node = Node('cml_bench_echo')
 pub = node.create_publisher(String, 'cml_bench_pong', 10)
 node.create_subscription(String, 'cml_bench_ping', lambda m: pub.publish(m), 10)
+executor = ros_io.make_executor(sys.argv[1])
+executor.add_node(node)
 print('ready', flush=True)
 try:
-    rclpy.spin(node)
-except Exception:
+    while rclpy.ok():
+        executor.spin_once(timeout_sec=1.0)
+except BaseException:
     pass
 '''
+
+
+def ros_io_executors() -> tuple:
+    from .ros_io import EXECUTORS
+    return EXECUTORS
 
 
 def ros_available() -> str | None:
@@ -869,24 +878,25 @@ def _ros_env() -> dict:
     return env
 
 
-def dds_round_trip(n: int = 300, payload: int = 120) -> dict:
-    """Ping-pong over two topics to an echo process on the same machine (std_msgs/String)."""
+def dds_round_trip(n: int = 300, payload: int = 120, executor: str = 'single') -> dict:
+    """Ping-pong over two topics to an echo process on the same machine (std_msgs/String),
+    both ends spinning the rclpy executor ``executor`` (ros_io.make_executor)."""
     env = _ros_env()
-    proc = subprocess.Popen([sys.executable, '-c', _ECHO], env=env, stdout=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, '-c', _ECHO, executor], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, start_new_session=True)
     old = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
     os.environ['ROS_DOMAIN_ID'] = env['ROS_DOMAIN_ID']
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from std_msgs.msg import String
+    from . import ros_io
     ctx = Context()
     rclpy.init(context=ctx)
     try:
         proc.stdout.readline()                   # 'ready'
         node = rclpy.create_node('cml_bench_ping', context=ctx)
-        ex = SingleThreadedExecutor(context=ctx)
+        ex = ros_io.make_executor(executor, context=ctx)
         ex.add_node(node)
         got = []
         pub = node.create_publisher(String, 'cml_bench_ping', 10)
@@ -924,8 +934,8 @@ def dds_round_trip(n: int = 300, payload: int = 120) -> dict:
             else:
                 os.environ[k] = v
     r = np.array(rtts) * 1e3
-    return {'n': n, 'median_ms': float(np.median(r)), 'p95_ms': float(np.percentile(r, 95)),
-            'min_ms': float(r.min())}
+    return {'n': n, 'executor': executor, 'median_ms': float(np.median(r)),
+            'p95_ms': float(np.percentile(r, 95)), 'min_ms': float(r.min())}
 
 
 # The step path is traced in the node processes by a sitecustomize module on PYTHONPATH
@@ -977,7 +987,7 @@ LONG_POLICY = ' '.join(['k t h'] * 8)       # 24 goals, 416 moves on maze seed 0
 
 
 def ros_episode(maze_seed: int, timeout: float = 120.0, policy: str | None = None,
-                env_extra: dict | None = None, prefix=()) -> dict:
+                env_extra: dict | None = None, prefix=(), launcher_args=()) -> dict:
     """One launcher run (four node processes) with --exit-on-complete; parse its status.
 
     The rate is taken between the first status that carries a move count (normally
@@ -985,7 +995,8 @@ def ros_episode(maze_seed: int, timeout: float = 120.0, policy: str | None = Non
     env = _ros_env()
     env.update(env_extra or {})
     cmd = list(prefix) + [sys.executable, '-m', 'cml_maze_ros.launcher', '--exit-on-complete',
-                          '--output', 'null', '--timeout', str(timeout), '-p', f'maze_seed:={maze_seed}']
+                          '--output', 'null', '--timeout', str(timeout), '-p', f'maze_seed:={maze_seed}',
+                          *launcher_args]
     if policy:
         cmd += ['-p', f'policy:={policy}']
     t0 = time.perf_counter()
@@ -1113,7 +1124,8 @@ def ros_trace_run(maze_seed: int = 0, policy: str = LONG_POLICY) -> dict:
         env = _ros_env()
         extra = {'CML_BENCH_TRACE': str(out),
                  'PYTHONPATH': os.pathsep.join([str(hook), env['PYTHONPATH']])}
-        run = ros_episode(maze_seed, timeout=60.0, policy=policy, env_extra=extra)
+        run = ros_episode(maze_seed, timeout=60.0, policy=policy, env_extra=extra,
+                          launcher_args=('--view', 'none'))
         trace = analyse_trace(read_traces(out))
     trace['run'] = run
     return trace
@@ -1123,6 +1135,20 @@ def _pyspy() -> str | None:
     import shutil
     exe = Path(sys.executable).with_name('py-spy')
     return str(exe) if exe.exists() else shutil.which('py-spy')
+
+
+def _node_spin_frame() -> str:
+    """The py-spy frame of the nodes' ``executor.spin_once(...)`` line (nodes/common.py). With
+    the C++ EventsExecutor py-spy sees no deeper Python frame while it waits, so samples that
+    end here are the wait plus the executor's own C++ work (take, deserialise, dispatch)."""
+    try:
+        import inspect
+        from .nodes import common
+        lines, first = inspect.getsourcelines(common.spin)
+        k = next(i for i, line in enumerate(lines) if 'executor.spin_once(' in line)
+        return f'spin (cml_maze_ros/nodes/common.py:{first + k})'
+    except Exception:                                         # pragma: no cover
+        return 'spin (cml_maze_ros/nodes/common.py:?)'
 
 
 def _rcl_wait_frame() -> str:
@@ -1140,6 +1166,8 @@ def _rcl_wait_frame() -> str:
 PROFILE_CATEGORIES = (
     # (category, test on a frame 'function (file:line)'), first match from the leaf up wins
     ('wait (rcl_wait: idle until a message)', lambda f: f == _rcl_wait_frame()),
+    ('wait + C++ EventsExecutor (idle, take, dispatch)',
+     lambda f: f.startswith('spin (') and f.endswith(_node_spin_frame()[len('spin ('):])),
     ('publish (rclpy + DDS write)', lambda f: f.startswith('Publisher.publish (rclpy/')),
     ('message <-> numpy/JSON (ros_io)', lambda f: 'cml_maze_ros/ros_io.py' in f),
     ('core compute (cml_maze_ros/core)', lambda f: 'cml_maze_ros/core/' in f),
@@ -1173,7 +1201,9 @@ def aggregate_pyspy(raw_text: str) -> dict:
         frames = stack.split(';')
         node = next((f.split('cml_maze_ros.nodes.')[1].split(' ')[0].split('"')[0]
                      for f in frames[:3] if 'cml_maze_ros.nodes.' in f), None)
-        if node is None or not any(f.startswith('spin (rclpy/') for f in frames):
+        spin_line = _node_spin_frame()[len('spin ('):]
+        if node is None or not any(f.startswith('spin (rclpy/') or
+                                   (f.startswith('spin (') and f.endswith(spin_line)) for f in frames):
             continue
         cat = classify_stack(frames)
         rec = out.setdefault(node, Counter())
@@ -1191,7 +1221,8 @@ def ros_profile_run(maze_seed: int = 0, policy: str = LONG_POLICY, rate: int = 2
         raw = Path(tmp) / 'profile.txt'
         prefix = [exe, 'record', '--subprocesses', '--idle', '--nonblocking', '--rate', str(rate),
                   '--format', 'raw', '--output', str(raw), '--']
-        run = ros_episode(maze_seed, timeout=60.0, policy=policy, prefix=prefix)
+        run = ros_episode(maze_seed, timeout=60.0, policy=policy, prefix=prefix,
+                          launcher_args=('--view', 'none'))
         if not raw.exists():
             return {'skipped': 'py-spy wrote no profile (needs ptrace permission)', 'run': run}
         prof = aggregate_pyspy(raw.read_text(encoding='utf-8'))
@@ -1266,18 +1297,34 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
     if why:
         return {'skipped': why}
     sizes = _message_sizes()
-    log(f'[bench] ros: DDS round trip, {rtt_n} pings of {sizes["move_result"]} bytes')
-    rtt = dds_round_trip(rtt_n, payload=sizes['move_result'] - 4)
-    log(f'[bench] ros: {len(maze_seeds)} short + {long_runs} long launcher runs')
-    runs = [ros_episode(s) for s in maze_seeds]
-    long = [ros_episode(0, timeout=60.0, policy=LONG_POLICY) for _ in range(long_runs)]
+    log(f'[bench] ros: DDS round trip, {rtt_n} pings of {sizes["move_result"]} bytes, per executor')
+    rtts = {ex: dds_round_trip(rtt_n, payload=sizes['move_result'] - 4, executor=ex)
+            for ex in ros_io_executors()}
+    rtt = min(rtts.values(), key=lambda r: r['median_ms'])   # the bound: the faster one
+    log(f'[bench] ros: {len(maze_seeds)} short + {long_runs} x 3 long launcher runs')
+    # The launcher listens to status only (--view none): the view is a sixth consumer of
+    # every move on two cores; one long run with it is reported beside the others.
+    quiet = ('--view', 'none')
+    runs = [ros_episode(s, launcher_args=quiet) for s in maze_seeds]
+    long, long_single, long_view = [], [], []
+    for _ in range(long_runs):              # interleaved, so load changes hit all three
+        long.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY, launcher_args=quiet))
+        long_single.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY,
+                                       launcher_args=quiet + ('-p', 'executor:=single')))
+        long_view.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY,
+                                     launcher_args=('--view', 'plain')))
+    for run, executor, view in ([(r, 'events', 'none') for r in runs + long]
+                                + [(r, 'single', 'none') for r in long_single]
+                                + [(r, 'events', 'plain') for r in long_view]):
+        run['executor'], run['view'] = executor, view
     inproc = []
     for s in maze_seeds:
         agent = Agent(generate_paper_maze(s), AgentConfig())
         t0 = time.perf_counter()
         r = agent.run('k t h')
         inproc.append({'moves': r.moves, 's': time.perf_counter() - t0})
-    out = {'rtt': rtt, 'runs': runs, 'long': long, 'inproc': inproc, 'sizes': sizes}
+    out = {'rtt': rtt, 'rtts': rtts, 'runs': runs, 'long': long, 'long_single': long_single,
+           'long_view': long_view, 'inproc': inproc, 'sizes': sizes}
     try:
         out['step_path'] = inprocess_step_path()
     except Exception as err:                                  # pragma: no cover
@@ -1290,6 +1337,9 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
         out['profile'] = ros_profile_run()
     ok = [r['moves_per_s'] for r in long if r.get('ok') and r.get('moves_per_s')]
     out['moves_per_s'] = float(np.median(ok)) if ok else None
+    for key in ('long_single', 'long_view'):
+        got = [r['moves_per_s'] for r in out[key] if r.get('ok') and r.get('moves_per_s')]
+        out[f'{key}_moves_per_s'] = float(np.median(got)) if got else None
     out['bound_moves_per_s'] = 1e3 / rtt['median_ms']
     out['of_bound'] = out['moves_per_s'] / out['bound_moves_per_s'] if ok else None
     return out
@@ -1300,7 +1350,7 @@ SEGMENT_LABELS = {
     'maze_sim': 'maze_sim: move callback start -> `move_result` published',
     'hop2': 'hop 2: maze_sim publishes `move_result` -> grid_planner callback starts',
     'grid_planner': 'grid_planner: `move_result` callback -> next `move` published',
-    'subgoal_wait': 'arrivals: `move_result` -> next `move` via executive + object_planner + `grid_target`',
+    'subgoal_wait': 'arrivals: `move_result` -> next `move` via the executive\'s `grid_target`',
 }
 
 
@@ -1338,12 +1388,14 @@ def trace_markdown(T: dict) -> str:
     words = (f'Where the time of a move goes: **{hops / total * 100:.0f} %** in the two DDS hops of '
              f'the move round trip ({hops:.2f} ms per move, against {total:.2f} ms in all), '
              f'**{arr / total * 100:.0f} %** in the arrivals at objects ({T["subgoal_waits"]} of '
-             f'{T["moves"]} moves wait for the executive -> object_planner -> executive -> grid_planner '
-             f'round, {fmt(seg["subgoal_wait"]["median_ms"], ".1f")} ms each), and only '
+             f'{T["moves"]} moves wait for the next `grid_target`, '
+             f'{fmt(seg["subgoal_wait"]["median_ms"], ".1f")} ms each: the executive sees the '
+             'arrival on `move_result` and sends the target at once, as it asked object_planner '
+             'for that subgoal a leg ahead), and '
              f'**{work / total * 100:.0f} %** in the two nodes\' own work on the path. A hop costs more '
-             'than half the bare round trip because every move also fans out to processes off the '
-             'critical path (pose and touch to grid_planner, move_result to the executive), whose '
-             'wake-ups and rclpy executor passes compete for the same two cores.')
+             'than half the bare round trip because every move also fans out off the critical '
+             'path (move_result to the executive, pose and touch from maze_sim), and those '
+             'wake-ups and publishes compete for the same two cores.')
     return (f'Traced run ({T["moves"]} moves, {total:.2f} ms per move with tracing on):\n\n' + t1
             + '\n\n' + t2 + '\n\n' + words)
 
@@ -1376,26 +1428,35 @@ def ros_markdown(R: dict) -> str:
         return f'Skipped: {R["skipped"]}.'
     rtt = R['rtt']
     rows = []
-    for run, ip in zip(R['runs'] + R.get('long', []), R['inproc'] + [None] * len(R.get('long', []))):
+    longs = R.get('long', []) + R.get('long_single', []) + R.get('long_view', [])
+    for run, ip in zip(R['runs'] + longs, R['inproc'] + [None] * len(longs)):
+        setup = f'{run.get("executor", "single")} / {run.get("view", "plain")}'
         if not run.get('ok'):
-            rows.append([run['maze_seed'], run.get('goals', ''), 'FAILED',
+            rows.append([run['maze_seed'], setup, run.get('goals', ''), 'FAILED',
                          run.get('reason', f'rc {run.get("rc")}'), '', '', '', '', ''])
             continue
-        rows.append([run['maze_seed'], run['goals'], run['moves'], f'{run["run_s"]:.3f}',
+        rows.append([run['maze_seed'], setup, run['goals'], run['moves'], f'{run["run_s"]:.3f}',
                      f'{run["moves_per_s"]:.0f}', f'{run["ms_per_move"]:.2f}',
                      f'{run["ms_per_move"] / rtt["median_ms"]:.1f}',
                      f'{ip["moves"] / ip["s"]:.0f}' if ip else '',
                      f'{run["startup_s"]:.1f} / {run["wall_s"]:.1f}'])
-    t = md_table(['maze seed', 'goals', 'moves', 'run s (first status -> complete)', 'moves/s (4 processes)',
+    t = md_table(['maze seed', 'executor / view', 'goals', 'moves', 'run s (first status -> complete)',
+                  'moves/s (4 processes)',
                   'ms per move', 'DDS round trips per move', 'moves/s in-process',
                   'first status / launcher wall s'], rows)
+    each = '; '.join(f'`{ex}` executor: median {r["median_ms"]:.3f} ms, p95 {r["p95_ms"]:.3f} ms, '
+                     f'min {r["min_ms"]:.3f} ms' for ex, r in R.get('rtts', {'single': rtt}).items())
     head = (f'DDS round trip (rclpy, std_msgs/String of {R["sizes"]["move_result"]} bytes = one '
-            f'`move_result`, reliable, two processes, localhost): median **{rtt["median_ms"]:.3f} ms**, '
-            f'p95 {rtt["p95_ms"]:.3f} ms, min {rtt["min_ms"]:.3f} ms over {rtt["n"]} pings. A move needs '
-            'one such round trip (`move` out, `move_result` back), so the bound is '
-            f'**{R["bound_moves_per_s"]:.0f} moves/s**; the long runs (24 goals) make '
+            f'`move_result`, reliable, two processes, localhost, {rtt["n"]} pings; both ends spin '
+            f'the same executor): {each}. A move needs one such round trip (`move` out, '
+            '`move_result` back), so the bound is the faster median, '
+            f'**{R["bound_moves_per_s"]:.0f} moves/s**. The long runs (24 goals, nodes on the '
+            'default `events` executor, launcher listening to status only) make '
             f'**{fmt(R.get("moves_per_s"), ".0f")} moves/s** (median), '
-            f'**{fmt((R.get("of_bound") or 0) * 100, ".0f")} %** of the bound.\n\n')
+            f'**{fmt((R.get("of_bound") or 0) * 100, ".0f")} %** of the bound; the same runs with '
+            f'`-p executor:=single` make {fmt(R.get("long_single_moves_per_s"), ".0f")} moves/s, and with '
+            f'the launcher\'s plain view drawing the path {fmt(R.get("long_view_moves_per_s"), ".0f")} '
+            'moves/s.\n\n')
     parts = [head + t]
     sp = R.get('step_path')
     if sp and 'skipped' not in sp:
