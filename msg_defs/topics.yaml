@@ -272,6 +272,9 @@ topics:
       One request to the object-level CML, a (2, d) row-major array: row 0 = target
       object o*, row 1 = current object o_t (data is o* followed by o_t, 2d long);
       data_offset = query seq. Latched so a respawned object_planner answers it.
+      The executive asks one leg ahead: right after it accepts a subgoal it queries
+      (goal, that subgoal), so the answer is at hand when the robot arrives there;
+      a policy, door or layout change drops that answer and the arrival asks again.
 
   - name: subgoal
     type: std_msgs/msg/Int8MultiArray

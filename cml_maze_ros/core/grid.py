@@ -107,6 +107,10 @@ class GridCML:
             self.P, self.epochs = compute_grid_states(self.a_s, self.a_e, rows, cols), 0
         self._AT = self.A.T.copy()
         self._unit = float(np.linalg.norm(self.a_s))
+        # For bounded_utilities: Aᵀ stacked with the pseudo-inverse of [a_e, a_s], so one
+        # matvec gives both Aᵀ(p* − p_t) and the lattice coefficients (Δcol, Δrow).
+        self._AT_and_coeff = np.vstack([self._AT, np.linalg.pinv(np.stack([self.a_e, self.a_s], 1))])
+        self._unit2 = float(self.a_s @ self.a_s)
 
     def cell_index(self, cell) -> int:
         r, c = cell
@@ -120,16 +124,32 @@ class GridCML:
         """u = Aᵀ(p* − p_t) (Eq. 20): the lattice regularity lets Aᵀ stand in for A⁺."""
         return self._AT @ (p_target - p_current)
 
+    def bounded_utilities(self, p_target: np.ndarray, p_current: np.ndarray) -> np.ndarray:
+        """Eq. 20 with its crosstalk bounded (ours). On the lattice p* − p_t = Δr a_s + Δc a_e,
+        so Aᵀ(p* − p_t) = |a|² (Δc, Δr, −Δr, −Δc) + crosstalk (Δr, Δc times a_s·a_e ~ √d).
+        The crosstalk grows with the distance: past |a|²/2 it can reorder or flip the sign
+        of a move's utility (on a 50 x 50 grid at d = 1000 it sent the robot back out of a
+        door). Clipped to ±|a|²/2, the order of the utilities is the lattice's and the
+        crosstalk only breaks ties between equal coefficients, as it does on small grids,
+        where this equals Eq. 20 exactly."""
+        v = self._AT_and_coeff @ (p_target - p_current)
+        dc, dr = v[4] * self._unit2, v[5] * self._unit2
+        ideal = np.array([dc, dr, -dr, -dc])
+        half = 0.5 * self._unit2
+        return ideal + np.clip(v[:4] - ideal, -half, half)
+
     def arrived(self, p_target: np.ndarray, p_current: np.ndarray) -> bool:
         """p_t is the target node. Cosine (the paper's φ_G test) cannot tell collinear
         lattice states apart (p and 3p have δ = 1), so the distance is compared with |a|."""
         return float(np.linalg.norm(p_target - p_current)) < 0.5 * self._unit
 
-    def step(self, p_target, p_current, touch, inhibit=None) -> GridStep | None:
+    def step(self, p_target, p_current, touch, inhibit=None,
+             bounded: bool = False) -> GridStep | None:
         """One step of C_P: gate u by the touch sensors and pick the best legal move.
 
         ``inhibit`` (4 flags) removes moves a path tracker forbids; it is ignored when it
-        would leave no legal move. Returns None when there is no open move at all.
+        would leave no legal move. ``bounded`` uses bounded_utilities (ours) instead of
+        Eq. 20 as written (the paper). Returns None when there is no open move at all.
         """
         g = np.array(touch, dtype=float)
         if inhibit is not None:
@@ -142,7 +162,7 @@ class GridCML:
         legal = [k for k, x in enumerate(gl) if x > 0]
         if not legal:
             return None
-        u = self.utilities(p_target, p_current)
+        u = (self.bounded_utilities if bounded else self.utilities)(p_target, p_current)
         ul = u.tolist()
         scores = [gl[k] * ul[k] for k in legal]
         top = max(scores)

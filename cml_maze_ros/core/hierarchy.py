@@ -556,7 +556,8 @@ class Agent:
                 leg_target, p_t = ex.target_cell, self.grid.state(pos)
                 p_star = np.ascontiguousarray(self.grid.state(ex.target_cell))
             step = self.grid.step(p_star, p_t, self.maze.touch(pos),
-                                  tracker_inhibit(pos, ex.leg_cells) if tracker else None)
+                                  tracker_inhibit(pos, ex.leg_cells) if tracker else None,
+                                  bounded=tracker)
             if step is None:
                 ex.fail(f'robot at {pos} is boxed in: every touch sensor reads a wall')
                 break

@@ -22,6 +22,8 @@ from ..core.hierarchy import (PolicyEncoder, build_executive, build_map, build_s
 from ..core.world import object_long_name, parse_maze
 from .common import StateFile, agent_config, declare_parameters, spin
 
+LISTENER_GRACE = 0.5   # s after a status subscriber appears before the first move
+
 SAVED_FIELDS = ('goal', 'current', 'subgoal', 'goals_reached', 'object_path', 'state',
                 'reason', 'leg_moves')
 
@@ -168,9 +170,16 @@ class ExecutiveNode(Node):
         ``cml-maze echo``), or after ``wait_for_listener`` seconds: DDS discovery takes a
         few seconds here, and a fast run would otherwise be over before the view sees it."""
         deadline = time.monotonic() + float(self.params.get('wait_for_listener', 0.0))
+        seen = []
 
         def start():
-            if self.status_pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            now = time.monotonic()
+            if self.status_pub.get_subscription_count() and not seen:
+                seen.append(now)
+            # Our writer matching the listener's reader is half of it: the reader matches
+            # our writer on its own schedule (0.1 s and more apart here) and drops what
+            # comes before, so a fast run could be past status's history by then.
+            if now < deadline and not (seen and now - seen[0] >= LISTENER_GRACE):
                 return
             timer.cancel()
             if self.ex.policy is None and self.ex.state == 'idle':   # no user policy came first

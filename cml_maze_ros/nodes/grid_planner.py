@@ -148,7 +148,7 @@ class GridPlanner(Node):
         if self.grid.arrived(p_star, self.p_t):
             return
         inhibit = tracker_inhibit(self.cell, self.visited) if self.tracker else None
-        step = self.grid.step(p_star, self.p_t, self.touch, inhibit)
+        step = self.grid.step(p_star, self.p_t, self.touch, inhibit, bounded=self.tracker)
         if step is None:
             self.get_logger().warning(f'boxed in at {self.cell}: no open move')
             return

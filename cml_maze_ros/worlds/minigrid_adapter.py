@@ -856,7 +856,7 @@ def imagined_leg(grid, maze, p_star, p, cell, heading, visited, dead, target, mo
             return float(cost)
         touch = maze.touch(cell)
         step = grid.step(p_star, p, turn_weighted_gating(touch, heading),
-                         path_tracker(cell, touch, visited, dead))
+                         path_tracker(cell, touch, visited, dead), bounded=True)
         if step is None:
             return float('inf')
         d = MOVE_TO_DIR[MOVES[step.move]]
@@ -875,7 +875,7 @@ def lookahead_step(grid, maze, p_star, p_t, pos, heading, visited, dead, target,
     touch = maze.touch(pos)
     gating = turn_weighted_gating(touch, heading)
     inhibit = path_tracker(pos, touch, visited, dead)
-    greedy = grid.step(p_star, p_t, gating, inhibit)
+    greedy = grid.step(p_star, p_t, gating, inhibit, bounded=True)
     if greedy is None:
         return None
     legal = [m for m in range(4) if greedy.gating[m] > 0]
@@ -895,7 +895,7 @@ def lookahead_step(grid, maze, p_star, p_t, pos, heading, visited, dead, target,
     if best == greedy.move:
         return greedy
     only = [k != best for k in range(4)]
-    return grid.step(p_star, p_t, gating, only)
+    return grid.step(p_star, p_t, gating, only, bounded=True)
 
 
 def run_cml_episode(env, world: MinigridWorld | None = None,
@@ -1050,7 +1050,7 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
         else:
             touch = maze.touch(pos)
             step = grid.step(p_star, p_t, turn_weighted_gating(touch, drv.dir),
-                             path_tracker(pos, touch, leg_cells, leg_dead))
+                             path_tracker(pos, touch, leg_cells, leg_dead), bounded=True)
         if step is None:
             fail(f'robot at {pos} is boxed in: every touch sensor reads a wall')
             break

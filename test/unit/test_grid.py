@@ -194,3 +194,56 @@ def test_greedy_walk_in_a_walled_maze_never_enters_a_wall(grid):
             nr, nc = pos[0] + DELTAS[MOVES[step.move]][0], pos[1] + DELTAS[MOVES[step.move]][1]
             assert maze.is_free(nr, nc)
             pos, p_t = (nr, nc), step.next_state
+
+
+# --- bounded crosstalk (ours) ------------------------------------------------------------
+
+@pytest.fixture(scope='module')
+def big_grid():
+    return GridCML(100, 100, 1000, seed=0, trained=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(0, 99), st.integers(0, 99), st.integers(0, 99), st.integers(0, 99))
+def test_bounded_utilities_order_moves_by_the_true_displacement(big_grid, r0, c0, r1, c1):
+    """On a 100 x 100 grid, Eq. 20's crosstalk (Δrow · a_s·a_e) exceeds |a|² and can rank
+    a move against the displacement; bounded, a move toward the target always scores
+    above every move away from it, and a larger displacement above a smaller one."""
+    g = big_grid
+    u = g.bounded_utilities(g.state((r1, c1)), g.state((r0, c0)))
+    dr, dc = r1 - r0, c1 - c0
+    true = np.array([dc, dr, -dr, -dc], dtype=float)     # E, S, N, W
+    for i in range(4):
+        for j in range(4):
+            if true[i] > true[j]:
+                assert u[i] > u[j], (i, j, true, u)
+
+
+def test_eq20_crosstalk_does_misrank_moves_on_a_big_grid(big_grid):
+    """Why the bound exists: Eq. 20 as written gets a sign wrong somewhere on this grid."""
+    g = big_grid
+    wrong = 0
+    for r0, c0, r1, c1 in [(0, 50, 99, 51), (0, 51, 99, 50), (50, 0, 51, 99), (51, 0, 50, 99)]:
+        u = g.utilities(g.state((r1, c1)), g.state((r0, c0)))
+        dr, dc = r1 - r0, c1 - c0
+        wrong += int(np.sign(u[0]) != np.sign(dc)) + int(np.sign(u[1]) != np.sign(dr))
+    assert wrong > 0
+
+
+def test_bounded_utilities_equal_eq20_where_the_crosstalk_is_small(grid):
+    """On the paper's 10 x 20 grid the bound never binds for nearby targets: the same
+    utilities, so the same paths as Eq. 20."""
+    for start, target in [((0, 0), (3, 4)), ((5, 5), (2, 9)), ((9, 19), (7, 15))]:
+        p_t, p_star = grid.state(start), grid.state(target)
+        assert np.allclose(grid.bounded_utilities(p_star, p_t), grid.utilities(p_star, p_t))
+
+
+def test_big_paper_class_maze_that_eq20_dithered_on_now_completes():
+    """50 x 50 maze seed 40: Eq. 20 crosstalk turned the robot back out of door d and it
+    dithered against the wall beside the treasure; with the bound the run completes."""
+    from cml_maze_ros.core.hierarchy import Agent, AgentConfig
+    from cml_maze_ros.core.world import generate_paper_maze
+    grid = GridCML(50, 50, 1000, seed=0, trained=False)
+    result = Agent(generate_paper_maze(40, 50, 50), AgentConfig(), grid=grid).run('k t h')
+    assert result.success, result.reason
+    assert result.ratio < 1.1
