@@ -596,6 +596,20 @@ def msg_to_object_query(msg, d: int | None) -> tuple[np.ndarray, np.ndarray]:
     return stack[0], stack[1]
 
 
+def map_to_msg(vectors, d: int | None = None, *, seq: int = 0):
+    """map: (k, d) bundles (or one (d,) bundle) -> Int8MultiArray, layout ['map', 'd'],
+    data_offset = map revision."""
+    arr = np.atleast_2d(np.asarray(vectors))
+    for i, row in enumerate(arr):
+        validate_hv(row, d if d is not None else arr.shape[1], name=f'map[{i}]')
+    return array_to_int8_msg(arr, ('map', 'd'), seq=seq, name='map')
+
+
+def msg_to_map(msg, d: int | None) -> np.ndarray:
+    """map message -> (k, d) int8 array of bipolar bundles."""
+    return int8_msg_to_hvs(msg, None, d, labels=('map', 'd'), name='map')
+
+
 def touch_to_msg(touch):
     """Touch sensors [E, S, N, W] (1 = open, 0 = blocked) -> Int8MultiArray, dim ['direction', 4]."""
     arr = np.asarray(touch)

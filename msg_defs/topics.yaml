@@ -154,13 +154,15 @@ topics:
   - name: map
     type: std_msgs/msg/Int8MultiArray
     qos: {durability: transient_local, reliability: reliable, depth: 1}
-    layout: [{label: d, size: d}]
+    layout: [{label: map, size: null}, {label: d, size: d}]
     values: bipolar
     seq: data_offset
     publisher: executive
     subscribers: [launcher, user]
     meaning: >-
-      The map hypervector (bundle of object ⊙ position bindings) as currently learned;
+      The map (bundle of object ⊙ position bindings, Eq. 16-17) as currently learned, a
+      (k, d) array: one row per bundle, k = 1 unless the maze has more objects than one
+      bundle holds at this d and θ (mapping.map_capacity: 12 at d = 1000, θ = 0.1);
       data_offset = map revision, incremented on every change.
 
   # ---- internal ---------------------------------------------------------------------

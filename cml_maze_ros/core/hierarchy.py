@@ -16,7 +16,8 @@ import numpy as np
 from . import hdc
 from .cml import CML, PlanningError, directed_edges, gating_matrix
 from .grid import GridCML, shared_grid
-from .mapping import ENCODINGS, ObjectMap, SymbolError, decode_next, encode_policy, position_keys
+from .mapping import (ENCODINGS, ObjectMap, SymbolError, decode_next, encode_policy, map_capacity,
+                      position_keys)
 from .world import DELTAS, MOVES, Maze, MazeError, object_long_name
 
 
@@ -424,11 +425,13 @@ def build_symbols(names, config: AgentConfig) -> np.ndarray:
 
 def build_map(names, symbols, grid: GridCML, positions, config: AgentConfig,
               map_seed=None) -> ObjectMap:
-    """The map of Eq. 16-17 with keys of ``config.encoding`` (same seeds in every process)."""
+    """The map of Eq. 16-17 with keys of ``config.encoding`` (same seeds in every process):
+    one bundle in paper mode, as many as map_capacity asks for in ours."""
     seed = [config.seed, 104729] if map_seed is None else map_seed
     rng = np.random.default_rng(seed)
     keys = _cached_position_keys(config.encoding, grid, seed, rng)
-    return ObjectMap(names, symbols, keys, grid.cols, positions, rng, config.theta)
+    capacity = None if config.paper else map_capacity(config.d, config.theta)
+    return ObjectMap(names, symbols, keys, grid.cols, positions, rng, config.theta, capacity)
 
 
 # Random position keys depend only on (encoding, grid size, d, rng seed): most runs build

@@ -32,25 +32,60 @@ def position_keys(encoding: str, grid, rng: np.random.Generator) -> np.ndarray:
     raise ValueError(f'unknown encoding {encoding!r}: expected one of {ENCODINGS}')
 
 
+def map_capacity(d: int, theta: float) -> int:
+    """How many objects one map bundle holds with its recoveries clear of θ (ours).
+
+    A sign-bundle of m terms recovers each term at δ ≈ sqrt(2 / (π m)), with noise of
+    standard deviation ≈ 1/sqrt(d) around it. Asking for δ ≥ θ + 4/sqrt(d) keeps a miss
+    rare: m ≤ 2 / (π (θ + 4/sqrt(d))²), e.g. 12 at d = 1000, θ = 0.1 (the paper's 8 fit
+    in one map) and 32 at d = 10000."""
+    margin = float(theta) + 4.0 / np.sqrt(int(d))
+    return max(1, int(2.0 / (np.pi * margin * margin)))
+
+
 class ObjectMap:
     """The map: sgn(Σ_i sgn(o_i ⊙ key(p_i)) + η) with the object positions kept in P_O.
 
     ``symbols`` is an (n, d) bipolar array of object hypervectors O in ``names`` order,
     ``keys`` the (cells, d) position keys, ``positions`` name -> (row, col).
+
+    ``capacity`` (ours): with more objects than one bundle holds (map_capacity), object i
+    goes into bundle i mod k of k = ceil(n / capacity) bundles, each its own Eq. 16-17
+    with its own η; a query binds with every bundle and recovers over that bundle's own
+    entries, so the comparisons against noise stay n in all. ``capacity=None`` is the
+    paper's single bundle whatever n is. ``vectors`` is (k, d); ``vector`` is bundle 0.
     """
 
-    def __init__(self, names, symbols, keys, cols: int, positions, rng, theta: float = 0.1):
+    def __init__(self, names, symbols, keys, cols: int, positions, rng, theta: float = 0.1,
+                 capacity: int | None = None):
         self.names = list(names)
         self.symbols = np.asarray(symbols)
         self.keys = np.asarray(keys)
         self.cols = int(cols)
         self.theta = hdc.check_threshold(theta)
-        self.eta = hdc.random_bipolar(rng, None, self.symbols.shape[1])
+        d = self.symbols.shape[1]
+        n_maps = 1 if capacity is None else max(1, -(-len(self.names) // max(1, int(capacity))))
+        # η of bundle 0 is drawn first, as with one bundle: the paper's case is unchanged.
+        etas = [hdc.random_bipolar(rng, None, d) for _ in range(n_maps)]
+        self.eta = etas[0]
+        self.bundle_of = {name: i % n_maps for i, name in enumerate(self.names)}
+        self._members = [[n for n in self.names if self.bundle_of[n] == j] for j in range(n_maps)]
+        self._member_symbols = [self.symbols[[self.names.index(n) for n in members]]
+                                for members in self._members]
         self.positions = {}
         self._terms = {}
-        self.accumulator = self.eta.astype(np.int32)
+        self.accumulators = np.stack(etas).astype(np.int32)
+        self.vectors = hdc.sgn(self.accumulators)
         for name in self.names:
             self.set_position(name, positions[name])
+
+    @property
+    def vector(self) -> np.ndarray:
+        return self.vectors[0]
+
+    @property
+    def accumulator(self) -> np.ndarray:
+        return self.accumulators[0]
 
     def key(self, cell) -> np.ndarray:
         return self.keys[int(cell[0]) * self.cols + int(cell[1])]
@@ -60,31 +95,43 @@ class ObjectMap:
         return hdc.sgn(hdc.bind(self.symbols[self.names.index(name)], self.key(cell))).astype(np.int32)
 
     def set_position(self, name: str, cell):
-        """Add or move one object: only its own term of the sum changes (a local edit)."""
+        """Add or move one object: only its own term of its bundle changes (a local edit)."""
         if name not in self.names:
             raise SymbolError(f'unknown object {name!r}: known are {self.names}')
         cell = (int(cell[0]), int(cell[1]))
+        j = self.bundle_of[name]
         if name in self._terms:
-            self.accumulator -= self._terms[name]
+            self.accumulators[j] -= self._terms[name]
         self._terms[name] = self._term(name, cell)
-        self.accumulator += self._terms[name]
+        self.accumulators[j] += self._terms[name]
         self.positions[name] = cell
-        self.vector = hdc.sgn(self.accumulator)       # Eq. 17 (η included in the accumulator)
-        self._PO_names = list(self.positions)
-        self._PO = np.stack([self.key(self.positions[n]) for n in self._PO_names])
+        self.vectors[j] = hdc.sgn(self.accumulators[j])   # Eq. 17 (η in the accumulator)
+        self._PO = [np.stack([self.key(self.positions[n]) for n in members if n in self.positions])
+                    if any(n in self.positions for n in members) else None
+                    for members in self._members]
+        self._PO_names = [[n for n in members if n in self.positions] for members in self._members]
 
     def query_position(self, symbol: np.ndarray):
         """p* = rec(o ⊙ map, P_O, θ) (Eq. 18-19): the recovered (name, cell) or None."""
-        idx = hdc.recover(hdc.bind(symbol, self.vector), self._PO, self.theta)
-        if idx is None:
-            return None
-        name = self._PO_names[idx]
-        return name, self.positions[name]
+        best = None
+        for j, vector in enumerate(self.vectors):
+            if self._PO[j] is None:
+                continue
+            sims = hdc.similarities(hdc.bind(symbol, vector), self._PO[j])
+            i = int(np.argmax(sims))
+            if sims[i] >= self.theta and (best is None or sims[i] > best[0]):
+                best = (sims[i], self._PO_names[j][i])
+        return None if best is None else (best[1], self.positions[best[1]])
 
     def object_at(self, cell) -> str | None:
         """o_t = rec(map ⊙ key(p_t), O, θ): the object at a position, or None (Alg. A.2)."""
-        idx = hdc.recover(hdc.bind(self.vector, self.key(cell)), self.symbols, self.theta)
-        return None if idx is None else self.names[idx]
+        key, best = self.key(cell), None
+        for j, vector in enumerate(self.vectors):
+            sims = hdc.similarities(hdc.bind(vector, key), self._member_symbols[j])
+            i = int(np.argmax(sims))
+            if sims[i] >= self.theta and (best is None or sims[i] > best[0]):
+                best = (sims[i], self._members[j][i])
+        return None if best is None else best[1]
 
     def viable(self) -> bool:
         """Every object's query recovers its own position (the paper's viability check)."""

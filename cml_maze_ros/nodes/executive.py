@@ -193,9 +193,9 @@ class ExecutiveNode(Node):
         timer = self.create_timer(0.05, start)
 
     def publish_map(self):
-        self.map_pub.publish(ros_io.hv_to_int8_msg(self.map.vector, self.config.d,
-                                                   seq=ros_io.next_seq(self.policy_rev),
-                                                   bipolar=False, name='map'))
+        # (k, d): one row per map bundle (one unless the objects exceed map_capacity)
+        self.map_pub.publish(ros_io.map_to_msg(self.map.vectors, self.config.d,
+                                               seq=ros_io.next_seq(self.policy_rev)))
 
     def on_pose(self, msg):
         """The latched pose: the start cell, or where the robot is after a maze_sim respawn.

@@ -77,7 +77,7 @@ layout_pub = ros_io.make_publisher(node, 'layout')
 move_pub = ros_io.make_publisher(node, 'move')
 for seq in (4, 5):
     x = np.random.default_rng(seq).choice(np.array([-1, 1], np.int8), 1000)
-    map_pub.publish(ros_io.hv_to_int8_msg(x, 1000, seq=seq))
+    map_pub.publish(ros_io.map_to_msg(x, 1000, seq=seq))
 layout_pub.publish(ros_io.json_to_msg(
     {'seq': 1, 'rows': 2, 'cols': 3, 'maze': 'h..\\n.#k', 'objects': {'h': [0, 0], 'k': [1, 2]},
      'doors': [], 'closed_doors': []}, 'layout'))
@@ -175,7 +175,7 @@ def test_transient_local_late_joiner(start_node, make_listener):
     late.spin(0.5)                                 # anything else would arrive by now
     assert len(late.received['map']) == 1          # depth 1: only the latest revision
     assert ros_io.msg_seq(maps[0]) == 5
-    assert np.array_equal(ros_io.int8_msg_to_hv(maps[0], D), bipolar(5))
+    assert np.array_equal(ros_io.msg_to_map(maps[0], D), bipolar(5)[None])
     assert ros_io.msg_to_json(layouts[0], 'layout')['objects'] == {'h': [0, 0], 'k': [1, 2]}
     assert late.received['move'] == []             # volatile: never replayed
 

@@ -246,3 +246,79 @@ def test_agent_encode_policy_rejects_unknown_names():
         agent.encode_policy('k x h')
     with pytest.raises(SymbolError, match='unknown object'):
         agent.encode_policy(['k', 'z'])
+
+
+# --- more objects than one bundle holds (ours) --------------------------------------------
+
+def test_map_capacity_follows_d_and_theta():
+    from cml_maze_ros.core.mapping import map_capacity
+    assert map_capacity(1000, 0.1) == 12          # the paper's 8 objects fit in one bundle
+    assert map_capacity(10000, 0.1) == 32
+    assert map_capacity(256, 0.1) < 8 < map_capacity(4000, 0.1)
+
+
+def _many_objects(n_objects, seed):
+    from cml_maze_ros.bench import room_grid_maze
+    return room_grid_maze(seed, (5, 5), (4, 6), n_objects)
+
+
+def _map_for(maze, capacity, d=D):
+    from cml_maze_ros.core.grid import GridCML
+    from cml_maze_ros.core.mapping import map_capacity
+    grid = GridCML(maze.rows, maze.cols, d, seed=0, trained=False)
+    rng = np.random.default_rng(7)
+    keys = position_keys('ours', grid, rng)
+    syms = np.stack([object_symbol(n, d, 0) for n in maze.object_names])
+    cap = map_capacity(d, 0.1) if capacity == 'auto' else capacity
+    return ObjectMap(maze.object_names, syms, keys, maze.cols, maze.objects, rng, 0.1, cap)
+
+
+def test_one_bundle_when_the_objects_fit_is_the_papers_map(grid):
+    maze = generate_paper_maze(4)
+    single = make_map(maze, 'ours', grid, 9)
+    rng = np.random.default_rng(9)
+    keys = position_keys('ours', grid, rng)
+    bundled = ObjectMap(maze.object_names, symbols(), keys, maze.cols, maze.objects, rng, 0.1, 12)
+    assert bundled.vectors.shape == (1, D)
+    assert np.array_equal(bundled.vector, single.vector)
+
+
+def test_thirty_two_objects_at_d_1000_need_bundles_and_then_recover_every_position():
+    misses_one, misses_auto = 0, 0
+    for seed in range(6):
+        maze = _many_objects(32, seed)
+        one, auto = _map_for(maze, None), _map_for(maze, 'auto')
+        assert one.vectors.shape[0] == 1 and auto.vectors.shape[0] == 3
+        for name in maze.object_names:
+            sym = object_symbol(name, D, 0)
+            misses_one += one.query_position(sym) != (name, maze.objects[name])
+            misses_auto += auto.query_position(sym) != (name, maze.objects[name])
+            assert auto.object_at(maze.objects[name]) == name
+    assert misses_one > 10          # one bundle of 32 sits at θ: many objects are lost
+    assert misses_auto == 0
+
+
+def test_moving_an_object_edits_only_its_own_bundle():
+    maze = _many_objects(32, 1)
+    m = _map_for(maze, 'auto')
+    name = maze.object_names[4]
+    j = m.bundle_of[name]
+    before = m.vectors.copy()
+    new_cell = next((r, c) for r in range(maze.rows) for c in range(maze.cols)
+                    if maze.is_free(r, c) and (r, c) not in maze.objects.values())
+    m.set_position(name, new_cell)
+    others = [i for i in range(m.vectors.shape[0]) if i != j]
+    assert np.array_equal(m.vectors[others], before[others])
+    assert m.query_position(object_symbol(name, D, 0)) == (name, new_cell)
+    assert m.viable()
+
+
+def test_sixty_four_object_mazes_complete_at_d_1000():
+    from cml_maze_ros.bench import room_grid_maze
+    from cml_maze_ros.core.grid import GridCML
+    maze = room_grid_maze(2, (7, 7), (4, 6), 64)
+    grid = GridCML(maze.rows, maze.cols, D, seed=0, trained=False)
+    agent = Agent(maze, AgentConfig(), grid=grid)
+    assert agent.map.viable()
+    result = agent.run('k t h')
+    assert result.success, result.reason

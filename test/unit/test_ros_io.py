@@ -341,3 +341,18 @@ def test_make_executor_builds_both_kinds():
         events.shutdown()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_map_round_trips_as_k_bundles_and_rejects_a_bad_row():
+    rng = np.random.default_rng(3)
+    maps = rng.choice(np.array([-1, 1], np.int8), size=(3, 1000))
+    msg = ros_io.map_to_msg(maps, 1000, seq=7)
+    assert [dim.label for dim in msg.layout.dim] == ['map', 'd']
+    assert ros_io.msg_seq(msg) == 7
+    assert np.array_equal(ros_io.msg_to_map(msg, 1000), maps)
+    one = ros_io.map_to_msg(maps[0], 1000)                 # a single bundle is (1, d)
+    assert ros_io.msg_to_map(one, 1000).shape == (1, 1000)
+    bad = maps.copy()
+    bad[1, 5] = 0
+    with pytest.raises(ValueError, match=r'map\[1\]'):
+        ros_io.map_to_msg(bad, 1000)
