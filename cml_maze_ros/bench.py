@@ -570,6 +570,7 @@ def _run_configs(mazes, config: AgentConfig, grid: GridCML | None, desc: str) ->
     return {'n': len(mazes), 'success': ok / max(1, len(mazes)), 'viable': viable / max(1, len(mazes)),
             'ratio': stats(ratios), 'run_ms': run_s / max(1, len(mazes)) * 1e3,
             'us_per_move': run_s / max(1, moves) * 1e6, 'reasons': dict(reasons),
+            'bundles': int(agent.map.vectors.shape[0]) if agent else None,
             'memory': memory_of(agent) if agent else {}, 'agent': agent}
 
 
@@ -706,23 +707,26 @@ def scale_markdown(sg, so, sd, curve, train) -> str:
                           'µs/move (whole run)', 'ms/episode', 'grid CML build s', 'memory'], rows))
     if so:
         rows = [[r['objects'], f'{r["rooms"][0]}x{r["rooms"][1]}', f'{r["rows"]}x{r["cols"]}', r['d'],
-                 r['theta'], r['edges'], r['n'], f'{r["viable"]:.3f}', f'{r["success"]:.3f}',
+                 r['theta'], r['edges'], r.get('bundles', 1), r['n'], f'{r["viable"]:.3f}',
+                 f'{r["success"]:.3f}',
                  fmt(r['ratio']['mean'], '.4f'), fmt(r['ratio']['max'], '.3f'),
                  f'{r["object_cml_step"]:.1f}', f'{r["object_plan"]:.0f}', f'{r["map_query"]:.1f}',
                  f'{r["run_ms"]:.1f}', _mem_cell(r['memory']),
                  ', '.join(f'{k} x{v}' for k, v in r['reasons'].items()) or '-'] for r in so]
         parts.append('**Objects** (room-lattice mazes, rooms of 4x6 cells; e = directed object-graph '
                      'edges)\n\n' + md_table(
-                         ['objects', 'rooms', 'grid', 'd', 'θ', 'e', 'mazes', 'map viable', 'success',
+                         ['objects', 'rooms', 'grid', 'd', 'θ', 'e', 'map bundles', 'mazes',
+                          'map viable', 'success',
                           'moves/BFS mean', 'max', 'CML.step µs', 'plan µs', 'map query µs',
                           'ms/episode', 'memory', 'failures'], rows))
     if sd:
-        rows = [[r['d'], r['n'], f'{r["viable"]:.3f}', f'{r["success"]:.3f}', fmt(r['ratio']['mean'], '.4f'),
+        rows = [[r['d'], r.get('bundles', 1), r['n'], f'{r["viable"]:.3f}', f'{r["success"]:.3f}',
+                 fmt(r['ratio']['mean'], '.4f'),
                  fmt(r['ratio']['max'], '.3f'), f'{r["grid_step"]:.1f}', f'{r["object_cml_step"]:.1f}',
                  f'{r["object_plan"]:.0f}', f'{r["map_query"]:.1f}', f'{r["us_per_move"]:.1f}',
                  _mem_cell(r['memory'])] for r in sd]
         parts.append('**Hypervector length d** (10x20 paper-class mazes, trained grid CML)\n\n' + md_table(
-            ['d', 'mazes', 'map viable', 'success', 'moves/BFS mean', 'max', 'grid step µs',
+            ['d', 'map bundles', 'mazes', 'map viable', 'success', 'moves/BFS mean', 'max', 'grid step µs',
              'CML.step µs', 'plan µs', 'map query µs', 'µs/move', 'memory'], rows))
     if curve:
         parts.append(curve_markdown(curve))
@@ -1612,11 +1616,18 @@ SCALE_NOTES = """Notes on the scale runs:
   (for example `; object d12 at 3,4` comment lines) instead of one character per object,
   `object_symbol` would seed on a hash of the name instead of `ord`, and the CLI and ROS
   messages that spell objects as single characters would take names.
-* **Map capacity.** The map bundles one term per object and recovery needs δ >= θ = 0.1. The
-  recovered similarity of a sign-bundle of n terms is about sqrt(2/(π n)), which is ~0.28 for 8,
-  ~0.14 for 32 and ~0.10 for 64 objects - at θ itself, independent of d. Map misses therefore
-  appear near 64 objects at any d; a lower θ (with d large enough that the noise
-  ~1/sqrt(d) stays below it) or a second map would fix that.
+* **Map capacity.** One sign-bundle of n terms recovers each at δ ≈ sqrt(2/(π n)): ~0.28 for 8,
+  ~0.14 for 32 and ~0.10 for 64 objects, against θ = 0.1 and noise ~1/sqrt(d). In one bundle
+  (the paper's map, still used in paper mode) map misses start near 26 objects at d = 1000 and
+  near 64 at any d. `ours` splits the objects over k = ceil(n / map_capacity(d, θ)) bundles
+  (capacity 12 at d = 1000, θ = 0.1; 32 at d = 10000; the "map bundles" column), each queried
+  over its own entries, which keeps every row above at full viability. The per-position query
+  of an empty cell still matches some object in about 2-3 % of cells with 32 objects at
+  d = 1000 (max of n noise similarities above θ); runs only read it at the start cell.
+* **Grid size.** Eq. 20's utilities carry crosstalk Δrow · a_s·a_e (~√d per row of
+  distance); on 50x50 and 100x100 grids at d = 1000 it exceeded |a|² and sent the robot the
+  wrong way out of a door, so `ours` bounds it at |a|²/2 (`GridCML.bounded_utilities`): the
+  10x20 paths are unchanged, and the big grids stop dithering.
 * **Grid CML training.** `train_grid_states` builds a dense (E x n) scatter matrix and needs more
   epochs on bigger grids, so the 50x50 and 100x100 rows use the computed lattice
   (`GridCML(trained=False)`, the fixed point of the same delta rule). A sparse scatter

@@ -42,6 +42,8 @@ class ExecutiveNode(Node):
         self.status_seq = 0
         self.query_seq = 0          # outstanding object_query seq (0: none)
         self.prefetch = None        # the query of the next arrival, asked a leg ahead
+        self.last_query_seq = 0     # every query gets a new seq, so a late answer to a
+                                    # dropped one can never pass for the answer to another
         self.target_seq = 0
         self.sent_target = None
         self.policy_rev = 0
@@ -95,7 +97,8 @@ class ExecutiveNode(Node):
         state.update(policy=None if ex.policy is None else ex.policy.astype(int).tolist(),
                      target_cell=ex.target_cell, leg_cells=sorted(ex.leg_cells),
                      names=ex.names, status_seq=self.status_seq, target_seq=self.target_seq,
-                     query_seq=self.query_seq, policy_rev=self.policy_rev, moves=self.moves)
+                     query_seq=self.query_seq, last_query_seq=self.last_query_seq,
+                     policy_rev=self.policy_rev, moves=self.moves)
         self.store.save(state)
 
     def restore(self) -> bool:
@@ -113,7 +116,8 @@ class ExecutiveNode(Node):
         self.policy_rev = saved['policy_rev']
         # No query is outstanding for this process; the next one is numbered past every
         # seq the old process may have used, so a late answer to an old query is dropped.
-        self.target_seq = ros_io.next_seq(max(saved['target_seq'], saved['query_seq']) + 1000)
+        self.target_seq = ros_io.next_seq(max(saved['target_seq'], saved['query_seq'],
+                                              saved.get('last_query_seq', 0)) + 1000)
         self.query_seq = 0
         return True
 
@@ -282,8 +286,8 @@ class ExecutiveNode(Node):
         self.send_target()
 
     def send_query(self, target, current) -> int:
-        seq = ros_io.next_seq(max(self.query_seq, self.target_seq,
-                                  self.prefetch['seq'] if self.prefetch else 0))
+        seq = self.last_query_seq = ros_io.next_seq(max(self.last_query_seq, self.query_seq,
+                                                        self.target_seq))
         self.query_pub.publish(ros_io.object_query_to_msg(target, current, self.config.d, seq=seq))
         return seq
 
@@ -366,6 +370,8 @@ class ExecutiveNode(Node):
         if ex.state == 'complete':
             self.status('complete', message='policy complete')
         self.drive()
+        if ex.state == 'running' and ex.subgoal is not None and not self.query_seq:
+            self.prefetch_next()                    # heading on: ask for the next leg again
 
     def on_policy(self, msg):
         if self.ex is None:
