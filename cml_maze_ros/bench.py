@@ -443,7 +443,11 @@ def latency(d: int = 1000, maze_seeds=(0, 1, 2, 3, 4), number: int = 300, repeat
         p_t = grid.state(h) + 0.0
         touch = maze.touch(h)
         inhibit = [False] * 4
-        add('grid_step', per_call_us(lambda: grid.step(p_star, p_t, touch, inhibit), number * 5, repeat))
+        # ours: the bounded utilities (GridCML.bounded_utilities), as Agent.run uses them
+        add('grid_step', per_call_us(lambda: grid.step(p_star, p_t, touch, inhibit, bounded=True),
+                                     number * 5, repeat))
+        add('grid_step_eq20', per_call_us(lambda: grid.step(p_star, p_t, touch, inhibit),
+                                          number * 5, repeat))
         add('touch', per_call_us(lambda: maze.touch(h), number * 5, repeat))
         cml = planner.cml
         s_t, s_h = cml.S[:, idx['t']].copy(), cml.S[:, idx['h']].copy()
@@ -491,7 +495,7 @@ def latency(d: int = 1000, maze_seeds=(0, 1, 2, 3, 4), number: int = 300, repeat
                 _, hv, _ = a.planner.plan(*ex.subgoal_request())
                 ex.accept_subgoal(hv)
             return a.grid.step(a.grid.state(ex.target_cell), a.grid.state(pos), a.maze.touch(pos),
-                               [False] * 4)
+                               [False] * 4, bounded=True)
 
         add('goal_change_first_move', per_call_us(first_move, len(copies), 1,
                                                   setup=lambda: holder.__setitem__('a', next(it))))
@@ -509,8 +513,10 @@ def latency(d: int = 1000, maze_seeds=(0, 1, 2, 3, 4), number: int = 300, repeat
 def latency_markdown(L: dict, d: int) -> str:
     grid = L['grid_step']
     rows = [
-        ['grid-CML step `GridCML.step` (Eq. 20 + touch gating + WTA)', f'{grid:.1f}',
+        ['grid-CML step `GridCML.step` (ours: bounded Eq. 20 + touch gating + WTA)', f'{grid:.1f}',
          f'{L["nx_bfs_path"] / grid:.0f}x', mark(grid <= TARGETS['grid_step_us'])],
+        ['... with Eq. 20 as written (paper mode)', fmt(L.get('grid_step_eq20'), '.1f'),
+         '', ''],
         ['touch sensors `Maze.touch`', f'{L["touch"]:.1f}', '', ''],
         ['object-CML step `CML.step` (Alg. A.1: 2 recoveries + gated WTA)', f'{L["object_cml_step"]:.1f}',
          f'{L["nx_bfs_path"] / L["object_cml_step"]:.0f}x', ''],
@@ -587,7 +593,8 @@ def _step_times(agent: Agent, number: int, repeat: int) -> dict:
     def reset():
         planner._inhibited, planner._inhibit_key = set(), None
     return {
-        'grid_step': per_call_us(lambda: grid.step(p_star, p_t, touch, [False] * 4), number * 3, repeat),
+        'grid_step': per_call_us(lambda: grid.step(p_star, p_t, touch, [False] * 4, bounded=True),
+                                 number * 3, repeat),
         'object_cml_step': per_call_us(lambda: cml.step(s_t, s_h), number, repeat),
         'object_utilities': per_call_us(lambda: cml.utilities(s_t, s_h), number, repeat),
         'object_plan': per_call_us(lambda: planner.plan(sym[idx['t']], sym[idx['h']]), max(5, number // 4),

@@ -132,11 +132,15 @@ class GridCML:
         door). Clipped to ±|a|²/2, the order of the utilities is the lattice's and the
         crosstalk only breaks ties between equal coefficients, as it does on small grids,
         where this equals Eq. 20 exactly."""
-        v = self._AT_and_coeff @ (p_target - p_current)
+        return np.array(self._bounded_list(p_target - p_current))
+
+    def _bounded_list(self, delta) -> list:
+        # on Python floats: four values, where numpy's per-call overhead would dominate
+        v = (self._AT_and_coeff @ delta).tolist()
         dc, dr = v[4] * self._unit2, v[5] * self._unit2
-        ideal = np.array([dc, dr, -dr, -dc])
         half = 0.5 * self._unit2
-        return ideal + np.clip(v[:4] - ideal, -half, half)
+        return [ideal + min(max(raw - ideal, -half), half)
+                for raw, ideal in zip(v[:4], (dc, dr, -dr, -dc))]
 
     def arrived(self, p_target: np.ndarray, p_current: np.ndarray) -> bool:
         """p_t is the target node. Cosine (the paper's φ_G test) cannot tell collinear
@@ -162,8 +166,12 @@ class GridCML:
         legal = [k for k, x in enumerate(gl) if x > 0]
         if not legal:
             return None
-        u = (self.bounded_utilities if bounded else self.utilities)(p_target, p_current)
-        ul = u.tolist()
+        if bounded:
+            ul = self._bounded_list(p_target - p_current)
+            u = np.array(ul)
+        else:
+            u = self.utilities(p_target, p_current)
+            ul = u.tolist()
         scores = [gl[k] * ul[k] for k in legal]
         top = max(scores)
         if any(x != x for x in scores):              # NaN: keep numpy's max semantics
