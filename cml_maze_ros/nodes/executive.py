@@ -42,6 +42,7 @@ class ExecutiveNode(Node):
         self.status_seq = 0
         self.query_seq = 0          # outstanding object_query seq (0: none)
         self.prefetch = None        # the query of the next arrival, asked a leg ahead
+        self._deferred = None       # 'subgoal' statuses held back while observe() reports
         self.last_query_seq = 0     # every query gets a new seq, so a late answer to a
                                     # dropped one can never pass for the answer to another
         self.target_seq = 0
@@ -232,9 +233,15 @@ class ExecutiveNode(Node):
         without a move of ours (the start, or resumed after a respawn: the robot may have
         reached the subgoal while this node was down)."""
         events = self.ex.observe(self.cell, moved=moved)
-        self.drive()
-        for event in events:
-            self.report(event)
+        self._deferred = []          # a subgoal taken from the prefetch is told after these
+        try:
+            self.drive()
+            for event in events:
+                self.report(event)
+        finally:
+            deferred, self._deferred = self._deferred, None
+        for extra in deferred:
+            self.status('subgoal', **extra)
 
     def on_move_result(self, msg):
         try:
@@ -338,8 +345,11 @@ class ExecutiveNode(Node):
             return
         self.drive()                               # grid_target first: the robot waits on it
         self.prefetch_next()
-        self.status('subgoal', target_row=self.ex.target_cell[0],
-                    target_col=self.ex.target_cell[1])
+        extra = {'target_row': self.ex.target_cell[0], 'target_col': self.ex.target_cell[1]}
+        if self._deferred is not None:             # inside observe(): after its events
+            self._deferred.append(extra)
+        else:
+            self.status('subgoal', **extra)
 
     def on_planner_error(self, msg):
         try:
