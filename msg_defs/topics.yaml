@@ -183,6 +183,7 @@ topics:
       robot: "optional: [row, col] of the agent"
       edges: "optional: [[a, b], ...] the world's own object graph (a Minigrid world); object_planner then uses it instead of line of sight"
       minigrid: "optional: the Minigrid episode {env_id, env_seed, env_steps, reward, terminated, truncated, success, mission} (world: minigrid:<ENV_ID>)"
+      heading: "optional: the agent's heading where turning costs steps (Minigrid agent_dir: 0 E, 1 S, 2 W, 3 N); grid_planner then gates each move by 1 / (1 + its turns)"
     publisher: maze_sim
     subscribers: [executive, object_planner, grid_planner, launcher]
     meaning: >-
@@ -231,6 +232,7 @@ topics:
       touch: "[E, S, N, W] touch sensors after the move (1 = open, 0 = blocked)"
       accepted: "true if the agent moved, false if blocked or malformed"
       error: "null, or why the move was refused (e.g. \"blocked\", \"bad direction 'X'\")"
+      heading: "optional: the agent's heading after the move, as in layout"
     publisher: maze_sim
     subscribers: [grid_planner, executive, launcher]
     meaning: >-

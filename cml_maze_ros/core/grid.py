@@ -182,6 +182,25 @@ class GridCML:
         return GridStep(m, p_current + self.A[:, m], u, g)
 
 
+# A robot with a heading (a Minigrid agent) turns before it moves. Headings run clockwise
+# from east, as Minigrid's agent_dir: 0 E, 1 S, 2 W, 3 N.
+HEADING_OF_MOVE = {'E': 0, 'S': 1, 'W': 2, 'N': 3}
+
+
+def turns_between(heading_from: int, heading_to: int) -> int:
+    """Quarter turns needed to go from one heading to another (0, 1 or 2)."""
+    diff = (int(heading_to) - int(heading_from)) % 4
+    return 2 if diff == 2 else (0 if diff == 0 else 1)
+
+
+def heading_gating(touch, heading: int) -> np.ndarray:
+    """Touch sensors g = [E, S, N, W] (Eq. 15) as edge-weight gating 1/w, the paper's
+    G = 1/w for weighted graphs: w = 1 + the turns a robot facing ``heading`` needs before
+    that move, so the grid CML prefers the move that costs fewest steps."""
+    w = np.array([1 + turns_between(heading, HEADING_OF_MOVE[m]) for m in MOVES], dtype=float)
+    return np.asarray(touch, dtype=float) / w
+
+
 @lru_cache(maxsize=8)
 def shared_grid(rows: int = 10, cols: int = 20, d: int = 1000, seed: int = 0) -> GridCML:
     """The grid CML is maze-independent (learned once, never modified): share it."""

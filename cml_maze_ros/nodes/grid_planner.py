@@ -12,7 +12,7 @@ import numpy as np
 from rclpy.node import Node
 
 from .. import ros_io
-from ..core.grid import shared_grid
+from ..core.grid import heading_gating, shared_grid
 from ..core.hierarchy import tracker_inhibit
 from ..core.world import MOVES
 from .common import agent_config, declare_parameters, spin
@@ -35,6 +35,7 @@ class GridPlanner(Node):
         self.p_t = None
         self.cell = None
         self.touch = None
+        self.heading = None                   # a world where turning costs steps (Minigrid)
         self.visited: set = set()
         self.pending = None                   # (seq, move index, predicted state, sent at)
         self.move_pub = ros_io.make_publisher(self, 'move')
@@ -86,12 +87,15 @@ class GridPlanner(Node):
 
     def on_layout(self, msg):
         try:
-            seq = ros_io.msg_to_json(msg, 'layout')['seq']
+            layout = ros_io.msg_to_json(msg, 'layout')
         except ValueError as err:
             self.get_logger().warning(f'rejected layout: {err}')
             return
+        seq = layout['seq']
         if seq != self.layout_seq:
             self.layout_seq = seq
+            if self.heading is None:               # then every move_result carries it
+                self.heading = layout.get('heading')
             if self.touch_sub is None:
                 self.touch_sub = ros_io.make_subscription(self, 'touch', self.on_touch)
 
@@ -125,6 +129,7 @@ class GridPlanner(Node):
             self.touch_sub = None
         self.cell = (int(result['row']), int(result['col']))
         self.touch = np.asarray(result['touch'], dtype=np.int8)
+        self.heading = result.get('heading', self.heading)
         self.p_t = predicted if result['accepted'] else self.grid.state(self.cell)
         self.visited.add(self.cell)
         if self.immediate:
@@ -142,13 +147,14 @@ class GridPlanner(Node):
         if not (from_timer or self.immediate):
             return
         if self.pending is not None or self.target is None or self.touch is None \
-                or self.cell is None:
-            return
+                or self.cell is None or self.layout_seq is None:
+            return                             # (the layout says whether moves cost turns)
         target_seq, p_star = self.target
         if self.grid.arrived(p_star, self.p_t):
             return
         inhibit = tracker_inhibit(self.cell, self.visited) if self.tracker else None
-        step = self.grid.step(p_star, self.p_t, self.touch, inhibit, bounded=self.tracker)
+        gating = self.touch if self.heading is None else heading_gating(self.touch, self.heading)
+        step = self.grid.step(p_star, self.p_t, gating, inhibit, bounded=self.tracker)
         if step is None:
             self.get_logger().warning(f'boxed in at {self.cell}: no open move')
             return

@@ -97,6 +97,7 @@ class MazeSim(Node):
         if self.sim is not None:
             layout['edges'] = self.sim.layout_edges()
             layout['minigrid'] = self.sim.summary()
+            layout['heading'] = self.sim.heading
         self.layout_pub.publish(ros_io.json_to_msg(layout, 'layout'))
         self.publish_pose()
         self._save()
@@ -139,6 +140,7 @@ class MazeSim(Node):
                             'session': request.get('session', '')}
         if self.sim is not None:
             self.last_result['minigrid'] = self.sim.summary()
+            self.last_result['heading'] = self.sim.heading
         if changed:
             self.publish_world()      # a key picked up unlocks its door: layout first
         self._save()

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core.cml import PlanningError
-from ..core.grid import shared_grid
+from ..core.grid import HEADING_OF_MOVE, heading_gating, shared_grid, turns_between
 from ..core.hierarchy import Agent, AgentConfig
 from ..core.world import DELTAS, MOVES, Maze, MazeError
 
@@ -63,10 +63,8 @@ DIR_DELTA = _dir_deltas()                       # [(0, 1) E, (1, 0) S, (0, -1) W
 MOVE_TO_DIR = {m: DIR_DELTA.index(DELTAS[m]) for m in MOVES}
 
 
-def turns_between(d_from: int, d_to: int) -> int:
-    """Minigrid turn actions needed to go from heading d_from to d_to (0, 1 or 2)."""
-    diff = (d_to - d_from) % 4
-    return 2 if diff == 2 else (0 if diff == 0 else 1)
+# the core's heading convention is Minigrid's agent_dir (core/grid.py)
+assert MOVE_TO_DIR == HEADING_OF_MOVE, (MOVE_TO_DIR, HEADING_OF_MOVE)
 
 
 class MinigridError(ValueError):
@@ -811,11 +809,9 @@ def path_tracker(cell, touch, visited: set, dead: set) -> list[bool]:
     return [n in dead for n in nexts]
 
 
-def turn_weighted_gating(touch, heading: int) -> np.ndarray:
-    """Touch sensors g = [E, S, N, W] as edge-weight gating 1/w, w = 1 + turns needed:
-    in Minigrid a move against the heading costs its turns (the CML's weighted gating)."""
-    w = np.array([1 + turns_between(heading, MOVE_TO_DIR[m]) for m in MOVES], dtype=float)
-    return np.asarray(touch, dtype=float) / w
+# Touch sensors as edge-weight gating 1/w, w = 1 + turns needed (core/grid.py): in
+# Minigrid a move against the heading costs its turns.
+turn_weighted_gating = heading_gating
 
 
 DIMS = (1000, 2000, 4000, 8000, 16000)

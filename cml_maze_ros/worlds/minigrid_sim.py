@@ -86,6 +86,11 @@ class MinigridSim:
 
     # --- state --------------------------------------------------------------------------
     @property
+    def heading(self) -> int:
+        """The agent's heading (agent_dir: 0 E, 1 S, 2 W, 3 N; core/grid.HEADING_OF_MOVE)."""
+        return int(self.drv.dir)
+
+    @property
     def robot(self) -> tuple[int, int]:
         return self.drv.pos
 
@@ -208,6 +213,7 @@ def run_graph_semantics(sim: MinigridSim, config: AgentConfig | None = None,
     executive and object_planner parse it), the grid CML is gated by maze_sim's touch
     sensors, moves are executed by the sim, a layout change reopens doors in C_O's gating.
     Returns the core EpisodeResult; ``sim`` holds the Minigrid outcome."""
+    from ..core.grid import heading_gating
     from ..core.world import parse_maze
     config = config or AgentConfig()
     letters = sim.policy_letters(config)
@@ -220,7 +226,8 @@ def run_graph_semantics(sim: MinigridSim, config: AgentConfig | None = None,
         """Agent.run's maze, backed by the sim: touch from maze_sim, moves on the env."""
 
         def touch(self, cell):
-            return sim.touch(cell)
+            # as grid_planner gates a move: by touch and the turns it costs (heading_gating)
+            return heading_gating(sim.touch(cell), sim.heading)
 
         def move(self, cell, move):
             accepted, error, changed = sim.move(move)

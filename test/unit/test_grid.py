@@ -247,3 +247,22 @@ def test_big_paper_class_maze_that_eq20_dithered_on_now_completes():
     result = Agent(generate_paper_maze(40, 50, 50), AgentConfig(), grid=grid).run('k t h')
     assert result.success, result.reason
     assert result.ratio < 1.1
+
+
+def test_heading_gating_weighs_each_open_move_by_its_turns():
+    """G = 1/w with w = 1 + turns: facing east, E costs 1 step, S and N 2, W 3 (E S N W)."""
+    from cml_maze_ros.core.grid import heading_gating, turns_between
+    assert [turns_between(0, h) for h in range(4)] == [0, 1, 2, 1]
+    assert np.allclose(heading_gating([1, 1, 1, 1], 0), [1, 1 / 2, 1 / 2, 1 / 3])
+    assert np.allclose(heading_gating([1, 1, 0, 1], 1), [1 / 2, 1, 0, 1 / 2])   # facing south
+    # a blocked move stays blocked whatever the heading
+    assert heading_gating([0, 1, 1, 1], 2)[0] == 0
+
+
+def test_heading_gating_picks_the_straight_move_on_a_tie(grid):
+    """Two moves with the same utility (target diagonal): the one without a turn wins."""
+    from cml_maze_ros.core.grid import heading_gating
+    p_t, p_star = grid.state((4, 4)), grid.state((6, 6))
+    for heading, want in ((0, 'E'), (1, 'S')):
+        step = grid.step(p_star, p_t, heading_gating([1, 1, 1, 1], heading), bounded=True)
+        assert MOVES[step.move] == want
