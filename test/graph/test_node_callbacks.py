@@ -43,6 +43,7 @@ def test_a_new_target_before_the_last_moves_answer_starts_the_leg_where_that_mov
     home, key, treasure = (ms.maze.objects[n] for n in 'hkt')
     gp.cell, gp.p_t, gp.touch = home, gp.grid.state(home), ms.maze.touch(home)
     gp.immediate = False                               # one step at a time, by hand
+    gp.layout_seq = ms.layout_seq                      # the layout is in (no heading here)
     ms.robot = home
     gp.on_target(ros_io.float_to_msg(gp.grid.state(key), gp.config.d, seq=1))
     gp.maybe_step(from_timer=True)
