@@ -98,6 +98,7 @@ class GridPlanner(Node):
                 self.heading = layout.get('heading')
             if self.touch_sub is None:
                 self.touch_sub = ros_io.make_subscription(self, 'touch', self.on_touch)
+            self.maybe_step()                      # the layout may be the last thing we waited on
 
     def on_touch(self, msg):
         try:
