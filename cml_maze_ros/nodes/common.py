@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import sys
 import tempfile
 
@@ -129,10 +130,16 @@ def spin(node_class, args=None):
             (node.get_logger().fatal if node is not None else print)(str(err))
             return 2
         executor.add_node(node)
+        # Ctrl-C / SIGINT ends the loop between callbacks. Python's KeyboardInterrupt would
+        # be raised inside whatever callback is running (half-way through a state save,
+        # say), and the C++ executor logs that as a fatal callback error.
+        stop = []
+        signal.signal(signal.SIGINT, lambda signum, frame: stop.append(signum))
         # spin_once in a loop, not spin(): rclpy 9.1's EventsExecutor.spin() busy-waits at
-        # 100 % CPU; spin_once sleeps in the middleware until there is work.
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=1.0)
+        # 100 % CPU; spin_once sleeps in the middleware until there is work (or 0.25 s, so
+        # a signal is seen soon).
+        while rclpy.ok() and not stop:
+            executor.spin_once(timeout_sec=0.25)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

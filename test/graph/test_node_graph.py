@@ -45,10 +45,13 @@ def node_pids(domain_id: int, name: str) -> list[int]:
 class Run:
     """A launcher process plus an rclpy listener on status."""
 
-    def __init__(self, start_node, listener, tmp_path, *params, policy='k t h', seed=0):
-        args = ['-m', 'cml_maze_ros.launcher', '--exit-on-complete', '--timeout', '120',
+    def __init__(self, start_node, listener, tmp_path, *params, policy='k t h', seed=0,
+                 exit_on_complete=True):
+        args = ['-m', 'cml_maze_ros.launcher', '--timeout', '120',
                 '--respawn-delay', '0.2', '-p', f'state_dir:={tmp_path / "state"}',
                 '-p', f'maze_seed:={seed}', '-p', "policy:=''"]
+        if exit_on_complete:
+            args.insert(2, '--exit-on-complete')
         for p in params:
             args += ['-p', p]
         self.listener = listener
@@ -152,7 +155,11 @@ def test_closing_the_only_ways_gives_unreachable(start_node, listener, tmp_path)
 
 @pytest.mark.parametrize('victim', NODES)
 def test_sigkill_a_node_mid_run_respawns_and_completes(start_node, listener, tmp_path, victim):
-    run = Run(start_node, listener, tmp_path, 'step_period:=0.04', seed=5)
+    # The graph stays up after complete: a respawned executive is a new DDS participant,
+    # and a run that ends (and exits) before this listener has matched it would leave its
+    # last statuses unseen here, though the launcher printed them.
+    run = Run(start_node, listener, tmp_path, 'step_period:=0.04', seed=5,
+              exit_on_complete=False)
     run.wait_state('subgoal_reached', where=lambda e: e.get('moves', 0) >= 3)
     domain = int(os.environ['ROS_DOMAIN_ID'])
     pids = node_pids(domain, victim)
