@@ -45,6 +45,7 @@ from .core.grid import GridCML, shared_grid, train_grid_states
 from .core.hierarchy import Agent, AgentConfig
 from .core.mapping import ENCODINGS
 from .core.world import MOVES, Maze, MazeError, generate_paper_maze
+from . import ros_io
 from .launcher import stop_process
 
 try:  # progress bars on long sweeps (tqdm is in requirements.txt)
@@ -858,11 +859,6 @@ except BaseException:
 '''
 
 
-def ros_io_executors() -> tuple:
-    from .ros_io import EXECUTORS
-    return EXECUTORS
-
-
 def ros_available() -> str | None:
     """None if the ROS graph can be measured, else why not."""
     here = Path(__file__).resolve().parent
@@ -901,7 +897,6 @@ def dds_round_trip(n: int = 300, payload: int = 120, executor: str = 'single') -
     import rclpy
     from rclpy.context import Context
     from std_msgs.msg import String
-    from . import ros_io
     ctx = Context()
     rclpy.init(context=ctx)
     try:
@@ -1148,6 +1143,7 @@ def _pyspy() -> str | None:
     return str(exe) if exe.exists() else shutil.which('py-spy')
 
 
+@functools.lru_cache(maxsize=None)
 def _node_spin_frame() -> str:
     """The py-spy frame of the nodes' ``executor.spin_once(...)`` line (nodes/common.py). With
     the C++ EventsExecutor py-spy sees no deeper Python frame while it waits, so samples that
@@ -1162,6 +1158,7 @@ def _node_spin_frame() -> str:
         return 'spin (cml_maze_ros/nodes/common.py:?)'
 
 
+@functools.lru_cache(maxsize=None)
 def _rcl_wait_frame() -> str:
     """The py-spy frame of rclpy's blocking ``wait_set.wait(...)`` line (idle time)."""
     try:
@@ -1205,6 +1202,7 @@ def aggregate_pyspy(raw_text: str) -> dict:
     """py-spy --format raw (collapsed stacks, with --subprocesses and --idle): per node, the
     samples taken while it spins (start-up and imports left out), split into categories."""
     out = {}
+    spin_line = _node_spin_frame()[len('spin ('):]
     for line in raw_text.splitlines():
         stack, _, count = line.rpartition(' ')
         if not stack or not count.isdigit():
@@ -1212,7 +1210,6 @@ def aggregate_pyspy(raw_text: str) -> dict:
         frames = stack.split(';')
         node = next((f.split('cml_maze_ros.nodes.')[1].split(' ')[0].split('"')[0]
                      for f in frames[:3] if 'cml_maze_ros.nodes.' in f), None)
-        spin_line = _node_spin_frame()[len('spin ('):]
         if node is None or not any(f.startswith('spin (rclpy/') or
                                    (f.startswith('spin (') and f.endswith(spin_line)) for f in frames):
             continue
@@ -1248,7 +1245,6 @@ def inprocess_step_path(n: int = 2000) -> dict:
     import rclpy
     from .nodes.grid_planner import GridPlanner
     from .nodes.maze_sim import MazeSim
-    from . import ros_io
     ctx_env = _ros_env()
     old = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
     os.environ['ROS_DOMAIN_ID'] = ctx_env['ROS_DOMAIN_ID']
@@ -1258,6 +1254,7 @@ def inprocess_step_path(n: int = 2000) -> dict:
         gp, ms = GridPlanner(), MazeSim()
         home, goal = ms.maze.objects['h'], ms.maze.objects['t']
         gp.target = (1, gp.grid.state(goal).astype(float))
+        gp.layout_seq = ms.layout_seq            # the layout is in (it gates the first step)
         t_step = t_sim = t_result = 0.0
         for _ in range(n):
             ms.robot = home
@@ -1295,7 +1292,6 @@ def inprocess_step_path(n: int = 2000) -> dict:
 
 
 def _message_sizes() -> dict:
-    from . import ros_io
     move = ros_io.json_to_msg({'move': 'E', 'seq': 412, 'target_seq': 57, 'session': 'a1b2c3d4'}, 'move')
     result = ros_io.json_to_msg({'seq': 412, 'row': 3, 'col': 15, 'touch': [1, 0, 1, 1], 'accepted': True,
                                  'error': None, 'moves': 412, 'session': 'a1b2c3d4'}, 'move_result')
@@ -1310,7 +1306,7 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
     sizes = _message_sizes()
     log(f'[bench] ros: DDS round trip, {rtt_n} pings of {sizes["move_result"]} bytes, per executor')
     rtts = {ex: dds_round_trip(rtt_n, payload=sizes['move_result'] - 4, executor=ex)
-            for ex in ros_io_executors()}
+            for ex in ros_io.EXECUTORS}
     rtt = min(rtts.values(), key=lambda r: r['median_ms'])   # the bound: the faster one
     log(f'[bench] ros: {len(maze_seeds)} short + {long_runs} x 3 long launcher runs')
     # The launcher listens to status only (--view none): the view is a sixth consumer of

@@ -74,6 +74,8 @@ class ObjectMap:
                                 for members in self._members]
         self.positions = {}
         self._terms = {}
+        self._PO = [None] * n_maps               # per bundle: the keys of its placed objects
+        self._PO_names = [[] for _ in range(n_maps)]
         self.accumulators = np.stack(etas).astype(np.int32)
         self.vectors = hdc.sgn(self.accumulators)
         for name in self.names:
@@ -106,10 +108,9 @@ class ObjectMap:
         self.accumulators[j] += self._terms[name]
         self.positions[name] = cell
         self.vectors[j] = hdc.sgn(self.accumulators[j])   # Eq. 17 (η in the accumulator)
-        self._PO = [np.stack([self.key(self.positions[n]) for n in members if n in self.positions])
-                    if any(n in self.positions for n in members) else None
-                    for members in self._members]
-        self._PO_names = [[n for n in members if n in self.positions] for members in self._members]
+        placed = [n for n in self._members[j] if n in self.positions]   # only bundle j changed
+        self._PO[j] = np.stack([self.key(self.positions[n]) for n in placed])
+        self._PO_names[j] = placed
 
     def query_position(self, symbol: np.ndarray):
         """p* = rec(o ⊙ map, P_O, θ) (Eq. 18-19): the recovered (name, cell) or None."""

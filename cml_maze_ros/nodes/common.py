@@ -30,13 +30,7 @@ def declare_world(node):
     for name, default in ros_io.default_params().items():
         node.declare_parameter(name, default)
         values[name] = node.get_parameter(name).value
-    sim = minigrid_sim(values)
-    if sim is not None:
-        _apply_world(values, sim)
-    return values, sim
-
-
-MINIGRID_PREFIX = 'minigrid:'
+    return values, open_world(values)
 
 
 def minigrid_sim(params: dict):
@@ -49,24 +43,17 @@ def minigrid_sim(params: dict):
     return MinigridSim(minigrid_env_id(world), int(params.get('world_seed', 0)))
 
 
-def resolve_world(values: dict) -> dict:
-    """With a Minigrid world, ``rows``/``cols`` are the env's grid (the grid CML's size in
-    every node) and ``policy: mission`` becomes the goal sequence derived from its mission
-    (minigrid_adapter.derive_policy), as layout letters. Other worlds: unchanged."""
+def open_world(values: dict):
+    """The Minigrid world of ``values`` (minigrid_sim), still open, or None. With one,
+    ``values`` is resolved in place: ``rows``/``cols`` become the env's grid (the grid CML's
+    size in every node) and ``policy: mission`` the goal sequence derived from its mission
+    (minigrid_adapter.derive_policy), as layout letters."""
     sim = minigrid_sim(values)
-    if sim is None:
-        return values
-    try:
-        return _apply_world(values, sim)
-    finally:
-        sim.close()
-
-
-def _apply_world(values: dict, sim) -> dict:
-    values['rows'], values['cols'] = (int(n) for n in sim.maze.shape)
-    if str(values.get('policy', '')).strip().lower() == 'mission':
-        values['policy'] = ' '.join(sim.policy_letters(agent_config(values)))
-    return values
+    if sim is not None:
+        values['rows'], values['cols'] = (int(n) for n in sim.maze.shape)
+        if str(values.get('policy', '')).strip().lower() == 'mission':
+            values['policy'] = ' '.join(sim.policy_letters(agent_config(values)))
+    return sim
 
 
 def agent_config(params: dict) -> AgentConfig:
@@ -76,12 +63,8 @@ def agent_config(params: dict) -> AgentConfig:
 
 
 def load_world(params: dict):
-    """The maze of a Minigrid ``world`` if set, else from ``maze_file`` if set, else a
-    paper-class maze from ``maze_seed``."""
-    sim = minigrid_sim(params)
-    if sim is not None:
-        sim.close()
-        return sim.maze
+    """The maze from ``maze_file`` if set, else a paper-class maze from ``maze_seed`` (a
+    Minigrid ``world`` is open_world's)."""
     if params.get('maze_file'):
         return load_maze(params['maze_file'])
     return generate_paper_maze(int(params['maze_seed']), int(params['rows']), int(params['cols']))

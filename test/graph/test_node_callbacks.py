@@ -73,3 +73,16 @@ def test_a_bad_executor_parameter_stops_the_node_with_a_clear_error(start_node):
                       name='grid_planner_bad_executor')
     assert proc.proc.wait(timeout=30) == 2
     assert "executor must be one of events, single; got 'threads'" in proc.output
+
+
+def test_step_path_measures_the_real_node_callbacks():
+    """bench's Python-only step path drives GridPlanner and MazeSim objects by hand: it
+    must keep up with what the nodes need before they step (it broke once when
+    grid_planner began to wait for the layout)."""
+    from cml_maze_ros import bench
+    out = bench.inprocess_step_path(n=5)
+    assert out['n'] == 5
+    assert out['grid_step_us'] > 0 and out['maze_sim_us'] > 0 and out['grid_result_us'] > 0
+    assert out['total_us'] == pytest.approx(out['grid_step_us'] + out['maze_sim_us']
+                                            + out['grid_result_us'])
+

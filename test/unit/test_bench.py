@@ -71,3 +71,14 @@ def test_aggregate_pyspy_splits_spinning_samples_by_category():
     assert agg['maze_sim']['wait (rcl_wait: idle until a message)'] == 30
     assert agg['maze_sim']['publish (rclpy + DDS write)'] == 5
     assert agg['maze_sim']['message <-> numpy/JSON (ros_io)'] == 2
+
+
+def test_aggregate_pyspy_counts_the_events_executor_wait():
+    spin = bench._node_spin_frame()
+    head = ('process 1:"python -m cml_maze_ros.launcher";process 2:"python -m cml_maze_ros.nodes.grid_planner '
+            f'--ros-args";<module> (cml_maze_ros/nodes/grid_planner.py:1);main (x);{spin}')
+    raw = '\n'.join([f'{head} 40',
+                     f'{head};GridPlanner.on_result (cml_maze_ros/nodes/grid_planner.py:110) 3'])
+    agg = bench.aggregate_pyspy(raw)
+    assert agg['grid_planner']['wait + C++ EventsExecutor (idle, take, dispatch)'] == 40
+    assert agg['grid_planner']['node callback code (cml_maze_ros/nodes)'] == 3

@@ -4,7 +4,7 @@ the run state, the world / policy parameters, and the node graph's chain in proc
 import numpy as np
 import pytest
 
-from cml_maze_ros.nodes.common import load_world, resolve_world
+from cml_maze_ros.nodes.common import open_world
 from cml_maze_ros.worlds.minigrid_adapter import MinigridError
 from cml_maze_ros.worlds.minigrid_sim import (MinigridSim, minigrid_env_id,
                                               run_graph_semantics)
@@ -81,13 +81,15 @@ def test_replay_restores_the_episode():
     assert sim.env.unwrapped.carrying is not None and sim.maze.closed_doors == set()
 
 
-def test_resolve_world_sets_shape_and_mission_policy():
+def test_open_world_sets_shape_and_mission_policy():
     params = {'world': 'minigrid:MiniGrid-DoorKey-5x5-v0', 'world_seed': 2, 'rows': 10,
               'cols': 20, 'policy': 'mission', 'd': 1000, 'seed': 0, 'theta': 0.1,
               'encoding': 'ours'}
-    out = resolve_world(dict(params))
+    out = dict(params)
+    world = open_world(out)
     assert (out['rows'], out['cols']) == (5, 5)
-    maze = load_world(params)
+    maze = world.maze
+    world.close()
     kinds = {'key': None, 'door': None, 'goal': None}
     sim = MinigridSim('MiniGrid-DoorKey-5x5-v0', 2)
     for n, i in sim.world.info.items():
@@ -95,7 +97,8 @@ def test_resolve_world_sets_shape_and_mission_policy():
     sim.close()
     assert out['policy'].split() == [kinds['key'], kinds['door'], kinds['goal']]
     assert maze.shape == (5, 5) and set(maze.objects) == set(kinds.values()) | {'h'}
-    assert resolve_world({'world': '', 'rows': 10, 'cols': 20, 'policy': 'k t h'}) == {
+    plain = {'world': '', 'rows': 10, 'cols': 20, 'policy': 'k t h'}
+    assert open_world(plain) is None and plain == {
         'world': '', 'rows': 10, 'cols': 20, 'policy': 'k t h'}
 
 

@@ -337,6 +337,9 @@ def test_make_executor_builds_both_kinds():
         assert isinstance(single, SingleThreadedExecutor)
         events = ros_io.make_executor('events', context=context)
         assert hasattr(events, 'spin_once') and hasattr(events, 'add_node')
+        # the pinned rclpy (Kilted) has it: no silent fall-back to the Python executor here
+        assert not isinstance(events, SingleThreadedExecutor)
+        assert type(events).__name__ == 'EventsExecutor'
         single.shutdown()
         events.shutdown()
     finally:
