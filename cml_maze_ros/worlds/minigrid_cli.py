@@ -69,14 +69,14 @@ def _summary(outcomes):
             'mean_reward': float(np.mean([o.reward for o in outcomes]))}
 
 
-def graph_chain_episode(env_id: str, seed: int):
+def graph_chain_episode(env_id: str, seed: int, config=None):
     """One episode of the node graph's chain in process (minigrid_sim.run_graph_semantics)."""
     from .minigrid_adapter import EpisodeOutcome
     from .minigrid_sim import MinigridSim, run_graph_semantics
     sim = MinigridSim(env_id, seed)
     try:
         try:
-            result = run_graph_semantics(sim)
+            result = run_graph_semantics(sim, config)
             reason = result.reason
         except ValueError as err:          # MinigridError / MazeError: a refused move, a bad task
             result, reason = None, str(err)
@@ -102,11 +102,11 @@ def evaluate(env_id: str, seeds, d: int = 0, lookahead: bool = True, render: str
                 world = MinigridWorld.from_env(env)
             except MinigridError as err:
                 raise MinigridError(f'{env_id} seed {seed}: {err}') from None
-            config = AgentConfig(d=d or capacity_dim(len(world.info)))
             if graph_chain:
                 config = AgentConfig(d=d or 1000)   # the nodes' params.yaml default
-                o = graph_chain_episode(env_id, seed)
+                o = graph_chain_episode(env_id, seed, config)
             else:
+                config = AgentConfig(d=d or capacity_dim(len(world.info)))
                 o = run_cml_episode(env, world, config, lookahead=lookahead)
             reset_env(env, seed)
             q = run_oracle_episode(env)
