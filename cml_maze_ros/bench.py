@@ -31,7 +31,6 @@ import os
 import platform
 import random
 import statistics
-import string
 import subprocess
 import sys
 import time
@@ -43,8 +42,9 @@ import numpy as np
 from .core import hdc
 from .core.grid import GridCML, shared_grid, train_grid_states
 from .core.hierarchy import Agent, AgentConfig
+from .core.kinds import room_grid_maze, room_grid_shape
 from .core.mapping import ENCODINGS
-from .core.world import MOVES, Maze, MazeError, generate_paper_maze
+from .core.world import MOVES, Maze, generate_paper_maze
 from . import ros_io
 from .launcher import stop_process
 
@@ -76,110 +76,6 @@ def log(msg: str) -> None:
 # ======================================================================================
 # maze generators for the scale runs
 # ======================================================================================
-
-# Object names must be single lowercase letters (Maze.__post_init__ checks
-# ``len(name) == 1 and name.islower() and name.isalpha()``). With ASCII that allows 26
-# objects (h, k, t and 23 doors). str.islower/isalpha accept any Unicode lowercase letter,
-# so past 23 doors the generator continues with Greek, then Cyrillic lowercase letters:
-# the core takes them (object_symbol seeds on ord(letter)), which is how the 32- and
-# 64-object rows are run. The maze text format (UTF-8) takes them too; see
-# docs/benchmarks.md for what else would have to change for larger object sets.
-ASCII_DOOR_LETTERS = [c for c in string.ascii_lowercase if c not in 'hkt']
-GREEK_LETTERS = list('αβγδεζηθικλμνξοπρστυφχψω')           # 24, without final ς
-CYRILLIC_LETTERS = list('абвгдежзийклмнопрстуфхцчшщъыьэюя')  # 32
-DOOR_LETTERS = ASCII_DOOR_LETTERS + GREEK_LETTERS + CYRILLIC_LETTERS
-MAX_ASCII_OBJECTS = 3 + len(ASCII_DOOR_LETTERS)              # 26
-
-
-def room_grid_shape(rooms, room_size) -> tuple[int, int]:
-    (rr, rc), (h, w) = rooms, room_size
-    return rr * (h + 1) - 1, rc * (w + 1) - 1
-
-
-def room_grid_segments(rooms) -> int:
-    """Number of wall segments between neighbouring rooms (the most doors possible)."""
-    rr, rc = rooms
-    return rr * (rc - 1) + rc * (rr - 1)
-
-
-def room_grid_maze(seed: int, rooms=(2, 3), room_size=(4, 6), n_objects: int | None = None) -> Maze:
-    """A lattice of ``rooms`` = (R, C) rectangular rooms of ``room_size`` = (h, w) free cells,
-    separated by one-cell walls, with a one-cell door in some of the wall segments between
-    neighbouring rooms.
-
-    The doors are a random spanning tree of the room adjacency (every room reachable) plus
-    random extra doors, ``n_objects - 3`` doors in all (default: a door in every segment).
-    h and k stand in the top-left room, t in the bottom-right one; doors are lettered
-    a, b, c, ... skipping h, k, t, then Greek and Cyrillic lowercase letters. Rooms must be
-    at least 2 x 2 so that no room cell looks like a door (walls on two opposite sides).
-    """
-    rr, rc = int(rooms[0]), int(rooms[1])
-    h, w = int(room_size[0]), int(room_size[1])
-    if rr * rc < 2 or h < 2 or w < 2:
-        raise MazeError(f'room grid needs >= 2 rooms of >= 2x2 cells, got {rooms} rooms of {room_size}')
-    segments = room_grid_segments((rr, rc))
-    n_doors = segments if n_objects is None else int(n_objects) - 3
-    if not rr * rc - 1 <= n_doors <= segments:
-        raise MazeError(f'{rr}x{rc} rooms take {rr * rc - 1}..{segments} doors '
-                        f'({rr * rc + 2}..{segments + 3} objects), asked for {n_doors} doors')
-    if n_doors > len(DOOR_LETTERS):
-        raise MazeError(f'{n_doors} doors but only {len(DOOR_LETTERS)} single-letter names')
-    rng = np.random.default_rng(seed)
-    rows, cols = room_grid_shape((rr, rc), (h, w))
-    walls = np.zeros((rows, cols), dtype=bool)
-    for i in range(1, rr):
-        walls[i * (h + 1) - 1, :] = True
-    for j in range(1, rc):
-        walls[:, j * (w + 1) - 1] = True
-    # wall segments: (room a, room b, door cell)
-    segs = []
-    for i in range(rr):
-        for j in range(rc):
-            r0, c0 = i * (h + 1), j * (w + 1)
-            if j + 1 < rc:
-                segs.append((i * rc + j, i * rc + j + 1,
-                             (r0 + int(rng.integers(h)), (j + 1) * (w + 1) - 1)))
-            if i + 1 < rr:
-                segs.append((i * rc + j, (i + 1) * rc + j,
-                             ((i + 1) * (h + 1) - 1, c0 + int(rng.integers(w)))))
-    order = [int(k) for k in rng.permutation(len(segs))]
-    parent = list(range(rr * rc))
-
-    def find(x):
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
-    tree, rest = [], []
-    for k in order:                       # randomised Kruskal: a spanning tree first
-        a, b, _ = segs[k]
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[ra] = rb
-            tree.append(k)
-        else:
-            rest.append(k)
-    chosen = sorted(tree + rest[:n_doors - len(tree)])
-    objects = {}
-    for letter, k in zip(DOOR_LETTERS, chosen):
-        cell = segs[k][2]
-        walls[cell] = False
-        objects[letter] = cell
-
-    def room_cells(i, j):
-        return [(i * (h + 1) + a, j * (w + 1) + b) for a in range(h) for b in range(w)]
-
-    first, last = room_cells(0, 0), room_cells(rr - 1, rc - 1)
-    hk = rng.choice(len(first), size=2, replace=False)
-    objects['h'], objects['k'] = first[int(hk[0])], first[int(hk[1])]
-    objects['t'] = last[int(rng.integers(len(last)))]
-    maze = Maze(walls, objects, comments=[f'room grid {rr}x{rc} rooms of {h}x{w}, '
-                                          f'{n_doors} doors, seed={seed}'])
-    if len(maze.doors) != n_doors:   # every door must be recognised as a door
-        raise MazeError(f'generator bug: {len(maze.doors)} doors recognised, {n_doors} built')
-    return maze
-
 
 # Object-count sweep: (objects, rooms); rooms of 4x6 cells. 8 objects on 2x3 rooms gives
 # a 9x20 grid, close to the paper's 10x20.

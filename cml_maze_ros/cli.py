@@ -12,14 +12,35 @@ import sys
 from .core.cml import PlanningError
 from .core.hdc import HypervectorError
 from .core.hierarchy import Agent, AgentConfig
+from .core.kinds import KINDS, generate_maze, parse_size
 from .core.mapping import ENCODINGS, SymbolError
-from .core.world import MazeError, generate_paper_maze, load_maze
+from .core.world import MazeError, load_maze
 
 USER_ERRORS = (MazeError, SymbolError, HypervectorError, PlanningError, ValueError, OSError)
 
 
+DEFAULT_SIZE = '10x20'
+
+
+def _solve_maze(args):
+    """The maze of ``solve``: --maze FILE, or generated from --kind/--size/--seed/--density
+    (--seed alone: the paper-class 10x20 maze of that seed)."""
+    generator = [flag for flag, value in (('--kind', args.kind), ('--size', args.size),
+                                          ('--density', args.density)) if value is not None]
+    if args.maze:
+        if generator:
+            raise MazeError(f'--maze takes no {"/".join(generator)}: the file is the maze')
+        return load_maze(args.maze)
+    kind = args.kind or 'paper'
+    if args.density is not None and kind != 'field':
+        raise MazeError(f'--density is the wall density of --kind field, not of {kind}')
+    rows, cols = parse_size(args.size or DEFAULT_SIZE)
+    seed = 0 if args.seed is None else args.seed
+    return generate_maze(kind, rows, cols, seed, args.density)
+
+
 def _solve(args) -> int:
-    maze = load_maze(args.maze) if args.maze else generate_paper_maze(args.seed)
+    maze = _solve_maze(args)
     agent = Agent(maze, AgentConfig(d=args.d, seed=args.agent_seed, theta=args.theta,
                                     encoding=args.encoding))
     for door in args.close_door or []:
@@ -90,7 +111,12 @@ def build_parser() -> argparse.ArgumentParser:
     solve = sub.add_parser('solve', help='run one episode in-process and draw it')
     src = solve.add_mutually_exclusive_group()
     src.add_argument('--maze', help='maze text file (# wall, . free, letters = objects)')
-    src.add_argument('--seed', type=int, default=0, help='paper-class maze generator seed')
+    src.add_argument('--seed', type=int, help='maze generator seed (default 0)')
+    solve.add_argument('--kind', choices=KINDS,
+                       help='generated maze kind (default paper; see core/kinds.py)')
+    solve.add_argument('--size', metavar='RxC', help=f'generated maze size (default {DEFAULT_SIZE})')
+    solve.add_argument('--density', type=float, metavar='P',
+                       help='wall density of --kind field, 0 to 0.6 (default 0.15)')
     solve.add_argument('--policy', default='k t h', help='goal sequence, e.g. "k t h"')
     solve.add_argument('--close-door', action='append', metavar='DOOR',
                        help='close this door before the run (repeatable)')

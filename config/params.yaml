@@ -12,7 +12,10 @@
     rows: 10              # generated maze size (ignored when maze_file is set)
     cols: 20
     maze_file: ''         # maze text file (mazes/*.txt); '' = generate from maze_seed
-    maze_seed: 0          # seed of the generated paper-class maze
+    maze_seed: 0          # seed of the generated maze
+    maze_kind: ''         # generated maze kind: '' = paper (the paper-class maze), rooms, labyrinth, braid, field, caves
+    maze_size: ''         # generated maze size 'RxC', e.g. '21x41' (sets rows/cols for every node); '' = rows, cols
+    maze_density: 0.15    # wall density of maze_kind field, 0.0 to 0.6
     world: ''             # '' = maze_file / maze_seed; 'minigrid:<ENV_ID>' = host a Minigrid/BabyAI env (rows/cols from it)
     world_seed: 0         # env.reset(seed=...) of a minigrid world
     encoding: 'ours'      # position encoding of the map

@@ -61,8 +61,8 @@ def compute_actions(S: np.ndarray, edges) -> np.ndarray:
     (The paper writes a_ij = s_i − s_j with its own index order; the sign is fixed by
     Eq. 1, s_{t+1} = s_t + a_t.)
     """
-    src = np.array([i for i, _ in edges])
-    dst = np.array([j for _, j in edges])
+    src = np.array([i for i, _ in edges], dtype=int)
+    dst = np.array([j for _, j in edges], dtype=int)
     return S[:, dst] - S[:, src]
 
 

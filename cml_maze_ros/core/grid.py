@@ -111,6 +111,7 @@ class GridCML:
         # matvec gives both Aᵀ(p* − p_t) and the lattice coefficients (Δcol, Δrow).
         self._AT_and_coeff = np.vstack([self._AT, np.linalg.pinv(np.stack([self.a_e, self.a_s], 1))])
         self._unit2 = float(self.a_s @ self.a_s)
+        self._cross = float(self.a_s @ self.a_e)
 
     def cell_index(self, cell) -> int:
         r, c = cell
@@ -141,6 +142,17 @@ class GridCML:
         half = 0.5 * self._unit2
         return [ideal + min(max(raw - ideal, -half), half)
                 for raw, ideal in zip(v[:4], (dc, dr, -dr, -dc))]
+
+    def lattice_utilities(self, dr: int, dc: int) -> list:
+        """bounded_utilities for a target ``dr`` rows and ``dc`` columns away, from the lattice
+        coefficients alone: |a|² (Δc, Δr, −Δr, −Δc) plus the crosstalk Δr a_s·a_e (E, W) and
+        Δc a_s·a_e (S, N), clipped to ±|a|²/2. The same order of moves as bounded_utilities
+        on the learned states (which sit on this lattice), at a fraction of the cost: for
+        simulating C_P's walks without running them."""
+        half, x = 0.5 * self._unit2, self._cross
+        e = dc * self._unit2 + min(max(dr * x, -half), half)
+        s = dr * self._unit2 + min(max(dc * x, -half), half)
+        return [e, s, -s, -e]
 
     def arrived(self, p_target: np.ndarray, p_current: np.ndarray) -> bool:
         """p_t is the target node. Cosine (the paper's φ_G test) cannot tell collinear
@@ -201,7 +213,23 @@ def heading_gating(touch, heading: int) -> np.ndarray:
     return np.asarray(touch, dtype=float) / w
 
 
+_MOVE_DELTAS = tuple(DELTAS[m] for m in MOVES)
+
+
+def tracker_inhibit(cell, visited) -> list[bool]:
+    """Path tracker (ours): flag the moves [E, S, N, W] that lead back into visited cells."""
+    r, c = cell
+    return [(r + dr, c + dc) in visited for dr, dc in _MOVE_DELTAS]
+
+
+# Largest grid whose states are learned by the delta rule in shared_grid; past it the
+# rule's fixed point is computed directly (training takes O(side²) epochs over every
+# edge: 0.2 s at 10 x 20, 13 s at 20 x 40).
+TRAIN_MAX_CELLS = 512
+
+
 @lru_cache(maxsize=8)
 def shared_grid(rows: int = 10, cols: int = 20, d: int = 1000, seed: int = 0) -> GridCML:
-    """The grid CML is maze-independent (learned once, never modified): share it."""
-    return GridCML(rows, cols, d, seed)
+    """The grid CML is maze-independent (learned once, never modified): share it. Grids
+    of up to TRAIN_MAX_CELLS cells are trained, larger ones get the converged lattice."""
+    return GridCML(rows, cols, d, seed, trained=rows * cols <= TRAIN_MAX_CELLS)

@@ -15,7 +15,8 @@ import numpy as np
 
 from . import hdc
 from .cml import CML, PlanningError, directed_edges, gating_matrix
-from .grid import GridCML, shared_grid
+from .grid import GridCML, shared_grid, tracker_inhibit
+from .landmarks import ObjectGraph, derive_graph, line_of_sight_graph
 from .mapping import (ENCODINGS, ObjectMap, SymbolError, decode_next, encode_policy, map_capacity,
                       position_keys)
 from .world import DELTAS, MOVES, Maze, MazeError, object_long_name
@@ -43,15 +44,17 @@ class AgentConfig:
         return self.encoding == 'paper'
 
 
-def object_symbol(letter: str, d: int, seed: int) -> np.ndarray:
-    """The bipolar hypervector of an object letter: stable across processes and mazes."""
-    return _object_symbol(letter, d, seed).copy()
+def object_symbol(name: str, d: int, seed: int) -> np.ndarray:
+    """The bipolar hypervector of an object (or landmark) name: stable across processes
+    and mazes."""
+    return _object_symbol(name, d, seed).copy()
 
 
-@lru_cache(maxsize=4096)
-def _object_symbol(letter: str, d: int, seed: int) -> np.ndarray:
-    """object_symbol, generated once per (letter, d, seed) and kept read-only."""
-    v = hdc.random_bipolar(np.random.default_rng([seed, 7919, ord(letter)]), None, d)
+@lru_cache(maxsize=16384)
+def _object_symbol(name: str, d: int, seed: int) -> np.ndarray:
+    """object_symbol, generated once per (name, d, seed) and kept read-only; the seed
+    holds the name's code points (one for a letter, as it always was)."""
+    v = hdc.random_bipolar(np.random.default_rng([seed, 7919, *map(ord, name)]), None, d)
     v.flags.writeable = False
     return v
 
@@ -84,35 +87,44 @@ def parse_policy_names(text: str, names) -> list[str]:
     return out
 
 
-class ObjectPlanner:
-    """C_O: the object CML over the maze's line-of-sight object graph (section 3.3).
+def as_graph(source) -> ObjectGraph:
+    """An ObjectGraph as it is, or the line-of-sight graph of a Maze."""
+    return source if isinstance(source, ObjectGraph) else line_of_sight_graph(source)
 
-    ``distance_aware`` (ours): edge weights are grid distances inside the shared room,
-    utilities use the resistance-weighted pseudo-inverse, and edges already traversed
-    toward the current target are inhibited (the paper's remedy for weighted-graph
-    dithering). Paper mode: unweighted, plain A⁺, no inhibition.
+
+class ObjectPlanner:
+    """C_O: the object CML over the object-level graph (section 3.3): the maze's
+    line-of-sight object graph, plus landmarks where objects are too sparse
+    (landmarks.derive_graph).
+
+    ``distance_aware`` (ours): edge weights are grid distances (the room distance, or a
+    landmark segment's length), utilities use the resistance-weighted pseudo-inverse, and
+    edges already traversed toward the current target are inhibited (the paper's remedy
+    for weighted-graph dithering). Paper mode: unweighted, plain A⁺, no inhibition.
+    ``source`` is an ObjectGraph or a Maze (its line-of-sight graph); ``closed`` the closed
+    doors (default: the maze's).
     """
 
-    def __init__(self, maze: Maze, symbols: np.ndarray, theta: float = 0.1,
-                 distance_aware: bool = True):
-        self.names = maze.object_names
+    def __init__(self, source, symbols: np.ndarray, theta: float = 0.1,
+                 distance_aware: bool = True, closed=None):
+        graph = as_graph(source)
+        self.names = graph.names
         self.symbols = np.asarray(symbols)
         self.theta = theta
         self.distance_aware = distance_aware
-        self.closed: set[str] = set(maze.closed_doors)
-        self.rebuild(maze)
+        if closed is None:
+            closed = getattr(source, 'closed_doors', ())
+        self.closed: set[str] = set(closed)
+        self.rebuild(graph)
 
-    def rebuild(self, maze: Maze):
-        """(Re)derive edges and weights from the maze; states O never change (Eq. 4)."""
+    def rebuild(self, source):
+        """(Re)derive edges and weights from the graph (or maze); states O never change
+        (Eq. 4)."""
+        graph = as_graph(source)
         idx = {n: i for i, n in enumerate(self.names)}
-        undirected = [(idx[a], idx[b]) for a, b in maze.edges]
-        self.edges = directed_edges(undirected)
+        self.edges = directed_edges([(idx[a], idx[b]) for a, b in graph.edges])
         if self.distance_aware:
-            w = []
-            for a, b in maze.edges:
-                dist = maze.room_distance(a, b)
-                w += [float(dist or 1)] * 2
-            self.weights = np.array(w)
+            self.weights = np.repeat(np.asarray(graph.weights, dtype=float), 2)
         else:
             self.weights = np.ones(len(self.edges))
         S = self.symbols.T.astype(float)
@@ -239,8 +251,11 @@ class Executive:
 
     def __init__(self, names, symbols, object_map: ObjectMap, theta: float = 0.1,
                  leg_budget: int = 400, fail_on_revisit: bool = False,
-                 end_symbol: np.ndarray | None = None):
+                 end_symbol: np.ndarray | None = None, n_goals: int | None = None):
         self.end_symbol = end_symbol           # stops decoding; None: θ alone (the paper)
+        # names[:n_goals] are the real objects a policy may name; the rest are landmarks,
+        # waypoints of C_O and entries of the map, never goals.
+        self.n_goals = len(names) if n_goals is None else int(n_goals)
         self.leg_budget = leg_budget
         self.fail_on_revisit = fail_on_revisit   # paper mode: a revisited cell is dithering
         self.leg_cells: set = set()
@@ -260,11 +275,33 @@ class Executive:
         self.goals_reached: list[str] = []
         self.object_path: list[str] = []
 
+    @property
+    def goal_symbols(self) -> np.ndarray:
+        return self.symbols[:self.n_goals]
+
+    def retarget(self, names, symbols, object_map: ObjectMap):
+        """Take a new object-level graph's nodes and map (landmarks re-derived after a world
+        edit), keeping the run: goal, last object and subgoal are carried over by name; a
+        subgoal that is no longer a node sends the robot back to its last object first."""
+        old = self.names
+        keep = {n: i for i, n in enumerate(names)}
+        by_name = lambda i: None if i is None else keep.get(old[i])   # noqa: E731
+        goal, current, subgoal = by_name(self.goal), by_name(self.current), by_name(self.subgoal)
+        self.names, self.symbols, self.map = list(names), np.asarray(symbols), object_map
+        self.goal, self.current = goal, current
+        if self.subgoal is not None and subgoal is None:
+            subgoal = current
+        self.subgoal = None
+        if subgoal is not None:
+            self._set_subgoal(subgoal)
+        elif self.target_cell is not None:
+            self.target_cell = None
+
     # --- policy -------------------------------------------------------------------
     def set_policy(self, policy_hv: np.ndarray):
         """Accept a policy hypervector (Eq. 13) and start its first goal from here."""
         policy_hv = hdc.validate(policy_hv, self.symbols.shape[1], bipolar=True, name='policy')
-        _, first = decode_next(policy_hv, self.symbols, self.theta, self.end_symbol)
+        _, first = decode_next(policy_hv, self.goal_symbols, self.theta, self.end_symbol)
         if first is None:
             raise SymbolError('policy names no known object: its first goal matches nothing')
         self.policy = policy_hv
@@ -289,7 +326,7 @@ class Executive:
 
     def _advance_goal(self):
         """ρ_-1(policy) -> next goal o*, or complete when no object matches (Alg. A.2)."""
-        self.policy, idx = decode_next(self.policy, self.symbols, self.theta, self.end_symbol)
+        self.policy, idx = decode_next(self.policy, self.goal_symbols, self.theta, self.end_symbol)
         self.goal = idx
         if idx is None:
             self.state = 'complete'
@@ -322,7 +359,7 @@ class Executive:
             return None
         goal, policy = self.goal, self.policy
         while goal == self.subgoal:             # arriving completes this goal: peek the next
-            policy, goal = decode_next(policy, self.symbols, self.theta, self.end_symbol)
+            policy, goal = decode_next(policy, self.goal_symbols, self.theta, self.end_symbol)
             if goal is None:
                 return None
         return self.symbols[goal], self.symbols[self.subgoal]
@@ -464,11 +501,12 @@ def _cached_position_keys(encoding: str, grid: GridCML, seed, rng: np.random.Gen
     return keys
 
 
-def build_executive(names, symbols, object_map, maze: Maze, config: AgentConfig) -> Executive:
+def build_executive(names, symbols, object_map, maze: Maze, config: AgentConfig,
+                    n_goals: int | None = None) -> Executive:
     budget = config.max_leg_moves or 2 * maze.rows * maze.cols
     return Executive(names, symbols, object_map, config.theta, leg_budget=budget,
                      fail_on_revisit=config.paper,
-                     end_symbol=policy_end_symbol(config.d, config.seed))
+                     end_symbol=policy_end_symbol(config.d, config.seed), n_goals=n_goals)
 
 
 class PolicyEncoder:
@@ -494,20 +532,37 @@ class Agent:
     """Everything for one maze: symbols, map, C_O, C_P and the executive."""
 
     def __init__(self, maze: Maze, config: AgentConfig = AgentConfig(), grid: GridCML | None = None,
-                 map_seed: int | None = None):
+                 map_seed: int | None = None, landmarks: bool = True):
         self.maze = maze
+        self.landmarks = landmarks and not config.paper
         self.config = config
         self.grid = grid or shared_grid(maze.rows, maze.cols, config.d, config.seed)
         if (self.grid.rows, self.grid.cols) != maze.shape:
             raise MazeError(f'maze is {maze.shape[0]}x{maze.shape[1]} but the grid CML is '
                             f'{self.grid.rows}x{self.grid.cols}')
-        self.names = maze.object_names
+        self.map_seed = map_seed
+        self.goal_names = maze.object_names            # what a policy may name
+        self.graph = self.derive_graph()
+        self.names = self.graph.names
         self.symbols = build_symbols(self.names, config)
-        self.map = build_map(self.names, self.symbols, self.grid, maze.objects, config, map_seed)
-        self.planner = ObjectPlanner(maze, self.symbols, config.theta,
-                                     distance_aware=not config.paper)
-        self.executive = build_executive(self.names, self.symbols, self.map, maze, config)
-        self.policy_encoder = PolicyEncoder(self.names, self.symbols, config)
+        self.map = build_map(self.names, self.symbols, self.grid, self.graph.cells, config, map_seed)
+        self.planner = ObjectPlanner(self.graph, self.symbols, config.theta,
+                                     distance_aware=not config.paper, closed=maze.closed_doors)
+        self.executive = build_executive(self.names, self.symbols, self.map, maze, config,
+                                         n_goals=len(self.goal_names))
+        self.policy_encoder = PolicyEncoder(self.goal_names, self.goal_symbols, config)
+
+    @property
+    def goal_symbols(self) -> np.ndarray:
+        return self.symbols[:len(self.goal_names)]
+
+    def derive_graph(self, anchors=None) -> ObjectGraph:
+        """C_O's graph for the world as it is: line of sight plus landmarks (ours), or the
+        line-of-sight graph alone (paper mode, or a world that brings its own object graph
+        in ``maze.edges``, as Minigrid's rooms and doors do: ``landmarks=False``)."""
+        if not self.landmarks:
+            return line_of_sight_graph(self.maze)
+        return derive_graph(self.maze, self.grid, anchors)
 
     def encode_policy(self, goals) -> np.ndarray:
         return self.policy_encoder(goals)
@@ -519,24 +574,51 @@ class Agent:
         ex = self.executive
         if ex.subgoal is not None and self.names[ex.subgoal] == name:
             ex.subgoal = ex.target_cell = None    # replan from the last object
+        self.world_edited()
 
     def open_door(self, name: str):
         self.maze.open_door(name)
         self.planner.open(name)
+        self.world_edited()
 
     def move_object(self, name: str, cell):
         """Move an object: update its map entry and the object graph around it."""
         self.maze.move_object(name, cell)
-        self.map.set_position(name, self.maze.objects[name])
-        self.planner.rebuild(self.maze)
+        if not self.world_edited():
+            self.map.set_position(name, self.maze.objects[name])
+            self.planner.rebuild(self.graph)
         ex = self.executive
         if ex.subgoal is not None and self.names[ex.subgoal] == name:
             ex._set_subgoal(ex.subgoal)
 
+    def world_edited(self) -> bool:
+        """Re-derive the object graph after a world edit. The same nodes and edges: the edit
+        was pure gating (the paper's door closing) and nothing else changes. Otherwise the
+        new graph is installed (C_O, symbols, map), the run carried over by name; the
+        robot's last landmark stays a node. Returns whether the graph changed."""
+        ex = self.executive
+        anchors = {}
+        if ex.current is not None and ex.current >= len(self.goal_names):
+            anchors[self.names[ex.current]] = self.graph.cells[self.names[ex.current]]
+        graph = self.derive_graph(anchors)
+        if graph.structure() == self.graph.structure():
+            self.graph = graph
+            return False
+        self.graph, self.names = graph, graph.names
+        self.symbols = build_symbols(self.names, self.config)
+        self.map = build_map(self.names, self.symbols, self.grid, graph.cells, self.config,
+                             self.map_seed)
+        self.planner = ObjectPlanner(graph, self.symbols, self.config.theta,
+                                     distance_aware=not self.config.paper,
+                                     closed=self.maze.closed_doors)
+        ex.retarget(self.names, self.symbols, self.map)
+        return True
+
     def run(self, goals='k t h', start=None, max_moves: int | None = None,
             on_move=None) -> EpisodeResult:
         """Run Algorithm A.2 from ``start`` (home by default) until the policy is done."""
-        goal_letters = parse_policy_names(goals, self.names) if isinstance(goals, str) else list(goals)
+        goal_letters = (parse_policy_names(goals, self.goal_names) if isinstance(goals, str)
+                        else list(goals))
         pos = tuple(start or self.maze.objects['h'])
         ex = self.executive
         ex.observe(pos)
@@ -578,15 +660,6 @@ class Agent:
         optimal = self.maze.optimal_moves(path[0], goal_cells)
         return EpisodeResult(ex.state == 'complete', list(ex.goals_reached), moves, path,
                              ex.reason, list(ex.object_path), optimal, goal_letters)
-
-
-def tracker_inhibit(cell, visited) -> list[bool]:
-    """Path tracker (ours): flag the moves [E, S, N, W] that lead back into visited cells."""
-    r, c = cell
-    return [(r + dr, c + dc) in visited for dr, dc in _MOVE_DELTAS]
-
-
-_MOVE_DELTAS = tuple(DELTAS[m] for m in MOVES)
 
 
 def grid_only_walk(maze: Maze, grid: GridCML, start, goal, max_moves: int | None = None,

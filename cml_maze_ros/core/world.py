@@ -4,7 +4,10 @@ Paper section 3 (Fig. 1): a 10x20 grid, walls, eight objects (home h, key k,
 treasure t, doors a-e) and four touch sensors per cell (Eq. 15: g = [E, S, N, W]).
 
 Maze text format: one grid row per line; ``#`` wall, ``.`` free, one lowercase letter
-per object; lines starting with ``;`` are comments. The grid boundary is an implicit
+per object; lines starting with ``;`` are comments. A comment ``; object NAME at ROW COL``
+is a legend line: it puts an object with a longer name (``door12``, ``charger``: a
+lowercase letter, then lowercase letters, digits or ``_``) on that free cell, so a maze
+holds more than 26 objects. The grid boundary is an implicit
 wall. An object standing in a one-cell gap of a wall (walls on two opposite sides,
 free cells on the other two) is a door; it belongs to both rooms it joins.
 """
@@ -57,9 +60,19 @@ class MazeError(ValueError):
     """A maze (file, generator parameter or edit) is malformed; the message says how."""
 
 
-def object_long_name(letter: str) -> str:
-    """'h' -> 'home'; doors and other letters -> 'door_<x>' / the letter itself."""
-    return OBJECT_NAMES.get(letter, f'door_{letter}')
+def object_long_name(name: str) -> str:
+    """'h' -> 'home'; other letters -> 'door_<x>'; a longer name is its own long name."""
+    if len(name) > 1:
+        return name
+    return OBJECT_NAMES.get(name, f'door_{name}')
+
+
+def is_object_name(name) -> bool:
+    """An object name: one lowercase letter (the grid's own marks), or a longer name that
+    starts with one and goes on in lowercase letters, digits and '_' (legend objects)."""
+    if not isinstance(name, str) or not name or not (name[0].isalpha() and name[0].islower()):
+        return False
+    return all((ch.isalnum() and not ch.isupper()) or ch == '_' for ch in name[1:])
 
 
 @dataclass
@@ -78,8 +91,9 @@ class Maze:
         if 'h' not in self.objects:
             raise MazeError('maze has no home object "h"')
         for name, (r, c) in self.objects.items():
-            if not (len(name) == 1 and name.islower() and name.isalpha()):
-                raise MazeError(f'object name {name!r} must be a single lowercase letter')
+            if not is_object_name(name):
+                raise MazeError(f'object name {name!r} must be a lowercase letter, optionally '
+                                'followed by lowercase letters, digits or "_"')
             if not self.in_bounds(r, c):
                 raise MazeError(f'object {name!r} at ({r}, {c}) is outside the {self.shape} grid')
             if self.walls[r, c]:
@@ -152,6 +166,8 @@ class Maze:
         """Classify doors, label rooms and derive the line-of-sight object graph."""
         self.doors = []
         for name, (r, c) in sorted(self.objects.items()):
+            if name in OBJECT_NAMES:          # home, key and treasure are places, not passages
+                continue
             ns_blocked = not self._open(r - 1, c) and not self._open(r + 1, c)
             ew_blocked = not self._open(r, c - 1) and not self._open(r, c + 1)
             ns_open = self._open(r - 1, c) and self._open(r + 1, c)
@@ -361,27 +377,40 @@ class Maze:
                     set(self.closed_doors))
 
     # --- text ------------------------------------------------------------------
-    def to_text(self, path=None, robot=None) -> str:
-        """Render as the text format; optionally draw a path ('*') and the robot ('@')."""
+    def to_text(self, path=None, robot=None, marks=None, legend: bool = True) -> str:
+        """Render as the text format; optionally draw a path ('*'), other cells (``marks``:
+        cell -> character) and the robot ('@'). Objects with longer names stand on '.' in
+        the grid and get a legend line each (``legend``), so the text parses back."""
         grid = [['#' if w else '.' for w in row] for row in self.walls]
         for r, c in (path or []):
             grid[r][c] = '*'
+        for (r, c), ch in (marks or {}).items():
+            grid[r][c] = ch
         for name, (r, c) in self.objects.items():
-            grid[r][c] = name.upper() if name in self.closed_doors else name
+            if len(name) == 1:
+                grid[r][c] = name.upper() if name in self.closed_doors else name
+            elif not legend:
+                grid[r][c] = '&'
         if robot is not None:
             grid[robot[0]][robot[1]] = '@'
-        return '\n'.join(''.join(row) for row in grid)
+        lines = [''.join(row) for row in grid]
+        if legend:
+            lines += [f'; object {n} at {r} {c}' for n, (r, c) in sorted(self.objects.items())
+                      if len(n) > 1]
+        return '\n'.join(lines)
 
 
 def parse_maze(text: str, source: str = '<string>') -> Maze:
     """Parse the maze text format, raising MazeError that names the line and problem."""
-    rows, comments, objects = [], [], {}
+    rows, comments, objects, legend = [], [], {}, []
     for lineno, raw in enumerate(text.splitlines(), start=1):
         line = raw.rstrip('\r\n').rstrip()
         if not line:
             continue
         if line.startswith(';'):
             comments.append(line[1:].strip())
+            if comments[-1].split()[:1] == ['object']:
+                legend.append((lineno, comments[-1]))
             continue
         row = []
         for col, ch in enumerate(line):
@@ -405,10 +434,39 @@ def parse_maze(text: str, source: str = '<string>') -> Maze:
         rows.append(row)
     if not rows:
         raise MazeError(f'{source}: no grid rows')
+    for lineno, entry in legend:
+        _place_legend_object(entry, objects, rows, f'{source}:{lineno}')
     try:
         return Maze(np.array(rows, dtype=bool), objects, comments)
     except MazeError as err:
         raise MazeError(f'{source}: {err}') from None
+
+
+def _place_legend_object(entry: str, objects: dict, rows: list, where: str):
+    """A legend line 'object NAME at ROW COL' puts the object NAME on that free cell."""
+    parts = entry.split()
+    if len(parts) != 5 or parts[2] != 'at':
+        raise MazeError(f"{where}: legend line must read '; object NAME at ROW COL', got {entry!r}")
+    name = parts[1]
+    if not is_object_name(name):
+        raise MazeError(f'{where}: object name {name!r} must be a lowercase letter, optionally '
+                        'followed by lowercase letters, digits or "_"')
+    try:
+        r, c = int(parts[3]), int(parts[4])
+    except ValueError:
+        raise MazeError(f'{where}: ROW and COL of {name!r} must be integers, got {entry!r}') from None
+    if name in objects:
+        raise MazeError(f'{where}: object {name!r} appears twice (also at row {objects[name][0]}, '
+                        f'col {objects[name][1]})')
+    if not (0 <= r < len(rows) and 0 <= c < len(rows[0])):
+        raise MazeError(f'{where}: object {name!r} at ({r}, {c}) is not in the '
+                        f'{len(rows)}x{len(rows[0])} grid')
+    if rows[r][c]:
+        raise MazeError(f'{where}: object {name!r} at ({r}, {c}) stands on a wall')
+    other = next((n for n, cell in objects.items() if cell == (r, c)), None)
+    if other is not None:
+        raise MazeError(f'{where}: object {name!r} at ({r}, {c}) is where {other!r} stands')
+    objects[name] = (r, c)
 
 
 def load_maze(path) -> Maze:

@@ -9,7 +9,8 @@ import sys
 import tempfile
 
 from ..core.hierarchy import AgentConfig
-from ..core.world import generate_paper_maze, load_maze
+from ..core.kinds import generate_maze, parse_size
+from ..core.world import load_maze
 from .. import ros_io
 
 
@@ -47,12 +48,15 @@ def open_world(values: dict):
     """The Minigrid world of ``values`` (minigrid_sim), still open, or None. With one,
     ``values`` is resolved in place: ``rows``/``cols`` become the env's grid (the grid CML's
     size in every node) and ``policy: mission`` the goal sequence derived from its mission
-    (minigrid_adapter.derive_policy), as layout letters."""
+    (minigrid_adapter.derive_policy), as layout letters. Without one, a ``maze_size``
+    'RxC' becomes ``rows``/``cols`` the same way (MazeError, a ValueError, if malformed)."""
     sim = minigrid_sim(values)
     if sim is not None:
         values['rows'], values['cols'] = (int(n) for n in sim.maze.shape)
         if str(values.get('policy', '')).strip().lower() == 'mission':
             values['policy'] = ' '.join(sim.policy_letters(agent_config(values)))
+    elif str(values.get('maze_size', '') or '').strip():
+        values['rows'], values['cols'] = parse_size(values['maze_size'])
     return sim
 
 
@@ -63,11 +67,14 @@ def agent_config(params: dict) -> AgentConfig:
 
 
 def load_world(params: dict):
-    """The maze from ``maze_file`` if set, else a paper-class maze from ``maze_seed`` (a
-    Minigrid ``world`` is open_world's)."""
+    """The maze from ``maze_file`` if set, else one generated from ``maze_kind`` ('' = the
+    paper-class maze), ``maze_seed``, ``rows`` x ``cols`` (open_world has put a
+    ``maze_size`` there) and ``maze_density`` (a Minigrid ``world`` is open_world's)."""
     if params.get('maze_file'):
         return load_maze(params['maze_file'])
-    return generate_paper_maze(int(params['maze_seed']), int(params['rows']), int(params['cols']))
+    kind = str(params.get('maze_kind', '') or '').strip() or 'paper'
+    return generate_maze(kind, int(params['rows']), int(params['cols']),
+                         int(params['maze_seed']), params.get('maze_density'))
 
 
 class StateFile:

@@ -915,7 +915,7 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
     elif (grid.rows, grid.cols, grid.d) != (maze.rows, maze.cols, config.d):
         raise MinigridError(f'grid CML is {grid.rows}x{grid.cols} with d={grid.d}, the maze '
                             f'needs {maze.rows}x{maze.cols} with d={config.d}')
-    agent = Agent(maze, config, grid=grid)
+    agent = Agent(maze, config, grid=grid, landmarks=False)   # the env's own rooms and doors
     planner, ex, names = agent.planner, agent.executive, agent.names
     plan = derive_policy(world, planner)
     drv = Driver(env)

@@ -220,7 +220,7 @@ def run_graph_semantics(sim: MinigridSim, config: AgentConfig | None = None,
     maze = parse_maze(sim.maze.to_text().lower(), source='layout')
     maze.closed_doors = set(sim.maze.closed_doors)
     maze.edges = [tuple(e) for e in sim.layout_edges()]      # the layout's 'edges'
-    agent = Agent(maze, config)
+    agent = Agent(maze, config, landmarks=False)             # the env's own object graph
 
     class _World:
         """Agent.run's maze, backed by the sim: touch from maze_sim, moves on the env."""

@@ -247,8 +247,11 @@ def test_maze_constructor_validates_objects():
         Maze(walls, {'h': (0, 0), 'k': (5, 5)})
     with pytest.raises(MazeError, match='stands on a wall'):
         Maze(walls, {'h': (0, 0), 'k': (1, 1)})
-    with pytest.raises(MazeError, match='single lowercase letter'):
-        Maze(walls, {'h': (0, 0), 'key': (0, 2)})
+    with pytest.raises(MazeError, match='must be a lowercase letter'):
+        Maze(walls, {'h': (0, 0), 'Key': (0, 2)})
+    with pytest.raises(MazeError, match='must be a lowercase letter'):
+        Maze(walls, {'h': (0, 0), 'door-2': (0, 2)})
+    assert Maze(walls, {'h': (0, 0), 'door12': (0, 2)}).object_names == ['door12', 'h']
     with pytest.raises(MazeError, match='non-empty 2-D'):
         Maze(np.zeros((0, 0), dtype=bool), {'h': (0, 0)})
 

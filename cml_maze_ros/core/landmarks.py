@@ -1,0 +1,315 @@
+"""The object-level graph of C_O: objects as anchor points, plus landmarks where they are too sparse.
+
+The paper plans over objects that see each other inside a room ("the objects in the
+object CML therefore served as anchor points, or known waypoints, over the maze"). That
+graph (``Maze.edges``, weighted by ``Maze.room_distance``) is enough on mazes of rooms
+joined by one-cell doors; on a labyrinth, an open field or a cave it has few edges or
+none, and the grid CML with touch sensors cannot find its way around long walls alone.
+
+Design: a landmark is a cell where the grid CML's own walk toward a farther point would
+leave every shortest route -- a **cut point of a shortest route**, found by simulating
+the walk rather than by guessing from the geometry (junctions, corners and corridor ends
+are where cut points tend to fall, but many junctions need none, and an open field has
+no junctions to speak of yet needs cut points around its obstacles). Concretely:
+
+1. Start from the line-of-sight object graph (every edge checked by walking it).
+2. For each pair of objects (at least one of them not a door) in one free component,
+   compare their route over the graph (Dijkstra on the edge lengths) with the BFS
+   optimum. Where the graph has no route, or a longer one, take a BFS shortest path
+   between the two (other object cells on it become nodes of the chain, so a door on the
+   route is gated as a node of C_O) and cut it into *walkable* segments: from a node,
+   the next cut is the farthest cell of the path that the grid CML with touch sensors
+   and the path tracker reaches by exactly that stretch of the path (simulated with the
+   agent's own C_P, so the claim "every edge is walkable without dithering" is checked,
+   not assumed). A cut point already in the graph is reused when it lies past half of
+   that reach, so routes sharing a corridor share landmarks.
+3. Each segment is an edge whose length is its number of moves (G = 1/w in C_O).
+
+Pairs are taken shortest first, and each later pair is first checked against the graph
+grown so far, so most pairs need no new landmark. Door-to-door pairs are only required to
+be connected (the paper's own graph joins two doors in one wall through the room, not
+directly), which keeps the graph of a paper-class maze exactly the paper's: no landmark.
+A closed door is a wall for the derivation; ``derive_graph`` is re-run after a world
+edit, and when it returns the same nodes and edges the edit is pure gating (the paper).
+
+Every segment is a single shortest path stretch, so the chain of a pair adds up to the
+BFS optimum: the object route over landmarks is optimal for every pair it was cut for.
+"""
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .grid import GridCML, tracker_inhibit
+from .world import DELTAS, MOVES, Maze, _flat_bfs, _padded
+
+
+@dataclass
+class ObjectGraph:
+    """Nodes (real objects first, sorted, then landmarks) and undirected weighted edges."""
+
+    objects: list[str]
+    cells: dict[str, tuple[int, int]]
+    edges: list[tuple[str, str]] = field(default_factory=list)
+    weights: list[float] = field(default_factory=list)
+    landmarks: list[str] = field(default_factory=list)
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.objects) + list(self.landmarks)
+
+    def structure(self):
+        """What makes two graphs plan alike: nodes, their cells, edges and lengths."""
+        return (tuple(self.names), tuple(sorted(self.cells.items())),
+                tuple(zip(self.edges, self.weights)))
+
+    def to_json(self) -> dict:
+        return {'landmarks': {n: list(self.cells[n]) for n in self.landmarks},
+                'edges': [list(e) for e in self.edges], 'weights': list(self.weights)}
+
+    @classmethod
+    def from_json(cls, obj: dict, objects: dict) -> 'ObjectGraph':
+        """The graph a layout carries, over the real ``objects`` (name -> cell) it names."""
+        landmarks = {str(n): (int(c[0]), int(c[1])) for n, c in obj.get('landmarks', {}).items()}
+        clash = sorted(set(landmarks) & set(objects))
+        if clash:
+            raise ValueError(f'landmark names clash with objects: {clash}')
+        cells = {**{n: tuple(c) for n, c in objects.items()}, **landmarks}
+        edges = [(str(a), str(b)) for a, b in obj.get('edges', [])]
+        unknown = sorted({n for e in edges for n in e} - set(cells))
+        if unknown:
+            raise ValueError(f'graph edges name unknown nodes: {unknown}')
+        weights = [float(w) for w in obj.get('weights', [1.0] * len(edges))]
+        if len(weights) != len(edges) or any(not w > 0 for w in weights):
+            raise ValueError('graph needs one positive weight per edge')
+        return cls(sorted(objects), cells, edges, weights, sorted(landmarks, key=_cell_order(cells)))
+
+
+def _cell_order(cells):
+    return lambda name: (cells[name], name)
+
+
+def line_of_sight_graph(maze: Maze) -> ObjectGraph:
+    """The paper's object graph: ``maze.edges`` weighted by the room distance."""
+    weights = [float(maze.room_distance(a, b) or 1) for a, b in maze.edges]
+    return ObjectGraph(maze.object_names, dict(maze.objects), list(maze.edges), weights)
+
+
+def landmark_name(cell) -> str:
+    """A landmark's readable id: 'lm<row>_<col>'."""
+    return f'lm{int(cell[0])}_{int(cell[1])}'
+
+
+# --- the grid CML's walk, simulated -------------------------------------------------
+
+def walk(maze: Maze, grid: GridCML, start, goal, max_moves: int):
+    """The cells C_P visits from ``start`` toward ``goal`` with touch sensors, the path
+    tracker and bounded utilities -- the agent's leg, step for step -- or None when it
+    does not arrive within ``max_moves``."""
+    pos, p_t, p_star = tuple(start), grid.state(start), grid.state(goal)
+    goal, seen, cells = tuple(goal), {tuple(start)}, [tuple(start)]
+    while pos != goal:
+        if len(cells) > max_moves:
+            return None
+        step = grid.step(p_star, p_t, maze.touch(pos), tracker_inhibit(pos, seen), bounded=True)
+        if step is None:
+            return None
+        pos = maze.move(pos, MOVES[step.move])
+        p_t = step.next_state
+        seen.add(pos)
+        cells.append(pos)
+    return cells
+
+
+_STEPS = tuple((dr, dc) for dr, dc in (DELTAS[m] for m in MOVES))
+
+
+class _Follower:
+    """Whether C_P walks a stretch of a path exactly, decided on the lattice coefficients
+    (GridCML.lattice_utilities: the same move order as the agent's bounded utilities, and
+    the same gating by touch, path tracker and tie rule as GridCML.step)."""
+
+    def __init__(self, maze: Maze, grid: GridCML):
+        self.grid, self.touch = grid, maze.touch_all().tolist()
+
+    def move(self, cell, target, visited):
+        r, c = cell
+        t = self.touch[r][c]
+        legal = [k for k in range(4) if t[k]]
+        fresh = [k for k in legal if (r + _STEPS[k][0], c + _STEPS[k][1]) not in visited]
+        legal = fresh or legal
+        if not legal:
+            return None
+        u = self.grid.lattice_utilities(target[0] - r, target[1] - c)
+        top = max(u[k] for k in legal)
+        floor = top - 1e-6 * max(abs(top), 1e-12)
+        k = next(k for k in legal if u[k] >= floor)
+        return (r + _STEPS[k][0], c + _STEPS[k][1])
+
+    def follows(self, path, s: int, e: int) -> bool:
+        """Does C_P walk from path[s] to path[e] along exactly path[s..e], and back along
+        the same cells? (An edge of C_O is taken both ways.)"""
+        return self._walks(path, s, e, 1) and self._walks(path, e, s, -1)
+
+    def _walks(self, path, s: int, e: int, step: int) -> bool:
+        visited, target = {path[s]}, path[e]
+        for i in range(s, e, step):
+            if self.move(path[i], target, visited) != path[i + step]:
+                return False
+            visited.add(path[i + step])
+        return True
+
+
+def cut_points(follower: _Follower, path, nodes_at: dict, lookahead: int = 6):
+    """Indices into ``path`` where a chain of walkable segments changes segment.
+
+    From each cut s the next cut is the farthest e (scanning on until ``lookahead`` cells
+    in a row fail) that C_P reaches along path[s..e] exactly; an existing node (``nodes_at``:
+    cell -> name) in the second half of that reach is taken instead, so chains share
+    landmarks. Returns [0, ..., len(path) - 1].
+    """
+    cuts, s, last = [0], 0, len(path) - 1
+    while s < last:
+        best, fails, e = s + 1, 0, s + 1
+        while e <= last and fails < lookahead:
+            if follower.follows(path, s, e):
+                best, fails = e, 0
+            else:
+                fails += 1
+            e += 1
+        shared = [i for i in range(best, s + (best - s) // 2, -1) if path[i] in nodes_at
+                  and (i == best or follower.follows(path, s, i))]
+        s = shared[0] if shared else best
+        cuts.append(s)
+    return cuts
+
+
+# --- shortest routes ------------------------------------------------------------------
+
+class _Space:
+    """The free cells of a maze (closed doors are walls) on a padded flat grid."""
+
+    def __init__(self, maze: Maze):
+        self.rows, self.cols = maze.shape
+        self.width = self.cols + 2
+        self.free = _padded(~maze.walls)
+        for d in maze.closed_doors:
+            self.free[self.flat(maze.objects[d])] = False
+
+    def flat(self, cell) -> int:
+        return (int(cell[0]) + 1) * self.width + int(cell[1]) + 1
+
+    def cell(self, i: int):
+        return (i // self.width - 1, i % self.width - 1)
+
+    def distances(self, cell) -> list:
+        return _flat_bfs(self.free, self.flat(cell), self.width)
+
+    def path(self, dist_to_goal: list, start):
+        """A shortest path from ``start`` down the distance field of the goal; among equal
+        steps the first in E, S, N, W order (the grid CML's own tie order)."""
+        i, out = self.flat(start), [tuple(start)]
+        offsets = (1, self.width, -self.width, -1)
+        while dist_to_goal[i] > 0:
+            i = next(i + o for o in offsets if dist_to_goal[i + o] == dist_to_goal[i] - 1)
+            out.append(self.cell(i))
+        return out
+
+
+def _dijkstra(adj: dict, source: str, closed=()) -> dict:
+    """Route lengths from ``source`` over the graph, never through a ``closed`` node."""
+    dist, heap = {source: 0.0}, [(0.0, source)]
+    while heap:
+        d, u = heapq.heappop(heap)
+        if d > dist.get(u, np.inf):
+            continue
+        for v, w in adj.get(u, ()):
+            if v not in closed and d + w < dist.get(v, np.inf) - 1e-9:
+                dist[v] = d + w
+                heapq.heappush(heap, (d + w, v))
+    return dist
+
+
+# --- the derivation -------------------------------------------------------------------
+
+class _Builder:
+    def __init__(self, maze: Maze, grid: GridCML):
+        self.maze, self.grid = maze, grid
+        self.space = _Space(maze)
+        self.follower = _Follower(maze, grid)
+        self.cells = dict(maze.objects)
+        self.nodes_at = {tuple(c): n for n, c in maze.objects.items()}
+        self.adj: dict[str, list] = {}
+        self.ends = set(maze.objects)           # nodes a chain must stop at
+        self.edges: dict[frozenset, tuple] = {}
+
+    def add_edge(self, a: str, b: str, w: float):
+        key = frozenset((a, b))
+        if a == b or key in self.edges:
+            return
+        self.edges[key] = (a, b, float(w))
+        self.adj.setdefault(a, []).append((b, float(w)))
+        self.adj.setdefault(b, []).append((a, float(w)))
+
+    def node(self, cell) -> str:
+        cell = (int(cell[0]), int(cell[1]))
+        name = self.nodes_at.get(cell)
+        if name is None:
+            name = landmark_name(cell)
+            self.nodes_at[cell], self.cells[name] = name, cell
+        return name
+
+    def walkable(self, a, b, w) -> bool:
+        """C_P reaches b from a (and a from b) without dithering: within 1.5 x the edge's
+        length plus two moves (the path tracker's detours around room furniture)."""
+        budget = int(1.5 * w) + 2
+        for x, y in ((a, b), (b, a)):
+            if walk(self.maze, self.grid, self.cells[x], self.cells[y], budget) is None:
+                return False
+        return True
+
+    def add_chain(self, path):
+        """Cut a shortest path into walkable segments (object cells on it are cuts too)."""
+        forced = [i for i, c in enumerate(path) if self.nodes_at.get(c) in self.ends]
+        for s, e in zip(forced, forced[1:]):
+            piece = path[s:e + 1]
+            cuts = cut_points(self.follower, piece, self.nodes_at)
+            names = [self.node(piece[i]) for i in cuts]
+            for (i, a), (j, b) in zip(zip(cuts, names), zip(cuts[1:], names[1:])):
+                self.add_edge(a, b, j - i)
+
+
+def derive_graph(maze: Maze, grid: GridCML, anchors: dict | None = None) -> ObjectGraph:
+    """The object graph of C_O for ``maze`` as it is now: line of sight, plus landmarks
+    where its routes between objects are missing or longer than the BFS optimum.
+    ``anchors`` (name -> cell): landmarks to keep as nodes whatever the pairs need (the
+    robot's last landmark, when the graph is re-derived during a run)."""
+    b = _Builder(maze, grid)
+    closed = set(maze.closed_doors)
+    for (x, y), w in zip(maze.edges, line_of_sight_graph(maze).weights):
+        if closed & {x, y} or b.walkable(x, y, w):    # a closed door's edges are gated anyway
+            b.add_edge(x, y, w)
+    ends = dict(maze.objects)
+    for cell in (anchors or {}).values():
+        ends[b.node(cell)] = tuple(cell)
+    b.ends = set(ends)
+    free = [n for n in sorted(ends) if n not in closed]
+    dist = {n: b.space.distances(ends[n]) for n in free}
+    pairs = []
+    for i, x in enumerate(free):
+        for y in free[i + 1:]:
+            optimum = dist[x][b.space.flat(ends[y])]
+            if optimum > 0:
+                pairs.append((optimum, x, y))
+    doors = set(maze.doors)
+    for optimum, x, y in sorted(pairs):
+        got = _dijkstra(b.adj, x, closed).get(y, np.inf)
+        if got <= optimum + 1e-9 or (x in doors and y in doors and got < np.inf):
+            continue
+        b.add_chain(b.space.path(dist[y], ends[x]))
+    landmarks = sorted((n for n in b.cells if n not in maze.objects), key=_cell_order(b.cells))
+    edges = list(b.edges.values())
+    return ObjectGraph(maze.object_names, b.cells, [(x, y) for x, y, _ in edges],
+                       [w for *_, w in edges], landmarks)
