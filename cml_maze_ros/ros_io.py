@@ -756,6 +756,30 @@ def msg_to_pose(msg) -> tuple[int, int]:
     return int(row), int(col)
 
 
+def layout_world(layout: Mapping):
+    """A layout dict -> (Maze with its closed doors, C_O's ObjectGraph): the graph the
+    layout carries (``graph``: landmarks, edges, lengths), or the line-of-sight graph over
+    the world's own ``edges`` (a Minigrid world). Raises ValueError naming what is wrong."""
+    from cml_maze_ros.core.landmarks import ObjectGraph, line_of_sight_graph
+    from cml_maze_ros.core.world import parse_maze
+    maze = parse_maze(str(layout['maze']).lower(), source='layout')
+    for door in layout.get('closed_doors', []):
+        maze.close_door(door)
+    if isinstance(layout.get('graph'), Mapping):
+        return maze, ObjectGraph.from_json(layout['graph'], maze.objects)
+    if layout.get('edges') is not None:            # the world's own object graph (Minigrid)
+        maze.edges = [(str(a), str(b)) for a, b in layout['edges']]
+        if any(n not in maze.objects for e in maze.edges for n in e):
+            raise MessageError(f'layout edges name unknown objects: {layout["edges"]}')
+    return maze, line_of_sight_graph(maze)
+
+
+def layout_graph(layout: Mapping):
+    """A layout dict -> (C_O's ObjectGraph, the closed doors): see layout_world."""
+    maze, graph = layout_world(layout)
+    return graph, set(maze.closed_doors)
+
+
 def parse_move_object(text: str) -> tuple[str, int, int]:
     """'<name> <row> <col>' -> (name, row, col); raises MessageError saying what is wrong."""
     parts = str(text).split()

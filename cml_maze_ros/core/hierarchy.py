@@ -87,6 +87,14 @@ def parse_policy_names(text: str, names) -> list[str]:
     return out
 
 
+def world_graph(maze: Maze, grid: GridCML, landmarks: bool = True, anchors=None) -> ObjectGraph:
+    """C_O's graph for a maze as it is: line of sight plus landmarks (``landmarks``), or
+    the line-of-sight graph alone. ``anchors``: landmarks to keep (derive_graph)."""
+    if not landmarks:
+        return line_of_sight_graph(maze)
+    return derive_graph(maze, grid, anchors)
+
+
 def as_graph(source) -> ObjectGraph:
     """An ObjectGraph as it is, or the line-of-sight graph of a Maze."""
     return source if isinstance(source, ObjectGraph) else line_of_sight_graph(source)
@@ -560,9 +568,7 @@ class Agent:
         """C_O's graph for the world as it is: line of sight plus landmarks (ours), or the
         line-of-sight graph alone (paper mode, or a world that brings its own object graph
         in ``maze.edges``, as Minigrid's rooms and doors do: ``landmarks=False``)."""
-        if not self.landmarks:
-            return line_of_sight_graph(self.maze)
-        return derive_graph(self.maze, self.grid, anchors)
+        return world_graph(self.maze, self.grid, self.landmarks, anchors)
 
     def encode_policy(self, goals) -> np.ndarray:
         return self.policy_encoder(goals)
@@ -594,13 +600,10 @@ class Agent:
     def world_edited(self) -> bool:
         """Re-derive the object graph after a world edit. The same nodes and edges: the edit
         was pure gating (the paper's door closing) and nothing else changes. Otherwise the
-        new graph is installed (C_O, symbols, map), the run carried over by name; the
-        robot's last landmark stays a node. Returns whether the graph changed."""
+        new graph is installed (C_O, symbols, map), the run carried over by name (every
+        landmark stays a node). Returns whether the graph changed."""
         ex = self.executive
-        anchors = {}
-        if ex.current is not None and ex.current >= len(self.goal_names):
-            anchors[self.names[ex.current]] = self.graph.cells[self.names[ex.current]]
-        graph = self.derive_graph(anchors)
+        graph = self.derive_graph(self.graph.landmark_cells())
         if graph.structure() == self.graph.structure():
             self.graph = graph
             return False

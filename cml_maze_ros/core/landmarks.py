@@ -65,6 +65,9 @@ class ObjectGraph:
         return (tuple(self.names), tuple(sorted(self.cells.items())),
                 tuple(zip(self.edges, self.weights)))
 
+    def landmark_cells(self) -> dict:
+        return {n: self.cells[n] for n in self.landmarks}
+
     def to_json(self) -> dict:
         return {'landmarks': {n: list(self.cells[n]) for n in self.landmarks},
                 'edges': [list(e) for e in self.edges], 'weights': list(self.weights)}
@@ -284,8 +287,9 @@ class _Builder:
 def derive_graph(maze: Maze, grid: GridCML, anchors: dict | None = None) -> ObjectGraph:
     """The object graph of C_O for ``maze`` as it is now: line of sight, plus landmarks
     where its routes between objects are missing or longer than the BFS optimum.
-    ``anchors`` (name -> cell): landmarks to keep as nodes whatever the pairs need (the
-    robot's last landmark, when the graph is re-derived during a run)."""
+    ``anchors`` (name -> cell): landmarks to keep as nodes, joined like objects (the
+    landmarks of the graph before a world edit: landmarks once made stay, so the run's
+    last landmark and subgoal are still nodes after it)."""
     b = _Builder(maze, grid)
     closed = set(maze.closed_doors)
     for (x, y), w in zip(maze.edges, line_of_sight_graph(maze).weights):
@@ -303,9 +307,11 @@ def derive_graph(maze: Maze, grid: GridCML, anchors: dict | None = None) -> Obje
             optimum = dist[x][b.space.flat(ends[y])]
             if optimum > 0:
                 pairs.append((optimum, x, y))
-    doors = set(maze.doors)
+    doors, routes = set(maze.doors), {}      # routes: x -> (graph size, Dijkstra from x)
     for optimum, x, y in sorted(pairs):
-        got = _dijkstra(b.adj, x, closed).get(y, np.inf)
+        if routes.get(x, (None,))[0] != len(b.edges):
+            routes[x] = (len(b.edges), _dijkstra(b.adj, x, closed))
+        got = routes[x][1].get(y, np.inf)
         if got <= optimum + 1e-9 or (x in doors and y in doors and got < np.inf):
             continue
         b.add_chain(b.space.path(dist[y], ends[x]))

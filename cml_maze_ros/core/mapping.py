@@ -76,7 +76,8 @@ class ObjectMap:
         self._terms = {}
         self._PO = [None] * n_maps               # per bundle: the keys of its placed objects
         self._PO_names = [[] for _ in range(n_maps)]
-        self.accumulators = np.stack(etas).astype(np.int32)
+        self._etas = np.stack(etas).astype(np.int32)
+        self.accumulators = self._etas.copy()
         self.vectors = hdc.sgn(self.accumulators)
         for name in self.names:
             self.set_position(name, positions[name])
@@ -107,7 +108,10 @@ class ObjectMap:
         self._terms[name] = self._term(name, cell)
         self.accumulators[j] += self._terms[name]
         self.positions[name] = cell
-        self.vectors[j] = hdc.sgn(self.accumulators[j])   # Eq. 17 (η in the accumulator)
+        # Eq. 17 (η in the accumulator). A bundle with an even count of terms, η included,
+        # can sum to 0: η breaks the tie (2·acc + η has acc's sign wherever acc ≠ 0), so the
+        # map stays bipolar; the paper's single bundle of 8 objects + η never ties.
+        self.vectors[j] = hdc.sgn(2 * self.accumulators[j] + self._etas[j])
         placed = [n for n in self._members[j] if n in self.positions]   # only bundle j changed
         self._PO[j] = np.stack([self.key(self.positions[n]) for n in placed])
         self._PO_names[j] = placed

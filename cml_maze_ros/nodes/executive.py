@@ -19,7 +19,7 @@ from ..core.cml import PlanningError
 from ..core.grid import shared_grid
 from ..core.hierarchy import (PolicyEncoder, build_executive, build_map, build_symbols,
                               parse_policy_names)
-from ..core.world import object_long_name, parse_maze
+from ..core.world import object_long_name
 from .common import StateFile, agent_config, declare_parameters, spin
 
 LISTENER_GRACE = 0.5   # s after a status subscriber appears before the first move
@@ -126,17 +126,18 @@ class ExecutiveNode(Node):
     def on_layout(self, msg):
         try:
             layout = ros_io.msg_to_json(msg, 'layout')
-            maze = parse_maze(layout['maze'].lower(), source='layout')
+            maze, graph = ros_io.layout_world(layout)
         except ValueError as err:
             self.get_logger().error(f'bad layout: {err}')
             return
         self.closed_doors = set(layout['closed_doors'])
         if self.ex is None:
-            self.names = maze.object_names
-            self.symbols = build_symbols(self.names, self.config)
-            self.map = build_map(self.names, self.symbols, self.grid, maze.objects, self.config)
-            self.ex = build_executive(self.names, self.symbols, self.map, maze, self.config)
-            self.encoder = PolicyEncoder(self.names, self.symbols, self.config)
+            self.goal_names = maze.object_names
+            self.install_graph(graph)
+            self.ex = build_executive(self.names, self.symbols, self.map, maze, self.config,
+                                      n_goals=len(self.goal_names))
+            self.encoder = PolicyEncoder(self.goal_names, self.symbols[:len(self.goal_names)],
+                                         self.config)
             self.moves = int(layout.get('moves', 0))
             resumed = self.restore()
             self.publish_map()
@@ -159,16 +160,36 @@ class ExecutiveNode(Node):
         self.moves = max(self.moves, int(layout.get('moves', 0)))
         self._watch_pose(True)
         self.prefetch = None                      # the object graph may have changed
-        changed = [n for n in self.names if self.map.positions[n] != tuple(maze.objects[n])]
-        for name in changed:                      # an object moved: update its map entry only
-            self.map.set_position(name, maze.objects[name])
+        self.world_changed(maze, graph)
+        self.drive()
+
+    def install_graph(self, graph):
+        """Symbols and map for the nodes of C_O's graph (objects first, then landmarks)."""
+        self.names = graph.names
+        self.symbols = build_symbols(self.names, self.config)
+        self.map = build_map(self.names, self.symbols, self.grid, graph.cells, self.config)
+
+    def world_changed(self, maze, graph):
+        """Report moved objects; with the same nodes update the moved map entries only,
+        with new nodes (landmarks re-derived) take the new map and carry the run over."""
+        moved = [n for n in self.goal_names if self.map.positions[n] != tuple(maze.objects[n])]
+        for name in moved:
             self.status('world_changed', message=f'{object_long_name(name)} moved to '
                         f'{maze.objects[name]}')
+        if graph.names != self.names:
+            self.install_graph(graph)
+            self.ex.retarget(self.names, self.symbols, self.map)
+            self.status('graph_changed', message=f'object graph re-derived: {len(graph.names)} '
+                        f'nodes, {len(graph.landmarks)} landmarks')
+            self.publish_map()
+            return
+        changed = [n for n in self.names if self.map.positions[n] != tuple(graph.cells[n])]
+        for name in changed:                      # an object moved: update its map entry only
+            self.map.set_position(name, graph.cells[name])
             if self.ex.subgoal is not None and self.names[self.ex.subgoal] == name:
                 self.ex._set_subgoal(self.ex.subgoal)
         if changed:
             self.publish_map()
-        self.drive()
 
     def start_initial_policy(self):
         """Accept the ``policy`` parameter once someone watches status (the launcher's view,
@@ -404,7 +425,7 @@ class ExecutiveNode(Node):
         if self.ex is None:
             return
         try:
-            names = parse_policy_names(ros_io.msg_to_text(msg), self.names)
+            names = parse_policy_names(ros_io.msg_to_text(msg), self.goal_names)
             if len(names) != 1:
                 raise ValueError(f'name exactly one door, got {msg.data!r}')
         except ValueError as err:
@@ -432,7 +453,7 @@ class ExecutiveNode(Node):
             return
         try:
             name, row, col = ros_io.parse_move_object(ros_io.msg_to_text(msg))
-            parse_policy_names(name, self.names)
+            parse_policy_names(name, self.goal_names)
         except ValueError as err:
             self.reject('move_object', err)
 

@@ -1,12 +1,13 @@
 """maze_sim: owns the world — the maze, object positions, the robot — and its touch sensors.
 
 Publishes layout (latched), pose and touch; executes each move it receives and answers on
-move_result (a move into a wall is refused and says so). Door and object edits from users
-change the world. Its state is saved after every change, so a killed and respawned
+move_result (a move into a wall is refused and says so). The layout carries C_O's object
+graph, derived here from the world (objects plus landmarks, core/landmarks.py) and again
+after every edit. Door and object edits from users change the world. Its state is saved after every change, so a killed and respawned
 maze_sim resumes the same trial with the robot where it was.
 
 With ``world: minigrid:<ENV_ID>`` the world is a Minigrid env (worlds/minigrid_sim.py):
-the layout is its grid as a maze (plus the object graph, ``edges``, and the episode's
+the layout is its grid as a maze (plus the env's object graph, ``edges``, and the episode's
 ``minigrid`` summary), and each move runs on the env as turns + forward, with pickup /
 toggle when the move enters a key / closed door. World edits are refused there.
 """
@@ -15,9 +16,10 @@ from __future__ import annotations
 from rclpy.node import Node
 
 from .. import ros_io
-from ..core.hierarchy import parse_policy_names
+from ..core.grid import shared_grid
+from ..core.hierarchy import parse_policy_names, world_graph
 from ..core.world import MazeError
-from .common import StateFile, declare_world, load_world, spin
+from .common import StateFile, agent_config, declare_world, load_world, spin
 
 
 class MazeSim(Node):
@@ -38,6 +40,8 @@ class MazeSim(Node):
         self.last_move = None          # (session, seq) of the last executed move
         self.last_result = None        # its move_result, replayed for a duplicate request
         self.state = StateFile(self.params['state_dir'], 'maze_sim')
+        self.graph = None              # C_O's object graph (objects + landmarks), maze worlds
+        self._landmarks = {}           # landmarks of the saved run, kept as nodes
         self._restore()
 
         self.layout_pub = ros_io.make_publisher(self, 'layout')
@@ -74,6 +78,7 @@ class MazeSim(Node):
         self.layout_seq = saved['layout_seq']
         self.last_move = tuple(saved['last_move']) if saved['last_move'] else None
         self.last_result = saved['last_result']
+        self._landmarks = {n: tuple(c) for n, c in saved.get('landmarks', {}).items()}
 
     def _save(self):
         self.state.save({'maze': self._initial, 'robot': list(self.robot),
@@ -82,6 +87,7 @@ class MazeSim(Node):
                          'closed_doors': sorted(self.maze.closed_doors),
                          'last_move': list(self.last_move) if self.last_move else None,
                          'last_result': self.last_result,
+                         'landmarks': {} if self.graph is None else self.graph.to_json()['landmarks'],
                          **({'world': self.params['world'],
                              'world_seed': int(self.params['world_seed']),
                              'env_actions': list(self.sim.actions)} if self.sim else {})})
@@ -98,9 +104,20 @@ class MazeSim(Node):
             layout['edges'] = self.sim.layout_edges()
             layout['minigrid'] = self.sim.summary()
             layout['heading'] = self.sim.heading
+        else:
+            layout['graph'] = self.derive_graph().to_json()
         self.layout_pub.publish(ros_io.json_to_msg(layout, 'layout'))
         self.publish_pose()
         self._save()
+
+    def derive_graph(self):
+        """C_O's object graph for the world as it is now (core world_graph): the landmarks
+        of the previous graph (or of the saved run) are kept as nodes."""
+        config = agent_config(self.params)
+        grid = shared_grid(self.maze.rows, self.maze.cols, config.d, config.seed)
+        anchors = self._landmarks if self.graph is None else self.graph.landmark_cells()
+        self.graph = world_graph(self.maze, grid, not config.paper, anchors)
+        return self.graph
 
     def publish_pose(self):
         self.pose_pub.publish(ros_io.pose_to_msg(*self.robot))

@@ -1,7 +1,7 @@
 """object_planner: the object CML C_O. Given the target object o* and the current object o_t
 it answers with the next subgoal ô_{t+1} and the edge utilities. It owns the gating G, so
-closing or opening a door is an edit here only; the object graph comes from maze_sim's
-layout (line of sight between objects sharing a room).
+closing or opening a door is an edit here only; the object graph (objects and landmarks,
+edges and their lengths) comes from maze_sim's layout.
 """
 from __future__ import annotations
 
@@ -10,7 +10,6 @@ from rclpy.node import Node
 from .. import ros_io
 from ..core.cml import PlanningError
 from ..core.hierarchy import ObjectPlanner, build_symbols, parse_policy_names
-from ..core.world import parse_maze
 from .common import agent_config, declare_parameters, spin
 
 
@@ -35,25 +34,18 @@ class ObjectPlannerNode(Node):
     def on_layout(self, msg):
         try:
             layout = ros_io.msg_to_json(msg, 'layout')
-            maze = parse_maze(layout['maze'].lower(), source='layout')
-            if layout.get('edges') is not None:   # the world's own object graph (Minigrid)
-                maze.edges = [(str(a), str(b)) for a, b in layout['edges']]
-                if any(n not in maze.objects for e in maze.edges for n in e):
-                    raise ValueError(f'layout edges name unknown objects: {layout["edges"]}')
-            maze.closed_doors = set()
-            for door in layout['closed_doors']:
-                maze.close_door(door)
+            graph, closed = ros_io.layout_graph(layout)
         except ValueError as err:
             self.get_logger().warning(f'rejected layout: {err}')
             return
-        if self.planner is None or self.planner.names != maze.object_names:
-            symbols = build_symbols(maze.object_names, self.config)
-            self.planner = ObjectPlanner(maze, symbols, self.config.theta,
-                                         distance_aware=not self.config.paper)
+        if self.planner is None or self.planner.names != graph.names:
+            symbols = build_symbols(graph.names, self.config)
+            self.planner = ObjectPlanner(graph, symbols, self.config.theta,
+                                         distance_aware=not self.config.paper, closed=closed)
         else:
-            # Same objects: keep states O and A; re-derive edges/weights, re-apply closures.
-            self.planner.closed = set(maze.closed_doors)
-            self.planner.rebuild(maze)
+            # Same nodes: keep states O and A; re-derive edges/weights, re-apply closures.
+            self.planner.closed = set(closed)
+            self.planner.rebuild(graph)
         self.layout_seq = layout['seq']
         if self.last_query is not None and self.answered != ros_io.msg_seq(self.last_query):
             self.on_query(self.last_query)
