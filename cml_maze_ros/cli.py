@@ -47,16 +47,24 @@ def _solve(args) -> int:
         agent.close_door(door)
     viable = agent.map.viable()
     result = agent.run(args.policy)
+    graph = agent.graph
     if args.json:
         out = result.to_json()
         out['map_viable'] = viable
         out['encoding'] = args.encoding
+        out['landmarks'] = {n: list(graph.cells[n]) for n in graph.landmarks}
+        out['graph_edges'] = len(graph.edges)
         print(json.dumps(out))
     else:
-        print(maze.to_text(path=result.path[1:-1] if len(result.path) > 2 else []))
+        print(draw_run(maze, result.path, graph.landmark_cells().values()))
         print()
         print(f'encoding: {args.encoding}   map viable: {viable}   '
               f'closed doors: {sorted(maze.closed_doors) or "none"}')
+        print(f'object graph: {len(graph.names)} nodes ({len(graph.landmarks)} landmarks, +), '
+              f'{len(graph.edges)} edges, map in {agent.map.vectors.shape[0]} bundle(s)')
+        legend = [f'{n} at {maze.objects[n]}' for n in maze.object_names if len(n) > 1]
+        if legend:
+            print(f'objects with longer names (&): {", ".join(legend)}')
         print(f'policy: {" -> ".join(result.goals)}')
         print(f'goals reached in order: {" -> ".join(result.goals_reached) or "none"}')
         print(f'object route: {" -> ".join(result.object_path)}')
@@ -64,6 +72,14 @@ def _solve(args) -> int:
               + (f'   ratio: {result.ratio:.3f}' if result.ratio else ''))
         print('success' if result.success else f'FAILED: {result.reason}')
     return 0 if result.success else 1
+
+
+def draw_run(maze, path, landmarks) -> str:
+    """The maze with the robot's path ('*') and the landmarks of C_O ('+'); objects keep
+    their letters ('&' for a longer name)."""
+    marks = {tuple(c): '+' for c in landmarks}
+    inner = path[1:-1] if len(path) > 2 else []
+    return maze.to_text(path=inner, marks=marks, legend=False)
 
 
 def _reproduce(args) -> int:

@@ -40,6 +40,9 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Mapping, Sequence
 
+from cml_maze_ros.core.kinds import KINDS, generate_maze, parse_size
+from cml_maze_ros.core.world import MazeError
+
 NODE_NAMES = ('maze_sim', 'grid_planner', 'object_planner', 'executive')
 NODE_MODULE_PREFIX = 'cml_maze_ros.nodes'
 
@@ -604,6 +607,23 @@ class Launcher:
         return EXIT_OK if self._exit_code is None else self._exit_code
 
 
+def _generated_maze_params(args) -> list:
+    """-p overrides for --seed/--kind/--size/--density, checked by generating the maze once
+    here (a bad kind, size or density stops the launch before any node starts)."""
+    kind = args.kind or 'paper'
+    seed = 0 if args.seed is None else args.seed
+    if args.density is not None and kind != 'field':
+        raise MazeError(f'--density is the wall density of --kind field, not of {kind}')
+    params = [f'maze_file:={_yaml_string("")}', f'maze_seed:={seed}']
+    if args.kind or args.size or args.density is not None:
+        rows, cols = parse_size(args.size or '10x20')
+        generate_maze(kind, rows, cols, seed, args.density)
+        params += [f'maze_kind:={_yaml_string(kind)}', f'maze_size:={_yaml_string(f"{rows}x{cols}")}']
+        if args.density is not None:
+            params.append(f'maze_density:={args.density}')
+    return params
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog='launcher',
@@ -615,6 +635,11 @@ def build_parser() -> argparse.ArgumentParser:
     source.add_argument('--maze', metavar='FILE', help='maze text file for maze_sim (= -p maze_file:=FILE)')
     source.add_argument('--seed', type=int, metavar='N',
                         help='generate the paper-class maze of this seed (= -p maze_seed:=N)')
+    p.add_argument('--kind', help='maze kind for maze_sim: ' + ', '.join(KINDS) +
+                   ' (= -p maze_kind:=K; with --seed N, default paper)')
+    p.add_argument('--size', metavar='RxC', help='maze size, e.g. 21x41 (= -p maze_size:=RxC)')
+    p.add_argument('--density', type=float, metavar='P',
+                   help='wall density of --kind field, in [0, 0.6] (= -p maze_density:=P)')
     p.add_argument('--view', choices=('auto', 'live', 'plain', 'none'), default='auto',
                    help='live: redraw the maze, robot and path in place; plain: status lines and '
                         'the final maze; auto (default): live on a terminal, plain otherwise')
@@ -672,8 +697,12 @@ def main(argv: Sequence[str] | None = None, *,
             print(f'launcher: maze file {args.maze!r} does not exist', file=sys.stderr)
             return EXIT_USAGE
         params.append(f'maze_file:={_yaml_string(os.path.abspath(args.maze))}')
-    elif args.seed is not None:
-        params += [f'maze_file:={_yaml_string("")}', f'maze_seed:={args.seed}']
+    elif args.seed is not None or args.kind or args.size or args.density is not None:
+        try:
+            params += _generated_maze_params(args)
+        except MazeError as err:
+            print(f'launcher: {err}', file=sys.stderr)
+            return EXIT_USAGE
     ros_args = [a for item in params for a in ('-p', item)]
     specs = [ChildSpec(name=n,
                        cmd=node_command(n, params_file, namespace=ns, ros_args=ros_args,

@@ -46,8 +46,14 @@ class LiveView:
     def on_layout(self, layout: Mapping) -> None:
         """A layout from maze_sim (topics.yaml ``layout``): the grid and the objects."""
         rows = str(layout['maze']).split('\n')
-        self.grid = [list(r) for r in rows if r != '']
+        self.grid = [list(r) for r in rows if r != '' and not r.startswith(';')]
         self.objects = {k: (int(v[0]), int(v[1])) for k, v in layout.get('objects', {}).items()}
+        graph = layout.get('graph') or {}
+        marks = [('&', cell) for name, cell in self.objects.items() if len(name) > 1]
+        marks += [('+', cell) for cell in graph.get('landmarks', {}).values()]
+        for ch, (r, c) in marks:          # longer object names '&', C_O's landmarks '+'
+            if 0 <= r < len(self.grid) and 0 <= c < len(self.grid[r]) and self.grid[r][c] == '.':
+                self.grid[r][c] = ch
         self.closed_doors = set(layout.get('closed_doors', ()))
         self.layout_seq = int(layout.get('seq', self.layout_seq))
         if layout.get('robot') is not None:
@@ -79,7 +85,8 @@ class LiveView:
 
     # --- output ---------------------------------------------------------------------
     def maze_lines(self) -> list[str]:
-        """The grid with the path ('*') and the robot ('@'); objects stay visible."""
+        """The grid with the path ('*') and the robot ('@'); objects and landmarks ('+')
+        stay visible."""
         if self.grid is None:
             return ['(waiting for the maze layout from maze_sim)']
         grid = [row[:] for row in self.grid]

@@ -85,30 +85,47 @@ open_door_main = _text_tool('open_door', 'cml-maze open-door', 1)
 move_object_main = _text_tool('move_object', 'cml-maze move-object', 3)
 
 
-def _decoder(params):
-    """Codebooks to decode hypervectors: objects (O) and grid states (P)."""
-    config = AgentConfig(d=int(params['d']), seed=int(params['seed']),
-                         theta=float(params['theta']), encoding=str(params['encoding']))
-    letters = [chr(c) for c in range(ord('a'), ord('z') + 1)]
-    symbols = build_symbols(letters, config)
-    grid = shared_grid(int(params['rows']), int(params['cols']), config.d, config.seed)
+class _Decoder:
+    """Codebooks to decode hypervectors: the nodes of C_O (objects and landmarks, taken
+    from the latched layout; the letters a-z until one arrives) and grid states (P)."""
 
-    def decode(topic, arr) -> str:
-        if arr.ndim == 1 and arr.shape[0] == config.d and topic in ('grid_target', 'grid_state'):
+    def __init__(self, params):
+        self.config = AgentConfig(d=int(params['d']), seed=int(params['seed']),
+                                  theta=float(params['theta']), encoding=str(params['encoding']))
+        self.shape = (int(params['rows']), int(params['cols']))
+        self.set_names([chr(c) for c in range(ord('a'), ord('z') + 1)])
+
+    def set_names(self, names):
+        self.names = list(names)
+        self.symbols = build_symbols(self.names, self.config)
+
+    def on_layout(self, msg):
+        try:
+            layout = ros_io.msg_to_json(msg, 'layout')
+            _, graph = ros_io.layout_world(layout)
+        except ValueError as err:
+            print(f'warning: layout not understood: {err}', file=sys.stderr)
+            return
+        self.shape = (int(layout['rows']), int(layout['cols']))
+        self.set_names(graph.names)
+
+    def __call__(self, topic, arr) -> str:
+        d = self.config.d
+        if arr.ndim == 1 and arr.shape[0] == d and topic in ('grid_target', 'grid_state'):
+            grid = shared_grid(*self.shape, d, self.config.seed)
             dist = np.linalg.norm(grid.P - arr[:, None], axis=0)
             cell = int(np.argmin(dist))
             return f'cell ({cell // grid.cols}, {cell % grid.cols}) (distance {dist[cell]:.2f})'
-        rows = arr.reshape(-1, config.d) if arr.size % config.d == 0 else None
+        rows = arr.reshape(-1, d) if arr.size % d == 0 else None
         if rows is None:
             return f'{arr.size} values: {np.array2string(arr[:8], precision=2)}...'
         parts = []
         for row in rows:
-            sims = hdc.similarities(row, symbols)
+            sims = hdc.similarities(row, self.symbols)
             best = int(np.argmax(sims))
-            label = object_long_name(letters[best]) if sims[best] >= config.theta else 'nothing'
+            label = object_long_name(self.names[best]) if sims[best] >= self.config.theta else 'nothing'
             parts.append(f'≈ {label} ({sims[best]:.2f})')
         return ', '.join(parts)
-    return decode
 
 
 def echo_main(argv=None) -> int:
@@ -125,9 +142,11 @@ def echo_main(argv=None) -> int:
               file=sys.stderr)
         return 2
     spec = ros_io.topic_spec(name)
-    decode = _decoder(ros_io.default_params(args.params_file)) if spec.is_array else None
+    decode = _Decoder(ros_io.default_params(args.params_file)) if spec.is_array else None
     import rclpy
     node = _node('cml_maze_echo')
+    if decode is not None and name != 'layout':
+        ros_io.make_subscription(node, 'layout', decode.on_layout, args.namespace)
     seen = [0]
 
     def on_msg(msg):

@@ -224,8 +224,8 @@ def tracker_inhibit(cell, visited) -> list[bool]:
 
 # Largest grid whose states are learned by the delta rule in shared_grid; past it the
 # rule's fixed point is computed directly (training takes O(side²) epochs over every
-# edge: 0.2 s at 10 x 20, 13 s at 20 x 40).
-TRAIN_MAX_CELLS = 512
+# edge: 0.2 s at 10 x 20 and 11 x 21, 13 s at 20 x 40).
+TRAIN_MAX_CELLS = 256
 
 
 @lru_cache(maxsize=8)

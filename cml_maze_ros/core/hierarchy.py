@@ -661,8 +661,12 @@ class Agent:
             ex.observe(pos, moved=True)
         goal_cells = [self.maze.objects[g] for g in goal_letters]
         optimal = self.maze.optimal_moves(path[0], goal_cells)
+        reason = ex.reason
+        if reason.startswith('unreachable') and optimal is not None:
+            reason += ('; yet a BFS over the grid reaches every goal: the line-of-sight object '
+                       'graph has no route there (landmarks are derived in ours mode only)')
         return EpisodeResult(ex.state == 'complete', list(ex.goals_reached), moves, path,
-                             ex.reason, list(ex.object_path), optimal, goal_letters)
+                             reason, list(ex.object_path), optimal, goal_letters)
 
 
 def grid_only_walk(maze: Maze, grid: GridCML, start, goal, max_moves: int | None = None,

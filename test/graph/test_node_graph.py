@@ -116,6 +116,24 @@ def test_full_run_matches_in_process_core(start_node, listener, tmp_path):
         assert node_pids(int(os.environ['ROS_DOMAIN_ID']), name) == []
 
 
+@pytest.mark.parametrize('kind, size, seed', [('labyrinth', (21, 41), 3), ('field', (15, 30), 4)])
+def test_maze_kinds_run_over_landmarks_like_the_core(start_node, listener, tmp_path, kind, size,
+                                                     seed):
+    from cml_maze_ros.core.kinds import generate_maze
+    expected = Agent(generate_maze(kind, *size, seed), AgentConfig()).run('k t h')
+    assert expected.success
+    run = Run(start_node, listener, tmp_path, f'maze_kind:={kind}',
+              f'maze_size:={size[0]}x{size[1]}', seed=seed)
+    done = run.final()
+    assert done['state'] == 'complete', done
+    assert done['goals_completed'] == ['k', 't', 'h']
+    assert done['moves'] == expected.moves
+    reached = [e['object'] for e in run.events() if e['state'] == 'subgoal_reached']
+    assert reached == expected.object_path[1:]          # status names the landmarks passed
+    if kind == 'labyrinth':
+        assert any(o.startswith('lm') for o in reached)
+
+
 def test_new_policy_mid_run_starts_from_where_robot_stands(start_node, listener, tmp_path):
     run = Run(start_node, listener, tmp_path, 'step_period:=0.03', seed=1)
     run.wait_state('goal_reached')                 # the key is done

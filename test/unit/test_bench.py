@@ -2,6 +2,7 @@
 on synthetic input (the ROS section itself runs real processes and is not run here)."""
 from __future__ import annotations
 
+import importlib
 import json
 
 from cml_maze_ros import bench
@@ -82,3 +83,55 @@ def test_aggregate_pyspy_counts_the_events_executor_wait():
     agg = bench.aggregate_pyspy(raw)
     assert agg['grid_planner']['wait + C++ EventsExecutor (idle, take, dispatch)'] == 40
     assert agg['grid_planner']['node callback code (cml_maze_ros/nodes)'] == 3
+
+
+def test_kinds_section_reports_every_kind_and_the_goal_change():
+    K = bench.kinds(sizes=((10, 20),), n_mazes=(2,), gc_sizes=((10, 20),), gc_mazes=1, gc_number=2,
+                    gc_repeat=1, gc_astar_number=1, kind_names=('paper', 'labyrinth'), gc_kinds=('field',))
+    assert [(r['kind'], r['rows'], r['cols'], r['n']) for r in K['rows']] == \
+        [('paper', 10, 20, 2), ('labyrinth', 10, 20, 2)]
+    for r in K['rows']:
+        assert r['seeds'] == [bench.SEED0, bench.SEED0 + 1]
+        assert 0.0 <= r['success'] <= 1.0 and r['n'] == 2
+        assert sum(r['reasons'].values()) == round((1 - r['success']) * r['n'])
+        for key in ('landmarks', 'nodes', 'edges', 'bundles', 'build_s', 'derive_s'):
+            assert set(r[key]) == {'mean', 'max'} and r[key]['max'] >= r[key]['mean']
+        assert r['nodes']['mean'] >= 3                         # h, k, t at least
+    (g,) = K['goal_change']
+    assert (g['kind'], g['rows'], g['cols'], g['measured']) == ('field', 10, 20, 1)
+    for key in ('cml_us', 'astar_us', 'astar_rebuild_us', 'plan_us', 'map_us'):
+        assert g[key] > 0
+    assert g['of_astar'] == g['cml_us'] / g['astar_us']
+    text = bench.kinds_markdown(K)
+    assert '`labyrinth` | 10x20 | 2 |' in text and '**Goal change**' in text
+    targets = bench.kinds_targets(K)
+    assert len(targets) == 5 and all(len(row) == 4 for row in targets)
+    assert targets[-1][2] == 'not run'                     # no 101x101 row in this run
+
+
+def test_kinds_episode_turns_a_planner_exception_into_a_failure(monkeypatch):
+    # the package re-exports the function kinds(), which hides its submodule of that name
+    kinds_section = importlib.import_module('cml_maze_ros.bench.kinds')
+
+    class Broken(kinds_section.Agent):
+        def run(self, *args, **kwargs):
+            raise KeyError('landmark gone')
+    monkeypatch.setattr(kinds_section, 'Agent', Broken)
+    rec = kinds_section.kind_episode('field', 10, 20, bench.SEED0)
+    assert not rec['success'] and rec['reason'] == 'Agent.run raised KeyError'
+    assert 'landmark gone' in rec['error'] and rec['build_s'] > 0
+    row = kinds_section.summarise_kind([rec], 'field', 10, 20, 0.0)
+    assert row['reasons'] == {'Agent.run raised KeyError': 1} and row['ratio']['n'] == 0
+    g = kinds_section.goal_change('field', 10, 20, 1, number=1, repeat=1, astar_number=1)
+    assert g['measured'] == 0 and list(g['errors']) == ["KeyError: 'landmark gone'"]
+    assert '| `field` | 10x20 | 0 | failed: KeyError' in kinds_section.goal_change_table({'goal_change': [g]})
+
+
+def test_quick_bench_runs_the_kinds_section_into_the_report(tmp_path):
+    out, md = tmp_path / 'bench.json', tmp_path / 'bench.md'
+    assert bench.main(['--quick', '--sections', 'kinds', '--out', str(md), '--json', str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert {r['kind'] for r in data['kinds']['rows']} == set(bench.KINDS)
+    assert data['kinds']['counts'] == {'10x20': 3, '21x41': 3}
+    text = md.read_text()
+    assert '## 6. Maze kinds' in text and 'maze kinds: success, every kind and size' in text

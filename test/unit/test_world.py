@@ -296,3 +296,46 @@ def test_object_at():
     maze = parse_maze(PAPER_LAYOUT)
     assert maze.object_at((1, 1)) == 'h'
     assert maze.object_at((0, 0)) is None
+
+
+LEGEND_MAZE = """\
+; two objects with longer names, placed by legend lines
+#######
+#h....#
+#..#..#
+#.....#
+#######
+; object charger at 1 5
+; object door12 at 3 3
+"""
+
+
+def test_legend_places_objects_with_longer_names_and_round_trips():
+    maze = parse_maze(LEGEND_MAZE)
+    assert maze.objects['charger'] == (1, 5) and maze.objects['door12'] == (3, 3)
+    assert maze.object_names == ['charger', 'door12', 'h']
+    back = parse_maze(maze.to_text())
+    assert back.objects == maze.objects
+    assert '; object charger at 1 5' in maze.to_text()
+    assert '&' in maze.to_text(legend=False)
+
+
+@pytest.mark.parametrize('extra, match', [
+    ('; object charger at 9 9', 'not in the 5x7 grid'),
+    ('; object charger at 0 0', 'stands on a wall'),
+    ('; object charger at 1 1', "where 'h' stands"),
+    ('; object h at 2 2', 'appears twice'),
+    ('; object Big at 2 2', 'must be a lowercase letter'),
+    ('; object x at two 2', 'must be integers'),
+    ('; object x 2 2', "must read '; object NAME at ROW COL'"),
+])
+def test_bad_legend_lines_name_the_problem(extra, match):
+    text = '#######\n#h....#\n#..#..#\n#.....#\n#######\n' + extra + '\n'
+    with pytest.raises(MazeError, match=match):
+        parse_maze(text, source='m.txt')
+
+
+def test_legend_object_walled_in_is_refused():
+    text = '#####\n#h#.#\n#####\n; object pit at 1 3\n'
+    with pytest.raises(MazeError, match='walled in'):
+        parse_maze(text)

@@ -15,8 +15,6 @@ from ..core.kinds import room_grid_maze, room_grid_shape
 from ..core.world import generate_paper_maze
 from .common import fmt, fmt_bytes, md_table, memory_of, per_call_us, progress, stats
 
-# ======================================================================================
-
 # Object-count sweep: (objects, rooms); rooms of 4x6 cells. 8 objects on 2x3 rooms gives
 # a 9x20 grid, close to the paper's 10x20.
 OBJECT_SCALES = ((8, (2, 3)), (16, (3, 4)), (26, (4, 4)), (32, (5, 5)), (64, (7, 7)))

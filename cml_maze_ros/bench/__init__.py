@@ -1,0 +1,51 @@
+"""Benchmarks: how good the CML-HDC agent is, how fast, and how it scales.
+
+    cml-maze bench              # full run (many minutes); writes docs/benchmarks.md
+    cml-maze bench --quick      # CI smoke test, < 60 s; prints the tables, writes nothing
+    python -m cml_maze_ros.bench [--quick] [--out FILE] [--json FILE] [--sections ...]
+
+Sections (``--sections``, comma-separated; default all):
+
+* ``quality``  success, moves / BFS-optimal moves, object routes vs Dijkstra on the object
+  graph, grid legs vs BFS legs, per position encoding (>= 2000 paper-class mazes in full).
+* ``latency``  one grid-CML step, one object-CML step, one map query, vs networkx BFS / A*
+  computing the whole path on the same maze; cost of a goal change.
+* ``scale``    grid 10x20 -> 50x50 -> 100x100, objects 8 -> 64, d 256 -> 10000; the
+  cost-per-step curve against d·e.
+* ``batch``    1000 full episodes in-process (maze generation + agent + run).
+* ``ros``      moves/s through the four node processes vs a DDS round trip (needs rclpy
+  and cml_maze_ros/launcher.py; skipped with a note otherwise).
+* ``kinds``    every maze kind (paper, rooms, labyrinth, braid, field, caves) at 10x20 ..
+  101x101: success, moves / BFS, landmarks and C_O size, build time; the first move after
+  a goal change vs an A* replan.
+
+One module per section (quality, latency, scale, batch, ros + ros_runs + ros_trace,
+kinds), helpers in common, the markdown report in report, the command line in runner.
+
+Every time is wall-clock on the machine that runs it and is printed next to a baseline
+measured in the same process (networkx on the same maze, or a DDS ping), so the ratios
+carry over between machines and the microseconds do not. Per-call times are the median
+over several repeats of many calls. No number here is typed in.
+"""
+from __future__ import annotations
+
+from ..core.kinds import room_grid_maze, room_grid_shape  # noqa: F401  (re-exported)
+from .batch import batch, batch_markdown  # noqa: F401
+from .common import (DEFAULT_OUT, REPO_ROOT, TARGETS, fmt, fmt_bytes, goal_segments,  # noqa: F401
+                     grid_graph, log, manhattan, mark, md_table, memory_of, object_graph, per_call_us,
+                     progress, split_legs, stats)
+from .kinds import (KIND_SIZES, KINDS, SEED0, goal_change, kind_episode, kinds, kinds_markdown,  # noqa: F401
+                    kinds_targets)
+from .latency import latency, latency_markdown  # noqa: F401
+from .quality import episode_analysis, quality, quality_markdown  # noqa: F401
+from .report import PERF_NOTES, environment, render_markdown, summary_markdown  # noqa: F401
+from .ros import ros_graph, ros_markdown  # noqa: F401
+from .ros_runs import (LONG_POLICY, _message_sizes, _ros_env, dds_round_trip,  # noqa: F401
+                       inprocess_step_path, ros_available, ros_episode)
+from .ros_trace import (PROFILE_CATEGORIES, SEGMENT_LABELS, _node_spin_frame,  # noqa: F401
+                        _rcl_wait_frame, aggregate_pyspy, analyse_trace, classify_stack,
+                        profile_markdown, read_traces, ros_profile_run, ros_trace_run, trace_markdown)
+from .runner import FULL, QUICK, SECTIONS, _jsonable, build_parser, main  # noqa: F401
+from .scale import (OBJECT_SCALES, SCALE_NOTES, curve_analysis, curve_markdown,  # noqa: F401
+                    grid_training_cost, plot_step_cost, scale_d, scale_grid, scale_markdown,
+                    scale_objects, step_cost_curve)
