@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ from cml_maze_ros.core.grid import GridCML, shared_grid
 from cml_maze_ros.core.hierarchy import Agent, AgentConfig, ObjectPlanner, build_symbols
 from cml_maze_ros.core.kinds import KINDS, generate_maze, min_size
 from cml_maze_ros.core.landmarks import ObjectGraph, derive_graph, line_of_sight_graph, walk
-from cml_maze_ros.core.world import Maze, generate_paper_maze, parse_maze
+from cml_maze_ros.core.world import Maze, generate_paper_maze, load_maze, parse_maze
 
 CONFIG = AgentConfig()
 
@@ -230,3 +231,16 @@ def test_cli_solve_draws_landmarks_and_the_object_route(capsys):
     route = next(line for line in out.splitlines() if line.startswith('object route:'))
     assert 'lm' in route and route.split(': ')[1].startswith('h ->')
     assert 'landmarks, +' in out
+
+
+MAZES = sorted((Path(__file__).resolve().parents[2] / 'mazes').glob('*.txt'))
+
+
+@pytest.mark.parametrize('path', MAZES, ids=[p.stem for p in MAZES])
+def test_every_shipped_maze_is_solved_at_the_bfs_optimum(path):
+    # among them a U-shaped wall, a spiral, a comb of dead ends and a pillared hall, which
+    # the line-of-sight object graph alone cannot plan over
+    maze = load_maze(path)
+    result = Agent(maze, CONFIG).run('k t h')
+    assert result.success, result.reason
+    assert result.moves <= 1.05 * result.optimal_moves
