@@ -471,12 +471,19 @@ def build_symbols(names, config: AgentConfig) -> np.ndarray:
 def build_map(names, symbols, grid: GridCML, positions, config: AgentConfig,
               map_seed=None) -> ObjectMap:
     """The map of Eq. 16-17 with keys of ``config.encoding`` (same seeds in every process):
-    one bundle in paper mode, as many as map_capacity asks for in ours."""
+    one bundle in paper mode, as many as map_capacity asks for in ours. In ours a map that
+    does not answer both ways for every entry (ObjectMap.consistent: a bundle filled near
+    its capacity misses now and then) is rebuilt with one bundle more."""
     seed = [config.seed, 104729] if map_seed is None else map_seed
-    rng = np.random.default_rng(seed)
-    keys = _cached_position_keys(config.encoding, grid, seed, rng)
     capacity = None if config.paper else map_capacity(config.d, config.theta)
-    return ObjectMap(names, symbols, keys, grid.cols, positions, rng, config.theta, capacity)
+    while True:
+        rng = np.random.default_rng(seed)
+        keys = _cached_position_keys(config.encoding, grid, seed, rng)
+        out = ObjectMap(names, symbols, keys, grid.cols, positions, rng, config.theta, capacity)
+        if capacity is None or capacity <= 1 or out.consistent():
+            return out
+        bundles = out.vectors.shape[0] + 1          # one bundle more, entries spread evenly
+        capacity = max(1, -(-len(out.names) // bundles))
 
 
 # Random position keys depend only on (encoding, grid size, d, rng seed): most runs build

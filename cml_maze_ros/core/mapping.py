@@ -143,6 +143,11 @@ class ObjectMap:
         return all(self.query_position(self.symbols[i]) == (name, self.positions[name])
                    for i, name in enumerate(self.names))
 
+    def consistent(self) -> bool:
+        """Viable, and every object's position recovers that object (o_t = map ⊙ p_t): the
+        two queries the executive makes of the map."""
+        return self.viable() and all(self.object_at(self.positions[n]) == n for n in self.names)
+
 
 def encode_policy(symbols, rng: np.random.Generator, end: np.ndarray | None = None) -> np.ndarray:
     """policy = sgn(Σ_i ρ_i(o_i)), i = 1..n (Eq. 13), with η when the count is even (Eq. 8-9).
