@@ -126,6 +126,7 @@ class CML:
             raise PlanningError(f'inconsistent CML shapes S{self.S.shape} A{self.A.shape} '
                                 f'G{self.G.shape} for {len(self.edges)} edges')
         self.G_base = self.G.copy()
+        self._leaving = None                  # per node: its open leaving edges (leaving())
         self.closed_nodes: set[int] = set()
         self.rcond = rcond
         # A⁺ and U = A⁺ S are computed from A on first use (ObjectPlanner installs its own
@@ -236,15 +237,33 @@ class CML:
         return Step(k, a, self.S[:, i] + a, i, j, int(self._next[k]), u, self.G[:, i].copy())  # Eq. 6
 
     def best_action(self, i: int, j: int, inhibited=()) -> int | None:
-        """The WTA edge from node i toward node j on recovered indices (None if none legal)."""
-        g = self.G[:, i].copy()
-        if len(inhibited):
-            g[list(inhibited)] = 0.0
-        legal = np.flatnonzero(g > 0)
-        if legal.size == 0:
+        """The WTA edge from node i toward node j on recovered indices (None if none legal).
+
+        Only the utilities of the edges leaving i can win, so only those are formed:
+        u_k = U[k, j] − U[k, i] (Eq. 5 on the recovered states), scored g_k u_k and
+        compared with winner_take_all's tie rule, in the same float arithmetic as the
+        whole vector (a planner's rollouts take hundreds of these steps per decision)."""
+        U, scores, legal = self._U, [], []
+        for k, g in self.leaving(i):
+            if k not in inhibited:
+                legal.append(k)
+                scores.append(g * (U[k, j] - U[k, i]))
+        if not legal:
             return None
-        u = self._U[:, j] - self._U[:, i]             # Eq. 5 on the recovered states
-        return int(legal[winner_take_all(self.score(g, u, legal))])
+        top = max(scores)
+        if top != top or any(x != x for x in scores):   # NaN: numpy's max semantics
+            return int(legal[winner_take_all(np.array(scores))])
+        floor = top - 1e-6 * max(abs(top), 1e-12)
+        return int(next(k for k, x in zip(legal, scores) if x >= floor))
+
+    def leaving(self, i: int) -> list:
+        """[(k, g_k)] of the open edges leaving node i (gating > 0), in edge order."""
+        if self._leaving is None:
+            self._leaving = [[] for _ in range(self.n)]
+            ks, nodes = np.nonzero(self.G > 0)
+            for k, node in sorted(zip(ks.tolist(), nodes.tolist())):
+                self._leaving[node].append((k, self.G[k, node]))
+        return self._leaving[i]
 
     def rollout(self, i: int, j: int, inhibited=(), max_steps: int | None = None):
         """Imagined route i -> j by feeding ŝ_{t+1} back as s_t (Fig. 3b), each edge used
@@ -262,10 +281,6 @@ class CML:
             i = int(self._next[k])
         return route if i == j else None
 
-    def score(self, g: np.ndarray, u: np.ndarray, legal: np.ndarray) -> np.ndarray:
-        """WTA input g ⊙ u (Eq. 6) restricted to the legal actions."""
-        return g[legal] * u[legal]
-
     def plan(self, source: int, target: int, max_steps: int | None = None) -> list[int] | None:
         """Full node path by feeding ŝ_{t+1} back as s_t (Fig. 3b); None if it cycles."""
         path, here = [source], source
@@ -282,6 +297,7 @@ class CML:
     def _apply_closures(self):
         """G = base gating with every edge to or from a closed node zeroed."""
         self.G = self.G_base.copy()
+        self._leaving = None
         for k, (i, j) in enumerate(self.edges):
             if i in self.closed_nodes or j in self.closed_nodes:
                 self.G[k, :] = 0.0

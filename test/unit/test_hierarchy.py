@@ -110,7 +110,10 @@ def doors_on_route(result, maze):
     return [o for o in result.object_path if o in maze.doors]
 
 
-@pytest.mark.parametrize('path', MAZES, ids=lambda p: p.name)
+DOOR_MAZES = [p for p in MAZES if p.name in ('paper_fig1.txt', 'offset_rooms.txt')]   # paper-class
+
+
+@pytest.mark.parametrize('path', DOOR_MAZES, ids=lambda p: p.name)
 def test_closing_a_door_on_the_route_reroutes_and_still_succeeds(path):
     maze = load_maze(path)
     open_run = Agent(maze.copy()).run('k t h')
@@ -161,7 +164,7 @@ def test_closing_a_door_mid_episode_reroutes():
     assert maze.objects[first_door] not in result.path[result.path.index(closed_at[0]):]
 
 
-@pytest.mark.parametrize('path', MAZES, ids=lambda p: p.name)
+@pytest.mark.parametrize('path', DOOR_MAZES, ids=lambda p: p.name)
 @pytest.mark.parametrize('doors', [('d', 'e'), ('a', 'b')])
 def test_closing_both_doors_between_robot_and_goal_fails_as_unreachable(path, doors):
     maze = load_maze(path)

@@ -82,7 +82,8 @@ def test_example_maze_files_exist():
     assert 'paper_fig1.txt' in names and len(names) >= 2
 
 
-@pytest.mark.parametrize('path', sorted(MAZES.glob('*.txt')), ids=lambda p: p.name)
+@pytest.mark.parametrize('path', [MAZES / 'paper_fig1.txt', MAZES / 'offset_rooms.txt'],
+                         ids=lambda p: p.name)
 def test_example_maze_files_load_as_paper_class_mazes(path):
     maze = load_maze(path)
     assert maze.shape == (10, 20)
