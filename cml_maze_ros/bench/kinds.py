@@ -111,7 +111,7 @@ def _fresh_executive(agent: Agent, cell):
                          n_goals=len(agent.goal_names))
     ex.observe(cell)
     agent.executive = ex
-    agent.planner._inhibited, agent.planner._inhibit_key = set(), None
+    agent.planner.forget_traversed()
     return ex
 
 

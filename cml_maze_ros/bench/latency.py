@@ -65,7 +65,7 @@ def latency(d: int = 1000, maze_seeds=(0, 1, 2, 3, 4), number: int = 300, repeat
         add('object_utilities', per_call_us(lambda: cml.utilities(s_t, s_h), number, repeat))
 
         def reset():
-            planner._inhibited, planner._inhibit_key = set(), None
+            planner.forget_traversed()
         add('object_plan', per_call_us(lambda: planner.plan(sym[idx['t']], sym[idx['h']]),
                                        number, repeat, setup=reset))
         add('map_query_position', per_call_us(lambda: omap.query_position(sym[idx['k']]), number, repeat))

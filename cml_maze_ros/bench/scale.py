@@ -53,7 +53,7 @@ def _step_times(agent: Agent, number: int, repeat: int) -> dict:
     sym = agent.symbols
 
     def reset():
-        planner._inhibited, planner._inhibit_key = set(), None
+        planner.forget_traversed()
     return {
         'grid_step': per_call_us(lambda: grid.step(p_star, p_t, touch, [False] * 4, bounded=True),
                                  number * 3, repeat),

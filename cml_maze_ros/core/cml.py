@@ -133,7 +133,7 @@ class CML:
         # weighted A⁺ right away, so the plain one is often never needed).
         self._A_pinv = self._U_cache = None
         self._next = np.array([j for _, j in self.edges])
-        self._S_t = self.S.T.copy()
+        self._codebook = hdc.Codebook(self.S.T)
 
     @staticmethod
     def pseudo_inverse(A: np.ndarray, rcond: float) -> np.ndarray:
@@ -209,7 +209,7 @@ class CML:
     # --- recovery and one step -------------------------------------------------
     def recover(self, x) -> int | None:
         """rec(x, S, θ) (Eq. 11) over the node states."""
-        return hdc.recover(x, self._S_t, self.theta)
+        return self._codebook.recover(x, self.theta)
 
     def utilities(self, s_target: np.ndarray, s_current: np.ndarray) -> np.ndarray:
         """u = A⁺ (s* − s_t) (Eq. 5)."""

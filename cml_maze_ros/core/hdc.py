@@ -129,8 +129,40 @@ def similarities(x: np.ndarray, dictionary: np.ndarray) -> np.ndarray:
     return out
 
 
-def recover(x: np.ndarray, dictionary: np.ndarray, theta: float) -> int | None:
-    """Recovery rec(~x, D, θ) (Eq. 11): index of the most similar entry if δ >= θ, else None."""
+class Codebook:
+    """A fixed (n, d) dictionary with its float form and row norms kept: similarities and
+    recover give exactly hdc.similarities / hdc.recover over it, without converting and
+    measuring the whole dictionary on every query (the planner and map query theirs on
+    every step)."""
+
+    def __init__(self, dictionary: np.ndarray):
+        D = np.asarray(dictionary)
+        self.complex = bool(np.iscomplexobj(D))
+        self.D = D.astype(np.complex128 if self.complex else np.float64)
+        self.norms = (np.linalg.norm(self.D, axis=1) if self.complex
+                      else np.sqrt(np.add.reduce(self.D * self.D, axis=1)))
+
+    def similarities(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x)
+        if self.complex or np.iscomplexobj(x):
+            return similarities(x, self.D)
+        x = x.astype(np.float64, copy=False)
+        norms = self.norms * np.sqrt(x.dot(x))
+        out = np.zeros(self.D.shape[0])
+        np.divide(self.D @ x, norms, out=out, where=norms > 0)
+        return out
+
+    def recover(self, x: np.ndarray, theta: float) -> int | None:
+        sims = self.similarities(x)
+        best = int(np.argmax(sims))
+        return best if sims[best] >= theta else None
+
+
+def recover(x: np.ndarray, dictionary, theta: float) -> int | None:
+    """Recovery rec(~x, D, θ) (Eq. 11): index of the most similar entry if δ >= θ, else None.
+    ``dictionary`` may be a Codebook."""
+    if isinstance(dictionary, Codebook):
+        return dictionary.recover(x, theta)
     sims = similarities(x, dictionary)
     best = int(np.argmax(sims))
     return best if sims[best] >= theta else None

@@ -140,6 +140,11 @@ class ObjectPlanner:
         for name in self.closed:
             self.cml.close_node(idx[name])
         self._weigh_utilities()
+        self.forget_traversed()
+
+    def forget_traversed(self):
+        """Clear the inhibition of edges traversed toward the current target (a fresh start,
+        as after a rebuild)."""
         self._inhibited: set[int] = set()
         self._inhibit_key = None
 
@@ -176,13 +181,10 @@ class ObjectPlanner:
 
     def reachable(self, source: int, target: int) -> bool:
         """Is ``target`` reachable from ``source`` over edges whose gating is open?"""
-        leaving = {}                          # node -> open edges k leaving it, in k order
-        for k, i in zip(*np.nonzero(self.cml.G > 0)):
-            leaving.setdefault(int(i), []).append(int(k))
         seen, frontier = {source}, [source]
         while frontier:
             i = frontier.pop()
-            for k in leaving.get(i, ()):
+            for k, _g in self.cml.leaving(i):
                 j = self.edges[k][1]
                 if j not in seen:
                     seen.add(j)
@@ -284,6 +286,15 @@ class Executive:
         self.object_path: list[str] = []
 
     @property
+    def symbols(self) -> np.ndarray:
+        return self._symbols
+
+    @symbols.setter
+    def symbols(self, value):
+        self._symbols = np.asarray(value)
+        self._codebook = hdc.Codebook(self._symbols)     # recovers subgoals over every node
+
+    @property
     def goal_symbols(self) -> np.ndarray:
         return self.symbols[:self.n_goals]
 
@@ -374,7 +385,7 @@ class Executive:
 
     def accept_subgoal(self, subgoal_hv: np.ndarray):
         """Take C_O's ô_{t+1}; its position p* = rec(ô ⊙ map, P_O) becomes the grid target."""
-        idx = hdc.recover(subgoal_hv, self.symbols, self.theta)
+        idx = self._codebook.recover(subgoal_hv, self.theta)
         if idx is None:
             raise PlanningError('subgoal hypervector matches no known object')
         self._set_subgoal(idx)

@@ -70,7 +70,7 @@ class ObjectMap:
         self.eta = etas[0]
         self.bundle_of = {name: i % n_maps for i, name in enumerate(self.names)}
         self._members = [[n for n in self.names if self.bundle_of[n] == j] for j in range(n_maps)]
-        self._member_symbols = [self.symbols[[self.names.index(n) for n in members]]
+        self._member_symbols = [hdc.Codebook(self.symbols[[self.names.index(n) for n in members]])
                                 for members in self._members]
         self.positions = {}
         self._terms = {}
@@ -113,7 +113,7 @@ class ObjectMap:
         # map stays bipolar; the paper's single bundle of 8 objects + η never ties.
         self.vectors[j] = hdc.sgn(2 * self.accumulators[j] + self._etas[j])
         placed = [n for n in self._members[j] if n in self.positions]   # only bundle j changed
-        self._PO[j] = np.stack([self.key(self.positions[n]) for n in placed])
+        self._PO[j] = hdc.Codebook(np.stack([self.key(self.positions[n]) for n in placed]))
         self._PO_names[j] = placed
 
     def query_position(self, symbol: np.ndarray):
@@ -122,7 +122,7 @@ class ObjectMap:
         for j, vector in enumerate(self.vectors):
             if self._PO[j] is None:
                 continue
-            sims = hdc.similarities(hdc.bind(symbol, vector), self._PO[j])
+            sims = self._PO[j].similarities(hdc.bind(symbol, vector))
             i = int(np.argmax(sims))
             if sims[i] >= self.theta and (best is None or sims[i] > best[0]):
                 best = (sims[i], self._PO_names[j][i])
@@ -132,7 +132,7 @@ class ObjectMap:
         """o_t = rec(map ⊙ key(p_t), O, θ): the object at a position, or None (Alg. A.2)."""
         key, best = self.key(cell), None
         for j, vector in enumerate(self.vectors):
-            sims = hdc.similarities(hdc.bind(vector, key), self._member_symbols[j])
+            sims = self._member_symbols[j].similarities(hdc.bind(vector, key))
             i = int(np.argmax(sims))
             if sims[i] >= self.theta and (best is None or sims[i] > best[0]):
                 best = (sims[i], self._members[j][i])
