@@ -77,7 +77,9 @@ topics:
     subscribers: [executive]
     meaning: >-
       A new policy as space-separated object names or their initials, in visiting order,
-      e.g. "k t h" or "key treasure home". The executive encodes it into a hypervector.
+      e.g. "k t h", "key treasure home" or "charger door12 h" (longer names from the maze
+      file's legend). Only real objects can be goals, never landmarks. The executive
+      encodes it into a hypervector.
 
   - name: close_door
     type: std_msgs/msg/String
@@ -116,7 +118,7 @@ topics:
     values: json
     seq: json
     fields:
-      state: "event: started | policy_accepted | policy_rejected | subgoal | goal_reached | replanning | world_changed | complete | failed"
+      state: "event: started | policy_accepted | policy_rejected | subgoal | subgoal_reached | goal_reached | replanning | world_changed | graph_changed | complete | failed"
       seq: event counter of the publisher, from 1
       stamp: seconds since the epoch (float)
       node: "optional: node the event is about"
@@ -160,10 +162,11 @@ topics:
     publisher: executive
     subscribers: [launcher, user]
     meaning: >-
-      The map (bundle of object ⊙ position bindings, Eq. 16-17) as currently learned, a
-      (k, d) array: one row per bundle, k = 1 unless the maze has more objects than one
-      bundle holds at this d and θ (mapping.map_capacity: 12 at d = 1000, θ = 0.1);
-      data_offset = map revision, incremented on every change.
+      The map (bundle of object ⊙ position bindings, Eq. 16-17, for every node of C_O:
+      objects and landmarks) as currently learned, a (k, d) array: one row per bundle,
+      k = 1 unless the maze has more nodes than one bundle holds at this d and θ
+      (mapping.map_capacity: 12 at d = 1000, θ = 0.1; one bundle more while an entry does
+      not answer both ways); data_offset = map revision, incremented on every change.
 
   # ---- internal ---------------------------------------------------------------------
 
@@ -176,10 +179,11 @@ topics:
       seq: layout revision, from 1, incremented on every door/object change
       rows: number of rows
       cols: number of columns
-      maze: "the grid in the maze text format of core/world.py (Maze.to_text): '#' wall, '.' free, a lowercase letter per object, UPPERCASE = closed door; rows joined by newlines"
-      objects: "{letter: [row, col]} for every object, doors included"
-      doors: "list of door letters"
-      closed_doors: "list of closed door letters"
+      maze: "the grid in the maze text format of core/world.py (Maze.to_text): '#' wall, '.' free, a lowercase letter per object, UPPERCASE = closed door, then one '; object NAME at ROW COL' legend line per object with a longer name; rows joined by newlines"
+      objects: "{name: [row, col]} for every object, doors included"
+      doors: "list of door names"
+      closed_doors: "list of closed door names"
+      graph: "optional (maze worlds): C_O's object-level graph as maze_sim derived it (core/landmarks.py), {landmarks: {name: [row, col]}, edges: [[a, b], ...], weights: [moves, ...]}; nodes are the objects plus the landmarks (ids lm<row>_<col>), re-derived after every world edit, landmarks kept"
       robot: "optional: [row, col] of the agent"
       edges: "optional: [[a, b], ...] the world's own object graph (a Minigrid world); object_planner then uses it instead of line of sight"
       minigrid: "optional: the Minigrid episode {env_id, env_seed, env_steps, reward, terminated, truncated, success, mission} (world: minigrid:<ENV_ID>)"
@@ -187,9 +191,10 @@ topics:
     publisher: maze_sim
     subscribers: [executive, object_planner, grid_planner, launcher]
     meaning: >-
-      The whole world as maze_sim holds it (maze, doors, objects), latched; republished on
-      every change. Ground truth for the live view and for the executive's object
-      positions; the agent's own knowledge lives in map.
+      The whole world as maze_sim holds it (maze, doors, objects) and the object-level
+      graph C_O plans over (objects and landmarks), latched; republished on every change.
+      Ground truth for the live view and for the executive's object positions; the agent's
+      own knowledge lives in map.
 
   - name: touch
     type: std_msgs/msg/Int8MultiArray
