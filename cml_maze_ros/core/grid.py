@@ -105,6 +105,9 @@ class GridCML:
             self.P, self.epochs = train_grid_states(self.A, rows, cols)
         else:
             self.P, self.epochs = compute_grid_states(self.a_s, self.a_e, rows, cols), 0
+        # Column-major: a cell's state p is one contiguous column (state() is read on every
+        # leg start, and a strided column of a 101 x 101 grid costs a cache miss per element).
+        self.P = np.asfortranarray(self.P)
         self._AT = self.A.T.copy()
         self._unit = float(np.linalg.norm(self.a_s))
         # For bounded_utilities: Aᵀ stacked with the pseudo-inverse of [a_e, a_s], so one

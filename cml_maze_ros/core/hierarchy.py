@@ -293,6 +293,7 @@ class Executive:
     def symbols(self, value):
         self._symbols = np.asarray(value)
         self._codebook = hdc.Codebook(self._symbols)     # recovers subgoals over every node
+        self.goal_codebook = hdc.Codebook(self._symbols[:self.n_goals])   # decodes policies
 
     @property
     def goal_symbols(self) -> np.ndarray:
@@ -320,14 +321,14 @@ class Executive:
     def set_policy(self, policy_hv: np.ndarray):
         """Accept a policy hypervector (Eq. 13) and start its first goal from here."""
         policy_hv = hdc.validate(policy_hv, self.symbols.shape[1], bipolar=True, name='policy')
-        _, first = decode_next(policy_hv, self.goal_symbols, self.theta, self.end_symbol)
-        if first is None:
+        decoded = decode_next(policy_hv, self.goal_codebook, self.theta, self.end_symbol)
+        if decoded[1] is None:
             raise SymbolError('policy names no known object: its first goal matches nothing')
         self.policy = policy_hv
         self.goals_reached = []
         self.state = 'running'
         self.reason = ''
-        self._advance_goal()
+        self._advance_goal(decoded)
         if self.subgoal is not None and self.cell is not None and self.subgoal != self.goal:
             self._reanchor()
 
@@ -343,9 +344,11 @@ class Executive:
         else:
             self._set_subgoal(anchor)
 
-    def _advance_goal(self):
-        """ρ_-1(policy) -> next goal o*, or complete when no object matches (Alg. A.2)."""
-        self.policy, idx = decode_next(self.policy, self.goal_symbols, self.theta, self.end_symbol)
+    def _advance_goal(self, decoded=None):
+        """ρ_-1(policy) -> next goal o*, or complete when no object matches (Alg. A.2).
+        ``decoded``: that decode_next already made of the current policy."""
+        self.policy, idx = decoded or decode_next(self.policy, self.goal_codebook, self.theta,
+                                                  self.end_symbol)
         self.goal = idx
         if idx is None:
             self.state = 'complete'
@@ -378,7 +381,7 @@ class Executive:
             return None
         goal, policy = self.goal, self.policy
         while goal == self.subgoal:             # arriving completes this goal: peek the next
-            policy, goal = decode_next(policy, self.goal_symbols, self.theta, self.end_symbol)
+            policy, goal = decode_next(policy, self.goal_codebook, self.theta, self.end_symbol)
             if goal is None:
                 return None
         return self.symbols[goal], self.symbols[self.subgoal]

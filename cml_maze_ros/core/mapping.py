@@ -170,11 +170,13 @@ def decode_next(policy: np.ndarray, symbols: np.ndarray, theta: float,
     """Unpermute once and recover the goal: (ρ_-1(policy), index or None) (Alg. A.2 line 2-3).
 
     None when no object clears θ (Eq. 11) or when ``end`` matches better than every object.
+    ``symbols`` may be an hdc.Codebook of them.
     """
     unpermuted = hdc.permute(policy, -1)
     idx = hdc.recover(unpermuted, symbols, theta)
     if idx is not None and end is not None:
-        if hdc.cosine(unpermuted, end) >= hdc.cosine(unpermuted, symbols[idx]):
+        entry = symbols.D[idx] if isinstance(symbols, hdc.Codebook) else symbols[idx]
+        if hdc.cosine(unpermuted, end) >= hdc.cosine(unpermuted, entry):
             idx = None
     return unpermuted, idx
 
