@@ -135,21 +135,37 @@ class _Follower:
     the same gating by touch, path tracker and tie rule as GridCML.step)."""
 
     def __init__(self, maze: Maze, grid: GridCML):
-        self.grid, self.touch = grid, maze.touch_all().tolist()
+        self.grid = grid
+        touch = maze.touch_all().tolist()
+        # per cell: the open moves as (move index, cell it leads to), in E, S, N, W order
+        self.open = [[[(k, (r + dr, c + dc)) for k, (dr, dc) in enumerate(_STEPS) if t[k]]
+                      for c, t in enumerate(row)] for r, row in enumerate(touch)]
 
     def move(self, cell, target, visited):
+        """The cell C_P's next move leads to (None when boxed in)."""
         r, c = cell
-        t = self.touch[r][c]
-        legal = [k for k in range(4) if t[k]]
-        fresh = [k for k in legal if (r + _STEPS[k][0], c + _STEPS[k][1]) not in visited]
+        legal = self.open[r][c]
+        fresh = [m for m in legal if m[1] not in visited]
         legal = fresh or legal
         if not legal:
             return None
         u = self.grid.lattice_utilities(target[0] - r, target[1] - c)
-        top = max(u[k] for k in legal)
+        top = max(u[k] for k, _ in legal)
         floor = top - 1e-6 * max(abs(top), 1e-12)
-        k = next(k for k in legal if u[k] >= floor)
-        return (r + _STEPS[k][0], c + _STEPS[k][1])
+        for k, nxt in legal:
+            if u[k] >= floor:
+                return nxt
+
+    def walk(self, start, goal, max_moves: int):
+        """landmarks.walk on the lattice coefficients: the cells C_P visits, or None."""
+        pos, goal, visited, cells = tuple(start), tuple(goal), {tuple(start)}, [tuple(start)]
+        while pos != goal:
+            pos = self.move(pos, goal, visited) if len(cells) <= max_moves else None
+            if pos is None:
+                return None
+            visited.add(pos)
+            cells.append(pos)
+        return cells
 
     def follows(self, path, s: int, e: int) -> bool:
         """Does C_P walk from path[s] to path[e] along exactly path[s..e], and back along
@@ -268,10 +284,8 @@ class _Builder:
         """C_P reaches b from a (and a from b) without dithering: within 1.5 x the edge's
         length plus two moves (the path tracker's detours around room furniture)."""
         budget = int(1.5 * w) + 2
-        for x, y in ((a, b), (b, a)):
-            if walk(self.maze, self.grid, self.cells[x], self.cells[y], budget) is None:
-                return False
-        return True
+        return all(self.follower.walk(self.cells[x], self.cells[y], budget) is not None
+                   for x, y in ((a, b), (b, a)))
 
     def add_chain(self, path):
         """Cut a shortest path into walkable segments (object cells on it are cuts too)."""
