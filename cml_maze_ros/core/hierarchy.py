@@ -303,10 +303,9 @@ class Executive:
         """Take a new object-level graph's nodes and map (landmarks re-derived after a world
         edit), keeping the run: goal, last object and subgoal are carried over by name; a
         subgoal that is no longer a node sends the robot back to its last object first."""
-        old = self.names
-        keep = {n: i for i, n in enumerate(names)}
-        by_name = lambda i: None if i is None else keep.get(old[i])   # noqa: E731
-        goal, current, subgoal = by_name(self.goal), by_name(self.current), by_name(self.subgoal)
+        index = {n: i for i, n in enumerate(names)}
+        goal, current, subgoal = (None if i is None else index.get(self.names[i])
+                                  for i in (self.goal, self.current, self.subgoal))
         self.names, self.symbols, self.map = list(names), np.asarray(symbols), object_map
         self.goal, self.current = goal, current
         if self.subgoal is not None and subgoal is None:
