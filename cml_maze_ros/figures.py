@@ -1,4 +1,4 @@
-"""Figures (issue 4): the paper's Fig. 2, 4b, 8 and 9 and a chart per position encoding,
+"""Figures: the paper's Fig. 2, 4b, 8 and 9 and a chart per position encoding,
 each computed by the core library (cml_maze_ros/core) and written as a PNG.
 
     cml-maze figures [--out docs/figures] [--only fig2,fig4b,...] [--trials N]

@@ -1,4 +1,4 @@
-"""The node graph on a Minigrid world (issue 5): the launcher starts the four nodes as real
+"""The node graph on a Minigrid world: the launcher starts the four nodes as real
 processes with ``world: minigrid:<ENV_ID>``; maze_sim executes the moves on the env."""
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The Minigrid / BabyAI adapter (issue 5): hand-built grids -> maze, objects, object graph,
+"""The Minigrid / BabyAI adapter: hand-built grids -> maze, objects, object graph,
 touch sensors, lava gating, derived goal sequence; one end-to-end episode per env family;
 bad input. Zero training: the planner is the CML-HDC hierarchy of the core.
 
