@@ -594,7 +594,11 @@ class Agent:
         return self.policy_encoder(goals)
 
     def close_door(self, name: str):
-        """Close a door in the world and in C_O's gating (paper section 4.2)."""
+        """Close a door in the world and in C_O's gating (paper section 4.2). A door does
+        not close on the robot: the one it stands in (or starts in, at home) is refused."""
+        robot = self.executive.cell or self.maze.objects['h']
+        if name in self.maze.objects and tuple(self.maze.objects[name]) == tuple(robot):
+            raise MazeError(f'cannot close {object_long_name(name)}: the robot stands in it')
         self.maze.close_door(name)
         self.planner.close(name)
         ex = self.executive

@@ -13,7 +13,7 @@ are where cut points tend to fall, but many junctions need none, and an open fie
 no junctions to speak of yet needs cut points around its obstacles). Concretely:
 
 1. Start from the line-of-sight object graph (every edge checked by walking it).
-2. For each pair of objects (at least one of them not a door) in one free component,
+2. For each pair of objects in one free component,
    compare their route over the graph (Dijkstra on the edge lengths) with the BFS
    optimum. Where the graph has no route, or a longer one, take a BFS shortest path
    between the two (other object cells on it become nodes of the chain, so a door on the
@@ -26,9 +26,10 @@ no junctions to speak of yet needs cut points around its obstacles). Concretely:
 3. Each segment is an edge whose length is its number of moves (G = 1/w in C_O).
 
 Pairs are taken shortest first, and each later pair is first checked against the graph
-grown so far, so most pairs need no new landmark. Door-to-door pairs are only required to
-be connected (the paper's own graph joins two doors in one wall through the room, not
-directly), which keeps the graph of a paper-class maze exactly the paper's: no landmark.
+grown so far, so most pairs need no new landmark. Two doors in one straight wall are only
+required to be connected (the paper's own graph joins them through a room, not directly:
+each door looks out of its gap), which keeps the graph of a paper-class maze exactly the
+paper's: no landmark.
 A closed door is a wall for the derivation; ``derive_graph`` is re-run after a world
 edit, and when it returns the same nodes and edges the edit is pure gating (the paper).
 
@@ -321,12 +322,12 @@ def derive_graph(maze: Maze, grid: GridCML, anchors: dict | None = None) -> Obje
             optimum = dist[x][b.space.flat(ends[y])]
             if optimum > 0:
                 pairs.append((optimum, x, y))
-    doors, routes = set(maze.doors), {}      # routes: x -> (graph size, Dijkstra from x)
+    routes = {}                              # x -> (graph size, Dijkstra from x)
     for optimum, x, y in sorted(pairs):
         if routes.get(x, (None,))[0] != len(b.edges):
             routes[x] = (len(b.edges), _dijkstra(b.adj, x, closed))
         got = routes[x][1].get(y, np.inf)
-        if got <= optimum + 1e-9 or (x in doors and y in doors and got < np.inf):
+        if got <= optimum + 1e-9 or (got < np.inf and maze.in_one_wall(x, y)):
             continue
         b.add_chain(b.space.path(dist[y], ends[x]))
     landmarks = sorted((n for n in b.cells if n not in maze.objects), key=_cell_order(b.cells))

@@ -166,8 +166,6 @@ class Maze:
         """Classify doors, label rooms and derive the line-of-sight object graph."""
         self.doors = []
         for name, (r, c) in sorted(self.objects.items()):
-            if name in OBJECT_NAMES:          # home, key and treasure are places, not passages
-                continue
             ns_blocked = not self._open(r - 1, c) and not self._open(r + 1, c)
             ew_blocked = not self._open(r, c - 1) and not self._open(r, c + 1)
             ns_open = self._open(r - 1, c) and self._open(r + 1, c)
@@ -215,6 +213,21 @@ class Maze:
             for b in names[i + 1:]:
                 if any(self._sees(a, b, room) for room in self.object_rooms[a] & self.object_rooms[b]):
                     self.edges.append((a, b))
+
+    def in_one_wall(self, a: str, b: str) -> bool:
+        """Doors a and b are gaps of one straight wall: both in a vertical wall in the same
+        column (or a horizontal one in the same row) with only wall and doors between them.
+        Such doors look out of their gaps, never at each other (see _sees)."""
+        if a not in self.doors or b not in self.doors:
+            return False
+        (ra, ca), (rb, cb) = self.objects[a], self.objects[b]
+        vertical = [not self._open(r - 1, c) for r, c in ((ra, ca), (rb, cb))]
+        if vertical[0] != vertical[1] or (ca != cb if vertical[0] else ra != rb):
+            return False
+        doors = {self.objects[d] for d in self.doors}
+        between = ([(r, ca) for r in range(min(ra, rb) + 1, max(ra, rb))] if vertical[0]
+                   else [(ra, c) for c in range(min(ca, cb) + 1, max(ca, cb))])
+        return all(self.walls[cell] or cell in doors for cell in between)
 
     def _open(self, r, c) -> bool:
         rows, cols = self.walls.shape

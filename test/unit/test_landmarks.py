@@ -244,3 +244,15 @@ def test_every_shipped_maze_is_solved_at_the_bfs_optimum(path):
     result = Agent(maze, CONFIG).run('k t h')
     assert result.success, result.reason
     assert result.moves <= 1.05 * result.optimal_moves
+
+
+def test_a_door_does_not_close_on_the_robot():
+    maze = generate_maze('labyrinth', 11, 21, 4)
+    agent = agent_for(maze)
+    if 'h' not in maze.doors:                     # home in a corridor cell counts as a door
+        maze = parse_maze('#####\n#.h.#\n##.##\n#k.t#\n#####\n')
+        agent = agent_for(maze)
+    assert 'h' in maze.doors
+    with pytest.raises(ValueError, match='robot stands in it'):
+        agent.close_door('h')
+    assert not maze.closed_doors
