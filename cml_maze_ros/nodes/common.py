@@ -48,13 +48,16 @@ def open_world(values: dict):
     """The Minigrid world of ``values`` (minigrid_sim), still open, or None. With one,
     ``values`` is resolved in place: ``rows``/``cols`` become the env's grid (the grid CML's
     size in every node) and ``policy: mission`` the goal sequence derived from its mission
-    (minigrid_adapter.derive_policy), as layout letters. Without one, a ``maze_size``
-    'RxC' becomes ``rows``/``cols`` the same way (MazeError, a ValueError, if malformed)."""
+    (minigrid_adapter.derive_policy), as layout letters. Without one, the shape of
+    ``maze_file`` or else a ``maze_size`` 'RxC' becomes ``rows``/``cols`` the same way
+    (MazeError, a ValueError, if malformed)."""
     sim = minigrid_sim(values)
     if sim is not None:
         values['rows'], values['cols'] = (int(n) for n in sim.maze.shape)
         if str(values.get('policy', '')).strip().lower() == 'mission':
             values['policy'] = ' '.join(sim.policy_letters(agent_config(values)))
+    elif values.get('maze_file'):             # the file's own size, whatever rows/cols say
+        values['rows'], values['cols'] = load_maze(values['maze_file']).shape
     elif str(values.get('maze_size', '') or '').strip():
         values['rows'], values['cols'] = parse_size(values['maze_size'])
     return sim

@@ -2,6 +2,8 @@
 Generation only: whether the planner solves these mazes is not asked here."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -238,3 +240,11 @@ def test_maze_size_sets_rows_and_cols_for_every_node():
     params.update(maze_size='21 by 41')
     with pytest.raises(ValueError, match='is not ROWSxCOLS'):
         open_world(params)
+
+
+def test_maze_file_sets_rows_and_cols_for_every_node():
+    params = ros_io.default_params()
+    path = str(Path(__file__).resolve().parents[2] / 'mazes' / 'spiral.txt')
+    params.update(maze_file=path)
+    assert open_world(params) is None
+    assert (params['rows'], params['cols']) == load_world(params).shape == (23, 23)
