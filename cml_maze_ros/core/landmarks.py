@@ -26,10 +26,13 @@ no junctions to speak of yet needs cut points around its obstacles). Concretely:
 3. Each segment is an edge whose length is its number of moves (G = 1/w in C_O).
 
 Pairs are taken shortest first, and each later pair is first checked against the graph
-grown so far, so most pairs need no new landmark. Two doors in one straight wall are only
-required to be connected (the paper's own graph joins them through a room, not directly:
-each door looks out of its gap), which keeps the graph of a paper-class maze exactly the
-paper's: no landmark.
+grown so far, so most pairs need no new landmark. Two doors in one straight wall that the
+line-of-sight graph already joins are left as they are (the paper's graph joins them
+through a room, not directly: each door looks out of its gap), which keeps the graph of a
+paper-class maze exactly the paper's: no landmark. Home, key and treasure are places, not
+the doors of that rule: an object in a one-cell gap is a door whatever it is, so in a
+labyrinth or a braid h, k and t often stand in "gaps", and their pairs are cut like any
+other.
 A closed door is a wall for the derivation; ``derive_graph`` is re-run after a world
 edit, and when it returns the same nodes and edges the edit is pure gating (the paper).
 
@@ -44,7 +47,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .grid import GridCML, tracker_inhibit
-from .world import DELTAS, MOVES, Maze, _flat_bfs, _padded
+from .world import DELTAS, MOVES, OBJECT_NAMES, Maze, _flat_bfs, _padded
 
 
 @dataclass
@@ -310,6 +313,7 @@ def derive_graph(maze: Maze, grid: GridCML, anchors: dict | None = None) -> Obje
     for (x, y), w in zip(maze.edges, line_of_sight_graph(maze).weights):
         if closed & {x, y} or b.walkable(x, y, w):    # a closed door's edges are gated anyway
             b.add_edge(x, y, w)
+    paper_adj = {n: list(v) for n, v in b.adj.items()}    # the line-of-sight graph alone
     ends = dict(maze.objects)
     for cell in (anchors or {}).values():
         ends[b.node(cell)] = tuple(cell)
@@ -327,7 +331,8 @@ def derive_graph(maze: Maze, grid: GridCML, anchors: dict | None = None) -> Obje
         if routes.get(x, (None,))[0] != len(b.edges):
             routes[x] = (len(b.edges), _dijkstra(b.adj, x, closed))
         got = routes[x][1].get(y, np.inf)
-        if got <= optimum + 1e-9 or (got < np.inf and maze.in_one_wall(x, y)):
+        if got <= optimum + 1e-9 or (maze.in_one_wall(x, y) and not {x, y} & set(OBJECT_NAMES)
+                                     and y in _dijkstra(paper_adj, x, closed)):
             continue
         b.add_chain(b.space.path(dist[y], ends[x]))
     landmarks = sorted((n for n in b.cells if n not in maze.objects), key=_cell_order(b.cells))
