@@ -14,12 +14,12 @@ from functools import lru_cache
 import numpy as np
 
 from . import hdc
-from .cml import CML, PlanningError, directed_edges, gating_matrix
+from .cml import CML, PlanningError, directed_edges
 from .grid import GridCML, shared_grid, tracker_inhibit
 from .landmarks import ObjectGraph, derive_graph, line_of_sight_graph
 from .mapping import (ENCODINGS, ObjectMap, SymbolError, decode_next, encode_policy, map_capacity,
                       position_keys)
-from .world import DELTAS, MOVES, Maze, MazeError, object_long_name
+from .world import MOVES, Maze, MazeError, object_long_name
 
 
 @dataclass(frozen=True)
@@ -294,10 +294,6 @@ class Executive:
         self._symbols = np.asarray(value)
         self._codebook = hdc.Codebook(self._symbols)     # recovers subgoals over every node
         self.goal_codebook = hdc.Codebook(self._symbols[:self.n_goals])   # decodes policies
-
-    @property
-    def goal_symbols(self) -> np.ndarray:
-        return self.symbols[:self.n_goals]
 
     def retarget(self, names, symbols, object_map: ObjectMap):
         """Take a new object-level graph's nodes and map (landmarks re-derived after a world

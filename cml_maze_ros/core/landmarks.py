@@ -285,10 +285,9 @@ class _Builder:
         return name
 
     def walkable(self, a, b, w) -> bool:
-        """C_P reaches b from a (and a from b) without dithering: within 1.5 x the edge's
-        length plus two moves (the path tracker's detours around room furniture)."""
-        budget = int(1.5 * w) + 2
-        return all(self.follower.walk(self.cells[x], self.cells[y], budget) is not None
+        """C_P walks from a to b (and from b to a) in the edge's length: a line-of-sight edge
+        whose walk detours is left to the landmark chains instead."""
+        return all(self.follower.walk(self.cells[x], self.cells[y], int(w)) is not None
                    for x, y in ((a, b), (b, a)))
 
     def add_chain(self, path):

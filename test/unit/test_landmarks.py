@@ -247,12 +247,10 @@ def test_every_shipped_maze_is_solved_at_the_bfs_optimum(path):
 
 
 def test_a_door_does_not_close_on_the_robot():
-    maze = generate_maze('labyrinth', 11, 21, 4)
-    agent = agent_for(maze)
-    if 'h' not in maze.doors:                     # home in a corridor cell counts as a door
-        maze = parse_maze('#####\n#.h.#\n##.##\n#k.t#\n#####\n')
-        agent = agent_for(maze)
+    # home stands in a one-cell gap (walls north and south, free east and west): a door
+    maze = parse_maze('.....\n.###.\n..h..\n.###.\nk...t\n')
     assert 'h' in maze.doors
+    agent = agent_for(maze)
     with pytest.raises(ValueError, match='robot stands in it'):
         agent.close_door('h')
     assert not maze.closed_doors
