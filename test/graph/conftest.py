@@ -30,8 +30,10 @@ if str(ROOT) not in sys.path:
 from cml_maze_ros.launcher import stop_process  # noqa: E402  (the launcher's escalation)
 
 # Domain ids 1..100; a random start per pytest process so that two test runs on one
-# machine rarely share a domain, then one fresh id per test.
-_DOMAIN_BASE = random.Random(os.getpid() ^ time.time_ns()).randrange(100)
+# machine rarely share a domain, then one fresh id per test. CML_TEST_DOMAIN_BASE pins the
+# start, so that test runs of several checkouts side by side can be given disjoint ranges.
+_DOMAIN_BASE = int(os.environ.get('CML_TEST_DOMAIN_BASE')
+                   or random.Random(os.getpid() ^ time.time_ns()).randrange(100))
 _domain_counter = itertools.count()
 
 
