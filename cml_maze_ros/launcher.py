@@ -32,6 +32,7 @@ import argparse
 import ctypes
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -103,6 +104,9 @@ class ChildSpec:
     ``stable_after`` seconds or more before dying has its respawn count reset.
     ``start_when``: the first start waits until it returns true (polled by ``poll()``), or
     ``start_timeout`` seconds at most; respawns do not wait.
+    A child that fails (exit code > 0) within ``startup_window`` seconds of its start twice
+    in a row with the same last output line is not respawned again: it would only fail the
+    same way (a bad parameter, a missing file). 0 turns this rule off.
     """
 
     name: str
@@ -118,6 +122,7 @@ class ChildSpec:
     stable_after: float = 60.0
     start_when: Callable[[], bool] | None = None
     start_timeout: float = 10.0
+    startup_window: float = 10.0
 
 
 @dataclass
@@ -134,6 +139,19 @@ class _Child:
     returncode: int | None = None
     history: list = field(default_factory=list)   # [(pid, returncode), ...]
     reader: threading.Thread | None = None
+    last_line: str = ''               # the last non-empty output line of the current run
+    startup_failure: tuple | None = None   # (returncode, last line) of a start-up failure
+
+
+def _last_line(path: str, tail: int = 4096) -> str:
+    """The last non-empty line of a text file ('' if none or unreadable)."""
+    try:
+        with open(path, 'rb') as f:
+            f.seek(max(0, os.path.getsize(path) - tail))
+            lines = [ln for ln in f.read().decode(errors='replace').splitlines() if ln.strip()]
+    except OSError:
+        return ''
+    return lines[-1].strip() if lines else ''
 
 
 def _pdeathsig_preexec():
@@ -272,6 +290,7 @@ class ProcessSupervisor:
             if logfile is not None:
                 logfile.close()
         child.starts += 1
+        child.last_line = ''
         child.next_start = None
         child.started_at = time.monotonic()
         child.returncode = None
@@ -281,16 +300,18 @@ class ProcessSupervisor:
         child.proc = proc
         self._started_pids.append(proc.pid)
         if proc.stdout is not None:
-            child.reader = threading.Thread(target=self._pump, args=(spec.name, proc.stdout),
+            child.reader = threading.Thread(target=self._pump, args=(child, proc.stdout),
                                             name=f'output-{spec.name}', daemon=True)
             child.reader.start()
         if child.starts > 1:
             self.log(f'{spec.name} respawned (pid {proc.pid}, start {child.starts})')
 
-    def _pump(self, name: str, stream) -> None:
-        prefix = f'[{name}] '.encode()
+    def _pump(self, child: _Child, stream) -> None:
+        prefix = f'[{child.spec.name}] '.encode()
         out = sys.stdout.buffer
         for line in iter(stream.readline, b''):
+            if line.strip():
+                child.last_line = line.decode(errors='replace').strip()
             with self._out_lock:
                 try:
                     out.write(prefix + line if line.endswith(b'\n') else prefix + line + b'\n')
@@ -309,6 +330,11 @@ class ProcessSupervisor:
                     if rc is not None:
                         child.history.append((child.proc.pid, rc))
                         child.proc = None
+                        if child.reader is not None:
+                            child.reader.join(timeout=1.0)   # its last line of output
+                        elif self.log_dir:
+                            child.last_line = _last_line(
+                                os.path.join(self.log_dir, f'{child.spec.name}.log'))
                         self._after_exit(child, rc, ran_for=time.monotonic() - child.started_at)
                 due = child.next_start is not None and now >= child.next_start
                 if (child.next_start is not None and child.starts == 0 and not due
@@ -330,6 +356,11 @@ class ProcessSupervisor:
             return
         if ran_for >= spec.stable_after:
             child.respawns = 0
+        if self._same_startup_failure(child, rc, ran_for):
+            child.done = child.gave_up = True
+            self.log(f'{what}; it failed the same way twice during start-up, not respawning'
+                     + (f': {child.last_line}' if child.last_line else ''))
+            return
         if 0 <= spec.max_respawns <= child.respawns:
             child.done = child.gave_up = True
             self.log(f'{what}; giving up after {child.respawns} respawn(s)')
@@ -340,6 +371,17 @@ class ProcessSupervisor:
         child.next_start = time.monotonic() + max(0.0, delay)
         limit = '' if spec.max_respawns < 0 else f' of {spec.max_respawns}'
         self.log(f'{what}; respawn {child.respawns}{limit} in {delay:.2f} s')
+
+    @staticmethod
+    def _same_startup_failure(child: _Child, rc: int, ran_for: float) -> bool:
+        """Record a failure during start-up; true when the previous run failed the same way."""
+        if rc <= 0 or ran_for >= child.spec.startup_window:
+            child.startup_failure = None       # a signal (kill -9) or a failure after start-up
+            return False
+        failure = (rc, child.last_line)
+        same = child.startup_failure == failure
+        child.startup_failure = failure
+        return same
 
     def run(self, should_stop: Callable[[], bool] | None = None, interval: float = 0.05) -> None:
         """Start, then poll until ``should_stop()`` is true or every child is done; no stop()."""
@@ -684,12 +726,12 @@ def main(argv: Sequence[str] | None = None, *,
     if not os.path.isfile(params_file):
         print(f'launcher: params file {params_file!r} does not exist', file=sys.stderr)
         return EXIT_USAGE
-    for item in args.param:
-        if ':=' not in item:
-            print(f'launcher: -p expects NAME:=VALUE, got {item!r}', file=sys.stderr)
-            return EXIT_USAGE
+    try:
+        params = check_param_overrides(args.param, params_file)
+    except ValueError as err:
+        print(f'launcher: {err}', file=sys.stderr)
+        return EXIT_USAGE
     ns = args.namespace or ros_io.namespace()
-    params = list(args.param)
     if args.policy is not None:
         params.append(f'policy:={_yaml_string(args.policy)}')
     if args.maze is not None:
@@ -758,6 +800,65 @@ def main(argv: Sequence[str] | None = None, *,
             view.close()
             if view.live:
                 _default_log(f'node logs in {log_dir}')
+
+
+_PARAM_NAME = re.compile(r'[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*')
+_ROS_PARAMS = {'use_sim_time': False}      # declared by every rclpy node
+
+
+def file_params(params_file: str) -> dict:
+    """Every parameter a ROS 2 params file sets, over all its node sections: {name: value}."""
+    import yaml
+    try:
+        with open(params_file, encoding='utf-8') as f:
+            doc = yaml.safe_load(f) or {}
+    except (OSError, yaml.YAMLError) as err:
+        raise ValueError(f'cannot read params file {params_file!r}: {err}') from None
+    out = {}
+    for section in (doc.values() if isinstance(doc, dict) else ()):
+        if isinstance(section, dict) and isinstance(section.get('ros__parameters'), dict):
+            out.update(section['ros__parameters'])
+    return out
+
+
+def _type_name(value) -> str:
+    return {bool: 'a bool', int: 'an integer', float: 'a number', str: 'a string'}.get(
+        type(value), type(value).__name__)
+
+
+def check_param_overrides(items: Sequence[str], params_file: str) -> list[str]:
+    """Check ``-p NAME:=VALUE`` items before any node starts, as rcl and the nodes would
+    take them: a valid name the params file knows, a non-empty YAML value of the type of
+    the file's value. Returns the items to pass on: an integer given for a float parameter
+    is written as a float (rclpy would refuse ``step_period:=0``). Raises ValueError with
+    one line saying what is wrong."""
+    import yaml
+    known = {**_ROS_PARAMS, **file_params(params_file)}
+    out = []
+    for item in items:
+        name, sep, text = item.partition(':=')
+        if not sep or not _PARAM_NAME.fullmatch(name.strip()):
+            raise ValueError(f'-p expects NAME:=VALUE, got {item!r}')
+        name = name.strip()
+        if name not in known:
+            raise ValueError(f'-p {item!r}: unknown parameter {name!r}; the nodes take: '
+                             + ', '.join(sorted(known)))
+        if not text.strip():
+            raise ValueError(f"-p {item!r}: empty value; for an empty string write "
+                             f"{name}:=\"''\"")
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            raise ValueError(f'-p {item!r}: the value is not YAML: '
+                             f'{str(err).splitlines()[0]}') from None
+        want = known[name]
+        if type(want) is float and type(value) is int:
+            item = f'{name}:={float(value)!r}'
+        elif want is not None and type(value) is not type(want):
+            raise ValueError(f'-p {item!r}: {name} must be {_type_name(want)}, got '
+                             f'{_type_name(value)} ({value!r})')
+        out.append(item)
+    return out
 
 
 def _yaml_string(text: str) -> str:

@@ -197,6 +197,33 @@ class GridCML:
         return GridStep(m, p_current + self.A[:, m], u, g)
 
 
+    def imagine(self, p_target, start, touch_at, *, tracker: bool = True,
+                heading: int | None = None, max_moves: int | None = None) -> list:
+        """The route C_P means to take from ``start`` to ``p_target``, planned in
+        imagination (Fig. 3b): each predicted state p_{t+1} = p_t + a is fed back as the
+        next p_t, with the touch sensors ``touch_at(cell)`` the robot would feel there, the
+        path tracker (``tracker``) and, for a robot that turns before it moves, its
+        ``heading``. Returns the cells from ``start`` on; it stops on arrival, when boxed in,
+        or after ``max_moves`` (default: the number of cells)."""
+        pos, p_t = tuple(start), self.state(start)
+        cells, seen = [pos], {pos}
+        limit = self.rows * self.cols if max_moves is None else int(max_moves)
+        while not self.arrived(p_target, p_t) and len(cells) <= limit:
+            touch = touch_at(pos)
+            gating = touch if heading is None else heading_gating(touch, heading)
+            inhibit = tracker_inhibit(pos, seen) if tracker else None
+            step = self.step(p_target, p_t, gating, inhibit, bounded=tracker)
+            if step is None:
+                break
+            dr, dc = _MOVE_DELTAS[step.move]
+            pos, p_t = (pos[0] + dr, pos[1] + dc), step.next_state
+            if heading is not None:
+                heading = HEADING_OF_MOVE[MOVES[step.move]]
+            seen.add(pos)
+            cells.append(pos)
+        return cells
+
+
 # A robot with a heading (a Minigrid agent) turns before it moves. Headings run clockwise
 # from east, as Minigrid's agent_dir: 0 E, 1 S, 2 W, 3 N.
 HEADING_OF_MOVE = {'E': 0, 'S': 1, 'W': 2, 'N': 3}

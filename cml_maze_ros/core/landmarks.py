@@ -46,7 +46,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .grid import GridCML, tracker_inhibit
+from .grid import GridCML
 from .world import DELTAS, MOVES, OBJECT_NAMES, Maze, _flat_bfs, _padded
 
 
@@ -115,19 +115,8 @@ def walk(maze: Maze, grid: GridCML, start, goal, max_moves: int):
     """The cells C_P visits from ``start`` toward ``goal`` with touch sensors, the path
     tracker and bounded utilities -- the agent's leg, step for step -- or None when it
     does not arrive within ``max_moves``."""
-    pos, p_t, p_star = tuple(start), grid.state(start), grid.state(goal)
-    goal, seen, cells = tuple(goal), {tuple(start)}, [tuple(start)]
-    while pos != goal:
-        if len(cells) > max_moves:
-            return None
-        step = grid.step(p_star, p_t, maze.touch(pos), tracker_inhibit(pos, seen), bounded=True)
-        if step is None:
-            return None
-        pos = maze.move(pos, MOVES[step.move])
-        p_t = step.next_state
-        seen.add(pos)
-        cells.append(pos)
-    return cells
+    cells = grid.imagine(grid.state(goal), start, maze.touch, max_moves=max_moves)
+    return cells if cells[-1] == tuple(goal) else None
 
 
 _STEPS = tuple((dr, dc) for dr, dc in (DELTAS[m] for m in MOVES))

@@ -284,8 +284,13 @@ class ExecutiveNode(Node):
             self.status('failed', error=event.detail.get('reason', self.ex.reason))
         elif kind == 'complete':
             self.status('complete', message='policy complete')
+        elif kind == 'goal_reached':
+            # 'goal' names the goal just reached; the one now pursued is 'next_goal'.
+            ex = self.ex
+            self.status(kind, **event.detail,
+                        next_goal=None if ex.goal is None else ex.names[ex.goal])
         else:
-            self.status(kind, **{k: v for k, v in event.detail.items() if k != 'goal'})
+            self.status(kind, **event.detail)
 
     # --- the planning loop ------------------------------------------------------------
     def drive(self):

@@ -105,6 +105,10 @@ def test_full_run_matches_in_process_core(start_node, listener, tmp_path):
     done = run.final()
     assert done['state'] == 'complete', done
     assert done['goals_completed'] == policy.split()
+    # goal_reached names the goal just reached, next_goal the one pursued after it
+    reached = [e for e in run.events() if e['state'] == 'goal_reached']
+    assert [e['goal'] for e in reached] == policy.split()
+    assert [e['next_goal'] for e in reached] == policy.split()[1:] + [None]
     expected = Agent(generate_paper_maze(3), AgentConfig()).run(policy)
     assert expected.success
     run.listener.spin(0.5)

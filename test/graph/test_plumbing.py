@@ -268,7 +268,8 @@ def test_supervisor_escalates_and_gives_up(tmp_path):
     done = [sys.executable, '-c', 'pass']
     sup = ProcessSupervisor([
         ChildSpec('stubborn', stubborn),
-        ChildSpec('crasher', crasher, respawn_delay=0.05, backoff=1.0, max_respawns=2),
+        ChildSpec('crasher', crasher, respawn_delay=0.05, backoff=1.0, max_respawns=2,
+                  startup_window=0.0),
         ChildSpec('done', done),
     ], log=lines.append, output='null', sigint_timeout=0.3, sigterm_timeout=0.3)
     sup.start()
@@ -283,6 +284,32 @@ def test_supervisor_escalates_and_gives_up(tmp_path):
     assert any('sending SIGTERM' in ln for ln in lines)
     assert any('sending SIGKILL' in ln for ln in lines)
     assert not any(pid_alive(p) for p in sup.all_pids())
+
+
+def test_supervisor_stops_respawning_a_child_that_fails_the_same_way_at_start(tmp_path):
+    lines: list[str] = []
+    same = [sys.executable, '-c', "import sys; print('rcl error: bad value for policy'); sys.exit(1)"]
+    counter = tmp_path / 'starts'
+    # fails at start too, with a different error each time: respawned up to max_respawns
+    varying = [sys.executable, '-c',
+               'import pathlib, sys\n'
+               f'p = pathlib.Path({str(counter)!r})\n'
+               "n = int(p.read_text()) + 1 if p.exists() else 1\n"
+               'p.write_text(str(n))\n'
+               "print(f'error number {n}'); sys.exit(1)\n"]
+    sup = ProcessSupervisor([
+        ChildSpec('same', same, respawn_delay=0.05, backoff=1.0),
+        ChildSpec('varying', varying, respawn_delay=0.05, backoff=1.0, max_respawns=2),
+    ], log=lines.append, output='prefix', sigint_timeout=0.3)
+    try:
+        sup.start()
+        wait_until(lambda: (sup.poll(), sup.all_done)[1], 20, what='both children to be given up')
+    finally:
+        sup.stop()
+    assert sup.starts('same') == 2 and sup.gave_up == ['same', 'varying']
+    assert any('failed the same way twice during start-up' in ln
+               and 'rcl error: bad value for policy' in ln for ln in lines), lines
+    assert sup.starts('varying') == 3
 
 
 # --------------------------------------------------------------------------------------
@@ -481,3 +508,11 @@ def test_launcher_usage_errors(ros_env, tmp_path):
     run = subprocess.run(cmd + ['-p', 'd=3'], env=ros_env.env, capture_output=True, text=True,
                          timeout=30)
     assert run.returncode == 2 and 'NAME:=VALUE' in run.stderr
+    # bad values are refused before any node starts, in one line each
+    for item, says in (('policy:=', 'empty value'), ('d:=2.5', 'd must be an integer'),
+                       ('polcy:=k', "unknown parameter 'polcy'"), ('d:=[1,', 'not YAML')):
+        run = subprocess.run(cmd + ['-p', item], env=ros_env.env, capture_output=True,
+                             text=True, timeout=30)
+        assert run.returncode == 2 and says in run.stderr, (item, run.stderr)
+        assert run.stderr.count('\n') == 1 and 'Traceback' not in run.stderr
+        assert 'starting' not in run.stderr
