@@ -114,6 +114,8 @@ DELEGATED = {
     'open-door': ('tools', 'open_door_main', 'open a door in a running graph'),
     'move-object': ('tools', 'move_object_main', 'move an object: NAME ROW COL'),
     'echo': ('tools', 'echo_main', 'echo a topic, decoding hypervectors to symbols'),
+    'record': ('recording', 'record_main', 'run the graph and record every topic into MCAP'),
+    'play': ('recording', 'play_main', 'republish a recorded run (--summary: what it holds)'),
     'bench': ('bench', 'main', 'benchmarks (see docs/benchmarks.md)'),
     'figures': ('figures', 'main', 'regenerate docs/figures/*.png'),
     'minigrid': ('worlds.minigrid_cli', 'main', 'solve Minigrid/BabyAI envs'),

@@ -14,6 +14,9 @@ costs ~25 us each way); with validation hv_to_int8_msg takes ~8 us and int8_msg_
 ``layout.data_offset`` carries the request sequence number, never padding (see the header
 of topics.yaml).
 
+The standard message types (OccupancyGrid, Path, MarkerArray, PoseStamped) and the
+cell <-> map-frame (x, y) convention are in ros_std, re-exported here.
+
 ``python -m cml_maze_ros.ros_io --markdown`` prints the topic table for the README.
 """
 from __future__ import annotations
@@ -34,6 +37,11 @@ from cml_maze_ros.topics import (  # noqa: F401  (re-exported: the nodes' one im
     find_params_file, find_share_file, full_name, import_msg_type, load_topics, main,
     make_executor, make_publisher, make_subscription, markdown_table, msg_type_for, namespace,
     node_topic_name, parse_topics, qos_for, topic_spec)
+
+from cml_maze_ros.ros_std import (  # noqa: F401  (re-exported: standard message types)
+    MAP_FRAME, StdMessageError, cell_to_xy, markers_to_msg, msg_to_marker_labels,
+    msg_to_occupancy, msg_to_path, msg_to_pose_cell, occupancy_to_msg, path_to_msg,
+    pose_stamped_to_msg, stamp_of, xy_to_cell)
 
 MOVES = ('E', 'S', 'N', 'W')
 SEQ_MAX = 2 ** 32 - 1   # layout.data_offset is a uint32

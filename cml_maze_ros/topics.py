@@ -28,7 +28,8 @@ PARAMS_RELPATH = 'config/params.yaml'
 
 _DURABILITY = ('transient_local', 'volatile')
 _RELIABILITY = ('reliable', 'best_effort')
-_VALUES = ('bipolar', 'binary', 'real', 'json', 'text', 'point')
+_VALUES = ('bipolar', 'binary', 'real', 'json', 'text', 'point', 'occupancy', 'path', 'markers',
+           'pose_stamped')
 _SEQ = ('none', 'data_offset', 'json')
 _TOPIC_KEYS = {'name', 'type', 'qos', 'layout', 'values', 'seq', 'fields', 'publisher',
                'subscribers', 'meaning', 'directions', 'rows'}

@@ -14,6 +14,8 @@
 #                or null (any length; the publisher states it in layout.dim[i].size)
 #   values       bipolar (+-1 int8) | binary (0/1 int8) | real (finite float32)
 #                | json (String holding one JSON object) | text (plain String) | point
+#                | occupancy | path | markers | pose_stamped (standard message types in the
+#                map frame, for RViz2 / Foxglove / rosbag2; see ros_std.py)
 #   seq          how a message is matched to a request:
 #                  none         not a request or response
 #                  data_offset  layout.data_offset holds the sequence number (see below)
@@ -46,7 +48,10 @@
 #   * Publisher and subscriber of a topic always use the same profile (ros_io.qos_for).
 #
 # Conventions: pose x = column, y = row (z = 0); cell (0, 0) is the top-left cell;
-# moves and touch use the order E, S, N, W everywhere.
+# moves and touch use the order E, S, N, W everywhere. The standard map-frame topics
+# (occupancy, path, planned_path, markers, pose_stamped) use frame "map", one cell =
+# `resolution` metres, x east, y up: cell (row, col) is at x = (col + 0.5) * resolution,
+# y = (rows - row - 0.5) * resolution, so the map reads like the maze text (ros_std.py).
 
 version: 1
 namespace: /cml_maze
@@ -324,3 +329,64 @@ topics:
       object_planner's answer when no subgoal exists (the goal is unreachable with the
       current gating, or the query names no known object); the executive fails the run
       with this reason on status.
+
+  # ---- standard message types (RViz2, Foxglove, rosbag2) --------------------------
+  # Published unless the parameter standard_topics is false.
+
+  - name: occupancy
+    type: nav_msgs/msg/OccupancyGrid
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    values: occupancy
+    seq: none
+    publisher: maze_sim
+    subscribers: [user]
+    meaning: >-
+      The maze as an occupancy grid in frame map: walls and closed doors 100, free 0,
+      one cell = resolution metres (parameter, default 1.0). Latched; republished on every
+      world edit.
+
+  - name: pose_stamped
+    type: geometry_msgs/msg/PoseStamped
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    values: pose_stamped
+    seq: none
+    publisher: maze_sim
+    subscribers: [user]
+    meaning: The robot's cell centre in frame map, stamped, after every move and at start.
+
+  - name: path
+    type: nav_msgs/msg/Path
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    values: path
+    seq: none
+    publisher: maze_sim
+    subscribers: [user]
+    meaning: >-
+      The executed path since the run started: one pose per cell entered, the start
+      included, each stamped with the time of its move. Latched; republished at most ten
+      times a second while the robot moves (every move is in the next one).
+
+  - name: planned_path
+    type: nav_msgs/msg/Path
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    values: path
+    seq: none
+    publisher: grid_planner
+    subscribers: [user]
+    meaning: >-
+      Where the grid CML means to go on the current leg: its route to the target p*,
+      planned in imagination by feeding each predicted state p_{t+1} back (Fig. 3b), with
+      the touch sensors of the layout's maze. Published for every new grid_target.
+
+  - name: markers
+    type: visualization_msgs/msg/MarkerArray
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    values: markers
+    seq: none
+    publisher: executive
+    subscribers: [user]
+    meaning: >-
+      Every object and landmark of C_O as a marker with a text label (its name; doors,
+      the goal and the subgoal say so), the current goal red and subgoal orange, closed
+      doors as dark red cubes. Republished when the goal, subgoal or world changes; the
+      first marker (DELETEALL) clears the previous set.

@@ -7,6 +7,7 @@ import os
 import signal
 import sys
 import tempfile
+import time
 
 from ..core.hierarchy import AgentConfig
 from ..core.kinds import generate_maze, parse_size
@@ -133,6 +134,11 @@ def spin(node_class, args=None):
         # a signal is seen soon).
         while rclpy.ok() and not stop:
             executor.spin_once(timeout_sec=0.25)
+        if stop and hasattr(node, 'before_shutdown') and rclpy.ok():
+            node.before_shutdown()            # e.g. maze_sim's last path, held back by a timer
+            deadline = time.monotonic() + 0.2
+            while time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

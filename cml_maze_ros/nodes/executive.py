@@ -5,7 +5,8 @@ from maze_sim's object layout, queries it for each subgoal's position and at eac
 position, and drives the object planner (object_query -> subgoal) and the grid planner
 (grid_target) over topics. Users publish policy / policy_names / close_door / move_object;
 every event and every rejected input is one JSON line on status. Its run state is saved
-after each change, so a respawned executive continues the same run.
+after each change, so a respawned executive continues the same run. With
+``standard_topics`` it draws C_O's nodes, goal and subgoal as ``markers``.
 """
 from __future__ import annotations
 
@@ -56,6 +57,11 @@ class ExecutiveNode(Node):
         self.map_pub = ros_io.make_publisher(self, 'map')
         self.query_pub = ros_io.make_publisher(self, 'object_query')
         self.target_pub = ros_io.make_publisher(self, 'grid_target')
+        self.markers_pub = None
+        if self.params['standard_topics']:
+            self.markers_pub = ros_io.make_publisher(self, 'markers')
+        self.world = None              # (maze, C_O's graph) of the latest layout
+        self.markers_key = None        # what the published markers show
         ros_io.make_subscription(self, 'layout', self.on_layout)
         self.pose_sub = ros_io.make_subscription(self, 'pose', self.on_pose)
         ros_io.make_subscription(self, 'move_result', self.on_move_result)
@@ -84,6 +90,24 @@ class ExecutiveNode(Node):
         self.status_pub.publish(ros_io.status_to_msg(state, self.status_seq, **extra))
         if state != 'started':
             self.save()
+        self.publish_markers()
+
+    def publish_markers(self):
+        """markers: every node of C_O labelled, goal and subgoal highlighted, closed doors
+        marked; only when one of those changed."""
+        if self.markers_pub is None or self.world is None:
+            return
+        ex, (maze, graph) = self.ex, self.world
+        goal = None if ex is None or ex.goal is None else ex.names[ex.goal]
+        subgoal = None if ex is None or ex.subgoal is None else ex.names[ex.subgoal]
+        key = (id(self.world), goal, subgoal)
+        if key == self.markers_key:
+            return
+        self.markers_key = key
+        self.markers_pub.publish(ros_io.markers_to_msg(
+            maze.objects, maze.rows, self.get_clock().now().to_msg(),
+            landmarks=graph.landmark_cells(), doors=maze.doors, closed_doors=maze.closed_doors,
+            goal=goal, subgoal=subgoal, resolution=float(self.params['resolution'])))
 
     def reject(self, what, err):
         self.get_logger().warning(f'rejected {what}: {err}')
@@ -131,6 +155,7 @@ class ExecutiveNode(Node):
             self.get_logger().error(f'bad layout: {err}')
             return
         self.closed_doors = set(layout['closed_doors'])
+        self.world = (maze, graph)
         if self.ex is None:
             self.goal_names = maze.object_names
             self.install_graph(graph)
@@ -154,6 +179,7 @@ class ExecutiveNode(Node):
                 self.observe(moved=False)
                 if not resumed and self.params['policy']:
                     self.start_initial_policy()
+            self.publish_markers()
             return
         # A new layout: a world edit, or maze_sim (re)started. Watch the latched pose until
         # move_results arrive again, in case moves were made that we did not see.
@@ -161,6 +187,7 @@ class ExecutiveNode(Node):
         self._watch_pose(True)
         self.prefetch = None                      # the object graph may have changed
         self.world_changed(maze, graph)
+        self.publish_markers()
         self.drive()
 
     def install_graph(self, graph):

@@ -3,6 +3,9 @@ emits the next move and the predicted next state p_{t+1} = p_t + a (path integra
 
 One move is outstanding at a time; a move whose answer does not come back (maze_sim
 restarting) is re-sent with the same seq, which maze_sim answers without moving twice.
+
+With ``standard_topics`` each leg's first move also publishes ``planned_path``: the route
+C_P imagines to the target (GridCML.imagine) with the touch sensors of the layout's maze.
 """
 from __future__ import annotations
 
@@ -50,6 +53,12 @@ class GridPlanner(Node):
         # layout re-subscribes to the latched touch until the next answered move.
         ros_io.make_subscription(self, 'layout', self.on_layout)
         self.layout_seq = None
+        self.world = None                     # the layout's maze, for planned_path
+        self.planned_for = None               # the target seq planned_path was made for
+        self.plan_pub = None
+        if self.params['standard_topics']:
+            self.plan_pub = ros_io.make_publisher(self, 'planned_path')
+            self.resolution = float(self.params['resolution'])
         period = float(self.params['step_period'])
         self.immediate = period <= 0.0
         # As fast as possible, moves are driven by move_result and the timer only re-sends
@@ -96,6 +105,13 @@ class GridPlanner(Node):
             self.layout_seq = seq
             if self.heading is None:               # then every move_result carries it
                 self.heading = layout.get('heading')
+            if self.plan_pub is not None:
+                try:
+                    self.world = ros_io.layout_world(layout)[0]
+                except ValueError as err:
+                    self.get_logger().warning(f'no planned_path for this layout: {err}')
+                    self.world = None
+                self.planned_for = None            # a world edit: plan the leg again
             if self.touch_sub is None:
                 self.touch_sub = ros_io.make_subscription(self, 'touch', self.on_touch)
             self.maybe_step()                      # the layout may be the last thing we waited on
@@ -159,12 +175,25 @@ class GridPlanner(Node):
         if step is None:
             self.get_logger().warning(f'boxed in at {self.cell}: no open move')
             return
+        if self.plan_pub is not None and self.planned_for != target_seq:
+            self.publish_plan(target_seq, p_star)
         self.seq = ros_io.next_seq(self.seq)
         self.pending = (self.seq, step.move, step.next_state, self._now())
         self._send(self.seq, step.move)
         if self.state_pub.get_subscription_count():   # d floats per move: only when watched
             self.state_pub.publish(ros_io.float_to_msg(step.next_state, self.config.d,
                                                        seq=target_seq, name='grid_state'))
+
+    def publish_plan(self, target_seq, p_star):
+        """planned_path: the leg from here to p*, imagined with the layout's touch sensors."""
+        self.planned_for = target_seq
+        if self.world is None:
+            return
+        cells = self.grid.imagine(p_star, self.cell, self.world.touch, tracker=self.tracker,
+                                  heading=self.heading)
+        self.plan_pub.publish(ros_io.path_to_msg(cells, self.world.rows,
+                                                 self.get_clock().now().to_msg(),
+                                                 self.resolution))
 
     def _send(self, seq, move):
         msg = ros_io.json_to_msg({'move': MOVES[move], 'seq': seq, 'target_seq': self.target[0],

@@ -6,12 +6,18 @@ graph, derived here from the world (objects plus landmarks, core/landmarks.py) a
 after every edit. Door and object edits from users change the world. Its state is saved after every change, so a killed and respawned
 maze_sim resumes the same trial with the robot where it was.
 
+With ``standard_topics`` it also publishes the world as an OccupancyGrid (``occupancy``),
+the robot as a PoseStamped (``pose_stamped``) and the path walked since the start as a
+Path (``path``, at most ten times a second), in the map frame of ros_std.
+
 With ``world: minigrid:<ENV_ID>`` the world is a Minigrid env (worlds/minigrid_sim.py):
 the layout is its grid as a maze (plus the env's object graph, ``edges``, and the episode's
 ``minigrid`` summary), and each move runs on the env as turns + forward, with pickup /
 toggle when the move enters a key / closed door. World edits are refused there.
 """
 from __future__ import annotations
+
+import time
 
 from rclpy.node import Node
 
@@ -20,6 +26,9 @@ from ..core.grid import shared_grid
 from ..core.hierarchy import parse_policy_names, world_graph
 from ..core.world import MazeError
 from .common import StateFile, agent_config, declare_world, load_world, spin
+
+
+PATH_PERIOD = 0.1    # s: the walked path is republished at most this often
 
 
 class MazeSim(Node):
@@ -42,6 +51,7 @@ class MazeSim(Node):
         self.state = StateFile(self.params['state_dir'], 'maze_sim')
         self.graph = None              # C_O's object graph (objects + landmarks), maze worlds
         self._landmarks = {}           # landmarks of the saved run, kept as nodes
+        self.walked = [(*self.robot, time.time())]   # (row, col, stamp): the path so far
         self._restore()
 
         self.layout_pub = ros_io.make_publisher(self, 'layout')
@@ -52,6 +62,14 @@ class MazeSim(Node):
         ros_io.make_subscription(self, 'close_door', self.on_close_door)
         ros_io.make_subscription(self, 'open_door', self.on_open_door)
         ros_io.make_subscription(self, 'move_object', self.on_move_object)
+        self.std = bool(self.params['standard_topics'])
+        self.resolution = float(self.params['resolution'])
+        if self.std:
+            self.occupancy_pub = ros_io.make_publisher(self, 'occupancy')
+            self.pose_stamped_pub = ros_io.make_publisher(self, 'pose_stamped')
+            self.path_pub = ros_io.make_publisher(self, 'path')
+            self.path_sent = 0             # length of the walked path last published
+            self.create_timer(PATH_PERIOD, self.publish_path)
         self.publish_world()
         self.get_logger().info(f'maze {self.maze.rows}x{self.maze.cols}, robot at {self.robot}, '
                                f'{self.moves} moves so far')
@@ -79,6 +97,7 @@ class MazeSim(Node):
         self.last_move = tuple(saved['last_move']) if saved['last_move'] else None
         self.last_result = saved['last_result']
         self._landmarks = {n: tuple(c) for n, c in saved.get('landmarks', {}).items()}
+        self.walked = [tuple(p) for p in saved.get('walked', self.walked)]
 
     def _save(self):
         self.state.save({'maze': self._initial, 'robot': list(self.robot),
@@ -88,6 +107,7 @@ class MazeSim(Node):
                          'last_move': list(self.last_move) if self.last_move else None,
                          'last_result': self.last_result,
                          'landmarks': {} if self.graph is None else self.graph.to_json()['landmarks'],
+                         'walked': [[r, c, round(t, 3)] for r, c, t in self.walked],
                          **({'world': self.params['world'],
                              'world_seed': int(self.params['world_seed']),
                              'env_actions': list(self.sim.actions)} if self.sim else {})})
@@ -107,6 +127,10 @@ class MazeSim(Node):
         else:
             layout['graph'] = self.derive_graph().to_json()
         self.layout_pub.publish(ros_io.json_to_msg(layout, 'layout'))
+        if self.std:
+            self.occupancy_pub.publish(ros_io.occupancy_to_msg(self.maze, self._stamp(),
+                                                               self.resolution))
+            self.publish_path()
         self.publish_pose()
         self._save()
 
@@ -122,6 +146,26 @@ class MazeSim(Node):
     def publish_pose(self):
         self.pose_pub.publish(ros_io.pose_to_msg(*self.robot))
         self.touch_pub.publish(ros_io.touch_to_msg(self.maze.touch(self.robot)))
+        if self.std:
+            self.pose_stamped_pub.publish(ros_io.pose_stamped_to_msg(
+                self.robot, self.maze.rows, self._stamp(), self.resolution))
+
+    def publish_path(self):
+        """The walked path, when it grew since it was last published (a timer calls this:
+        one Path per move would cost O(moves²) on a long run)."""
+        if len(self.walked) == self.path_sent:
+            return
+        self.path_sent = len(self.walked)
+        self.path_pub.publish(ros_io.path_to_msg(
+            [(r, c) for r, c, _t in self.walked], self.maze.rows, self._stamp(), self.resolution,
+            stamps=[ros_io.stamp_of(t) for _r, _c, t in self.walked]))
+
+    def before_shutdown(self):
+        if self.std:
+            self.publish_path()
+
+    def _stamp(self):
+        return self.get_clock().now().to_msg()
 
     # --- callbacks --------------------------------------------------------------------
     def on_move(self, msg):
@@ -149,6 +193,8 @@ class MazeSim(Node):
             except MazeError as err:
                 accepted, error = False, f'blocked: {err}'
                 self.get_logger().warning(error)
+        if accepted:
+            self.walked.append((*self.robot, time.time()))
         touch = self.maze.touch(self.robot)
         self.last_move = key
         self.last_result = {'seq': request['seq'], 'row': self.robot[0], 'col': self.robot[1],

@@ -1,0 +1,400 @@
+"""Record a run of the graph into MCAP (rosbag2's default storage) and play it back.
+
+``cml-maze record --out run.mcap [launch options]`` starts the graph as ``launch
+--exit-on-complete`` does, with a recorder beside it that subscribes to every topic of the
+namespace (topics.yaml) and writes each message as it arrived: the CDR bytes the middleware
+delivered, in channels with the ROS 2 schemas (``ros2msg``: the ``.msg`` texts the message
+packages install under share/, with every dependency) and the QoS each topic is offered
+with. Foxglove and ``ros2 bag`` open the file as any ROS 2 bag.
+
+``cml-maze play run.mcap [--rate R] [--topics ...] [--delay S]`` republishes it with its
+timing; ``--summary`` prints its topics, message counts, duration and the run's outcome
+(the last status) instead.
+
+MCAP is written and read with the ``mcap`` library, messages decoded with
+``mcap-ros2-support``; the CDR comes from rmw (raw subscriptions and raw publishing).
+"""
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import os
+import re
+import sys
+import threading
+import time
+from pathlib import Path
+
+EXIT_USAGE = 2
+SEPARATOR = '=' * 80
+_PRIMITIVES = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
+               'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'}
+_INFINITE = '{sec: 2147483647, nsec: 4294967295}'
+
+
+class RecordingError(ValueError):
+    """A bad recording request or file; the message says what is wrong."""
+
+
+# --------------------------------------------------------------------------------------
+# schemas: complete message definitions from the installed .msg files
+# --------------------------------------------------------------------------------------
+
+def _msg_file(type_name: str) -> Path:
+    """The .msg file of 'pkg/msg/Type' in the package's share directory."""
+    pkg, _, name = type_name.split('/')
+    candidates = []
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        candidates.append(Path(get_package_share_directory(pkg, print_warning=False)))
+    except Exception:  # noqa: BLE001 - not in the ament index: look under the prefix
+        pass
+    candidates.append(Path(sys.prefix) / 'share' / pkg)
+    for share in candidates:
+        path = share / 'msg' / f'{name}.msg'
+        if path.is_file():
+            return path
+    raise RecordingError(f'no message definition for {type_name}: looked for msg/{name}.msg '
+                         f'in ' + ', '.join(str(c) for c in candidates))
+
+
+def _field_types(text: str, pkg: str) -> list[str]:
+    """'pkg/msg/Type' of every non-primitive field of a .msg text."""
+    out = []
+    for line in text.splitlines():
+        line = line.split('#', 1)[0].strip()
+        if not line:
+            continue
+        ftype, _, rest = line.partition(' ')
+        name = re.split(r'[\s=]', rest.strip())[0]
+        if rest.strip()[len(name):].lstrip().startswith('='):
+            continue                                   # a constant: TYPE NAME=VALUE
+        base = re.sub(r'\[.*\]$', '', ftype)            # arrays: T[], T[N], T[<=N]
+        base = re.sub(r'<=\d+$', '', base)              # bounded strings
+        if base in _PRIMITIVES:
+            continue
+        if base == 'Header':
+            base = 'std_msgs/Header'
+        if '/' not in base:
+            base = f'{pkg}/{base}'
+        p, _, n = base.partition('/')
+        out.append(f'{p}/msg/{n.split("/")[-1]}')
+    return out
+
+
+@functools.lru_cache(maxsize=None)
+def msgdef_text(type_name: str) -> str:
+    """The complete ros2msg definition of 'pkg/msg/Type': its .msg text, then each type it
+    uses (depth first, once), after 80 '=' and 'MSG: pkg/msg/Type' (rosbag2's encoding)."""
+    parts, seen = [], set()
+
+    def visit(name, top):
+        if name in seen:
+            return
+        seen.add(name)
+        text = _msg_file(name).read_text(encoding='utf-8').rstrip('\n')
+        parts.append(text if top else f'{SEPARATOR}\nMSG: {name}\n{text}')
+        for dep in _field_types(text, name.split('/')[0]):
+            visit(dep, False)
+    visit(type_name, True)
+    return '\n'.join(parts) + '\n'
+
+
+def offered_qos_yaml(spec) -> str:
+    """A topic's QoS as rosbag2 writes it in a channel's offered_qos_profiles."""
+    reliability = 1 if spec.reliability == 'reliable' else 2
+    durability = 1 if spec.durability == 'transient_local' else 2
+    return (f'- history: 1\n  depth: {spec.depth}\n  reliability: {reliability}\n'
+            f'  durability: {durability}\n  deadline: {_INFINITE}\n  lifespan: {_INFINITE}\n'
+            f'  liveliness: 1\n  liveliness_lease_duration: {_INFINITE}\n'
+            '  avoid_ros_namespace_conventions: false\n')
+
+
+# --------------------------------------------------------------------------------------
+# recording
+# --------------------------------------------------------------------------------------
+
+class McapRecorder:
+    """Subscribes (raw) to every topic of the table under ``namespace`` in its own rclpy
+    context and writes what arrives to an MCAP file; ``start()``, then ``stop()``."""
+
+    def __init__(self, path: str, namespace: str | None = None):
+        from mcap.writer import Writer
+        from cml_maze_ros import ros_io
+        self.table = ros_io.load_topics()
+        self.namespace = namespace or self.table.namespace
+        self.path = path
+        self._file = open(path, 'wb')
+        self._writer = Writer(self._file)
+        self._writer.start(profile='ros2', library='cml_maze_ros recorder')
+        self._channels, self._topics, self.counts = {}, {}, {}
+        self._lock = threading.Lock()
+        schemas = {}
+        for spec in self.table:
+            if spec.type not in schemas:
+                schemas[spec.type] = self._writer.register_schema(
+                    spec.type, 'ros2msg', msgdef_text(spec.type).encode())
+            topic = self._topics[spec.name] = ros_io.full_name(spec.name, self.namespace)
+            self._channels[spec.name] = self._writer.register_channel(
+                topic, 'cdr', schemas[spec.type],
+                metadata={'offered_qos_profiles': offered_qos_yaml(spec)})
+            self.counts[topic] = 0
+        self._thread = self._context = self._node = self._executor = None
+
+    def start(self):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from rclpy.qos import QoSProfile
+        from cml_maze_ros import ros_io
+        self._context = Context()
+        rclpy.init(context=self._context)
+        self._node = Node('cml_maze_recorder', context=self._context)
+        for spec in self.table:
+            qos = ros_io.qos_for(spec.name)
+            qos = QoSProfile(history=qos.history, depth=max(qos.depth, 100),
+                             reliability=qos.reliability, durability=qos.durability)
+            self._node.create_subscription(
+                ros_io.msg_type_for(spec.name), ros_io.full_name(spec.name, self.namespace),
+                functools.partial(self._on_message, spec.name), qos, raw=True)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        self._thread = threading.Thread(target=self._spin, name='recorder', daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while self._context.ok():
+            try:
+                self._executor.spin_once(timeout_sec=0.1)
+            except Exception:  # noqa: BLE001 - the context was shut down under us
+                break
+
+    def _on_message(self, name, data, info):
+        now = time.time_ns()
+        sent = int(info.get('source_timestamp') or now)
+        with self._lock:
+            self._writer.add_message(self._channels[name], log_time=now, data=bytes(data),
+                                     publish_time=sent)
+            self.counts[self._topics[name]] += 1
+
+    def stop(self, drain: float = 0.5) -> dict:
+        """Take what is still in flight for ``drain`` seconds, then close the file."""
+        if self._context is not None:
+            time.sleep(drain)
+            self._context.shutdown()
+            self._thread.join(timeout=5.0)
+            self._node.destroy_node()
+            self._context = None
+        with self._lock:
+            self._writer.finish()
+            self._file.close()
+        return dict(self.counts)
+
+
+def record_main(argv=None) -> int:
+    """``cml-maze record --out FILE [--overwrite] [launch options]``."""
+    parser = argparse.ArgumentParser(
+        prog='cml-maze record', description='Run the graph (as launch --exit-on-complete) and '
+        'record every topic of its namespace into an MCAP file.',
+        epilog='Every other option goes to `cml-maze launch` (see `cml-maze launch --help`).')
+    parser.add_argument('--out', required=True, help='the MCAP file to write, e.g. run.mcap')
+    parser.add_argument('--overwrite', action='store_true', help='replace an existing file')
+    args, launch_args = parser.parse_known_args(argv)
+    out = Path(args.out)
+    if out.is_dir() or not out.parent.is_dir():
+        print(f'cml-maze record: error: cannot write {args.out}: '
+              + ('it is a directory' if out.is_dir() else f'no directory {out.parent}'),
+              file=sys.stderr)
+        return EXIT_USAGE
+    if out.exists() and not args.overwrite:
+        print(f'cml-maze record: error: {args.out} exists (--overwrite replaces it)',
+              file=sys.stderr)
+        return EXIT_USAGE
+    from cml_maze_ros import launcher
+    namespace = _namespace_of(launch_args)
+    partial = str(out) + '.part'
+    recorder = McapRecorder(partial, namespace)
+    recorder.start()
+    rc = EXIT_USAGE
+    try:
+        if '--exit-on-complete' not in launch_args:
+            launch_args = list(launch_args) + ['--exit-on-complete']
+        rc = launcher.main(launch_args)
+    finally:
+        counts = recorder.stop()
+        if rc == EXIT_USAGE:                        # nothing ran: keep no file
+            os.unlink(partial)
+        else:
+            os.replace(partial, out)
+    if rc != EXIT_USAGE:
+        total = sum(counts.values())
+        topics = sum(1 for n in counts.values() if n)
+        print(f'[record] {total} messages on {topics} topics in {out} '
+              f'({out.stat().st_size / 1024:.0f} KiB)', file=sys.stderr)
+    return rc
+
+
+def _namespace_of(launch_args) -> str | None:
+    for i, arg in enumerate(launch_args):
+        if arg == '--namespace' and i + 1 < len(launch_args):
+            return launch_args[i + 1]
+        if arg.startswith('--namespace='):
+            return arg.split('=', 1)[1]
+    return None
+
+
+# --------------------------------------------------------------------------------------
+# reading and playing
+# --------------------------------------------------------------------------------------
+
+def _open_reader(path: str):
+    from mcap.reader import make_reader
+    if not os.path.isfile(path):
+        raise RecordingError(f'{path} does not exist')
+    f = open(path, 'rb')
+    try:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+    except Exception as err:  # noqa: BLE001 - mcap raises several kinds on a bad file
+        f.close()
+        raise RecordingError(f'{path} is not a readable MCAP file: {err}') from None
+    if summary is None:
+        f.close()
+        raise RecordingError(f'{path} has no summary (was the recording cut off?)')
+    return f, reader, summary
+
+
+def summarize(path: str) -> dict:
+    """Topics (type, count), messages, duration and the run's outcome (the last status)."""
+    f, reader, summary = _open_reader(path)
+    try:
+        counts = summary.statistics.channel_message_counts if summary.statistics else {}
+        topics = {ch.topic: {'type': summary.schemas[ch.schema_id].name,
+                             'count': int(counts.get(cid, 0))}
+                  for cid, ch in summary.channels.items()}
+        stats = summary.statistics
+        duration = (stats.message_end_time - stats.message_start_time) / 1e9 \
+            if stats and stats.message_count else 0.0
+        status_topics = [t for t in topics if t.endswith('/status')]
+        outcome = None
+        if status_topics:
+            from mcap_ros2.decoder import DecoderFactory
+            f.seek(0)
+            from mcap.reader import make_reader
+            decoded = make_reader(f, decoder_factories=[DecoderFactory()])
+            for _s, _c, _m, msg in decoded.iter_decoded_messages(topics=status_topics):
+                try:
+                    outcome = json.loads(msg.data)
+                except ValueError:
+                    continue
+        return {'path': path, 'topics': topics,
+                'messages': int(stats.message_count) if stats else 0,
+                'duration_s': duration, 'last_status': outcome}
+    finally:
+        f.close()
+
+
+def _print_summary(info: dict) -> None:
+    print(f'{info["path"]}: {len(info["topics"])} topics, {info["messages"]} messages, '
+          f'{info["duration_s"]:.2f} s')
+    width = max((len(t) for t in info['topics']), default=0)
+    for topic, t in sorted(info['topics'].items()):
+        print(f'  {topic:<{width}}  {t["count"]:>6}  {t["type"]}')
+    st = info['last_status']
+    if st is None:
+        print('outcome: no status recorded')
+    else:
+        goals = ' '.join(st.get('goals_completed') or []) or '-'
+        extra = f': {st["error"]}' if st.get('error') else ''
+        print(f'outcome: {st.get("state")} after {st.get("moves", "?")} moves '
+              f'(goals completed: {goals}){extra}')
+
+
+def play(path: str, rate: float = 1.0, topics=None, delay: float = 1.0,
+         log=print) -> dict:
+    """Republish a recording with its timing (``rate`` times as fast); returns counts."""
+    import rclpy
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile
+    from cml_maze_ros import ros_io
+    f, reader, summary = _open_reader(path)
+    chosen = _choose_topics(summary, topics)
+    table = ros_io.load_topics()
+    rclpy.init()
+    node = Node('cml_maze_player')
+    counts = {t: 0 for t in chosen}
+    try:
+        pubs = {}
+        for ch in summary.channels.values():
+            if ch.topic not in chosen:
+                continue
+            msg_type = ros_io.import_msg_type(summary.schemas[ch.schema_id].name)
+            name = ch.topic.rsplit('/', 1)[-1]
+            qos = ros_io.qos_for(name) if name in table else QoSProfile(depth=10)
+            pubs[ch.topic] = node.create_publisher(msg_type, ch.topic, qos)
+        time.sleep(max(0.0, delay))                  # let subscribers discover us
+        start, first = time.monotonic(), None
+        for _schema, channel, message in reader.iter_messages(topics=sorted(chosen)):
+            first = message.log_time if first is None else first
+            wait = start + (message.log_time - first) / 1e9 / rate - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            pubs[channel.topic].publish(bytes(message.data))
+            counts[channel.topic] += 1
+        log(f'[play] {sum(counts.values())} messages on {len(chosen)} topics in '
+            f'{time.monotonic() - start:.2f} s')
+        time.sleep(0.5)                              # let the last ones go out
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        f.close()
+    return counts
+
+
+def _choose_topics(summary, topics) -> set:
+    names = {ch.topic for ch in summary.channels.values()}
+    if not topics:
+        return names
+    chosen = set()
+    for t in topics:
+        match = [n for n in names if n == t or n.rsplit('/', 1)[-1] == t.lstrip('/')]
+        if not match:
+            raise RecordingError(f'no topic {t!r} in the recording; it has: '
+                                 + ', '.join(sorted(names)))
+        chosen.update(match)
+    return chosen
+
+
+def play_main(argv=None) -> int:
+    """``cml-maze play FILE [--rate R] [--topics T ...] [--delay S] [--summary]``."""
+    parser = argparse.ArgumentParser(prog='cml-maze play',
+                                     description='Republish a recorded run with its timing.')
+    parser.add_argument('file', help='an MCAP file written by `cml-maze record`')
+    parser.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1.0)')
+    parser.add_argument('--topics', nargs='+', metavar='TOPIC',
+                        help='only these topics (full or relative names)')
+    parser.add_argument('--delay', type=float, default=1.0,
+                        help='seconds to wait for subscribers before the first message')
+    parser.add_argument('--summary', action='store_true',
+                        help='print topics, counts, duration and outcome; publish nothing')
+    parser.add_argument('--json', action='store_true', help='with --summary: one JSON object')
+    args = parser.parse_args(argv)
+    try:
+        if not args.rate > 0 or args.rate == float('inf'):
+            raise RecordingError(f'--rate must be a positive number, got {args.rate}')
+        if args.delay < 0:
+            raise RecordingError(f'--delay must be >= 0, got {args.delay}')
+        if args.summary:
+            info = summarize(args.file)
+            print(json.dumps(info)) if args.json else _print_summary(info)
+            return 0
+        play(args.file, args.rate, args.topics, args.delay,
+             log=lambda line: print(line, file=sys.stderr))
+    except RecordingError as err:
+        print(f'cml-maze play: error: {err}', file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        return 130
+    return 0
