@@ -116,6 +116,7 @@ DELEGATED = {
     'echo': ('tools', 'echo_main', 'echo a topic, decoding hypervectors to symbols'),
     'record': ('recording', 'record_main', 'run the graph and record every topic into MCAP'),
     'play': ('recording', 'play_main', 'republish a recorded run (--summary: what it holds)'),
+    'foxglove': ('foxglove_bridge', 'main', 'serve a running graph to Foxglove (WebSocket)'),
     'bench': ('bench', 'main', 'benchmarks (see docs/benchmarks.md)'),
     'figures': ('figures', 'main', 'regenerate docs/figures/*.png'),
     'minigrid': ('worlds.minigrid_cli', 'main', 'solve Minigrid/BabyAI envs'),

@@ -115,31 +115,20 @@ def offered_qos_yaml(spec) -> str:
 # recording
 # --------------------------------------------------------------------------------------
 
-class McapRecorder:
-    """Subscribes (raw) to every topic of the table under ``namespace`` in its own rclpy
-    context and writes what arrives to an MCAP file; ``start()``, then ``stop()``."""
+class RawTap:
+    """Subscribes (raw: the CDR bytes as delivered) to every topic of the table under
+    ``namespace``, in its own rclpy context and thread, and hands each message to
+    ``sink(topic spec, full topic name, data, log time ns, publish time ns)``; ``start()``,
+    then ``stop()``. Each topic is subscribed with its own QoS (a latched topic hands over
+    its latest value) and a deeper history, so that a busy sink loses nothing."""
 
-    def __init__(self, path: str, namespace: str | None = None):
-        from mcap.writer import Writer
+    def __init__(self, sink, namespace: str | None = None, node_name: str = 'cml_maze_tap'):
         from cml_maze_ros import ros_io
         self.table = ros_io.load_topics()
         self.namespace = namespace or self.table.namespace
-        self.path = path
-        self._file = open(path, 'wb')
-        self._writer = Writer(self._file)
-        self._writer.start(profile='ros2', library='cml_maze_ros recorder')
-        self._channels, self._topics, self.counts = {}, {}, {}
-        self._lock = threading.Lock()
-        schemas = {}
-        for spec in self.table:
-            if spec.type not in schemas:
-                schemas[spec.type] = self._writer.register_schema(
-                    spec.type, 'ros2msg', msgdef_text(spec.type).encode())
-            topic = self._topics[spec.name] = ros_io.full_name(spec.name, self.namespace)
-            self._channels[spec.name] = self._writer.register_channel(
-                topic, 'cdr', schemas[spec.type],
-                metadata={'offered_qos_profiles': offered_qos_yaml(spec)})
-            self.counts[topic] = 0
+        self.topics = {spec.name: ros_io.full_name(spec.name, self.namespace)
+                       for spec in self.table}
+        self.sink, self.node_name = sink, node_name
         self._thread = self._context = self._node = self._executor = None
 
     def start(self):
@@ -151,17 +140,17 @@ class McapRecorder:
         from cml_maze_ros import ros_io
         self._context = Context()
         rclpy.init(context=self._context)
-        self._node = Node('cml_maze_recorder', context=self._context)
+        self._node = Node(self.node_name, context=self._context)
         for spec in self.table:
             qos = ros_io.qos_for(spec.name)
             qos = QoSProfile(history=qos.history, depth=max(qos.depth, 100),
                              reliability=qos.reliability, durability=qos.durability)
             self._node.create_subscription(
-                ros_io.msg_type_for(spec.name), ros_io.full_name(spec.name, self.namespace),
-                functools.partial(self._on_message, spec.name), qos, raw=True)
+                ros_io.msg_type_for(spec.name), self.topics[spec.name],
+                functools.partial(self._on_message, spec), qos, raw=True)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
-        self._thread = threading.Thread(target=self._spin, name='recorder', daemon=True)
+        self._thread = threading.Thread(target=self._spin, name=self.node_name, daemon=True)
         self._thread.start()
 
     def _spin(self):
@@ -171,22 +160,56 @@ class McapRecorder:
             except Exception:  # noqa: BLE001 - the context was shut down under us
                 break
 
-    def _on_message(self, name, data, info):
+    def _on_message(self, spec, data, info):
         now = time.time_ns()
-        sent = int(info.get('source_timestamp') or now)
-        with self._lock:
-            self._writer.add_message(self._channels[name], log_time=now, data=bytes(data),
-                                     publish_time=sent)
-            self.counts[self._topics[name]] += 1
+        self.sink(spec, self.topics[spec.name], bytes(data), now,
+                  int(info.get('source_timestamp') or now))
 
-    def stop(self, drain: float = 0.5) -> dict:
-        """Take what is still in flight for ``drain`` seconds, then close the file."""
+    def stop(self, drain: float = 0.5):
+        """Take what is still in flight for ``drain`` seconds, then unsubscribe."""
         if self._context is not None:
             time.sleep(drain)
             self._context.shutdown()
             self._thread.join(timeout=5.0)
             self._node.destroy_node()
             self._context = None
+
+
+class McapRecorder:
+    """Writes every message of the namespace's topics (RawTap) to an MCAP file, one channel
+    per topic with its ros2msg schema and offered QoS; ``start()``, then ``stop()``."""
+
+    def __init__(self, path: str, namespace: str | None = None):
+        from mcap.writer import Writer
+        self.tap = RawTap(self._write, namespace, 'cml_maze_recorder')
+        self.path = path
+        self._file = open(path, 'wb')
+        self._writer = Writer(self._file)
+        self._writer.start(profile='ros2', library='cml_maze_ros recorder')
+        self._channels, self.counts, self._lock = {}, {}, threading.Lock()
+        schemas = {}
+        for spec in self.tap.table:
+            if spec.type not in schemas:
+                schemas[spec.type] = self._writer.register_schema(
+                    spec.type, 'ros2msg', msgdef_text(spec.type).encode())
+            topic = self.tap.topics[spec.name]
+            self._channels[topic] = self._writer.register_channel(
+                topic, 'cdr', schemas[spec.type],
+                metadata={'offered_qos_profiles': offered_qos_yaml(spec)})
+            self.counts[topic] = 0
+
+    def start(self):
+        self.tap.start()
+
+    def _write(self, _spec, topic, data, log_time, publish_time):
+        with self._lock:
+            self._writer.add_message(self._channels[topic], log_time=log_time, data=data,
+                                     publish_time=publish_time)
+            self.counts[topic] += 1
+
+    def stop(self, drain: float = 0.5) -> dict:
+        """Stop recording and close the file; returns the message count per topic."""
+        self.tap.stop(drain)
         with self._lock:
             self._writer.finish()
             self._file.close()

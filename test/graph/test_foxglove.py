@@ -1,0 +1,118 @@
+"""`cml-maze foxglove`: a WebSocket client (the Foxglove protocol) receives a run's topics,
+and a client that connects after the run still gets the latched ones."""
+from __future__ import annotations
+
+import json
+import re
+import struct
+import subprocess
+import sys
+import time
+
+import pytest
+
+from cml_maze_ros import ros_io
+from cml_maze_ros.core.world import generate_paper_maze
+
+pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
+
+SUBPROTOCOL = 'foxglove.sdk.v1'
+SEED = 5
+
+
+class Client:
+    """A minimal Foxglove WebSocket client: subscribe to every channel, decode with the
+    advertised ros2msg schemas."""
+
+    def __init__(self, port):
+        from websockets.sync.client import connect
+        self._connection = connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL],
+                                   open_timeout=10)
+        self.ws = self._connection.__enter__()
+        self.channels, self.received = {}, {}
+
+    def pump(self, until, timeout):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                frame = self.ws.recv(timeout=0.2)
+            except TimeoutError:
+                frame = None
+            if isinstance(frame, str):
+                self._on_text(json.loads(frame))
+            elif frame is not None and frame[0] == 1:         # MessageData
+                sub_id, _log_time = struct.unpack_from('<IQ', frame, 1)
+                channel = self.channels[sub_id]
+                self.received.setdefault(channel['topic'], []).append(
+                    self._decode(channel, frame[13:]))
+            if until(self.received):
+                return self.received
+        raise TimeoutError(f'timed out; got {sorted(self.received)}')
+
+    def _on_text(self, msg):
+        if msg.get('op') == 'advertise':
+            subs = []
+            for ch in msg['channels']:
+                self.channels[ch['id']] = ch
+                subs.append({'id': ch['id'], 'channelId': ch['id']})
+            self.ws.send(json.dumps({'op': 'subscribe', 'subscriptions': subs}))
+
+    @staticmethod
+    def _decode(channel, payload):
+        from mcap.records import Schema
+        from mcap_ros2.decoder import DecoderFactory
+        assert channel['encoding'] == 'cdr' and channel['schemaEncoding'] == 'ros2msg'
+        schema = Schema(id=1, name=channel['schemaName'], encoding='ros2msg',
+                        data=channel['schema'].encode())
+        return DecoderFactory().decoder_for('cdr', schema)(payload)
+
+    def close(self):
+        self._connection.__exit__(None, None, None)
+
+
+def test_foxglove_client_receives_poses_live_and_latched_topics_late(ros_env, tmp_path):
+    bridge = subprocess.Popen([sys.executable, '-m', 'cml_maze_ros.cli', 'foxglove', '--port', '0',
+                               '--timeout', '120'], env=ros_env.env, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True)
+    launch = None
+    try:
+        port = int(re.search(r'ws://127\.0\.0\.1:(\d+)', bridge.stdout.readline()).group(1))
+        live = Client(port)
+        live.pump(lambda r: len(live.channels) == len(ros_io.load_topics()), 10)
+        launch = subprocess.Popen(
+            [sys.executable, '-m', 'cml_maze_ros.launcher', '--seed', str(SEED), '--policy',
+             'k t h', '--exit-on-complete', '--view', 'none', '--output', 'null', '--timeout',
+             '90', '-p', 'step_period:=0.02'], env=ros_env.env)
+        maze = generate_paper_maze(SEED)
+        got = live.pump(lambda r: any(json.loads(m.data)['state'] == 'complete'
+                                      for m in r.get(ros_io.full_name('status'), [])), 90)
+        poses = got[ros_io.full_name('pose_stamped')]
+        cells = [ros_io.msg_to_pose_cell(p, maze.rows) for p in poses]
+        assert cells[0] == maze.objects['h'] and len(cells) > 10
+        assert all(maze.is_free(*c) for c in cells)
+        live.close()
+        assert launch.wait(timeout=30) == 0
+        # a client that connects after the run gets the latched map and last pose at once
+        late = Client(port)
+        got = late.pump(lambda r: ros_io.full_name('occupancy') in r
+                        and ros_io.full_name('markers') in r, 15)
+        grid = got[ros_io.full_name('occupancy')][-1]
+        assert (grid.info.width, grid.info.height) == (maze.cols, maze.rows)
+        late.close()
+    finally:
+        for proc in (launch, bridge):
+            if proc is not None and proc.poll() is None:
+                proc.send_signal(2)
+                try:
+                    proc.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+
+
+def test_shipped_foxglove_layout_is_the_generated_one():
+    from cml_maze_ros.foxglove_bridge import foxglove_layout
+    from cml_maze_ros.topics import find_share_file
+    shipped = find_share_file('config/foxglove_layout.json').read_text().strip()
+    assert json.loads(shipped) == json.loads(foxglove_layout())
+    for topic in ('occupancy', 'path', 'planned_path', 'markers', 'pose_stamped', 'status'):
+        assert ros_io.full_name(topic) in shipped
