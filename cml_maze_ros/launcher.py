@@ -710,8 +710,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None, *,
          status_hooks: Iterable[Callable[[dict], None]] = (),
-         topic_hooks: Mapping[str, Callable] | None = None) -> int:
-    """The ``launcher`` executable. ``status_hooks`` / ``topic_hooks``: see ``Launcher``."""
+         topic_hooks: Mapping[str, Callable] | None = None,
+         executive_when: Callable[[], bool] | None = None) -> int:
+    """The ``launcher`` executable. ``status_hooks`` / ``topic_hooks``: see ``Launcher``;
+    ``executive_when``: the executive (which makes the first move) starts once it returns
+    true, or after ChildSpec.start_timeout (a recorder that has discovered the others)."""
     args = build_parser().parse_args(argv)
     nodes = [n.strip() for n in args.nodes.split(',') if n.strip()]
     if not nodes:
@@ -783,6 +786,12 @@ def main(argv: Sequence[str] | None = None, *,
         for spec in specs:
             if spec.name == 'executive' and 'maze_sim' in nodes:
                 spec.start_when = lambda v=view: v.view.grid is not None
+    if executive_when is not None:
+        for spec in specs:
+            if spec.name == 'executive':
+                first = spec.start_when
+                spec.start_when = (executive_when if first is None else
+                                   lambda a=first, b=executive_when: a() and b())
     launcher = Launcher(specs, listen=not args.no_status, namespace=ns,
                         exit_on_complete=args.exit_on_complete,
                         print_statuses=print_statuses, timeout=args.timeout,

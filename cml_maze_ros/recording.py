@@ -130,6 +130,7 @@ class RawTap:
                        for spec in self.table}
         self.sink, self.node_name = sink, node_name
         self._thread = self._context = self._node = self._executor = None
+        self._watch, self._seen = (), set()
 
     def start(self):
         import rclpy
@@ -153,12 +154,23 @@ class RawTap:
         self._thread = threading.Thread(target=self._spin, name=self.node_name, daemon=True)
         self._thread.start()
 
+    def publishers_seen(self, names) -> bool:
+        """Whether every topic in ``names`` (relative) has a publisher we have discovered
+        (counted by the tap's own thread: rclpy nodes are not shared across threads)."""
+        self._watch = tuple(names)
+        return bool(self._watch) and self._seen >= set(self._watch)
+
     def _spin(self):
         while self._context.ok():
             try:
-                self._executor.spin_once(timeout_sec=0.1)
-            except Exception:  # noqa: BLE001 - the context was shut down under us
-                break
+                self._executor.spin_once(timeout_sec=0.05)
+                if self._watch and not self._seen >= set(self._watch):
+                    self._seen = {n for n in self._watch
+                                  if self._node.count_publishers(self.topics[n]) > 0}
+            except Exception as err:  # noqa: BLE001
+                if not self._context.ok():
+                    break                              # shut down under us: done
+                print(f'[{self.node_name}] {type(err).__name__}: {err}', file=sys.stderr)
 
     def _on_message(self, spec, data, info):
         now = time.time_ns()
@@ -244,7 +256,10 @@ def record_main(argv=None) -> int:
     try:
         if '--exit-on-complete' not in launch_args:
             launch_args = list(launch_args) + ['--exit-on-complete']
-        rc = launcher.main(launch_args)
+        # The executive makes the first move: it starts once the recorder has discovered
+        # the other nodes, so that nothing of a short run is missed.
+        rc = launcher.main(launch_args, executive_when=lambda: recorder.tap.publishers_seen(
+            ('move_result', 'move', 'planned_path', 'subgoal')))
     finally:
         counts = recorder.stop()
         if rc == EXIT_USAGE:                        # nothing ran: keep no file
@@ -356,6 +371,9 @@ def play(path: str, rate: float = 1.0, topics=None, delay: float = 1.0,
             msg_type = ros_io.import_msg_type(summary.schemas[ch.schema_id].name)
             name = ch.topic.rsplit('/', 1)[-1]
             qos = ros_io.qos_for(name) if name in table else QoSProfile(depth=10)
+            # a deeper history than the graph's: a burst at --rate R loses nothing
+            qos = QoSProfile(history=qos.history, depth=max(qos.depth, 100),
+                             reliability=qos.reliability, durability=qos.durability)
             pubs[ch.topic] = node.create_publisher(msg_type, ch.topic, qos)
         time.sleep(max(0.0, delay))                  # let subscribers discover us
         start, first = time.monotonic(), None

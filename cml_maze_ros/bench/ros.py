@@ -30,16 +30,21 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
     # every move on two cores; one long run with it is reported beside the others.
     quiet = ('--view', 'none')
     runs = [ros_episode(s, launcher_args=quiet) for s in maze_seeds]
-    long, long_single, long_view = [], [], []
-    for _ in range(long_runs):              # interleaved, so load changes hit all three
+    long, long_single, long_view, long_nostd = [], [], [], []
+    for _ in range(long_runs):              # interleaved, so load changes hit all four
         long.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY, launcher_args=quiet))
         long_single.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY,
                                        launcher_args=quiet + ('-p', 'executor:=single')))
         long_view.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY,
                                      launcher_args=('--view', 'plain')))
+        # the cost of the standard topics (occupancy, path, markers, ...): the same run
+        # without them
+        long_nostd.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY,
+                                      launcher_args=quiet + ('-p', 'standard_topics:=false')))
     for run, executor, view in ([(r, 'events', 'none') for r in runs + long]
                                 + [(r, 'single', 'none') for r in long_single]
-                                + [(r, 'events', 'plain') for r in long_view]):
+                                + [(r, 'events', 'plain') for r in long_view]
+                                + [(r, 'events', 'none, no std topics') for r in long_nostd]):
         run['executor'], run['view'] = executor, view
     inproc = []
     for s in maze_seeds:
@@ -48,7 +53,7 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
         r = agent.run('k t h')
         inproc.append({'moves': r.moves, 's': time.perf_counter() - t0})
     out = {'rtt': rtt, 'rtts': rtts, 'runs': runs, 'long': long, 'long_single': long_single,
-           'long_view': long_view, 'inproc': inproc, 'sizes': sizes}
+           'long_view': long_view, 'long_nostd': long_nostd, 'inproc': inproc, 'sizes': sizes}
     try:
         out['step_path'] = inprocess_step_path()
     except Exception as err:                                  # pragma: no cover
@@ -61,7 +66,7 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
         out['profile'] = ros_profile_run()
     ok = [r['moves_per_s'] for r in long if r.get('ok') and r.get('moves_per_s')]
     out['moves_per_s'] = float(np.median(ok)) if ok else None
-    for key in ('long_single', 'long_view'):
+    for key in ('long_single', 'long_view', 'long_nostd'):
         got = [r['moves_per_s'] for r in out[key] if r.get('ok') and r.get('moves_per_s')]
         out[f'{key}_moves_per_s'] = float(np.median(got)) if got else None
     out['bound_moves_per_s'] = 1e3 / rtt['median_ms']
@@ -74,7 +79,8 @@ def ros_markdown(R: dict) -> str:
         return f'Skipped: {R["skipped"]}.'
     rtt = R['rtt']
     rows = []
-    longs = R.get('long', []) + R.get('long_single', []) + R.get('long_view', [])
+    longs = (R.get('long', []) + R.get('long_single', []) + R.get('long_view', [])
+             + R.get('long_nostd', []))
     for run, ip in zip(R['runs'] + longs, R['inproc'] + [None] * len(longs)):
         setup = f'{run.get("executor", "single")} / {run.get("view", "plain")}'
         if not run.get('ok'):
@@ -102,7 +108,9 @@ def ros_markdown(R: dict) -> str:
             f'**{fmt((R.get("of_bound") or 0) * 100, ".0f")} %** of the bound; the same runs with '
             f'`-p executor:=single` make {fmt(R.get("long_single_moves_per_s"), ".0f")} moves/s, and with '
             f'the launcher\'s plain view drawing the path {fmt(R.get("long_view_moves_per_s"), ".0f")} '
-            'moves/s.\n\n')
+            'moves/s. Without the standard topics (`-p standard_topics:=false`: no occupancy, '
+            'pose_stamped, path, planned_path, markers) the same runs make '
+            f'{fmt(R.get("long_nostd_moves_per_s"), ".0f")} moves/s.\n\n')
     parts = [head + t]
     sp = R.get('step_path')
     if sp and 'skipped' not in sp:

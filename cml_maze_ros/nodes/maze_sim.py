@@ -68,7 +68,8 @@ class MazeSim(Node):
             self.occupancy_pub = ros_io.make_publisher(self, 'occupancy')
             self.pose_stamped_pub = ros_io.make_publisher(self, 'pose_stamped')
             self.path_pub = ros_io.make_publisher(self, 'path')
-            self.path_sent = 0             # length of the walked path last published
+            self.path_msg = None           # the walked path as a Path, grown one pose a move
+            self.path_sent = 0             # its length when last published
             self.create_timer(PATH_PERIOD, self.publish_path)
         self.publish_world()
         self.get_logger().info(f'maze {self.maze.rows}x{self.maze.cols}, robot at {self.robot}, '
@@ -147,18 +148,31 @@ class MazeSim(Node):
         self.pose_pub.publish(ros_io.pose_to_msg(*self.robot))
         self.touch_pub.publish(ros_io.touch_to_msg(self.maze.touch(self.robot)))
         if self.std:
-            self.pose_stamped_pub.publish(ros_io.pose_stamped_to_msg(
-                self.robot, self.maze.rows, self._stamp(), self.resolution))
+            poses = self.path_msg.poses if self.path_msg is not None else ()
+            pose = poses[-1] if poses and len(poses) == len(self.walked) else \
+                ros_io.pose_stamped_to_msg(self.robot, self.maze.rows, self._stamp(),
+                                           self.resolution)
+            self.pose_stamped_pub.publish(pose)
+
+    def walk_to(self, cell):
+        """Record an accepted move: the walked path (and its Path message) grows by one."""
+        self.walked.append((*cell, time.time()))
+        if self.std and self.path_msg is not None:
+            self.path_msg.poses.append(ros_io.pose_stamped_to_msg(
+                cell, self.maze.rows, self._stamp(), self.resolution))
 
     def publish_path(self):
         """The walked path, when it grew since it was last published (a timer calls this:
         one Path per move would cost O(moves²) on a long run)."""
-        if len(self.walked) == self.path_sent:
+        if self.path_msg is None:                  # built once; walk_to appends to it
+            self.path_msg = ros_io.path_to_msg(
+                [(r, c) for r, c, _t in self.walked], self.maze.rows, self._stamp(),
+                self.resolution, stamps=[ros_io.stamp_of(t) for _r, _c, t in self.walked])
+        elif len(self.walked) == self.path_sent:
             return
         self.path_sent = len(self.walked)
-        self.path_pub.publish(ros_io.path_to_msg(
-            [(r, c) for r, c, _t in self.walked], self.maze.rows, self._stamp(), self.resolution,
-            stamps=[ros_io.stamp_of(t) for _r, _c, t in self.walked]))
+        self.path_msg.header.stamp = self._stamp()
+        self.path_pub.publish(self.path_msg)
 
     def before_shutdown(self):
         if self.std:
@@ -194,7 +208,7 @@ class MazeSim(Node):
                 accepted, error = False, f'blocked: {err}'
                 self.get_logger().warning(error)
         if accepted:
-            self.walked.append((*self.robot, time.time()))
+            self.walk_to(self.robot)
         touch = self.maze.touch(self.robot)
         self.last_move = key
         self.last_result = {'seq': request['seq'], 'row': self.robot[0], 'col': self.robot[1],

@@ -102,7 +102,10 @@ def test_play_republishes_the_recording_and_summary_reports_it(recording):
     listener = Listener(int(env['ROS_DOMAIN_ID']), name='play_listener')
     try:
         status = listener.subscribe('status')
-        poses = listener.subscribe('pose_stamped')
+        from rclpy.qos import DurabilityPolicy, QoSProfile
+        deep = QoSProfile(depth=200, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        poses = listener.subscribe(ros_io.full_name('pose_stamped'),
+                                   ros_io.msg_type_for('pose_stamped'), deep)
         player = subprocess.Popen(CLI + ['play', str(out), '--rate', '4', '--delay', '2',
                                          '--topics', 'status', 'pose_stamped'],
                                   env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -116,7 +119,7 @@ def test_play_republishes_the_recording_and_summary_reports_it(recording):
             if player.poll() is None:
                 player.kill()
         listener.spin(0.5)
-        assert len(poses) >= info['last_status']['moves'] // 2      # poses are latched depth 1
+        assert len(poses) == info['topics'][ros_io.full_name('pose_stamped')]['count']
     finally:
         listener.close()
 
