@@ -35,7 +35,8 @@ from cml_maze_ros.core.hdc import validate as _validate_hv
 from cml_maze_ros.topics import (  # noqa: F401  (re-exported: the nodes' one import)
     EXECUTORS, PACKAGE, PARAMS_RELPATH, TOPICS_RELPATH, TopicSpec, TopicTable, default_params,
     find_params_file, find_share_file, full_name, import_msg_type, load_topics, main,
-    make_executor, make_publisher, make_subscription, markdown_table, msg_type_for, namespace,
+    make_executor, make_publisher, make_subscription, make_watched_publisher, markdown_table,
+    msg_type_for, namespace,
     node_topic_name, parse_topics, qos_for, topic_spec)
 
 from cml_maze_ros.ros_std import (  # noqa: F401  (re-exported: standard message types)

@@ -295,6 +295,42 @@ def make_publisher(node, topic: str, namespace: str | None = None):
                                  qos_for(topic))
 
 
+class WatchedPublisher:
+    """A latched topic whose messages are built only while someone subscribes.
+
+    ``offer(build)`` makes ``build()`` the topic's current value: it is built and published
+    at once if the topic has a subscriber, else kept; when a subscriber appears (a
+    publisher matched event) the current value is built and published then, so a late
+    joiner still gets the latest value, as a latched topic promises. For the display topics
+    (occupancy, path, markers, ...) that cost a run nothing while nobody watches.
+    """
+
+    def __init__(self, node, topic: str, namespace: str | None = None):
+        from rclpy.event_handler import PublisherEventCallbacks
+        self._build = None
+        self.publisher = node.create_publisher(
+            msg_type_for(topic), node_topic_name(node, topic, namespace), qos_for(topic),
+            event_callbacks=PublisherEventCallbacks(matched=self._on_matched))
+
+    @property
+    def watched(self) -> bool:
+        return self.publisher.get_subscription_count() > 0
+
+    def offer(self, build: Callable[[], Any]) -> None:
+        self._build = build
+        if self.watched:
+            self.publisher.publish(build())
+
+    def _on_matched(self, info) -> None:
+        if info.current_count_change > 0 and self._build is not None:
+            self.publisher.publish(self._build())
+
+
+def make_watched_publisher(node, topic: str, namespace: str | None = None) -> WatchedPublisher:
+    """A WatchedPublisher with the type, name and QoS of ``topic``."""
+    return WatchedPublisher(node, topic, namespace)
+
+
 def make_subscription(node, topic: str, callback: Callable, namespace: str | None = None):
     """``node.create_subscription`` with the type, name and QoS of ``topic``."""
     return node.create_subscription(msg_type_for(topic), node_topic_name(node, topic, namespace),

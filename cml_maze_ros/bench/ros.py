@@ -2,6 +2,9 @@
 rclpy and cml_maze_ros/launcher.py; skipped with a note otherwise)."""
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
 import time
 
 import numpy as np
@@ -30,8 +33,11 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
     # every move on two cores; one long run with it is reported beside the others.
     quiet = ('--view', 'none')
     runs = [ros_episode(s, launcher_args=quiet) for s in maze_seeds]
-    long, long_single, long_view, long_nostd = [], [], [], []
-    for _ in range(long_runs):              # interleaved, so load changes hit all four
+    long, long_single, long_view, long_nostd, long_rec = [], [], [], [], []
+    rec_dir = tempfile.mkdtemp(prefix='cml_maze_bench_rec_')
+    record = ('-m', 'cml_maze_ros.cli', 'record', '--overwrite', '--out',
+              os.path.join(rec_dir, 'run.mcap'))
+    for _ in range(long_runs):              # interleaved, so load changes hit all five
         long.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY, launcher_args=quiet))
         long_single.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY,
                                        launcher_args=quiet + ('-p', 'executor:=single')))
@@ -41,10 +47,16 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
         # without them
         long_nostd.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY,
                                       launcher_args=quiet + ('-p', 'standard_topics:=false')))
+        # ... and of a recorder watching every topic (cml-maze record)
+        long_rec.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY, launcher_args=quiet,
+                                    command=record))
+        long_rec[-1]['mcap_kib'] = os.path.getsize(record[-1]) / 1024
+    shutil.rmtree(rec_dir, ignore_errors=True)
     for run, executor, view in ([(r, 'events', 'none') for r in runs + long]
                                 + [(r, 'single', 'none') for r in long_single]
                                 + [(r, 'events', 'plain') for r in long_view]
-                                + [(r, 'events', 'none, no std topics') for r in long_nostd]):
+                                + [(r, 'events', 'none, no std topics') for r in long_nostd]
+                                + [(r, 'events', 'none, recorded') for r in long_rec]):
         run['executor'], run['view'] = executor, view
     inproc = []
     for s in maze_seeds:
@@ -53,7 +65,8 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
         r = agent.run('k t h')
         inproc.append({'moves': r.moves, 's': time.perf_counter() - t0})
     out = {'rtt': rtt, 'rtts': rtts, 'runs': runs, 'long': long, 'long_single': long_single,
-           'long_view': long_view, 'long_nostd': long_nostd, 'inproc': inproc, 'sizes': sizes}
+           'long_view': long_view, 'long_nostd': long_nostd, 'long_rec': long_rec,
+           'inproc': inproc, 'sizes': sizes}
     try:
         out['step_path'] = inprocess_step_path()
     except Exception as err:                                  # pragma: no cover
@@ -66,7 +79,7 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
         out['profile'] = ros_profile_run()
     ok = [r['moves_per_s'] for r in long if r.get('ok') and r.get('moves_per_s')]
     out['moves_per_s'] = float(np.median(ok)) if ok else None
-    for key in ('long_single', 'long_view', 'long_nostd'):
+    for key in ('long_single', 'long_view', 'long_nostd', 'long_rec'):
         got = [r['moves_per_s'] for r in out[key] if r.get('ok') and r.get('moves_per_s')]
         out[f'{key}_moves_per_s'] = float(np.median(got)) if got else None
     out['bound_moves_per_s'] = 1e3 / rtt['median_ms']
@@ -80,7 +93,7 @@ def ros_markdown(R: dict) -> str:
     rtt = R['rtt']
     rows = []
     longs = (R.get('long', []) + R.get('long_single', []) + R.get('long_view', [])
-             + R.get('long_nostd', []))
+             + R.get('long_nostd', []) + R.get('long_rec', []))
     for run, ip in zip(R['runs'] + longs, R['inproc'] + [None] * len(longs)):
         setup = f'{run.get("executor", "single")} / {run.get("view", "plain")}'
         if not run.get('ok'):
@@ -109,8 +122,12 @@ def ros_markdown(R: dict) -> str:
             f'`-p executor:=single` make {fmt(R.get("long_single_moves_per_s"), ".0f")} moves/s, and with '
             f'the launcher\'s plain view drawing the path {fmt(R.get("long_view_moves_per_s"), ".0f")} '
             'moves/s. Without the standard topics (`-p standard_topics:=false`: no occupancy, '
-            'pose_stamped, path, planned_path, markers) the same runs make '
-            f'{fmt(R.get("long_nostd_moves_per_s"), ".0f")} moves/s.\n\n')
+            'pose_stamped, path, planned_path, markers: built only while someone subscribes) '
+            f'the same runs make {fmt(R.get("long_nostd_moves_per_s"), ".0f")} moves/s, and '
+            'recorded by `cml-maze record` (a subscriber on every topic) '
+            f'{fmt(R.get("long_rec_moves_per_s"), ".0f")} moves/s'
+            + (f' ({R["long_rec"][0]["mcap_kib"]:.0f} KiB of MCAP per run)'
+               if R.get('long_rec') and 'mcap_kib' in R['long_rec'][0] else '') + '.\n\n')
     parts = [head + t]
     sp = R.get('step_path')
     if sp and 'skipped' not in sp:

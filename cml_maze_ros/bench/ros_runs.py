@@ -130,14 +130,17 @@ LONG_POLICY = ' '.join(['k t h'] * 8)       # 24 goals, 416 moves on maze seed 0
 
 
 def ros_episode(maze_seed: int, timeout: float = 120.0, policy: str | None = None,
-                env_extra: dict | None = None, prefix=(), launcher_args=()) -> dict:
+                env_extra: dict | None = None, prefix=(), launcher_args=(),
+                command=('-m', 'cml_maze_ros.launcher')) -> dict:
     """One launcher run (four node processes) with --exit-on-complete; parse its status.
+    ``command``: what runs the launcher (e.g. ``cml-maze record --out F``, which takes
+    the launcher's options).
 
     The rate is taken between the first status that carries a move count (normally
     policy_accepted at 0 moves) and the final one, from the executive's own stamps."""
     env = _ros_env()
     env.update(env_extra or {})
-    cmd = list(prefix) + [sys.executable, '-m', 'cml_maze_ros.launcher', '--exit-on-complete',
+    cmd = list(prefix) + [sys.executable, *command, '--exit-on-complete',
                           '--output', 'null', '--timeout', str(timeout), '-p', f'maze_seed:={maze_seed}',
                           *launcher_args]
     if policy:

@@ -59,7 +59,7 @@ class ExecutiveNode(Node):
         self.target_pub = ros_io.make_publisher(self, 'grid_target')
         self.markers_pub = None
         if self.params['standard_topics']:
-            self.markers_pub = ros_io.make_publisher(self, 'markers')
+            self.markers_pub = ros_io.make_watched_publisher(self, 'markers')
         self.world = None              # (maze, C_O's graph) of the latest layout
         self.markers_key = None        # what the published markers show
         ros_io.make_subscription(self, 'layout', self.on_layout)
@@ -104,7 +104,7 @@ class ExecutiveNode(Node):
         if key == self.markers_key:
             return
         self.markers_key = key
-        self.markers_pub.publish(ros_io.markers_to_msg(
+        self.markers_pub.offer(lambda: ros_io.markers_to_msg(
             maze.objects, maze.rows, self.get_clock().now().to_msg(),
             landmarks=graph.landmark_cells(), doors=maze.doors, closed_doors=maze.closed_doors,
             goal=goal, subgoal=subgoal, resolution=float(self.params['resolution'])))

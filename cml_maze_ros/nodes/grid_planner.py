@@ -57,7 +57,7 @@ class GridPlanner(Node):
         self.planned_for = None               # the target seq planned_path was made for
         self.plan_pub = None
         if self.params['standard_topics']:
-            self.plan_pub = ros_io.make_publisher(self, 'planned_path')
+            self.plan_pub = ros_io.make_watched_publisher(self, 'planned_path')
             self.resolution = float(self.params['resolution'])
         period = float(self.params['step_period'])
         self.immediate = period <= 0.0
@@ -185,15 +185,19 @@ class GridPlanner(Node):
                                                        seq=target_seq, name='grid_state'))
 
     def publish_plan(self, target_seq, p_star):
-        """planned_path: the leg from here to p*, imagined with the layout's touch sensors."""
+        """planned_path: the leg from here to p*, imagined with the layout's touch sensors
+        (only while someone watches: WatchedPublisher)."""
         self.planned_for = target_seq
         if self.world is None:
             return
-        cells = self.grid.imagine(p_star, self.cell, self.world.touch, tracker=self.tracker,
-                                  heading=self.heading)
-        self.plan_pub.publish(ros_io.path_to_msg(cells, self.world.rows,
-                                                 self.get_clock().now().to_msg(),
-                                                 self.resolution))
+        world, cell, heading = self.world, self.cell, self.heading
+
+        def build():
+            cells = self.grid.imagine(p_star, cell, world.touch, tracker=self.tracker,
+                                      heading=heading)
+            return ros_io.path_to_msg(cells, world.rows, self.get_clock().now().to_msg(),
+                                      self.resolution)
+        self.plan_pub.offer(build)
 
     def _send(self, seq, move):
         msg = ros_io.json_to_msg({'move': MOVES[move], 'seq': seq, 'target_seq': self.target[0],

@@ -65,9 +65,10 @@ class MazeSim(Node):
         self.std = bool(self.params['standard_topics'])
         self.resolution = float(self.params['resolution'])
         if self.std:
-            self.occupancy_pub = ros_io.make_publisher(self, 'occupancy')
-            self.pose_stamped_pub = ros_io.make_publisher(self, 'pose_stamped')
-            self.path_pub = ros_io.make_publisher(self, 'path')
+            # built only while someone subscribes (ros_io.WatchedPublisher)
+            self.occupancy_pub = ros_io.make_watched_publisher(self, 'occupancy')
+            self.pose_stamped_pub = ros_io.make_watched_publisher(self, 'pose_stamped')
+            self.path_pub = ros_io.make_watched_publisher(self, 'path')
             self.path_msg = None           # the walked path as a Path, grown one pose a move
             self.path_sent = 0             # its length when last published
             self.create_timer(PATH_PERIOD, self.publish_path)
@@ -129,8 +130,8 @@ class MazeSim(Node):
             layout['graph'] = self.derive_graph().to_json()
         self.layout_pub.publish(ros_io.json_to_msg(layout, 'layout'))
         if self.std:
-            self.occupancy_pub.publish(ros_io.occupancy_to_msg(self.maze, self._stamp(),
-                                                               self.resolution))
+            grid = ros_io.occupancy_to_msg(self.maze, self._stamp(), self.resolution)
+            self.occupancy_pub.offer(lambda: grid)       # one per world edit: cheap
             self.publish_path()
         self.publish_pose()
         self._save()
@@ -148,31 +149,36 @@ class MazeSim(Node):
         self.pose_pub.publish(ros_io.pose_to_msg(*self.robot))
         self.touch_pub.publish(ros_io.touch_to_msg(self.maze.touch(self.robot)))
         if self.std:
-            poses = self.path_msg.poses if self.path_msg is not None else ()
-            pose = poses[-1] if poses and len(poses) == len(self.walked) else \
-                ros_io.pose_stamped_to_msg(self.robot, self.maze.rows, self._stamp(),
-                                           self.resolution)
-            self.pose_stamped_pub.publish(pose)
+            cell, stamp = self.robot, self._stamp()
+            self.pose_stamped_pub.offer(lambda: ros_io.pose_stamped_to_msg(
+                cell, self.maze.rows, stamp, self.resolution))
 
     def walk_to(self, cell):
-        """Record an accepted move: the walked path (and its Path message) grows by one."""
+        """Record an accepted move: the walked path (and its Path message, while someone
+        watches it) grows by one."""
         self.walked.append((*cell, time.time()))
         if self.std and self.path_msg is not None:
-            self.path_msg.poses.append(ros_io.pose_stamped_to_msg(
-                cell, self.maze.rows, self._stamp(), self.resolution))
+            if self.path_pub.watched:
+                self.path_msg.poses.append(ros_io.pose_stamped_to_msg(
+                    cell, self.maze.rows, self._stamp(), self.resolution))
+            else:
+                self.path_msg = None               # rebuilt when someone watches again
 
-    def publish_path(self):
-        """The walked path, when it grew since it was last published (a timer calls this:
-        one Path per move would cost O(moves²) on a long run)."""
-        if self.path_msg is None:                  # built once; walk_to appends to it
+    def _path(self):
+        """The walked path as a Path (built from ``walked`` once, then grown by walk_to)."""
+        if self.path_msg is None:
             self.path_msg = ros_io.path_to_msg(
                 [(r, c) for r, c, _t in self.walked], self.maze.rows, self._stamp(),
                 self.resolution, stamps=[ros_io.stamp_of(t) for _r, _c, t in self.walked])
-        elif len(self.walked) == self.path_sent:
-            return
-        self.path_sent = len(self.walked)
         self.path_msg.header.stamp = self._stamp()
-        self.path_pub.publish(self.path_msg)
+        return self.path_msg
+
+    def publish_path(self):
+        """The walked path, when it grew since it was last offered (a timer calls this:
+        one Path per move would cost O(moves²) on a long run)."""
+        if len(self.walked) != self.path_sent:
+            self.path_sent = len(self.walked)
+            self.path_pub.offer(self._path)
 
     def before_shutdown(self):
         if self.std:
