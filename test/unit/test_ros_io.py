@@ -317,7 +317,7 @@ def test_topics_yaml_names_exactly_the_publishers_and_subscribers_of_each_node()
     for name in ('maze_sim', 'grid_planner', 'object_planner', 'executive'):
         src = (nodes / f'{name}.py').read_text()
         subs = set(re.findall(r"make_subscription\(self, '(\w+)'", src))
-        pubs = set(re.findall(r"make_publisher\(self, '(\w+)'", src))
+        pubs = set(re.findall(r"make_(?:watched_)?publisher\(self, '(\w+)'", src))
         assert subs == {t for t in table.topics if name in table[t].subscribers}, name
         assert pubs == {t for t in table.topics if table[t].publisher == name}, name
 
