@@ -435,6 +435,39 @@ def fig_encodings(out: Path, trials: int = 50, seed: int = 0) -> Path:
 # main
 # --------------------------------------------------------------------------------------
 
+def draw_map_frame(out: Path, occupancy, paths=(), planned=None, markers=None, pose=None,
+                   title: str | None = None) -> Path:
+    """What a 3D view of the map frame shows, top down, from the standard messages of a
+    run (``cml-maze play run.mcap --draw out.png``): the OccupancyGrid, the executed Path,
+    the last planned_path, the MarkerArray's labels and the robot's PoseStamped."""
+    from .ros_std import msg_to_marker_labels
+    plt = _plt()
+    res = float(occupancy.info.resolution)
+    w, h = int(occupancy.info.width), int(occupancy.info.height)
+    grid = np.array(occupancy.data, dtype=np.int16).reshape(h, w)
+    fig, ax = plt.subplots(figsize=(max(4.0, w * 0.42), max(3.0, h * 0.42)))
+    ax.imshow(grid >= 50, cmap='Greys', origin='lower', extent=(0, w * res, 0, h * res),
+              vmin=0, vmax=1.4)
+    for path, colour, style in ([(p, PATH_COLOURS[0], '-') for p in paths]
+                                + ([(planned, PATH_COLOURS[1], '--')] if planned else [])):
+        xy = np.array([[q.pose.position.x, q.pose.position.y] for q in path.poses])
+        if len(xy):
+            ax.plot(xy[:, 0], xy[:, 1], style, color=colour, lw=2.0, alpha=0.85)
+    if markers is not None:
+        for text, (x, y) in msg_to_marker_labels(markers).items():
+            role = 'goal' in text and 'subgoal' not in text
+            ax.plot([x], [y], 'o', color='#d62728' if role else '#1f77b4', ms=7)
+            ax.annotate(text, (x, y), xytext=(3, 3), textcoords='offset points', fontsize=7)
+    if pose is not None:
+        ax.plot([pose.pose.position.x], [pose.pose.position.y], '*', color='#2ca02c', ms=14)
+    ax.set_xlabel('x (m), frame map')
+    ax.set_ylabel('y (m)')
+    ax.set_aspect('equal')
+    if title:
+        ax.set_title(title, fontsize=9)
+    return _save(fig, Path(out))
+
+
 def _save(fig, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)

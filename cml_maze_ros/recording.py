@@ -334,6 +334,34 @@ def summarize(path: str) -> dict:
         f.close()
 
 
+def draw(path: str, out: str) -> str:
+    """A PNG of the recording's map-frame topics at the end of the run (figures.draw_map_frame)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from .figures import draw_map_frame
+    f, _reader, summary = _open_reader(path)
+    last = {}
+    try:
+        f.seek(0)
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        wanted = [ch.topic for ch in summary.channels.values()
+                  if ch.topic.rsplit('/', 1)[-1] in ('occupancy', 'path', 'planned_path',
+                                                     'markers', 'pose_stamped', 'status')]
+        for _s, channel, _m, msg in reader.iter_decoded_messages(topics=wanted):
+            last[channel.topic.rsplit('/', 1)[-1]] = msg
+    finally:
+        f.close()
+    if 'occupancy' not in last:
+        raise RecordingError(f'{path} holds no occupancy message to draw')
+    status = json.loads(last['status'].data) if 'status' in last else {}
+    title = (f'{Path(path).name}: {status.get("state", "?")} after {status.get("moves", "?")} '
+             f'moves, goals {" ".join(status.get("goals_completed") or []) or "-"}')
+    draw_map_frame(Path(out), last['occupancy'], [last['path']] if 'path' in last else [],
+                   last.get('planned_path'), last.get('markers'), last.get('pose_stamped'),
+                   title)
+    return out
+
+
 def _print_summary(info: dict) -> None:
     print(f'{info["path"]}: {len(info["topics"])} topics, {info["messages"]} messages, '
           f'{info["duration_s"]:.2f} s')
@@ -421,12 +449,18 @@ def play_main(argv=None) -> int:
     parser.add_argument('--summary', action='store_true',
                         help='print topics, counts, duration and outcome; publish nothing')
     parser.add_argument('--json', action='store_true', help='with --summary: one JSON object')
+    parser.add_argument('--draw', metavar='PNG',
+                        help='draw the map-frame topics at the end of the run (top down: '
+                             'occupancy, path, planned path, markers, pose); publish nothing')
     args = parser.parse_args(argv)
     try:
         if not args.rate > 0 or args.rate == float('inf'):
             raise RecordingError(f'--rate must be a positive number, got {args.rate}')
         if args.delay < 0:
             raise RecordingError(f'--delay must be >= 0, got {args.delay}')
+        if args.draw:
+            print(f'wrote {draw(args.file, args.draw)}')
+            return 0
         if args.summary:
             info = summarize(args.file)
             print(json.dumps(info)) if args.json else _print_summary(info)

@@ -97,6 +97,10 @@ def test_play_republishes_the_recording_and_summary_reports_it(recording):
     assert summary.returncode == 0, summary.stderr
     info = json.loads(summary.stdout)
     assert info['last_status']['state'] == 'complete'
+    png = out.parent / 'run.png'
+    drawn = subprocess.run(CLI + ['play', str(out), '--draw', str(png)], env=env,
+                           capture_output=True, text=True, timeout=60)
+    assert drawn.returncode == 0 and png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n', drawn.stderr
     assert info['topics'][ros_io.full_name('move')]['count'] == info['last_status']['moves']
     from conftest import Listener
     listener = Listener(int(env['ROS_DOMAIN_ID']), name='play_listener')
