@@ -440,7 +440,7 @@ def draw_map_frame(out: Path, occupancy, paths=(), planned=None, markers=None, p
     """What a 3D view of the map frame shows, top down, from the standard messages of a
     run (``cml-maze play run.mcap --draw out.png``): the OccupancyGrid, the executed Path,
     the last planned_path, the MarkerArray's labels and the robot's PoseStamped."""
-    from .ros_std import msg_to_marker_labels
+    from .ros_std import marker_namespaces, msg_to_marker_labels
     plt = _plt()
     res = float(occupancy.info.resolution)
     w, h = int(occupancy.info.width), int(occupancy.info.height)
@@ -454,9 +454,13 @@ def draw_map_frame(out: Path, occupancy, paths=(), planned=None, markers=None, p
         if len(xy):
             ax.plot(xy[:, 0], xy[:, 1], style, color=colour, lw=2.0, alpha=0.85)
     if markers is not None:
+        spaces = marker_namespaces(markers)
+        for ns, colour, ms in (('goal', '#d62728', 13), ('subgoal', '#ff7f0e', 13),
+                               ('closed_doors', '#8c0000', 9)):
+            for x, y in spaces.get(ns, ()):
+                ax.plot([x], [y], 'o', color=colour, ms=ms, alpha=0.6)
         for text, (x, y) in msg_to_marker_labels(markers).items():
-            role = 'goal' in text and 'subgoal' not in text
-            ax.plot([x], [y], 'o', color='#d62728' if role else '#1f77b4', ms=7)
+            ax.plot([x], [y], 'o', color='#1f77b4', ms=6)
             ax.annotate(text, (x, y), xytext=(3, 3), textcoords='offset points', fontsize=7)
     if pose is not None:
         ax.plot([pose.pose.position.x], [pose.pose.position.y], '*', color='#2ca02c', ms=14)

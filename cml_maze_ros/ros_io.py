@@ -40,7 +40,7 @@ from cml_maze_ros.topics import (  # noqa: F401  (re-exported: the nodes' one im
     node_topic_name, parse_topics, qos_for, topic_spec)
 
 from cml_maze_ros.ros_std import (  # noqa: F401  (re-exported: standard message types)
-    MAP_FRAME, StdMessageError, cell_to_xy, markers_to_msg, msg_to_marker_labels,
+    MAP_FRAME, StdMessageError, cell_to_xy, marker_namespaces, markers_to_msg, msg_to_marker_labels,
     msg_to_occupancy, msg_to_path, msg_to_pose_cell, occupancy_to_msg, path_to_msg,
     pose_stamped_to_msg, stamp_of, xy_to_cell)
 

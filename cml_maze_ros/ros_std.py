@@ -157,33 +157,30 @@ def markers_to_msg(objects: Mapping[str, Sequence[int]], rows: int, stamp, *,
                    landmarks: Mapping[str, Sequence[int]] = (), doors: Iterable[str] = (),
                    closed_doors: Iterable[str] = (), goal: str | None = None,
                    subgoal: str | None = None, resolution: float = 1.0):
-    """Every object and landmark as a labelled marker (text = its name), the goal and the
-    subgoal highlighted, closed doors marked. The first marker deletes the previous set."""
+    """Every object and landmark as a marker with a text label (text = its name), in one
+    namespace per kind (objects, doors, closed_doors, landmarks); the goal and the subgoal
+    highlighted by a disc under them (namespaces goal, subgoal), so a viewer can toggle
+    each. The first marker deletes the previous set."""
     from visualization_msgs.msg import Marker, MarkerArray
     out = MarkerArray()
     out.markers.append(Marker(header=_header(stamp), action=Marker.DELETEALL))
     closed, doors = set(closed_doors), set(doors)
-    nodes = [(n, c, False) for n, c in objects.items()] + \
-            [(n, c, True) for n, c in dict(landmarks).items()]
-    for i, (name, cell, is_landmark) in enumerate(nodes):
-        role = 'goal' if name == goal else 'subgoal' if name == subgoal else ''
-        rgba = {'goal': _GOAL_RGBA, 'subgoal': _SUBGOAL_RGBA}.get(
-            role, _LANDMARK_RGBA if is_landmark else _OBJECT_RGBA)
-        if name in closed:
-            out.markers.append(_marker('closed_doors', i, Marker.CUBE, cell, rows, resolution,
-                                       stamp, (1.0, 1.0, 1.0), _DOOR_RGBA, z=0.5))
-        elif is_landmark:
-            out.markers.append(_marker('landmarks', i, Marker.SPHERE, cell, rows, resolution,
-                                       stamp, (0.35, 0.35, 0.35), rgba, z=0.2))
-        else:
-            size = 0.8 if role else 0.6
-            out.markers.append(_marker('objects', i, Marker.CYLINDER, cell, rows, resolution,
-                                       stamp, (size, size, 0.4), rgba, z=0.2))
-        tags = [t for t in ('closed door' if name in closed else 'door' if name in doors else '',
-                            role) if t]
-        label = name + (f' ({", ".join(tags)})' if tags else '')
+    nodes = [(n, c, 'closed_doors' if n in closed else 'doors' if n in doors else 'objects')
+             for n, c in objects.items()] + [(n, c, 'landmarks') for n, c in dict(landmarks).items()]
+    for i, (name, cell, kind) in enumerate(nodes):
+        shape, scale, rgba, z = {
+            'objects': (Marker.CYLINDER, (0.6, 0.6, 0.4), _OBJECT_RGBA, 0.2),
+            'doors': (Marker.CUBE, (0.5, 0.5, 0.15), _OBJECT_RGBA, 0.08),
+            'closed_doors': (Marker.CUBE, (1.0, 1.0, 1.0), _DOOR_RGBA, 0.5),
+            'landmarks': (Marker.SPHERE, (0.35, 0.35, 0.35), _LANDMARK_RGBA, 0.2)}[kind]
+        out.markers.append(_marker(kind, i, shape, cell, rows, resolution, stamp, scale, rgba, z))
         out.markers.append(_marker('labels', i, Marker.TEXT_VIEW_FACING, cell, rows, resolution,
-                                   stamp, (0.0, 0.0, 0.5), _TEXT_RGBA, z=1.0, text=label))
+                                   stamp, (0.0, 0.0, 0.5), _TEXT_RGBA, z=1.0, text=name))
+    cells = {n: c for n, c, _k in nodes}
+    for ns, name, rgba in (('goal', goal, _GOAL_RGBA), ('subgoal', subgoal, _SUBGOAL_RGBA)):
+        if name in cells:
+            out.markers.append(_marker(ns, 0, Marker.CYLINDER, cells[name], rows, resolution,
+                                       stamp, (0.95, 0.95, 0.05), rgba, z=0.03))
     return out
 
 
@@ -192,3 +189,13 @@ def msg_to_marker_labels(msg) -> dict[str, tuple[float, float]]:
     from visualization_msgs.msg import Marker
     return {m.text: (m.pose.position.x, m.pose.position.y) for m in msg.markers
             if m.type == Marker.TEXT_VIEW_FACING and m.action == Marker.ADD}
+
+
+def marker_namespaces(msg) -> dict[str, list[tuple[float, float]]]:
+    """MarkerArray -> {namespace: [(x, y), ...]} of its shapes (labels left out)."""
+    from visualization_msgs.msg import Marker
+    out: dict[str, list] = {}
+    for m in msg.markers:
+        if m.action == Marker.ADD and m.type != Marker.TEXT_VIEW_FACING:
+            out.setdefault(m.ns, []).append((m.pose.position.x, m.pose.position.y))
+    return out

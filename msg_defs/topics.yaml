@@ -386,7 +386,8 @@ topics:
     publisher: executive
     subscribers: [user]
     meaning: >-
-      Every object and landmark of C_O as a marker with a text label (its name; doors,
-      the goal and the subgoal say so), the current goal red and subgoal orange, closed
-      doors as dark red cubes. Republished when the goal, subgoal or world changes; the
-      first marker (DELETEALL) clears the previous set.
+      Every object and landmark of C_O as a marker with a text label (its name), one
+      namespace per kind (objects, doors, closed_doors as dark red cubes, landmarks), a
+      disc under the current goal (namespace goal, red) and subgoal (subgoal, orange).
+      Republished when the goal, subgoal or world changes; the first marker (DELETEALL)
+      clears the previous set.

@@ -80,11 +80,11 @@ def test_recorded_run_has_every_topic_with_its_schema_and_the_whole_run(recordin
     assert ros_io.msg_to_pose_cell(last, maze.rows) == cells[-1]
     assert last.header.stamp.sec > 0
     # markers name every object; goal and subgoal were highlighted along the way
-    labels = {m.text for arr in messages[ros_io.full_name('markers')] for m in arr.markers
-              if m.text}
-    for name in maze.object_names:
-        assert any(t == name or t.startswith(name + ' (') for t in labels), (name, labels)
-    assert any('(goal)' in t for t in labels) and any('subgoal' in t for t in labels)
+    arrays = messages[ros_io.full_name('markers')]
+    labels = set().union(*(ros_io.msg_to_marker_labels(a) for a in arrays))
+    assert set(maze.object_names) <= labels
+    spaces = set().union(*(ros_io.marker_namespaces(a) for a in arrays))
+    assert {'goal', 'subgoal', 'objects', 'doors'} <= spaces
     # the planner's imagined legs start where the robot stood
     planned = messages[ros_io.full_name('planned_path')]
     assert planned and all(p.poses for p in planned)

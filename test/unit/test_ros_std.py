@@ -58,19 +58,20 @@ def test_path_and_pose_round_trip_on_a_walk():
 def test_markers_label_every_node_and_highlight_goal_subgoal_and_closed_doors():
     maze = generate_paper_maze(2)
     landmarks = {'lm3_4': (3, 4)}
+    closed, sub = maze.doors[0], maze.doors[1]
     msg = ros_io.markers_to_msg(maze.objects, maze.rows, STAMP, landmarks=landmarks,
-                                doors=maze.doors, closed_doors=[maze.doors[0]], goal='k',
-                                subgoal=maze.doors[1])
+                                doors=maze.doors, closed_doors=[closed], goal='k', subgoal=sub)
     assert msg.markers[0].action == 3                       # DELETEALL first
-    labels = ros_io.msg_to_marker_labels(msg)
-    names = {t.split(' (')[0]: t for t in labels}
-    assert set(names) == set(maze.objects) | set(landmarks)
-    assert names['k'] == 'k (goal)' and names[maze.doors[1]].endswith('(door, subgoal)')
-    assert names[maze.doors[0]] == f'{maze.doors[0]} (closed door)'
-    for name, text in names.items():
-        cell = maze.objects.get(name, landmarks.get(name))
-        assert ros_io.xy_to_cell(*labels[text], maze.rows) == cell
-    assert any(m.ns == 'closed_doors' for m in msg.markers)
+    labels = ros_io.msg_to_marker_labels(msg)               # text = the name
+    assert set(labels) == set(maze.objects) | set(landmarks)
+    for name, xy in labels.items():
+        assert ros_io.xy_to_cell(*xy, maze.rows) == maze.objects.get(name, landmarks.get(name))
+    ns = ros_io.marker_namespaces(msg)
+    at = {k: [ros_io.xy_to_cell(x, y, maze.rows) for x, y in v] for k, v in ns.items()}
+    assert at['goal'] == [maze.objects['k']] and at['subgoal'] == [maze.objects[sub]]
+    assert at['closed_doors'] == [maze.objects[closed]]
+    assert at['landmarks'] == [(3, 4)] and len(at['doors']) == len(maze.doors) - 1
+    assert len(at['objects']) == len(maze.objects) - len(maze.doors)
 
 
 def test_schemas_carry_every_dependency_once():
