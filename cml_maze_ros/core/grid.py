@@ -196,7 +196,6 @@ class GridCML:
             m = legal[next(i for i, x in enumerate(scores) if x >= floor)]
         return GridStep(m, p_current + self.A[:, m], u, g)
 
-
     def imagine(self, p_target, start, touch_at, *, tracker: bool = True,
                 heading: int | None = None, max_moves: int | None = None) -> list:
         """The route C_P means to take from ``start`` to ``p_target``, planned in

@@ -108,6 +108,39 @@ class StateFile:
         os.replace(tmp, self.path)
 
 
+class AppendLog:
+    """A node's append-only record beside its StateFile (one JSON value per line), for
+    state that grows every step (maze_sim's walked path): O(1) per step where rewriting
+    the state file would be O(steps). Disabled when ``state_dir`` is ''."""
+
+    def __init__(self, state_dir: str, name: str):
+        self.path = os.path.join(state_dir, f'{name}.jsonl') if state_dir else None
+
+    def read(self) -> list:
+        if not self.path or not os.path.exists(self.path):
+            return []
+        out = []
+        with open(self.path, encoding='utf-8') as fh:
+            for line in fh:
+                try:
+                    out.append(json.loads(line))
+                except ValueError:            # a line cut short by a crash: the end
+                    break
+        return out
+
+    def rewrite(self, values) -> None:
+        if not self.path:
+            return
+        os.makedirs(os.path.dirname(self.path), exist_ok=True)
+        with open(self.path, 'w', encoding='utf-8') as fh:
+            fh.writelines(json.dumps(v) + '\n' for v in values)
+
+    def append(self, value) -> None:
+        if self.path:
+            with open(self.path, 'a', encoding='utf-8') as fh:
+                fh.write(json.dumps(value) + '\n')
+
+
 def spin(node_class, args=None):
     """rclpy init, spin until Ctrl-C / SIGTERM / shutdown, then clean up.
 

@@ -25,7 +25,7 @@ from .. import ros_io
 from ..core.grid import shared_grid
 from ..core.hierarchy import parse_policy_names, world_graph
 from ..core.world import MazeError
-from .common import StateFile, agent_config, declare_world, load_world, spin
+from .common import AppendLog, StateFile, agent_config, declare_world, load_world, spin
 
 
 PATH_PERIOD = 0.1    # s: the walked path is republished at most this often
@@ -49,10 +49,12 @@ class MazeSim(Node):
         self.last_move = None          # (session, seq) of the last executed move
         self.last_result = None        # its move_result, replayed for a duplicate request
         self.state = StateFile(self.params['state_dir'], 'maze_sim')
+        self.walked_log = AppendLog(self.params['state_dir'], 'maze_sim_walked')
         self.graph = None              # C_O's object graph (objects + landmarks), maze worlds
         self._landmarks = {}           # landmarks of the saved run, kept as nodes
         self.walked = [(*self.robot, time.time())]   # (row, col, stamp): the path so far
-        self._restore()
+        if not self._restore():
+            self.walked_log.rewrite(self.walked)
 
         self.layout_pub = ros_io.make_publisher(self, 'layout')
         self.pose_pub = ros_io.make_publisher(self, 'pose')
@@ -80,11 +82,11 @@ class MazeSim(Node):
     def _restore(self):
         saved = self.state.load()
         if not saved or saved.get('maze') != self._initial:
-            return
+            return False
         if self.sim is not None:
             if saved.get('world') != self.params['world'] or \
                     saved.get('world_seed') != int(self.params['world_seed']):
-                return
+                return False
             self.sim.replay(saved.get('env_actions', []))
             saved['robot'], saved['closed_doors'] = list(self.sim.robot), []
             saved['objects'] = {}
@@ -99,7 +101,16 @@ class MazeSim(Node):
         self.last_move = tuple(saved['last_move']) if saved['last_move'] else None
         self.last_result = saved['last_result']
         self._landmarks = {n: tuple(c) for n, c in saved.get('landmarks', {}).items()}
-        self.walked = [tuple(p) for p in saved.get('walked', self.walked)]
+        walked = [tuple(p) for p in self.walked_log.read()]
+        if len(walked) > 1 and tuple(walked[-2][:2]) == self.robot and \
+                tuple(walked[-1][:2]) != self.robot:
+            walked.pop()                           # logged, then killed before the state save
+        if walked and tuple(walked[-1][:2]) == self.robot:
+            self.walked = walked
+        else:                                      # not this run's log: start it here
+            self.walked = [(*self.robot, time.time())]
+        self.walked_log.rewrite(self.walked)
+        return True
 
     def _save(self):
         self.state.save({'maze': self._initial, 'robot': list(self.robot),
@@ -109,7 +120,6 @@ class MazeSim(Node):
                          'last_move': list(self.last_move) if self.last_move else None,
                          'last_result': self.last_result,
                          'landmarks': {} if self.graph is None else self.graph.to_json()['landmarks'],
-                         'walked': [[r, c, round(t, 3)] for r, c, t in self.walked],
                          **({'world': self.params['world'],
                              'world_seed': int(self.params['world_seed']),
                              'env_actions': list(self.sim.actions)} if self.sim else {})})
@@ -157,6 +167,7 @@ class MazeSim(Node):
         """Record an accepted move: the walked path (and its Path message, while someone
         watches it) grows by one."""
         self.walked.append((*cell, time.time()))
+        self.walked_log.append(self.walked[-1])
         if self.std and self.path_msg is not None:
             if self.path_pub.watched:
                 self.path_msg.poses.append(ros_io.pose_stamped_to_msg(

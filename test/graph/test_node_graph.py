@@ -182,6 +182,7 @@ def test_sigkill_a_node_mid_run_respawns_and_completes(start_node, listener, tmp
     # last statuses unseen here, though the launcher printed them.
     run = Run(start_node, listener, tmp_path, 'step_period:=0.04', seed=5,
               exit_on_complete=False)
+    paths = listener.subscribe('path')
     run.wait_state('subgoal_reached', where=lambda e: e.get('moves', 0) >= 3)
     domain = int(os.environ['ROS_DOMAIN_ID'])
     pids = node_pids(domain, victim)
@@ -193,6 +194,13 @@ def test_sigkill_a_node_mid_run_respawns_and_completes(start_node, listener, tmp
     assert done['goals_completed'] == ['k', 't', 'h']
     assert goal_events(run).count('t') <= 1           # no goal repeated ...
     assert 'respawn' in run.proc.output               # ... and the launcher did respawn it
+    # the executed path survives too: one pose per move since the start, none lost
+    moves = done['moves']
+    last = listener.spin_until(lambda: paths and len(paths[-1].poses) == moves + 1 and paths[-1],
+                               10, f'a path of {moves + 1} poses')
+    cells = ros_io.msg_to_path(last, 10)
+    assert cells[0] == generate_paper_maze(5).objects['h'] and cells[-1] == (done['row'], done['col'])
+    assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in zip(cells, cells[1:]))
 
 
 def test_bad_input_is_rejected_and_run_continues(start_node, listener, tmp_path):
