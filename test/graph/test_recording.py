@@ -20,18 +20,18 @@ SEED = 4
 
 
 def _read(path):
-    """{topic: [decoded messages]} and {topic: (schema name, schema encoding)}."""
+    """{topic: [decoded messages]} (mcap_ros2.reader) and {topic: (schema name, schema
+    encoding, message encoding)} of every channel."""
     from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
-    messages, schemas = {}, {}
+    from mcap_ros2.reader import read_ros2_messages
     with open(path, 'rb') as f:
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        summary = reader.get_summary()
-        for ch in summary.channels.values():
-            schema = summary.schemas[ch.schema_id]
-            schemas[ch.topic] = (schema.name, schema.encoding, ch.message_encoding)
-        for _s, channel, _m, msg in reader.iter_decoded_messages():
-            messages.setdefault(channel.topic, []).append(msg)
+        summary = make_reader(f).get_summary()
+    schemas = {ch.topic: (summary.schemas[ch.schema_id].name,
+                          summary.schemas[ch.schema_id].encoding, ch.message_encoding)
+               for ch in summary.channels.values()}
+    messages = {}
+    for m in read_ros2_messages(str(path)):
+        messages.setdefault(m.channel.topic, []).append(m.ros_msg)
     return messages, schemas
 
 
