@@ -69,7 +69,7 @@ class ExecutiveNode(Node):
         ros_io.make_subscription(self, 'planner_error', self.on_planner_error)
         ros_io.make_subscription(self, 'policy', self.on_policy)
         ros_io.make_subscription(self, 'policy_names', self.on_policy_names)
-        ros_io.make_subscription(self, 'close_door', self.on_door_edit)
+        ros_io.make_subscription(self, 'close_door', self.on_close_door)
         ros_io.make_subscription(self, 'open_door', self.on_door_edit)
         ros_io.make_subscription(self, 'move_object', self.on_move_object)
         self.status('started', message='executive up, waiting for the layout')
@@ -453,13 +453,20 @@ class ExecutiveNode(Node):
         except ValueError as err:
             self.reject('policy_names', err)
 
-    def on_door_edit(self, msg):
+    def on_close_door(self, msg):
+        self.on_door_edit(msg, closing=True)
+
+    def on_door_edit(self, msg, closing: bool = False):
         if self.ex is None:
             return
         try:
             names = parse_policy_names(ros_io.msg_to_text(msg), self.goal_names)
             if len(names) != 1:
                 raise ValueError(f'name exactly one door, got {msg.data!r}')
+            if closing and self.cell is not None and \
+                    tuple(self.map.positions[names[0]]) == tuple(self.cell):
+                raise ValueError(f'cannot close {object_long_name(names[0])}: the robot '
+                                 'stands in it')
         except ValueError as err:
             return self.reject('door', err)
         ex = self.ex

@@ -248,7 +248,12 @@ class MazeSim(Node):
         return names[0]
 
     def on_close_door(self, msg):
-        self._edit(lambda: self.maze.close_door(self._door(msg)), 'close_door', msg)
+        def edit():
+            door = self._door(msg)
+            if door in self.maze.objects and tuple(self.maze.objects[door]) == tuple(self.robot):
+                raise MazeError(f'cannot close {door}: the robot stands in it')
+            self.maze.close_door(door)
+        self._edit(edit, 'close_door', msg)
 
     def on_open_door(self, msg):
         self._edit(lambda: self.maze.open_door(self._door(msg)), 'open_door', msg)
@@ -269,6 +274,9 @@ class MazeSim(Node):
             edit()
         except ValueError as err:
             self.get_logger().warning(f'rejected {what} {msg.data!r}: {err}')
+            # object_planner applies door edits on its own: the layout, unchanged, brings
+            # every node back to the world as it is
+            self.publish_world()
             return
         self.publish_world()
 

@@ -203,6 +203,29 @@ def test_sigkill_a_node_mid_run_respawns_and_completes(start_node, listener, tmp
     assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in zip(cells, cells[1:]))
 
 
+def test_a_door_does_not_close_on_the_robot_in_the_graph(start_node, listener, tmp_path):
+    # home stands in a one-cell gap, so it is a door: the robot starts in it
+    maze_file = tmp_path / 'home_in_gap.txt'
+    maze_file.write_text('.....\n.###.\n..h..\n.###.\nk...t\n')
+    run = Run(start_node, listener, tmp_path, f'maze_file:={maze_file}', 'rows:=5', 'cols:=5',
+              policy='h', exit_on_complete=False)
+    assert run.final()['state'] == 'complete'            # already home
+    run.publish('close_door', ros_io.text_to_msg('h'))
+    rejected = run.wait_state('input_rejected')
+    assert 'robot stands in it' in rejected['error'], rejected
+    layouts = listener.subscribe('layout')
+    listener.spin_until(lambda: layouts, 10, 'the layout')
+    assert ros_io.msg_to_json(layouts[-1], 'layout')['closed_doors'] == []
+    completes = len([e for e in run.events() if e['state'] == 'complete'])
+    run.publish('policy_names', ros_io.text_to_msg('k t h'))
+    listener.spin_until(lambda: len([e for e in run.events() if e['state'] == 'complete'])
+                        > completes, 60, 'the second policy to complete')
+    done = [e for e in run.events() if e['state'] == 'complete'][-1]
+    from cml_maze_ros.core.world import parse_maze
+    expected = Agent(parse_maze(maze_file.read_text()), AgentConfig()).run('k t h')
+    assert done['moves'] == expected.moves and done['goals_completed'][-3:] == ['k', 't', 'h']
+
+
 def test_bad_input_is_rejected_and_run_continues(start_node, listener, tmp_path):
     from std_msgs.msg import Int8MultiArray
     run = Run(start_node, listener, tmp_path, 'step_period:=0.1', seed=6)
