@@ -64,6 +64,8 @@ def test_recorded_run_has_every_topic_with_its_schema_and_the_whole_run(recordin
     maze = generate_paper_maze(SEED)
     expected = Agent(maze, AgentConfig()).run('k t h')
     assert moves == expected.moves
+    moved = [json.loads(m.data) for m in messages[ros_io.full_name('move')]]
+    assert len({(m['session'], m['seq']) for m in moved}) == moves     # each move recorded
     # occupancy is the maze (walls 100, free 0), in the map frame
     grid = messages[ros_io.full_name('occupancy')][-1]
     assert grid.header.frame_id == 'map' and (grid.info.width, grid.info.height) == (20, 10)
@@ -101,7 +103,8 @@ def test_play_republishes_the_recording_and_summary_reports_it(recording):
     drawn = subprocess.run(CLI + ['play', str(out), '--draw', str(png)], env=env,
                            capture_output=True, text=True, timeout=60)
     assert drawn.returncode == 0 and png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n', drawn.stderr
-    assert info['topics'][ros_io.full_name('move')]['count'] == info['last_status']['moves']
+    # every move is there (a move re-sent after a lost answer is there twice)
+    assert info['topics'][ros_io.full_name('move')]['count'] >= info['last_status']['moves']
     from conftest import Listener
     listener = Listener(int(env['ROS_DOMAIN_ID']), name='play_listener')
     try:
