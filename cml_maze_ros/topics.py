@@ -90,6 +90,7 @@ class TopicSpec:
     subscribers: tuple[str, ...]
     meaning: str
     layout: tuple[tuple[str, Any], ...] = ()      # ((label, size), ...); size int | str | None
+    best_effort_for: tuple[str, ...] = ()        # subscribers that read it best-effort
     fields: Mapping[str, str] = field(default_factory=dict)
     extra: Mapping[str, Any] = field(default_factory=dict)
 
@@ -193,6 +194,8 @@ def parse_topics(data: Mapping, path: str = '<topics.yaml>') -> TopicTable:
             _fail(path, where, f'qos reliability must be one of {_RELIABILITY}, got {reliability!r}')
         if not isinstance(depth, int) or isinstance(depth, bool) or depth < 1:
             _fail(path, where, f'qos depth must be an integer >= 1, got {depth!r}')
+        best_effort_for = qos.get('best_effort_for') or ()
+        best_effort_for = (best_effort_for,) if isinstance(best_effort_for, str) else tuple(best_effort_for)
         values, seq = raw['values'], raw['seq']
         if values not in _VALUES:
             _fail(path, where, f'values must be one of {_VALUES}, got {values!r}')
@@ -212,12 +215,15 @@ def parse_topics(data: Mapping, path: str = '<topics.yaml>') -> TopicTable:
             _fail(path, where, "seq json needs a 'seq' field")
         subs = raw['subscribers']
         subs = (subs,) if isinstance(subs, str) else tuple(subs)
+        if set(best_effort_for) - set(subs):
+            _fail(path, where, f'qos best_effort_for names non-subscribers '
+                               f'{sorted(set(best_effort_for) - set(subs))}')
         extra = {k: raw[k] for k in ('directions', 'rows') if k in raw}
         topics[name] = TopicSpec(
             name=name, type=mtype, durability=durability, reliability=reliability,
             depth=depth, values=values, seq=seq, publisher=str(raw['publisher']),
             subscribers=subs, meaning=' '.join(str(raw['meaning']).split()),
-            layout=layout, fields=fields, extra=extra)
+            layout=layout, fields=fields, extra=extra, best_effort_for=best_effort_for)
     return TopicTable(namespace=namespace, version=int(data.get('version', 1)), path=str(path),
                       topics=topics)
 
@@ -258,18 +264,19 @@ def node_topic_name(node, topic: str, namespace: str | None = None) -> str:
     return full_name(topic, namespace)
 
 
-def qos_for(topic: str):
-    """rclpy QoSProfile of ``topic`` (KEEP_LAST history)."""
-    return _qos(topic_spec(topic))
+def qos_for(topic: str, subscriber: str | None = None):
+    """rclpy QoSProfile of ``topic`` (KEEP_LAST history); for a ``subscriber`` (node name)
+    that the table's ``best_effort_for`` lists, a best-effort reader of it."""
+    return _qos(topic_spec(topic), subscriber)
 
 
-def _qos(spec: TopicSpec):
+def _qos(spec: TopicSpec, subscriber: str | None = None):
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    reliable = spec.reliability == 'reliable' and subscriber not in spec.best_effort_for
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
         depth=spec.depth,
-        reliability=(ReliabilityPolicy.RELIABLE if spec.reliability == 'reliable'
-                     else ReliabilityPolicy.BEST_EFFORT),
+        reliability=(ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT),
         durability=(DurabilityPolicy.TRANSIENT_LOCAL if spec.durability == 'transient_local'
                     else DurabilityPolicy.VOLATILE),
     )
@@ -295,9 +302,10 @@ def make_publisher(node, topic: str, namespace: str | None = None):
 
 
 def make_subscription(node, topic: str, callback: Callable, namespace: str | None = None):
-    """``node.create_subscription`` with the type, name and QoS of ``topic``."""
+    """``node.create_subscription`` with the type, name and QoS of ``topic`` (best-effort
+    where the table's ``best_effort_for`` names this node)."""
     return node.create_subscription(msg_type_for(topic), node_topic_name(node, topic, namespace),
-                                    callback, qos_for(topic))
+                                    callback, qos_for(topic, node.get_name()))
 
 
 # --------------------------------------------------------------------------------------
@@ -374,6 +382,8 @@ def markdown_table(table: TopicTable | None = None) -> str:
              '| --- | --- | --- | --- | --- | --- | --- |']
     for spec in table:
         qos = f'{spec.durability}, {spec.reliability}, depth {spec.depth}'
+        if spec.best_effort_for:
+            qos += f' (best_effort for {", ".join(spec.best_effort_for)})'
         pubsub = f'{spec.publisher} → {", ".join(spec.subscribers)}'
         lines.append('| ' + ' | '.join([
             f'`{spec.name}`', f'`{spec.type}`', qos, _md(_layout_text(spec)), spec.seq,

@@ -8,7 +8,8 @@
 #   name         relative name; resolved under `namespace` (or the node's namespace, if any)
 #   type         ROS interface, pkg/msg/Type
 #   qos          durability (transient_local | volatile), reliability (reliable | best_effort),
-#                depth (KEEP_LAST history depth)
+#                depth (KEEP_LAST history depth), best_effort_for (optional: subscribers
+#                that read a reliable topic best-effort, see the QoS rules)
 #   layout       arrays only: one entry per MultiArrayLayout dimension, outermost first;
 #                size is an integer or the name of a parameter in config/params.yaml (d)
 #                or null (any length; the publisher states it in layout.dim[i].size)
@@ -43,7 +44,15 @@
 #     so a respawned planner picks up the request in force; the requester ignores a
 #     duplicate answer by its seq. `move` is not idempotent and stays VOLATILE, so a
 #     respawned maze_sim never replays an old move.
-#   * Publisher and subscriber of a topic always use the same profile (ros_io.qos_for).
+#   * Publisher and subscriber of a topic use the same profile (ros_io.qos_for), except
+#     the subscribers a topic's best_effort_for lists: the move hop (grid_planner's move
+#     to maze_sim, maze_sim's move_result to grid_planner) is read best-effort, because
+#     grid_planner re-sends a move left unanswered after a timeout that follows the
+#     measured round trip (retry.py) and maze_sim executes one seq once and answers a
+#     re-send with the same result. On a lossy link a reliable reader waits for the
+#     writer's next heartbeat to repair a lost sample, and delivers nothing after it
+#     until then; a re-send repairs it in one round trip. The writers stay reliable, so
+#     every other reader (executive, launcher, users) still gets every move_result.
 #
 # Conventions: pose x = column, y = row (z = 0); cell (0, 0) is the top-left cell;
 # moves and touch use the order E, S, N, W everywhere.
@@ -212,7 +221,7 @@ topics:
 
   - name: move
     type: std_msgs/msg/String
-    qos: {durability: volatile, reliability: reliable, depth: 10}
+    qos: {durability: volatile, reliability: reliable, depth: 10, best_effort_for: [maze_sim]}
     values: json
     seq: json
     fields:
@@ -227,7 +236,7 @@ topics:
 
   - name: move_result
     type: std_msgs/msg/String
-    qos: {durability: volatile, reliability: reliable, depth: 10}
+    qos: {durability: volatile, reliability: reliable, depth: 10, best_effort_for: [grid_planner]}
     values: json
     seq: json
     fields:

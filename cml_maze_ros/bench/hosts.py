@@ -57,7 +57,8 @@ def _reliable_qos():
 def _echo_main() -> int:
     import rclpy
     from std_msgs.msg import String
-    from .. import ros_io
+    from .. import dds_profile, ros_io
+    dds_profile.apply()                  # the nodes' Fast DDS profile, both ends
     rclpy.init()
     node = rclpy.create_node('cml_hosts_echo')
     pub = node.create_publisher(String, 'cml_hosts_pong', _reliable_qos())
@@ -78,7 +79,8 @@ def _ping_main(n: int, timeout: float, budget: float) -> int:
     ``budget`` s; prints one JSON line."""
     import rclpy
     from std_msgs.msg import String
-    from .. import ros_io
+    from .. import dds_profile, ros_io
+    dds_profile.apply()
     rclpy.init()
     node = rclpy.create_node('cml_hosts_ping')
     executor = ros_io.make_executor('events')

@@ -11,7 +11,7 @@ import tempfile
 from ..core.hierarchy import AgentConfig
 from ..core.kinds import generate_maze, parse_size
 from ..core.world import load_maze
-from .. import ros_io
+from .. import dds_profile, ros_io
 
 
 def declare_parameters(node) -> dict:
@@ -113,6 +113,11 @@ def spin(node_class, args=None):
     The executor is the node's ``executor`` parameter (ros_io.make_executor)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    try:
+        dds_profile.apply()                   # config/fastdds.xml, before the participant
+    except ValueError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
     rclpy.init(args=args if args is not None else sys.argv)
     node = executor = None
     try:

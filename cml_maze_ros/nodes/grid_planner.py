@@ -1,8 +1,11 @@
 """grid_planner: the grid CML C_P. Given the target grid state p* and the touch sensors it
 emits the next move and the predicted next state p_{t+1} = p_t + a (path integration).
 
-One move is outstanding at a time; a move whose answer does not come back (maze_sim
-restarting) is re-sent with the same seq, which maze_sim answers without moving twice.
+One move is outstanding at a time; a move whose answer does not come back (a sample lost
+on the best-effort move hop, maze_sim restarting) is re-sent with the same seq, which
+maze_sim answers without moving twice. The re-send timeout follows the measured round
+trip of the moves (retry.RetryTimer: smoothed RTT + 4 deviations, 5 ms to 0.5 s, doubled
+per re-send of one move).
 """
 from __future__ import annotations
 
@@ -15,9 +18,8 @@ from .. import ros_io
 from ..core.grid import heading_gating, shared_grid
 from ..core.hierarchy import tracker_inhibit
 from ..core.world import MOVES
+from ..retry import RetryTimer
 from .common import agent_config, declare_parameters, spin
-
-RESEND_AFTER = 0.5   # seconds without a move_result before the move is re-sent
 
 
 class GridPlanner(Node):
@@ -52,9 +54,13 @@ class GridPlanner(Node):
         self.layout_seq = None
         period = float(self.params['step_period'])
         self.immediate = period <= 0.0
-        # As fast as possible, moves are driven by move_result and the timer only re-sends
-        # lost moves: a 10 ms timer would wake the process 100 times a second for nothing.
-        self.create_timer(RESEND_AFTER / 5 if self.immediate else max(period, 0.01), self.tick)
+        # As fast as possible, moves are driven by move_result; with a step_period a timer
+        # paces them. A one-shot timer, armed per send, re-sends a move left unanswered.
+        self.retry = RetryTimer()
+        self.resend_timer = self.create_timer(self.retry.timeout, self.on_resend_timer)
+        self.resend_timer.cancel()
+        if not self.immediate:
+            self.create_timer(max(period, 0.01), self.tick)
 
     def on_target(self, msg):
         try:
@@ -119,6 +125,8 @@ class GridPlanner(Node):
             return
         _seq, _move, predicted, _sent = self.pending
         self.pending = None
+        self.resend_timer.cancel()
+        self.retry.answered(self._now())
         if self.pose_sub is not None:
             # From the first answered move on, move_result is where the robot is: a pose
             # (one per move, no seq) could only arrive late and set the cell one move back,
@@ -137,12 +145,15 @@ class GridPlanner(Node):
             self.maybe_step()
 
     def tick(self):
+        if self.pending is None:
+            self.maybe_step(from_timer=True)
+
+    def on_resend_timer(self):
+        self.resend_timer.cancel()
         if self.pending is not None:
-            seq, move, _pred, sent = self.pending
-            if self._now() - sent > RESEND_AFTER:
-                self._send(seq, move)
-            return
-        self.maybe_step(from_timer=True)
+            seq, move, _pred, _sent = self.pending
+            self.retry.resent()
+            self._send(seq, move, first=False)
 
     def maybe_step(self, from_timer: bool = False):
         if not (from_timer or self.immediate):
@@ -161,16 +172,21 @@ class GridPlanner(Node):
             return
         self.seq = ros_io.next_seq(self.seq)
         self.pending = (self.seq, step.move, step.next_state, self._now())
-        self._send(self.seq, step.move)
+        self._send(self.seq, step.move, first=True)
         if self.state_pub.get_subscription_count():   # d floats per move: only when watched
             self.state_pub.publish(ros_io.float_to_msg(step.next_state, self.config.d,
                                                        seq=target_seq, name='grid_state'))
 
-    def _send(self, seq, move):
+    def _send(self, seq, move, first: bool):
         msg = ros_io.json_to_msg({'move': MOVES[move], 'seq': seq, 'target_seq': self.target[0],
                                   'session': self.session}, 'move')
-        self.pending = self.pending[:3] + (self._now(),)
+        now = self._now()
+        self.pending = self.pending[:3] + (now,)
+        if first:
+            self.retry.sent(now)
         self.move_pub.publish(msg)
+        self.resend_timer.timer_period_ns = int(self.retry.timeout * 1e9)
+        self.resend_timer.reset()
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

@@ -19,6 +19,7 @@ from .. import ros_io
 from ..core.grid import shared_grid
 from ..core.hierarchy import parse_policy_names, world_graph
 from ..core.world import MazeError
+from ..retry import EXECUTE, REPLAY, MoveLedger
 from .common import StateFile, agent_config, declare_world, load_world, spin
 
 
@@ -37,8 +38,8 @@ class MazeSim(Node):
         self._initial = self.maze.to_text()       # the trial's world, before any edit
         self.moves = 0
         self.layout_seq = 0
-        self.last_move = None          # (session, seq) of the last executed move
-        self.last_result = None        # its move_result, replayed for a duplicate request
+        self.ledger = MoveLedger()     # (session, seq) of the last executed move
+        self.last_result = None        # its move_result, replayed for a re-sent request
         self.state = StateFile(self.params['state_dir'], 'maze_sim')
         self.graph = None              # C_O's object graph (objects + landmarks), maze worlds
         self._landmarks = {}           # landmarks of the saved run, kept as nodes
@@ -76,7 +77,7 @@ class MazeSim(Node):
         self.robot = tuple(saved['robot'])
         self.moves = saved['moves']
         self.layout_seq = saved['layout_seq']
-        self.last_move = tuple(saved['last_move']) if saved['last_move'] else None
+        self.ledger = MoveLedger.from_json(saved.get('ledger'))
         self.last_result = saved['last_result']
         self._landmarks = {n: tuple(c) for n, c in saved.get('landmarks', {}).items()}
 
@@ -85,7 +86,7 @@ class MazeSim(Node):
                          'moves': self.moves, 'layout_seq': self.layout_seq,
                          'objects': {k: list(v) for k, v in self.maze.objects.items()},
                          'closed_doors': sorted(self.maze.closed_doors),
-                         'last_move': list(self.last_move) if self.last_move else None,
+                         'ledger': self.ledger.to_json(),
                          'last_result': self.last_result,
                          'landmarks': {} if self.graph is None else self.graph.to_json()['landmarks'],
                          **({'world': self.params['world'],
@@ -130,11 +131,14 @@ class MazeSim(Node):
         except ValueError as err:
             self.get_logger().warning(f'rejected move: {err}')
             return
-        key = (str(request.get('session', '')), request['seq'])
-        if key == self.last_move and self.last_result is not None:
+        session, seq = str(request.get('session', '')), request['seq']
+        verdict = self.ledger.classify(session, seq)
+        if verdict == REPLAY and self.last_result is not None:
             # A re-sent request (its answer was lost): answer again, do not move twice.
             self.result_pub.publish(ros_io.json_to_msg(self.last_result, 'move_result'))
             return
+        if verdict != EXECUTE:
+            return     # stale: older than the last move of its session, or a replaced session
         accepted, error, changed = True, None, False
         if self.sim is not None:
             accepted, error, changed = self.sim.move(request['move'])
@@ -150,7 +154,7 @@ class MazeSim(Node):
                 accepted, error = False, f'blocked: {err}'
                 self.get_logger().warning(error)
         touch = self.maze.touch(self.robot)
-        self.last_move = key
+        self.ledger.executed(session, seq)
         self.last_result = {'seq': request['seq'], 'row': self.robot[0], 'col': self.robot[1],
                             'touch': touch.astype(int).tolist(), 'accepted': accepted,
                             'error': error, 'moves': self.moves,
