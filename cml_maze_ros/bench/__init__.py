@@ -15,12 +15,16 @@ Sections (``--sections``, comma-separated; default all):
 * ``batch``    1000 full episodes in-process (maze generation + agent + run).
 * ``ros``      moves/s through the four node processes vs a DDS round trip (needs rclpy
   and cml_maze_ros/launcher.py; skipped with a note otherwise).
+* ``hosts``    the graph over three network namespaces (hosts) on a bridge, with loss,
+  a bandwidth limit, link cuts and a remote kill -9 on one link, each row beside a DDS
+  round trip over that link (needs root and ``ip netns``; skipped with a note otherwise;
+  left out of ``--quick`` unless named).
 * ``kinds``    every maze kind (paper, rooms, labyrinth, braid, field, caves) at 10x20 ..
   101x101: success, moves / BFS, landmarks and C_O size, build time; the first move after
   a goal change vs an A* replan.
 
 One module per section (quality, latency, scale, batch, ros + ros_runs + ros_trace,
-kinds), helpers in common, the markdown report in report, the command line in runner.
+kinds, hosts), helpers in common, the markdown report in report, the command line in runner.
 
 Every time is wall-clock on the machine that runs it and is printed next to a baseline
 measured in the same process (networkx on the same maze, or a DDS ping), so the ratios

@@ -235,3 +235,72 @@ def main(argv=None) -> int:
 
 if __name__ == '__main__':
     sys.exit(main())
+
+
+# --------------------------------------------------------------------------------------
+# the report
+# --------------------------------------------------------------------------------------
+
+def _median(values):
+    got = [v for v in values if v is not None]
+    return float(np.median(got)) if got else None
+
+
+def row_summary(row: dict, core_moves: int) -> dict:
+    """Median moves/s, run s and stall over a row's runs; whether every run made exactly
+    the core's moves; the median round trip."""
+    runs = row['runs']
+    ok = [r for r in runs if r.get('ok')]
+    return {'label': row['label'], 'fault': row.get('fault'), 'runs': len(runs), 'ok': len(ok),
+            'core_moves': all(r.get('moves') == core_moves for r in ok) and len(ok) == len(runs),
+            'moves': [r.get('moves') for r in runs],
+            'moves_per_s': _median([r.get('moves_per_s') for r in ok]) if len(ok) == len(runs) else None,
+            'run_s': _median([r.get('run_s') for r in runs]),
+            'stall_s': _median([r.get('stall_s') for r in runs]),
+            'rtt_ms': _median([r['rtt'].get('median_ms') for r in runs]),
+            'rtt_p95_ms': _median([r['rtt'].get('p95_ms') for r in runs]),
+            'rtt_timed_out': sum(int(r['rtt'].get('timed_out') or 0) for r in runs),
+            'reasons': [r.get('reason') for r in runs if not r.get('ok')]}
+
+
+def hosts_targets(H: dict) -> dict:
+    """The section's targets as ratios of its own rows (None where a row is missing)."""
+    rows = {s['label']: s for s in (row_summary(r, H['core_moves']) for r in H['rows'])}
+
+    def mps(label):
+        return (rows.get(label) or {}).get('moves_per_s')
+
+    def ratio(a, b):
+        return mps(a) / mps(b) if mps(a) and mps(b) else None
+    cut = rows.get('three hosts, B cut for 10 s') or {}
+    return {'cross_of_one': ratio('three hosts', 'one host'),
+            'loss10_of_cross': ratio('three hosts, 10 % loss each way on B', 'three hosts'),
+            'loss20_of_cross': ratio('three hosts, 20 % loss each way on B', 'three hosts'),
+            'cut10_stall_s': cut.get('stall_s') if cut.get('core_moves') else None}
+
+
+def hosts_markdown(H: dict) -> str:
+    if 'skipped' in H:
+        return f'Skipped: {H["skipped"]}.'
+    core = H['core_moves']
+    lines = []
+    for row in H['rows']:
+        s = row_summary(row, core)
+        done = f'{s["ok"]}/{s["runs"]}' + ('' if s['core_moves'] else ' (**moves differ**: '
+                                           f'{s["moves"]})')
+        lines.append([s['label'], done, fmt(s['moves_per_s'], '.0f'), fmt(s['run_s'], '.2f'),
+                      fmt(s['stall_s'], '.2f'), f'{fmt(s["rtt_ms"], ".2f")} / {fmt(s["rtt_p95_ms"], ".1f")}'
+                      + (f' ({s["rtt_timed_out"]} timed out)' if s['rtt_timed_out'] else ''),
+                      fmt(1e3 / s['rtt_ms'] if s['rtt_ms'] else None, '.0f')])
+    t = md_table(['hosts, fault', 'complete with the core\'s moves', 'moves/s (median)', 'run s',
+                  'longest stall s', 'DDS round trip ms, median / p95', 'bound moves/s (1 / RTT)'], lines)
+    head = (f'Policy of {len(H["policy"].split())} goals on maze seed {H["maze_seed"]}; the in-process core '
+            f'makes **{core} moves**, and every run is checked to make exactly those. Hosts are network '
+            'namespaces on one bridge on this machine (cml_maze_ros/hosts.py): three hosts = maze_sim + '
+            'executive on A, grid_planner on B, object_planner on C; two hosts = both planners on B. '
+            'Faults are on B\'s link: loss with nftables `numgen random` (each way), the rate with '
+            '`tc tbf` (50 ms queue), a cut sets B\'s bridge port down after the first goal. '
+            'Rows without a fault are the median of several runs. The round trip is a reliable '
+            'std_msgs/String of ~one move_result from A to an echo on B (on A for one host), '
+            'over the link as set for the row, measured before the row\'s run.\n\n')
+    return head + t

@@ -8,6 +8,7 @@ import numpy as np
 
 from .batch import batch_markdown
 from .common import REPO_ROOT, TARGETS, fmt, mark, md_table
+from .hosts import hosts_markdown, hosts_targets
 from .kinds import kinds_markdown, kinds_targets
 from .latency import latency_markdown
 from .quality import quality_markdown
@@ -55,7 +56,23 @@ def summary_markdown(results: dict) -> str:
                      mark(B['wall_1000_s'] <= TARGETS['batch_1000_s'])])
     if results.get('kinds'):
         rows += kinds_targets(results['kinds'])
+    Hs = results.get('hosts')
+    if Hs and 'skipped' not in Hs:
+        rows += _hosts_target_rows(hosts_targets(Hs))
     return md_table(['target', 'wanted', 'measured', 'met'], rows) if rows else ''
+
+
+def _hosts_target_rows(T: dict) -> list:
+    def share(key, want):
+        v = T.get(key)
+        return [fmt(v * 100 if v is not None else None, '.0f') + ' %', mark(v is not None and v >= want)]
+    stall = T.get('cut10_stall_s')
+    return [['hosts: three hosts, moves/s of one host\'s', '>= 50 %', *share('cross_of_one', 0.5)],
+            ['hosts: 10 % loss each way on one link, of loss-free three hosts', '>= 40 %',
+             *share('loss10_of_cross', 0.4)],
+            ['hosts: 20 % loss each way, of loss-free three hosts', '>= 25 %', *share('loss20_of_cross', 0.25)],
+            ['hosts: 10 s cut, complete with the core\'s moves, longest stall', '<= 13 s',
+             fmt(stall, '.1f') + ' s', mark(stall is not None and stall <= 13.0)]]
 
 
 def render_markdown(results: dict, args, command: str) -> str:
@@ -102,6 +119,8 @@ def render_markdown(results: dict, args, command: str) -> str:
         out += ['## 5. Batch throughput', '', batch_markdown(results['batch']), '']
     if 'kinds' in results:
         out += ['## 6. Maze kinds', '', kinds_markdown(results['kinds']), '']
+    if 'hosts' in results:
+        out += ['## 7. Several hosts', '', hosts_markdown(results['hosts']), '']
     figs = sorted((REPO_ROOT / 'docs' / 'figures').glob('*.png'))
     if figs:
         out += ['## Figures', '', 'Made by `cml-maze figures` (`python -m cml_maze_ros.figures`, '

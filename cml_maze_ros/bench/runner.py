@@ -16,6 +16,7 @@ from ..core.mapping import ENCODINGS
 from .batch import batch, batch_markdown
 from .common import DEFAULT_OUT, REPO_ROOT, log
 from .kinds import GOAL_CHANGE_SIZES, KIND_SIZES, kinds, kinds_markdown
+from .hosts import hosts_markdown, hosts_section
 from .latency import latency, latency_markdown
 from .quality import quality, quality_markdown
 from .report import environment, render_markdown, summary_markdown
@@ -23,7 +24,7 @@ from .ros import ros_graph, ros_markdown
 from .scale import (OBJECT_SCALES, grid_training_cost, plot_step_cost, scale_d, scale_grid,
                     scale_markdown, scale_objects, step_cost_curve)
 
-SECTIONS = ('quality', 'latency', 'scale', 'batch', 'ros', 'kinds')
+SECTIONS = ('quality', 'latency', 'scale', 'batch', 'ros', 'kinds', 'hosts')
 
 QUICK = dict(quality_n=100, latency_seeds=(0,), latency_number=100, latency_repeat=3, episode_reps=5,
              grid_sizes=((10, 20), (50, 50)), grid_mazes=(10, 4), grid_extra=(),
@@ -31,7 +32,7 @@ QUICK = dict(quality_n=100, latency_seeds=(0,), latency_number=100, latency_repe
              ds=(256, 1000, 4000), d_mazes=10, curve_ds=(256, 1000, 4000), scale_number=60,
              scale_repeat=3, batch_n=200, train_sizes=((10, 20),), ros_seeds=(0,), rtt_n=50, ros_long=1, ros_trace=False,
              ros_profile=False, kinds_sizes=KIND_SIZES[:2], kinds_mazes=(3, 3), gc_sizes=(KIND_SIZES[1],),
-             gc_mazes=2, gc_number=5, gc_repeat=3, gc_astar_number=3)
+             gc_mazes=2, gc_number=5, gc_repeat=3, gc_astar_number=3, hosts_repeats=1)
 # kinds: fewer mazes at 101x101, where one maze of each kind costs the most; the counts
 # were chosen from timed single episodes to keep the section under half an hour on two
 # cores, and the report prints the seconds each size took.
@@ -42,7 +43,7 @@ FULL = dict(quality_n=2000, latency_seeds=(0, 1, 2, 3, 4), latency_number=300, l
             curve_ds=(256, 512, 1000, 2000, 4000, 10000), scale_number=200, scale_repeat=5,
             batch_n=1000, train_sizes=((10, 20), (15, 30), (20, 40)), ros_seeds=(0, 1, 2), rtt_n=300, ros_long=3, ros_trace=True,
             ros_profile=True, kinds_sizes=KIND_SIZES, kinds_mazes=(500, 500, 500, 100), gc_sizes=GOAL_CHANGE_SIZES,
-            gc_mazes=10, gc_number=20, gc_repeat=5, gc_astar_number=5)
+            gc_mazes=10, gc_number=20, gc_repeat=5, gc_astar_number=5, hosts_repeats=3)
 
 
 def _package_doc() -> str:
@@ -56,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help='small sizes (CI smoke, < 60 s); prints the report, writes no file unless --out')
     p.add_argument('--sections', default=','.join(SECTIONS),
                    help=f'comma-separated subset of {",".join(SECTIONS)} (default: all; '
-                        '--quick leaves out ros unless named)')
+                        '--quick leaves out ros and hosts unless named)')
     p.add_argument('--out', help=f'markdown report to write (full run default: {DEFAULT_OUT.relative_to(REPO_ROOT)})')
     p.add_argument('--no-write', action='store_true', help='print only, write no report')
     p.add_argument('--json', metavar='FILE', help='also write the raw results as JSON')
@@ -138,9 +139,18 @@ def run_kinds(args, cfg, results):
     return '## Maze kinds', kinds_markdown(results['kinds'])
 
 
+def run_hosts(args, cfg, results):
+    log('[bench] hosts: the graph over network namespaces')
+    try:
+        results['hosts'] = hosts_section(cfg['hosts_repeats'])
+    except Exception as err:       # a broken namespace setup must not lose the other sections
+        results['hosts'] = {'skipped': f'error: {err!r}'}
+    return '## Several hosts', hosts_markdown(results['hosts'])
+
+
 # The order the sections run in (not the order of SECTIONS, which is the --sections list).
 RUNNERS = (('quality', run_quality), ('latency', run_latency), ('ros', run_ros), ('scale', run_scale),
-           ('batch', run_batch), ('kinds', run_kinds))
+           ('batch', run_batch), ('kinds', run_kinds), ('hosts', run_hosts))
 
 
 def _chosen_sections(args):
@@ -151,7 +161,7 @@ def _chosen_sections(args):
         print(f'cml-maze bench: unknown section(s) {bad}; choose from {SECTIONS}', file=sys.stderr)
         return None
     if args.quick and args.sections == ','.join(SECTIONS):
-        sections = [s for s in sections if s != 'ros']
+        sections = [s for s in sections if s not in ('ros', 'hosts')]
     return sections
 
 
