@@ -327,23 +327,31 @@ def parse_status_line(line: str) -> dict | None:
 
 
 def summarize_statuses(statuses: Sequence[Mapping]) -> dict:
-    """Moves, run time and rate of a run from the executive's status stream: timed from
-    the first status with a move count to the final complete/failed (the executive's own
-    stamps); ``stall_s`` is the longest gap between two statuses in that span."""
+    """Moves, run time and rate of a run from the executive's status stream (its own
+    stamps): ``run_s`` / ``moves_per_s`` from the first status with a move count to the
+    final complete/failed; ``first_leg_s`` until the first subgoal is reached, which on a
+    lossy link is mostly DDS discovery finishing (Fast DDS's built-in endpoint discovery
+    repairs its own losses on a fixed schedule of its own); ``steady_moves_per_s`` from
+    there to the end, and ``stall_s``, the longest gap between two statuses in that span."""
     counted = [s for s in statuses if 'moves' in s and 'stamp' in s and
                s['state'] in ('policy_accepted', 'subgoal', 'subgoal_reached', 'goal_reached')]
     end = [s for s in statuses if s.get('state') in ('complete', 'failed')]
     if not counted or not end:
         return {'ok': False, 'reason': 'no policy_accepted/complete status', 'statuses': len(statuses)}
     first, last = counted[0], end[-1]
+    t0, t1 = float(first['stamp']), float(last['stamp'])
+    reached = [s for s in counted if s['state'] == 'subgoal_reached'] or [first]
+    leg = reached[0]
     stamps = [float(s['stamp']) for s in statuses if 'stamp' in s
-              and float(first['stamp']) <= float(s['stamp']) <= float(last['stamp'])]
+              and float(leg['stamp']) <= float(s['stamp']) <= t1]
     gaps = [b - a for a, b in zip(stamps, stamps[1:])]
     moves = int(last.get('moves', 0))
-    timed = moves - int(first['moves'])
-    run_s = float(last['stamp']) - float(first['stamp'])
+    run_s, steady_s = t1 - t0, t1 - float(leg['stamp'])
+    steady_moves = moves - int(leg['moves'])
     return {'ok': last['state'] == 'complete', 'moves': moves, 'run_s': run_s,
-            'moves_per_s': timed / run_s if run_s > 0 else None,
+            'moves_per_s': (moves - int(first['moves'])) / run_s if run_s > 0 else None,
+            'first_leg_s': float(leg['stamp']) - t0,
+            'steady_moves_per_s': steady_moves / steady_s if steady_s > 0 and steady_moves else None,
             'goals_completed': list(last.get('goals_completed', [])),
             'stall_s': max(gaps) if gaps else 0.0,
             'reason': last.get('error') if last['state'] == 'failed' else None}

@@ -6,9 +6,12 @@ DDS reliable protocol, whose repair waits for the writer's next heartbeat. Two p
 plain logic (no rclpy) carry that:
 
 * ``RetryTimer`` (the requester): the re-send timeout follows the measured round trip,
-  as TCP's does (RFC 6298: smoothed RTT + 4 x its mean deviation, clamped; doubled after
-  each re-send of one request; no RTT sample from a request that was re-sent, since its
-  answer cannot be told from the answer to the first send).
+  as TCP's does (RFC 6298: smoothed RTT + 4 x its mean deviation, clamped; no RTT sample
+  from a request that was re-sent, since its answer cannot be told from the answer to the
+  first send). Unlike TCP it does not back off at the first re-sends: a lost sample on a
+  lossy link is chance, not congestion (one request of a few hundred bytes is out at a
+  time), so the first ``steady`` re-sends wait the base timeout and only later ones
+  double it, up to the ceiling, for a link that is down.
 * ``MoveLedger`` (the executor): which request a ``(session, seq)`` is. The newest seq of
   the current session is executed once; the same seq again is a re-send and gets the same
   answer; an older seq, or one from a session that was replaced (a respawned requester
@@ -37,12 +40,14 @@ class RetryTimer:
     sample unless the request was re-sent), ``resent()`` after each re-send (backs off);
     ``timeout`` is how long to wait now."""
 
-    initial: float = 0.5         # before the first RTT sample (the old fixed re-send)
+    initial: float = 0.05        # before the first RTT sample (the first move may go out
+                                 # before the far end's reader has matched our writer)
     min_timeout: float = 0.005
-    max_timeout: float = 0.5
+    max_timeout: float = 0.1    # a link that is down: re-sent 10 times a second
     srtt: float | None = None
     rttvar: float = 0.0
     samples: int = 0
+    steady: int = 2              # re-sends at the base timeout before doubling
     resends: int = 0             # re-sends of the outstanding request
     total_resends: int = 0
     _sent_at: float | None = field(default=None, repr=False)
@@ -63,8 +68,9 @@ class RetryTimer:
 
     @property
     def timeout(self) -> float:
-        """The wait before the next re-send: the base, doubled per re-send, clamped."""
-        return min(self.base * (2.0 ** self.resends), self.max_timeout)
+        """The wait before the next re-send: the base for the first ``steady`` re-sends,
+        then doubled per re-send, clamped."""
+        return min(self.base * (2.0 ** max(0, self.resends - self.steady)), self.max_timeout)
 
     def sent(self, now: float) -> None:
         self._sent_at = now

@@ -198,7 +198,8 @@ def host_row(label, layout, fault, domain_id: int, maze_seed: int = 0, policy: s
         on_status, info = _during(hosts, fault)
         run = graph_run(hosts, layout, domain_id, policy=policy, timeout=timeout,
                         maze_args=('--seed', str(maze_seed)), on_status=on_status)
-    run.pop('statuses', None)
+    run['statuses'] = [{k: v for k, v in st.items() if k in ('state', 'stamp', 'moves')}
+                       for st in run.get('statuses', [])]
     run.update(label=label, fault=fault, rtt=rtt, hosts=len(layout), **info)
     return run
 
@@ -255,6 +256,9 @@ def row_summary(row: dict, core_moves: int) -> dict:
             'core_moves': all(r.get('moves') == core_moves for r in ok) and len(ok) == len(runs),
             'moves': [r.get('moves') for r in runs],
             'moves_per_s': _median([r.get('moves_per_s') for r in ok]) if len(ok) == len(runs) else None,
+            'steady_moves_per_s': (_median([r.get('steady_moves_per_s') for r in ok])
+                                   if len(ok) == len(runs) else None),
+            'first_leg_s': _median([r.get('first_leg_s') for r in runs]),
             'run_s': _median([r.get('run_s') for r in runs]),
             'stall_s': _median([r.get('stall_s') for r in runs]),
             'rtt_ms': _median([r['rtt'].get('median_ms') for r in runs]),
@@ -268,7 +272,7 @@ def hosts_targets(H: dict) -> dict:
     rows = {s['label']: s for s in (row_summary(r, H['core_moves']) for r in H['rows'])}
 
     def mps(label):
-        return (rows.get(label) or {}).get('moves_per_s')
+        return (rows.get(label) or {}).get('steady_moves_per_s')
 
     def ratio(a, b):
         return mps(a) / mps(b) if mps(a) and mps(b) else None
@@ -288,19 +292,22 @@ def hosts_markdown(H: dict) -> str:
         s = row_summary(row, core)
         done = f'{s["ok"]}/{s["runs"]}' + ('' if s['core_moves'] else ' (**moves differ**: '
                                            f'{s["moves"]})')
-        lines.append([s['label'], done, fmt(s['moves_per_s'], '.0f'), fmt(s['run_s'], '.2f'),
-                      fmt(s['stall_s'], '.2f'), f'{fmt(s["rtt_ms"], ".2f")} / {fmt(s["rtt_p95_ms"], ".1f")}'
+        lines.append([s['label'], done, fmt(s['steady_moves_per_s'], '.0f'), fmt(s['moves_per_s'], '.0f'),
+                      fmt(s['first_leg_s'], '.2f'), fmt(s['stall_s'], '.2f'), f'{fmt(s["rtt_ms"], ".2f")} / {fmt(s["rtt_p95_ms"], ".1f")}'
                       + (f' ({s["rtt_timed_out"]} timed out)' if s['rtt_timed_out'] else ''),
                       fmt(1e3 / s['rtt_ms'] if s['rtt_ms'] else None, '.0f')])
-    t = md_table(['hosts, fault', 'complete with the core\'s moves', 'moves/s (median)', 'run s',
-                  'longest stall s', 'DDS round trip ms, median / p95', 'bound moves/s (1 / RTT)'], lines)
+    t = md_table(['hosts, fault', 'complete with the core\'s moves', 'moves/s after the first leg',
+                  'moves/s whole run', 'first leg s', 'longest stall after it, s', 'DDS round trip ms, median / p95', 'bound moves/s (1 / RTT)'], lines)
     head = (f'Policy of {len(H["policy"].split())} goals on maze seed {H["maze_seed"]}; the in-process core '
             f'makes **{core} moves**, and every run is checked to make exactly those. Hosts are network '
             'namespaces on one bridge on this machine (cml_maze_ros/hosts.py): three hosts = maze_sim + '
             'executive on A, grid_planner on B, object_planner on C; two hosts = both planners on B. '
             'Faults are on B\'s link: loss with nftables `numgen random` (each way), the rate with '
             '`tc tbf` (50 ms queue), a cut sets B\'s bridge port down after the first goal. '
-            'Rows without a fault are the median of several runs. The round trip is a reliable '
+            'Rows without a fault are the median of several runs. "After the first leg" times the run '
+            'from the first subgoal reached to the end: until then the hosts are still finishing DDS '
+            'discovery, which Fast DDS repairs on its own fixed schedule and which on a lossy link '
+            'takes seconds (the "first leg" column); the targets are set on that rate. The round trip is a reliable '
             'std_msgs/String of ~one move_result from A to an echo on B (on A for one host), '
             'over the link as set for the row, measured before the row\'s run.\n\n')
     return head + t

@@ -4,8 +4,8 @@ emits the next move and the predicted next state p_{t+1} = p_t + a (path integra
 One move is outstanding at a time; a move whose answer does not come back (a sample lost
 on the best-effort move hop, maze_sim restarting) is re-sent with the same seq, which
 maze_sim answers without moving twice. The re-send timeout follows the measured round
-trip of the moves (retry.RetryTimer: smoothed RTT + 4 deviations, 5 ms to 0.5 s, doubled
-per re-send of one move).
+trip of the moves (retry.RetryTimer: 50 ms until the first answer, then smoothed RTT + 4
+deviations, 5 ms to 0.1 s, doubled after the second re-send of one move).
 """
 from __future__ import annotations
 
@@ -187,6 +187,14 @@ class GridPlanner(Node):
         self.move_pub.publish(msg)
         self.resend_timer.timer_period_ns = int(self.retry.timeout * 1e9)
         self.resend_timer.reset()
+
+    def destroy_node(self):
+        r = self.retry
+        self.get_logger().info(
+            f'{self.seq} moves sent, {r.total_resends} re-sent; round trip '
+            + ('not measured' if r.srtt is None else
+               f'{r.srtt * 1e3:.2f} ms ± {r.rttvar * 1e3:.2f} ms, re-send after {r.base * 1e3:.1f} ms'))
+        return super().destroy_node()
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

@@ -35,6 +35,15 @@ def test_summary_times_the_run_and_finds_the_longest_stall():
     assert s['run_s'] == pytest.approx(4.5)
     assert s['moves_per_s'] == pytest.approx(100 / 4.5)
     assert s['stall_s'] == pytest.approx(3.0)
+    assert s['first_leg_s'] == 0.0 and s['steady_moves_per_s'] == pytest.approx(100 / 4.5)
+    slow_start = [_status('policy_accepted', 0.0, 0), _status('subgoal', 0.1, 0),
+                  _status('subgoal_reached', 2.0, 10),          # discovery still finishing
+                  _status('subgoal', 2.1, 10), _status('complete', 3.0, 100)]
+    s = summarize_statuses(slow_start)
+    assert s['first_leg_s'] == pytest.approx(2.0)
+    assert s['steady_moves_per_s'] == pytest.approx(90 / 1.0)
+    assert s['moves_per_s'] == pytest.approx(100 / 3.0)
+    assert s['stall_s'] == pytest.approx(0.9)                   # the first leg is not a stall
     failed = summarize_statuses(statuses[:3] + [{'state': 'failed', 'stamp': 11, 'moves': 20,
                                                  'error': 'boxed in'}])
     assert not failed['ok'] and failed['reason'] == 'boxed in'
@@ -49,7 +58,8 @@ def test_hosts_names_are_checked():
 
 
 def _run(mps, moves=312, ok=True, stall=0.05, rtt=1.0):
-    return {'ok': ok, 'moves': moves, 'moves_per_s': mps, 'run_s': moves / mps, 'stall_s': stall,
+    return {'ok': ok, 'moves': moves, 'moves_per_s': mps, 'steady_moves_per_s': mps,
+            'first_leg_s': 0.1, 'run_s': moves / mps, 'stall_s': stall,
             'rtt': {'median_ms': rtt, 'p95_ms': 2 * rtt, 'timed_out': 0}}
 
 
@@ -68,5 +78,5 @@ def test_section_targets_and_table_from_rows():
     assert T['cut10_stall_s'] == pytest.approx(10.6)
     assert not row_summary(H['rows'][3], 312)['core_moves']
     md = hosts_markdown(H)
-    assert '**moves differ**' in md and '| one host | 3/3 | 700 |' in md
+    assert '**moves differ**' in md and '| one host | 3/3 | 700 | 700 |' in md
     assert hosts_markdown({'skipped': 'not root'}) == 'Skipped: not root.'

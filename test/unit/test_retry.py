@@ -30,15 +30,16 @@ def test_timeout_grows_with_jitter():
 
 
 def test_resends_back_off_up_to_the_ceiling_and_take_no_rtt_sample():
-    t = RetryTimer(min_timeout=0.005, max_timeout=0.5)
+    t = RetryTimer(min_timeout=0.005, max_timeout=0.5, steady=2)  # explicit bounds
     t.add_sample(0.004)
     base = t.timeout
     t.sent(0.0)
     waits = []
-    for _ in range(10):
+    for _ in range(12):
         t.resent()
         waits.append(t.timeout)
-    assert waits[0] == pytest.approx(min(2 * base, 0.5))
+    assert waits[:2] == [pytest.approx(base)] * 2          # chance loss: no back-off yet
+    assert waits[2] == pytest.approx(min(2 * base, 0.5))
     assert all(b >= a for a, b in zip(waits, waits[1:]))
     assert waits[-1] == 0.5
     samples = t.samples
