@@ -675,10 +675,11 @@ def main(argv: Sequence[str] | None = None, *,
     if not nodes:
         print('launcher: --nodes is empty', file=sys.stderr)
         return EXIT_USAGE
-    from cml_maze_ros import ros_io
+    from cml_maze_ros import dds_profile, ros_io
     try:
+        dds_profile.apply()      # nodes and listener: LOCALHOST unless told, the Fast DDS profile
         params_file = args.params_file or str(ros_io.find_params_file())
-    except FileNotFoundError as err:
+    except (FileNotFoundError, ValueError) as err:
         print(f'launcher: {err}', file=sys.stderr)
         return EXIT_USAGE
     if not os.path.isfile(params_file):

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from . import ros_io
+from . import dds_profile, ros_io
 from .core import hdc
 from .core.grid import shared_grid
 from .core.hierarchy import AgentConfig, build_symbols
@@ -22,6 +22,7 @@ from .core.world import object_long_name
 
 def _node(name):
     import rclpy
+    dds_profile.apply()                 # LOCALHOST unless told otherwise, the nodes' profile
     rclpy.init(args=None)
     return rclpy.create_node(name)
 

@@ -45,8 +45,13 @@ def test_profile_is_applied_unless_set_or_opted_out(tmp_path):
     ns = {'d': 'http://www.eprosima.com'}
     period = root.find('.//d:data_writer/d:times/d:heartbeat_period', ns)
     assert period is not None and int(period.find('d:sec', ns).text) == 0
+    assert env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'      # the project's default
     assert dds_profile.apply({dds_profile.ENV: '/mine.xml'}) == '/mine.xml'
-    off = {'CML_DDS_PROFILE': 'none'}
+    off = {'CML_DDS_PROFILE': 'none', 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET'}
     assert dds_profile.apply(off) is None and dds_profile.ENV not in off
+    assert off['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'SUBNET'           # a choice is kept
+    legacy = {'ROS_LOCALHOST_ONLY': '1'}
+    dds_profile.apply(legacy)
+    assert 'ROS_AUTOMATIC_DISCOVERY_RANGE' not in legacy
     with pytest.raises(ValueError, match='no such file'):
         dds_profile.apply({'CML_DDS_PROFILE': str(tmp_path / 'missing.xml')})
