@@ -336,8 +336,12 @@ def summarize_statuses(statuses: Sequence[Mapping]) -> dict:
     counted = [s for s in statuses if 'moves' in s and 'stamp' in s and
                s['state'] in ('policy_accepted', 'subgoal', 'subgoal_reached', 'goal_reached')]
     end = [s for s in statuses if s.get('state') in ('complete', 'failed')]
+    goals = sum(1 for s in statuses if s.get('state') == 'goal_reached')
     if not counted or not end:
-        return {'ok': False, 'reason': 'no policy_accepted/complete status', 'statuses': len(statuses)}
+        return {'ok': False, 'goals': goals, 'moves': int(counted[-1]['moves']) if counted else None,
+                'reason': f'stopped at {goals} goals, {counted[-1]["moves"] if counted else 0} moves: '
+                          'no complete/failed status',
+                'statuses': len(statuses)}
     first, last = counted[0], end[-1]
     t0, t1 = float(first['stamp']), float(last['stamp'])
     reached = [s for s in counted if s['state'] == 'subgoal_reached'] or [first]
@@ -348,7 +352,7 @@ def summarize_statuses(statuses: Sequence[Mapping]) -> dict:
     moves = int(last.get('moves', 0))
     run_s, steady_s = t1 - t0, t1 - float(leg['stamp'])
     steady_moves = moves - int(leg['moves'])
-    return {'ok': last['state'] == 'complete', 'moves': moves, 'run_s': run_s,
+    return {'ok': last['state'] == 'complete', 'moves': moves, 'goals': goals, 'run_s': run_s,
             'moves_per_s': (moves - int(first['moves'])) / run_s if run_s > 0 else None,
             'first_leg_s': float(leg['stamp']) - t0,
             'steady_moves_per_s': steady_moves / steady_s if steady_s > 0 and steady_moves else None,

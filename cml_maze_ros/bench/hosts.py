@@ -250,7 +250,8 @@ def _median(values):
 def row_summary(row: dict, core_moves: int) -> dict:
     """Median moves/s, run s and stall over a row's runs; whether every run made exactly
     the core's moves; the median round trip."""
-    runs = row['runs']
+    from ..hosts import summarize_statuses
+    runs = [{**r, **summarize_statuses(r['statuses'])} if r.get('statuses') else r for r in row['runs']]
     ok = [r for r in runs if r.get('ok')]
     return {'label': row['label'], 'fault': row.get('fault'), 'runs': len(runs), 'ok': len(ok),
             'core_moves': all(r.get('moves') == core_moves for r in ok) and len(ok) == len(runs),
@@ -290,8 +291,12 @@ def hosts_markdown(H: dict) -> str:
     lines = []
     for row in H['rows']:
         s = row_summary(row, core)
-        done = f'{s["ok"]}/{s["runs"]}' + ('' if s['core_moves'] else ' (**moves differ**: '
-                                           f'{s["moves"]})')
+        done = f'{s["ok"]}/{s["runs"]}'
+        if s['reasons']:
+            done += ' (' + '; '.join(str(r) for r in s['reasons']) + ')'
+        elif not s['core_moves']:
+            done += f' (**moves differ**: {s["moves"]})'
+
         lines.append([s['label'], done, fmt(s['steady_moves_per_s'], '.0f'), fmt(s['moves_per_s'], '.0f'),
                       fmt(s['first_leg_s'], '.2f'), fmt(s['stall_s'], '.2f'), f'{fmt(s["rtt_ms"], ".2f")} / {fmt(s["rtt_p95_ms"], ".1f")}'
                       + (f' ({s["rtt_timed_out"]} timed out)' if s['rtt_timed_out'] else ''),
