@@ -214,7 +214,7 @@ def hosts_section(repeats: int = 3, rows=ROWS, maze_seed: int = 0, policy: str =
     core = _core_moves(maze_seed, policy)
     out = {'core_moves': core, 'policy': policy, 'maze_seed': maze_seed, 'rows': []}
     for i, (label, layout, fault) in enumerate(rows):
-        reps = repeats if fault is None else 1
+        reps = repeats if fault is None or fault[0] == 'loss' else 1    # the noisy ones
         runs = []
         for k in range(reps):
             log(f'[bench] hosts: {label} ({k + 1}/{reps})')
@@ -259,6 +259,7 @@ def row_summary(row: dict, core_moves: int) -> dict:
             'moves_per_s': _median([r.get('moves_per_s') for r in ok]) if len(ok) == len(runs) else None,
             'steady_moves_per_s': (_median([r.get('steady_moves_per_s') for r in ok])
                                    if len(ok) == len(runs) else None),
+            'each': [r.get('steady_moves_per_s') for r in runs],
             'first_leg_s': _median([r.get('first_leg_s') for r in runs]),
             'run_s': _median([r.get('run_s') for r in runs]),
             'stall_s': _median([r.get('stall_s') for r in runs]),
@@ -297,19 +298,21 @@ def hosts_markdown(H: dict) -> str:
         elif not s['core_moves']:
             done += f' (**moves differ**: {s["moves"]})'
 
-        lines.append([s['label'], done, fmt(s['steady_moves_per_s'], '.0f'), fmt(s['moves_per_s'], '.0f'),
+        each = ' / '.join(fmt(v, '.0f') for v in s['each']) if len(s['each']) > 1 else ''
+        lines.append([s['label'], done, fmt(s['steady_moves_per_s'], '.0f'), each, fmt(s['moves_per_s'], '.0f'),
                       fmt(s['first_leg_s'], '.2f'), fmt(s['stall_s'], '.2f'), f'{fmt(s["rtt_ms"], ".2f")} / {fmt(s["rtt_p95_ms"], ".1f")}'
                       + (f' ({s["rtt_timed_out"]} timed out)' if s['rtt_timed_out'] else ''),
                       fmt(1e3 / s['rtt_ms'] if s['rtt_ms'] else None, '.0f')])
     t = md_table(['hosts, fault', 'complete with the core\'s moves', 'moves/s after the first leg',
-                  'moves/s whole run', 'first leg s', 'longest stall after it, s', 'DDS round trip ms, median / p95', 'bound moves/s (1 / RTT)'], lines)
+                  'each run', 'moves/s whole run', 'first leg s', 'longest stall after it, s', 'DDS round trip ms, median / p95', 'bound moves/s (1 / RTT)'], lines)
     head = (f'Policy of {len(H["policy"].split())} goals on maze seed {H["maze_seed"]}; the in-process core '
             f'makes **{core} moves**, and every run is checked to make exactly those. Hosts are network '
             'namespaces on one bridge on this machine (cml_maze_ros/hosts.py): three hosts = maze_sim + '
             'executive on A, grid_planner on B, object_planner on C; two hosts = both planners on B. '
             'Faults are on B\'s link: loss with nftables `numgen random` (each way), the rate with '
             '`tc tbf` (50 ms queue), a cut sets B\'s bridge port down after the first goal. '
-            'Rows without a fault are the median of several runs. "After the first leg" times the run '
+            'Rows without a fault and the loss rows are the median of several runs (each run\'s '
+            'rate beside it: this machine is shared, one run moves by ±30 % and more). "After the first leg" times the run '
             'from the first subgoal reached to the end: until then the hosts are still finishing DDS '
             'discovery, which Fast DDS repairs on its own fixed schedule and which on a lossy link '
             'takes seconds (the "first leg" column); the targets are set on that rate. The round trip is a reliable '

@@ -78,5 +78,5 @@ def test_section_targets_and_table_from_rows():
     assert T['cut10_stall_s'] == pytest.approx(10.6)
     assert not row_summary(H['rows'][3], 312)['core_moves']
     md = hosts_markdown(H)
-    assert '**moves differ**' in md and '| one host | 3/3 | 700 | 700 |' in md
+    assert '**moves differ**' in md and '| one host | 3/3 | 700 | 800 / 600 / 700 | 700 |' in md
     assert hosts_markdown({'skipped': 'not root'}) == 'Skipped: not root.'
