@@ -121,6 +121,12 @@ def main(argv=None) -> int:
         print(f'cml-maze foxglove: error: --port must be 0 to 65535, got {args.port}',
               file=sys.stderr)
         return EXIT_USAGE
+    from . import dds_profile
+    try:
+        dds_profile.apply()
+    except ValueError as err:
+        print(f'cml-maze foxglove: error: {err}', file=sys.stderr)
+        return EXIT_USAGE
     try:
         bridge = FoxgloveBridge(args.host, args.port, args.namespace)
     except Exception as err:  # noqa: BLE001 - the server could not bind: say why

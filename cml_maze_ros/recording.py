@@ -138,7 +138,8 @@ class RawTap:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rclpy.qos import QoSProfile
-        from cml_maze_ros import ros_io
+        from cml_maze_ros import dds_profile, ros_io
+        dds_profile.apply()                  # the nodes' Fast DDS profile, LOCALHOST unless told
         self._context = Context()
         rclpy.init(context=self._context)
         self._node = Node(self.node_name, context=self._context)
@@ -247,7 +248,12 @@ def record_main(argv=None) -> int:
         print(f'cml-maze record: error: {args.out} exists (--overwrite replaces it)',
               file=sys.stderr)
         return EXIT_USAGE
-    from cml_maze_ros import launcher
+    from cml_maze_ros import dds_profile, launcher
+    try:
+        dds_profile.apply()
+    except ValueError as err:
+        print(f'cml-maze record: error: {err}', file=sys.stderr)
+        return EXIT_USAGE
     namespace = _namespace_of(launch_args)
     partial = str(out) + '.part'
     recorder = McapRecorder(partial, namespace)
@@ -385,9 +391,14 @@ def play(path: str, rate: float = 1.0, topics=None, delay: float = 1.0,
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
     from cml_maze_ros import ros_io
+    from cml_maze_ros import dds_profile
     f, reader, summary = _open_reader(path)
     chosen = _choose_topics(summary, topics)
     table = ros_io.load_topics()
+    try:
+        dds_profile.apply()
+    except ValueError as err:
+        raise RecordingError(str(err)) from None
     rclpy.init()
     node = Node('cml_maze_player')
     counts = {t: 0 for t in chosen}
