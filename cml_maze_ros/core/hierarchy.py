@@ -2,8 +2,8 @@
 
 Paper section 3.5 (Fig. 6). The pieces are kept separate so the ROS node graph can run
 each in its own process: ``ObjectPlanner`` (C_O), ``GridCML`` (C_P, in grid.py),
-``Executive`` (policy + map, the decision logic of Algorithm A.2), and ``run_episode``
-wiring them together in-process.
+``Executive`` (policy + map, the decision logic of Algorithm A.2), and ``Agent``
+holding them for one maze; ``Agent.run`` runs the one episode loop (core/episode.py).
 """
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ import numpy as np
 
 from . import hdc
 from .cml import CML, PlanningError, directed_edges
+from .episode import Episode, World
 from .grid import GridCML, shared_grid, tracker_inhibit
 from .landmarks import ObjectGraph, derive_graph, line_of_sight_graph
 from .mapping import (ENCODINGS, ObjectMap, SymbolError, decode_next, encode_policy, map_capacity,
@@ -638,55 +639,24 @@ class Agent:
         return True
 
     def run(self, goals='k t h', start=None, max_moves: int | None = None,
-            on_move=None) -> EpisodeResult:
-        """Run Algorithm A.2 from ``start`` (home by default) until the policy is done."""
+            on_move=None, world=None) -> EpisodeResult:
+        """Run Algorithm A.2 (core.episode) from ``start`` (home by default) until the
+        policy is done. ``world``: the episode's World (default: this maze, cell by cell)."""
         goal_letters = (parse_policy_names(goals, self.goal_names) if isinstance(goals, str)
                         else list(goals))
         pos = tuple(start or self.maze.objects['h'])
+        episode = Episode(self, world or World(self.maze),
+                          tracker=None if self.config.paper else 'visited', on_move=on_move)
+        walk = episode.run(goal_letters, pos, max_moves)
         ex = self.executive
-        ex.observe(pos)
-        ex.set_policy(self.encode_policy(goal_letters))
-        path, moves = [pos], 0
-        max_moves = max_moves or ex.leg_budget * (len(goal_letters) + 1) * 4
-        tracker = not self.config.paper
-        p_t, leg_target = self.grid.state(pos), None
-        while ex.state == 'running':
-            if ex.needs_subgoal:
-                try:
-                    _, hv, _ = self.planner.plan(*ex.subgoal_request())
-                except PlanningError as err:
-                    ex.fail(str(err))
-                    break
-                ex.accept_subgoal(hv)
-                if ex.state != 'running':
-                    break
-            if ex.target_cell != leg_target:
-                leg_target, p_t = ex.target_cell, self.grid.state(pos)
-                p_star = np.ascontiguousarray(self.grid.state(ex.target_cell))
-            step = self.grid.step(p_star, p_t, self.maze.touch(pos),
-                                  tracker_inhibit(pos, ex.leg_cells) if tracker else None,
-                                  bounded=tracker)
-            if step is None:
-                ex.fail(f'robot at {pos} is boxed in: every touch sensor reads a wall')
-                break
-            pos = self.maze.move(pos, MOVES[step.move])
-            p_t = step.next_state                     # path integration s_t + a
-            path.append(pos)
-            moves += 1
-            if on_move:
-                on_move(self, pos)
-            if moves > max_moves:
-                ex.fail(f'dithering: more than {max_moves} moves in all')
-                break
-            ex.observe(pos, moved=True)
         goal_cells = [self.maze.objects[g] for g in goal_letters]
-        optimal = self.maze.optimal_moves(path[0], goal_cells)
+        optimal = self.maze.optimal_moves(walk.path[0], goal_cells)
         reason = ex.reason
         if reason.startswith('unreachable') and optimal is not None:
             reason += ('; yet a BFS over the grid reaches every goal: the line-of-sight object '
                        'graph has no route there (landmarks are derived in ours mode only)')
-        return EpisodeResult(ex.state == 'complete', list(ex.goals_reached), moves, path,
-                             reason, list(ex.object_path), optimal, goal_letters)
+        return EpisodeResult(ex.state == 'complete', list(ex.goals_reached), walk.moves,
+                             walk.path, reason, list(ex.object_path), optimal, goal_letters)
 
 
 def grid_only_walk(maze: Maze, grid: GridCML, start, goal, max_moves: int | None = None,

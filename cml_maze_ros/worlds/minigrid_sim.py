@@ -26,8 +26,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..core.episode import World
+from ..core.grid import heading_gating
 from ..core.hierarchy import Agent, AgentConfig, ObjectPlanner, build_symbols
-from ..core.world import DELTAS, MOVES
+from ..core.world import DELTAS, MOVES, MazeError, parse_maze
 from .minigrid_adapter import (ACT_FORWARD, ACT_PICKUP, ACT_TOGGLE, MOVE_TO_DIR, Driver,
                                MinigridError, MinigridWorld, derive_policy, make_env,
                                reset_env)
@@ -213,35 +215,45 @@ def run_graph_semantics(sim: MinigridSim, config: AgentConfig | None = None,
     executive and object_planner parse it), the grid CML is gated by maze_sim's touch
     sensors, moves are executed by the sim, a layout change reopens doors in C_O's gating.
     Returns the core EpisodeResult; ``sim`` holds the Minigrid outcome."""
-    from ..core.grid import heading_gating
-    from ..core.world import parse_maze
     config = config or AgentConfig()
     letters = sim.policy_letters(config)
     maze = parse_maze(sim.maze.to_text().lower(), source='layout')
     maze.closed_doors = set(sim.maze.closed_doors)
     maze.edges = [tuple(e) for e in sim.layout_edges()]      # the layout's 'edges'
     agent = Agent(maze, config, landmarks=False)             # the env's own object graph
+    return agent.run(letters, max_moves=max_moves or None, world=SimWorld(sim, agent))
 
-    class _World:
-        """Agent.run's maze, backed by the sim: touch from maze_sim, moves on the env."""
 
-        def touch(self, cell):
-            # as grid_planner gates a move: by touch and the turns it costs (heading_gating)
-            return heading_gating(sim.touch(cell), sim.heading)
+class SimWorld(World):
+    """The episode's world backed by the sim: touch from maze_sim, moves on the env, each
+    move gated as grid_planner gates it (by touch and the turns it costs, heading_gating);
+    a layout change (a door unlocked by its key) reopens the door in C_O's gating."""
 
-        def move(self, cell, move):
-            accepted, error, changed = sim.move(move)
-            if not accepted:
-                from ..core.world import MazeError
-                raise MazeError(error)
-            if changed:
-                maze.closed_doors = set(sim.maze.closed_doors)
-                agent.planner.closed = set(maze.closed_doors)
-                agent.planner.rebuild(maze)
-            return sim.robot
+    def __init__(self, sim: MinigridSim, agent: Agent):
+        super().__init__(agent.maze)
+        self.sim, self.agent = sim, agent
 
-        def __getattr__(self, name):
-            return getattr(maze, name)
+    @property
+    def heading(self) -> int:
+        return self.sim.heading
 
-    agent.maze = _World()
-    return agent.run(letters, max_moves=max_moves or None)
+    @property
+    def done(self) -> bool:
+        return self.sim.done
+
+    def touch(self, cell):
+        return self.sim.touch(cell)
+
+    def gating(self, touch, heading):
+        return heading_gating(touch, heading)
+
+    def move(self, cell, move):
+        accepted, error, changed = self.sim.move(move)
+        if not accepted:
+            raise MazeError(error)
+        if changed:
+            maze, planner = self.agent.maze, self.agent.planner
+            maze.closed_doors = set(self.sim.maze.closed_doors)
+            planner.closed = set(maze.closed_doors)
+            planner.rebuild(maze)
+        return self.sim.robot

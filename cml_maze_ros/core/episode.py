@@ -1,0 +1,283 @@
+"""One episode of Algorithm A.2, over a small world interface.
+
+The loop is the paper's: the executive decodes the policy (o*), asks C_O for the next
+subgoal ô_{t+1}, reads its position p* from the map, and C_P steps toward it with the
+world's touch sensors as gating, until the map says the robot stands on the subgoal.
+Everything a world adds is behind :class:`World`:
+
+* ``touch(cell)``: the touch sensors g = [E, S, N, W] (Eq. 15) at a cell;
+* ``gating(touch, heading)``: the sensors as edge-weight gating 1/w, w the cost of each
+  move (a maze: the sensors as they are; a robot that turns: 1 + the turns it needs);
+* ``move_cost(heading, move)``: what one move costs and the heading after it;
+* ``move(cell, move)``: make the move in the world, returning the new cell;
+* ``arrive(cell, target)``: the action at an arrival next to a subgoal one cannot stand on
+  (pick up a key, open a door, step through it), returning the cell the executive's map
+  query is made at, or None when the world has no such action here;
+* ``arrived(cell, target)`` / ``arrival_cost(cell, heading, target)``: the same arrival
+  in imagination (the lookahead);
+* ``before_plan(agent)`` / ``begin_leg(agent, cell)``: edits of C_O's gating before it
+  plans, and a move to make when a leg starts (leaving a door the robot only faced).
+
+The paper maze (:class:`MazeWorld`) implements the defaults; the Minigrid world
+(``worlds/minigrid_actions.py``) the turns, pickups and toggles. The node graph runs the
+same steps distributed over its processes (executive, object_planner, grid_planner,
+maze_sim).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .cml import PlanningError
+from .grid import tracker_inhibit
+from .world import DELTAS, MOVES
+
+
+class ActionFailed(RuntimeError):
+    """A world action that did not do what it should (a door that does not open, a move
+    the world refused): the episode fails with this reason."""
+
+
+def next_cell(cell, move: str):
+    """The cell one move (a letter of MOVES) away."""
+    return (cell[0] + DELTAS[move][0], cell[1] + DELTAS[move][1])
+
+
+def adjacent(a, b) -> bool:
+    return abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1
+
+
+class World:
+    """The world an episode runs in: the defaults are a maze the robot walks cell by cell
+    with no heading (every move costs 1), no action at an arrival."""
+
+    heading: int | None = None
+    done: bool = False
+
+    def __init__(self, maze):
+        self.maze = maze
+
+    def touch(self, cell):
+        return self.maze.touch(cell)
+
+    def gating(self, touch, heading):
+        return touch
+
+    def move_cost(self, heading, move: str):
+        return 1, heading
+
+    def move(self, cell, move: str):
+        return self.maze.move(cell, move)
+
+    def arrive(self, cell, target):
+        return None
+
+    def arrived(self, cell, target) -> bool:
+        return tuple(cell) == tuple(target)
+
+    def arrival_cost(self, cell, heading, target) -> float:
+        return 0.0
+
+    def before_plan(self, agent):
+        pass
+
+    def begin_leg(self, agent, cell):
+        return cell
+
+
+MazeWorld = World
+
+
+@dataclass
+class Trajectory:
+    """What the loop did: the cells it stood on (start first) and the moves it made."""
+    path: list
+    moves: int = 0
+    events: list = field(default_factory=list)
+
+
+def path_tracker(cell, touch, visited: set, dead: set) -> list[bool]:
+    """The path tracker's inhibition of the moves [E, S, N, W] (no move back into a cell
+    visited on this leg), with one addition for pockets: when every open move leads into
+    visited cells, this cell is a dead end for the leg -- it joins ``dead`` and from then
+    on only dead cells are inhibited, so the walk backs out instead of shuttling between
+    the pocket and its mouth."""
+    nexts = [next_cell(cell, m) for m in MOVES]
+    inhibit = [n in visited or n in dead for n in nexts]
+    if any(t and not i for t, i in zip(touch, inhibit)):
+        return inhibit
+    dead.add(tuple(cell))
+    return [n in dead for n in nexts]
+
+
+def imagined_leg(grid, world: World, p_star, p, cell, heading, visited, dead, target,
+                 limit: int) -> float:
+    """The cost of C_P's own route to ``target`` in imagination (Fig. 3b): feed
+    p̂_{t+1} = p_t + a back, read the touch sensors of the imagined cell from the world,
+    keep the path tracker; every move costs what the world says, as does the arrival.
+    inf when it does not arrive within ``limit`` moves."""
+    visited, dead, cost = set(visited), set(dead), 0
+    for _ in range(limit):
+        if world.arrived(cell, target):
+            return float(cost + world.arrival_cost(cell, heading, target))
+        touch = world.touch(cell)
+        step = grid.step(p_star, p, world.gating(touch, heading),
+                         path_tracker(cell, touch, visited, dead), bounded=True)
+        if step is None:
+            return float('inf')
+        c, heading = world.move_cost(heading, MOVES[step.move])
+        cost += c
+        cell, p = next_cell(cell, MOVES[step.move]), step.next_state
+        visited.add(cell)
+    return float('inf')
+
+
+def lookahead_step(grid, world: World, p_star, p_t, pos, heading, visited, dead, target,
+                   limit: int):
+    """C_P's next move with the object planner's lookahead (ObjectPlanner.lookahead,
+    applied to the grid CML): for each legal move, imagine C_P's own route on from the
+    cell it leads to (:func:`imagined_leg`) and commit to the cheapest total; ties keep
+    the CML's utility order. The chosen move is then taken by GridCML.step itself."""
+    touch = world.touch(pos)
+    gating = world.gating(touch, heading)
+    inhibit = path_tracker(pos, touch, visited, dead)
+    greedy = grid.step(p_star, p_t, gating, inhibit, bounded=True)
+    if greedy is None:
+        return None
+    legal = [m for m in range(4) if greedy.gating[m] > 0]
+    if len(legal) == 1:
+        return greedy
+    score = {m: greedy.gating[m] * greedy.utilities[m] for m in legal}
+    order = [greedy.move] + sorted((m for m in legal if m != greedy.move), key=lambda m: -score[m])
+    best, best_cost = greedy.move, float('inf')
+    for m in order:
+        nxt = next_cell(pos, MOVES[m])
+        c, h = world.move_cost(heading, MOVES[m])
+        cost = c + imagined_leg(grid, world, p_star, p_t + grid.A[:, m], nxt, h,
+                                set(visited) | {nxt}, dead, target, limit)
+        if cost < best_cost - 1e-9:
+            best, best_cost = m, cost
+    if best == greedy.move:
+        return greedy
+    only = [k != best for k in range(4)]
+    return grid.step(p_star, p_t, gating, only, bounded=True)
+
+
+class Episode:
+    """Algorithm A.2 for one agent (core.hierarchy.Agent) in one world.
+
+    ``tracker``: None (the paper: plain greedy C_P, a revisit is dithering), 'visited'
+    (no move back into a cell of this leg) or 'pockets' (path_tracker: also backs out of
+    dead ends); ``lookahead``: choose each move by imagining C_P's route on
+    (:func:`lookahead_step`). ``on_move(agent, cell)`` is called after every move (world
+    edits mid-run go through it).
+    """
+
+    def __init__(self, agent, world: World, tracker: str | None = 'visited',
+                 lookahead: bool = False, on_move=None):
+        if tracker not in (None, 'visited', 'pockets'):
+            raise ValueError(f'unknown tracker {tracker!r}')
+        self.agent, self.world = agent, world
+        self.tracker, self.lookahead, self.on_move = tracker, lookahead, on_move
+
+    def run(self, goals, start, max_moves: int | None = None) -> Trajectory:
+        """Run the policy ``goals`` (object names, in order) from ``start`` until the
+        executive completes or fails it, the world is done or ``max_moves`` are made."""
+        agent, world = self.agent, self.world
+        ex = agent.executive
+        pos = tuple(start)
+        ex.observe(pos)
+        ex.set_policy(agent.encode_policy(list(goals)))
+        out = Trajectory([pos])
+        self.max_moves = max_moves or ex.leg_budget * (len(goals) + 1) * 4
+        self._leg, self._dead, self._p_t = None, set(), agent.grid.state(pos)
+        try:
+            while ex.state == 'running' and not world.done:
+                pos = self._cycle(pos, out)
+                if pos is None:
+                    break
+        except ActionFailed as err:
+            if ex.state == 'running':
+                ex.fail(str(err))
+        return out
+
+    def _plan(self, pos, out):
+        """C_O's next subgoal, accepted by the executive; then the world's leg start.
+        Returns the robot's cell, or None when the episode ends here."""
+        agent, ex = self.agent, self.agent.executive
+        self.world.before_plan(agent)
+        try:
+            _, hv, _ = agent.planner.plan(*ex.subgoal_request())
+        except PlanningError as err:
+            ex.fail(str(err))
+            return None
+        ex.accept_subgoal(hv)
+        if ex.state != 'running':
+            return None
+        cell = tuple(self.world.begin_leg(agent, pos))
+        if cell != pos:
+            out.path.append(cell)
+            ex.observe(cell, moved=True)
+        return cell if ex.state == 'running' and not self.world.done else None
+
+    def _cycle(self, pos, out):
+        """One step of the loop: plan if needed, act at an arrival or make one C_P move.
+        Returns the robot's cell, or None when the episode ends."""
+        agent, ex, world = self.agent, self.agent.executive, self.world
+        if ex.needs_subgoal:
+            pos = self._plan(pos, out)
+            if pos is None:
+                return None
+        target = tuple(ex.target_cell)
+        if pos == target:                      # already standing on it
+            out.events += ex.observe(pos)
+            self._leg = None
+            return pos
+        seen = world.arrive(pos, target)
+        if seen is not None:                   # the world's action at the object
+            cell, seen = seen
+            if tuple(cell) != pos:
+                pos = tuple(cell)
+                out.path.append(pos)
+            out.events += ex.observe(seen)
+            if seen != pos:
+                ex.observe(pos)                # the robot is where it is, next to it
+            self._leg = None
+            return pos
+        if target != self._leg:
+            self._leg, self._dead, self._p_t = target, set(), agent.grid.state(pos)
+            self._p_star = np.ascontiguousarray(agent.grid.state(target))
+        step = self._choose(pos, target)
+        if step is None:
+            ex.fail(f'robot at {pos} is boxed in: every touch sensor reads a wall')
+            return None
+        pos = tuple(world.move(pos, MOVES[step.move]))
+        self._p_t = step.next_state                # path integration s_t + a
+        out.path.append(pos)
+        out.moves += 1
+        if self.on_move:
+            self.on_move(agent, pos)
+        if out.moves > self.max_moves:
+            ex.fail(f'dithering: more than {self.max_moves} moves in all')
+            return None
+        out.events += ex.observe(pos, moved=True)
+        return pos
+
+    def _choose(self, pos, target):
+        """C_P's move toward p* = the target's state, gated by the world's sensors."""
+        agent, world = self.agent, self.world
+        grid, ex = agent.grid, agent.executive
+        p_star = self._p_star
+        if self.lookahead:
+            return lookahead_step(grid, world, p_star, self._p_t, pos, world.heading,
+                                  ex.leg_cells, self._dead, target, limit=ex.leg_budget)
+        touch = world.touch(pos)
+        if self.tracker == 'pockets':
+            inhibit = path_tracker(pos, touch, ex.leg_cells, self._dead)
+        elif self.tracker == 'visited':
+            inhibit = tracker_inhibit(pos, ex.leg_cells)
+        else:
+            inhibit = None
+        return grid.step(p_star, self._p_t, world.gating(touch, world.heading), inhibit,
+                         bounded=self.tracker is not None)

@@ -1,0 +1,354 @@
+"""Actions: driving a Minigrid env, and the Minigrid world of the core episode loop.
+
+:class:`Driver` turns N/E/S/W moves into Minigrid turn-left / turn-right / forward and
+does pickups, drops and toggles. :class:`MinigridEpisodeWorld` is the core
+:class:`~cml_maze_ros.core.episode.World` of a Minigrid episode: the touch sensors
+weighted by the turns a move costs, the actions at an arrival (face and pick up a key,
+open a door, step through it, face a "go to" goal) and their cost in imagination. An
+episode (:func:`run_cml_episode`) is then the core's one loop
+(:class:`~cml_maze_ros.core.episode.Episode`): the executive decodes the policy and asks
+C_O for subgoals, the map gives their positions and C_P steps toward them.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..core.episode import ActionFailed, Episode, World, adjacent, next_cell
+from ..core.grid import heading_gating, shared_grid, turns_between
+from ..core.hierarchy import Agent, AgentConfig
+from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
+                           ACT_TOGGLE, DIR_DELTA, MOVE_TO_DIR, MinigridError)
+from .minigrid_grid import MinigridWorld, capacity_dim
+from .minigrid_policy import derive_policy
+
+
+class Driver:
+    """Steps a Minigrid env with turn/forward/interact actions, counting what it counts."""
+
+    def __init__(self, env):
+        self.env = env
+        self.u = env.unwrapped
+        self.reward = 0.0
+        self.terminated = self.truncated = False
+
+    @property
+    def done(self) -> bool:
+        return self.terminated or self.truncated
+
+    @property
+    def pos(self):
+        return (int(self.u.agent_pos[1]), int(self.u.agent_pos[0]))
+
+    @property
+    def dir(self) -> int:
+        return int(self.u.agent_dir)
+
+    @property
+    def steps(self) -> int:
+        return int(self.u.step_count)
+
+    def act(self, action: int):
+        if self.done:
+            return
+        _obs, reward, term, trunc, _info = self.env.step(action)
+        self.reward += float(reward)
+        self.terminated |= bool(term)
+        self.truncated |= bool(trunc)
+
+    def face(self, d: int):
+        diff = (d - self.dir) % 4
+        if diff == 1:
+            self.act(ACT_RIGHT)
+        elif diff == 3:
+            self.act(ACT_LEFT)
+        elif diff == 2:
+            self.act(ACT_RIGHT)
+            self.act(ACT_RIGHT)
+
+    def face_cell(self, cell):
+        r, c = self.pos
+        self.face(DIR_DELTA.index((cell[0] - r, cell[1] - c)))
+
+    def front(self):
+        x, y = self.u.front_pos
+        return self.u.grid.get(int(x), int(y))
+
+    def move(self, move: str):
+        """One N/E/S/W move: the turns to face it, then forward."""
+        self.face(MOVE_TO_DIR[move])
+        self.act(ACT_FORWARD)
+
+    def open_ahead(self, cell) -> bool:
+        """Face a door and toggle it unless it is open; True when it is open then."""
+        self.face_cell(cell)
+        door = self.front()
+        if door is not None and door.type == 'door' and not door.is_open:
+            self.act(ACT_TOGGLE)
+        return door is None or door.type != 'door' or door.is_open
+
+    def drop_aside(self, avoid):
+        """Put down what is carried on an empty neighbouring cell (the fewest turns away,
+        not ``avoid``); returns that cell or None."""
+        r, c = self.pos
+        best = None
+        for d, (dr, dc) in enumerate(DIR_DELTA):
+            cell = (r + dr, c + dc)
+            if cell == tuple(avoid) or not (0 <= cell[0] < self.u.grid.height
+                                            and 0 <= cell[1] < self.u.grid.width):
+                continue
+            if self.u.grid.get(cell[1], cell[0]) is None:
+                key = (turns_between(self.dir, d), d)
+                if best is None or key < best[0]:
+                    best = (key, cell)
+        if best is None:
+            return None
+        self.face_cell(best[1])
+        self.act(ACT_DROP)
+        return best[1] if self.u.carrying is None else None
+
+    def pickup(self, cell):
+        """Pick up the object at a neighbouring cell, first putting down what is carried
+        (Minigrid carries one object). Returns (picked up?, cell dropped on or None)."""
+        dropped = None
+        if self.u.carrying is not None:
+            dropped = self.drop_aside(cell)
+            if dropped is None:
+                return False, None
+        self.face_cell(cell)
+        self.act(ACT_PICKUP)
+        return self.u.carrying is not None, dropped
+
+
+@dataclass
+class EpisodeOutcome:
+    success: bool
+    steps: int
+    reward: float
+    reason: str = ''
+    path: list = field(default_factory=list)
+    policy: list = field(default_factory=list)        # labels of the goal sequence
+    object_path: list = field(default_factory=list)   # objects the executive arrived at
+
+    def to_json(self) -> dict:
+        return {'success': self.success, 'steps': self.steps, 'reward': self.reward,
+                'reason': self.reason, 'policy': self.policy, 'object_path': self.object_path}
+
+
+class MinigridEpisodeWorld(World):
+    """A reset Minigrid env as the world of the core episode loop (see module docstring).
+
+    ``plan`` is the goal sequence (derive_policy): its verbs say what to do at each goal
+    (go to = face it, pick up, open); other subgoals are doors to pass, keys and balls to
+    stand next to, cells to stand on.
+    """
+
+    def __init__(self, drv: Driver, world: MinigridWorld, agent: Agent, plan):
+        super().__init__(world.maze)
+        self.drv, self.world, self.agent, self.plan = drv, world, agent, plan
+        self.reclose = None             # a locked door opened in C_O for a "go to" it
+
+    @property
+    def heading(self) -> int:
+        return self.drv.dir
+
+    @property
+    def done(self) -> bool:
+        return self.drv.done
+
+    def gating(self, touch, heading):
+        """The touch sensors as gating 1/w, w = 1 + the turns the move needs."""
+        return heading_gating(touch, heading)
+
+    def move_cost(self, heading, move: str):
+        d = MOVE_TO_DIR[move]
+        return turns_between(heading, d) + 1, d
+
+    def move(self, cell, move: str):
+        expected = next_cell(cell, move)
+        self.drv.move(move)
+        if self.drv.pos != expected and not self.drv.done:
+            raise ActionFailed(f'move {move} from {cell} was blocked in Minigrid')
+        return self.drv.pos
+
+    # -- what to do at the subgoal ---------------------------------------------------------
+    def goal_verb(self) -> str:
+        k = len(self.agent.executive.goals_reached)
+        return self.plan[k].verb if k < len(self.plan) else 'reach'
+
+    def mode(self) -> str:
+        """How the current subgoal is reached: goto / pickup / open (a goal's verb), pass
+        (a door), adjacent (a key, ball or box on the way), stand (anything else)."""
+        ex = self.agent.executive
+        letter = self.agent.names[ex.subgoal]
+        inf = self.world.info[letter]
+        if ex.subgoal == ex.goal and self.goal_verb() in ('goto', 'pickup', 'open'):
+            return self.goal_verb()
+        if inf.kind in ('door', 'doorway'):
+            return 'pass'
+        if inf.kind in ('key', 'ball', 'box'):
+            return 'adjacent'
+        return 'stand'
+
+    def arrived(self, cell, target) -> bool:
+        mode = self.mode()
+        if mode == 'stand' or (mode == 'pass' and self.maze.is_free(*target)):
+            return tuple(cell) == tuple(target)
+        return adjacent(cell, target)
+
+    def arrival_cost(self, cell, heading, target) -> float:
+        if self.mode() == 'adjacent' or tuple(cell) == tuple(target):
+            return 0.0
+        return float(turns_between(heading, DIR_DELTA.index(
+            (target[0] - cell[0], target[1] - cell[1]))))
+
+    def arrive(self, cell, target):
+        """Next to a subgoal one cannot (or need not) stand on: step into a door, or face
+        the object and pick it up / open it. Returns (robot cell, cell of the map query)."""
+        mode = self.mode()
+        if mode == 'stand' or not adjacent(cell, target) or (
+                mode == 'pass' and self.maze.is_free(*target)):
+            return None
+        letter = self.agent.names[self.agent.executive.subgoal]
+        if mode == 'pass':
+            self.step_in(letter)
+            return self.drv.pos, self.drv.pos
+        self.drv.face_cell(target)
+        if mode == 'pickup':
+            ok, dropped = self.drv.pickup(target)
+            if dropped is not None:
+                self.maze.obstacles[dropped] = True     # what was put down is in the way
+            if not ok:
+                raise ActionFailed(f'pickup of {self.world.info[letter].label} failed')
+            self.key_picked(letter)
+        elif mode == 'open' and not self.open_door_ahead(letter):
+            raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
+        return cell, target
+
+    def key_picked(self, letter):
+        """A picked-up object leaves its cell; a carried key opens its doors in C_O."""
+        self.maze.blocked.discard(self.world.info[letter].cell)
+        carrying = self.drv.u.carrying
+        for d in self.world.doors(locked=True):
+            if (carrying is not None and carrying.type == 'key'
+                    and carrying.color == self.world.info[d].color):
+                self.maze.closed_doors.discard(d)
+                self.agent.planner.open(d)
+
+    def open_door_ahead(self, letter) -> bool:
+        """Face a door and open it (toggle) unless it is open; True when it is open."""
+        cell = self.world.info[letter].cell
+        if self.drv.open_ahead(cell):
+            self.maze.blocked.discard(cell)
+            return True
+        return False
+
+    def step_in(self, letter):
+        cell = self.world.info[letter].cell
+        if not self.open_door_ahead(letter):
+            raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open '
+                               '(no matching key?)')
+        self.drv.act(ACT_FORWARD)
+        if self.drv.pos != cell and not self.drv.done:
+            raise ActionFailed(f'could not step into {self.world.info[letter].label} at {cell}')
+
+    # -- C_O's gating and the start of a leg -------------------------------------------------
+    def before_plan(self, agent):
+        """"Go to" a locked door: its face is reachable, so it is open in C_O's gating
+        until the goal changes (then closed again if it is still locked)."""
+        ex, planner, names = agent.executive, agent.planner, agent.names
+        if self.reclose is not None and names[ex.goal] != self.reclose:
+            if self.reclose in self.maze.closed_doors:
+                planner.close(self.reclose)
+            self.reclose = None
+        goal = names[ex.goal]
+        if goal in planner.closed and self.goal_verb() == 'goto':
+            planner.open(goal)
+            self.reclose = goal
+
+    def begin_leg(self, agent, cell):
+        """Leaving a door the robot only faced, toward its far side: go through it."""
+        ex, names = agent.executive, agent.names
+        cur, sub = names[ex.current], names[ex.subgoal]
+        inf = self.world.info[cur]
+        if (inf.kind == 'door' and cell != inf.cell and adjacent(cell, inf.cell)
+                and self.maze.room_of[cell] not in self.maze.object_rooms[sub] and sub != cur):
+            self.step_in(cur)
+            return self.drv.pos
+        return cell
+
+
+def run_cml_episode(env, world: MinigridWorld | None = None,
+                    config: AgentConfig | None = None, max_leg_moves: int = 0,
+                    lookahead: bool = True, grid=None) -> EpisodeOutcome:
+    """One episode of the CML-HDC hierarchy on a reset Minigrid env: the core episode loop
+    (core.episode.Episode) in a :class:`MinigridEpisodeWorld`, with the pocket-aware path
+    tracker and, by default, the lookahead. ``grid`` is the grid CML to use (default: the
+    learned one, shared_grid; GridCML(..., trained=False) gives its computed fixed point
+    without the training time)."""
+    world = world or MinigridWorld.from_env(env)
+    maze = world.maze
+    if config is None:
+        config = AgentConfig(d=capacity_dim(len(world.info)))
+    if max_leg_moves:
+        config = replace(config, max_leg_moves=max_leg_moves)
+    if grid is None:
+        grid = shared_grid(maze.rows, maze.cols, config.d, config.seed)
+    elif (grid.rows, grid.cols, grid.d) != (maze.rows, maze.cols, config.d):
+        raise MinigridError(f'grid CML is {grid.rows}x{grid.cols} with d={grid.d}, the maze '
+                            f'needs {maze.rows}x{maze.cols} with d={config.d}')
+    agent = Agent(maze, config, grid=grid, landmarks=False)   # the env's own rooms and doors
+    plan = derive_policy(world, agent.planner)
+    drv = Driver(env)
+    mworld = MinigridEpisodeWorld(drv, world, agent, plan)
+    episode = Episode(agent, mworld, tracker='pockets', lookahead=lookahead)
+    letters = [s.letter for s in plan]
+    budget = agent.executive.leg_budget * (len(letters) + 1) * 4
+    walk = episode.run(letters, drv.pos, max_moves=max(budget, int(drv.u.max_steps)))
+    return _outcome(agent, world, drv, plan, walk.path)
+
+
+def _outcome(agent, world, drv, plan, path) -> EpisodeOutcome:
+    """Declare completion when the policy is done, then read Minigrid's verdict."""
+    ex = agent.executive
+    if ex.state == 'complete' and not drv.done:
+        drv.act(ACT_DONE)                     # missions that ask to declare completion
+    out = EpisodeOutcome(drv.terminated and drv.reward > 0, drv.steps, drv.reward, path=path,
+                         policy=[f'{s.letter}:{s.verb} {world.info[s.letter].label}' for s in plan])
+    out.object_path = [f'{n}:{world.info[n].label}' for n in ex.object_path]
+    if out.success:
+        out.reason = ''
+    elif ex.state == 'failed':
+        out.reason = ex.reason
+    elif drv.truncated:
+        out.reason = f'time limit: {drv.steps} steps'
+    elif drv.terminated:
+        out.reason = 'episode ended without reward (lava or a failed mission)'
+    else:
+        out.reason = 'policy complete but the mission is not accomplished'
+    return out
+
+
+def render_episode(env, outcome: EpisodeOutcome, path_png: str, title: str = ''):
+    """Save the env's final frame with the agent's path drawn over it as a PNG."""
+    from PIL import Image, ImageDraw
+    frame = env.unwrapped.get_frame(highlight=False)
+    img = Image.fromarray(np.asarray(frame, dtype=np.uint8))
+    tile = img.size[0] / env.unwrapped.grid.width
+    pts, last = [], None
+    for r, c in outcome.path:
+        if (r, c) != last:
+            pts.append(((c + 0.5) * tile, (r + 0.5) * tile))
+            last = (r, c)
+    draw = ImageDraw.Draw(img)
+    if len(pts) > 1:
+        draw.line(pts, fill=(255, 140, 0), width=max(2, int(tile // 8)))
+    if pts:
+        x, y = pts[0]
+        rad = tile / 5
+        draw.ellipse([x - rad, y - rad, x + rad, y + rad], outline=(0, 200, 255), width=3)
+    if title:
+        draw.text((4, 4), title, fill=(255, 255, 255))
+    img.save(path_png)
+    return path_png

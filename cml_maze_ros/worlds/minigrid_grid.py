@@ -1,0 +1,425 @@
+"""Grid conversion: a Minigrid grid -> the core :class:`Maze` and the task's objects.
+
+``MinigridWorld.from_env`` reads ``env.unwrapped.grid`` and builds a :class:`MinigridMaze`:
+
+* walls: Minigrid walls and lava (lava is never entered), and every cell the agent
+  cannot reach from its start;
+* objects: lowercase letters, ``h`` for the agent's start, one letter per door, per
+  doorway (a one-cell gap in a wall with no Minigrid door in it, e.g. FourRooms) and per
+  object the mission needs (goal squares, the objects named by a BabyAI mission, keys of
+  locked doors). ``world.info[letter]`` says what it is (type, colour, state);
+* obstacles: every other Minigrid object (distractor balls/boxes/keys, goal squares that
+  are not the target). They take part in the room analysis (a door blocked on one side by
+  a ball is a dead end, a room split by boxes is two rooms) but not in the line of sight;
+  the touch sensors report them as blocked;
+* the object graph, rooms and edge weights come from the core (doors in one-cell wall
+  gaps join rooms: Minigrid doors are exactly that).
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core.episode import adjacent as _adjacent
+from ..core.world import DELTAS, Maze, MazeError
+from .minigrid_env import DIR_DELTA, MinigridError
+from .minigrid_mission import Clause, ObjDesc, parse_mission
+
+@dataclass(frozen=True)
+class ObjInfo:
+    """What a maze letter stands for in the Minigrid grid."""
+    letter: str
+    kind: str                 # start, door, doorway, goal, key, ball, box
+    color: str | None
+    cell: tuple[int, int]     # (row, col) = (y, x)
+    locked: bool = False      # a door locked at the start
+    closed: bool = False      # a door closed (or locked) at the start
+    start: bool = False       # the agent starts on this cell
+
+    @property
+    def label(self) -> str:
+        if self.kind == 'start':
+            return 'start'
+        if self.kind == 'doorway':
+            return 'doorway'
+        name = f'{self.color} {self.kind}' if self.color else self.kind
+        return name + (' (locked)' if self.locked else '')
+
+
+@dataclass
+class MinigridMaze(Maze):
+    """The core Maze plus what Minigrid adds: obstacles and cells you cannot stand on.
+
+    ``walls`` are the Minigrid walls, lava and the cells the agent cannot reach, so the
+    core's doors (objects in one-cell wall gaps) and rooms are the Minigrid ones.
+    ``obstacles`` (bool, maze shape) are Minigrid objects that are not maze objects
+    (distractors): they are not walls for the room analysis (a ball next to a wall does
+    not make a door) but in-room distances go around them, so an edge whose room they
+    cut (a door blocked on one side by a box) is dropped. ``blocked`` holds object
+    cells that cannot be entered now (closed doors, keys, balls, boxes). The touch
+    sensors read obstacles and blocked cells as walls.
+    """
+
+    obstacles: np.ndarray | None = None
+    blocked: set = field(default_factory=set)
+
+    def __post_init__(self):
+        shape = np.shape(self.walls)
+        self.obstacles = (np.zeros(shape, dtype=bool) if self.obstacles is None
+                          else np.asarray(self.obstacles, dtype=bool))
+        super().__post_init__()
+
+    def _analyse(self):
+        super()._analyse()
+        # Keep the line-of-sight edges whose room really connects the pair around the
+        # obstacles, and add objects side by side: the core misses those when both sit in
+        # a one-wide corridor (each is then a "door", and two doors side by side share no
+        # room; their edge weight falls back to 1, their true distance).
+        edges = [(a, b) for a, b in self.edges if self.room_distance(a, b) is not None]
+        have = set(edges)
+        names = self.object_names
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                if (a, b) not in have and _adjacent(self.objects[a], self.objects[b]):
+                    edges.append((a, b))
+                    have.add((a, b))
+        # Line of sight can leave a non-convex room (an L-shaped region, a room around a
+        # lava strip) in pieces: join its pieces by their nearest pair of objects.
+        for room in range(self.n_rooms):
+            members = [n for n in names if room in self.object_rooms[n]]
+            comp = {n: n for n in members}
+
+            def find(n):
+                while comp[n] != n:
+                    n = comp[n]
+                return n
+
+            for a, b in edges:
+                if a in comp and b in comp:
+                    comp[find(a)] = find(b)
+            while len({find(n) for n in members}) > 1:
+                best = None
+                for i, a in enumerate(members):
+                    for b in members[i + 1:]:
+                        if find(a) != find(b):
+                            dist = self.room_distance(a, b)
+                            if dist is not None and (best is None or dist < best[0]):
+                                best = (dist, a, b)
+                if best is None:
+                    break
+                _, a, b = best
+                edges.append((a, b))
+                comp[find(a)] = find(b)
+        self.edges = edges
+
+    def room_distance(self, a: str, b: str) -> int | None:
+        """Grid distance a -> b inside a room they share, around the obstacles."""
+        best = None
+        start, goal = self.objects[a], self.objects[b]
+        for room in self.object_rooms[a] & self.object_rooms[b]:
+            allowed = (self.room_of == room) & ~self.obstacles & ~self.walls
+            allowed[start] = allowed[goal] = True
+            dist = {start: 0}
+            queue = deque([start])
+            while queue and goal not in dist:
+                cell = queue.popleft()
+                for dr, dc in DELTAS.values():
+                    n = (cell[0] + dr, cell[1] + dc)
+                    if (0 <= n[0] < self.rows and 0 <= n[1] < self.cols and allowed[n]
+                            and n not in dist):
+                        dist[n] = dist[cell] + 1
+                        queue.append(n)
+            if goal in dist and (best is None or dist[goal] < best):
+                best = dist[goal]
+        return best
+
+    def is_free(self, r: int, c: int) -> bool:
+        return (super().is_free(r, c) and not self.obstacles[r, c]
+                and (r, c) not in self.blocked)
+
+    def touch_all(self) -> np.ndarray:
+        out = np.zeros((self.rows, self.cols, 4), dtype=np.int8)
+        for r in range(self.rows):
+            for c in range(self.cols):
+                out[r, c] = self.touch((r, c))
+        return out
+
+    def bfs_distances(self, start) -> np.ndarray:
+        """Grid BFS over the cells you can stand on now."""
+        dist = -np.ones(self.shape, dtype=int)
+        dist[tuple(start)] = 0
+        queue = deque([tuple(start)])
+        while queue:
+            cell = queue.popleft()
+            for dr, dc in DELTAS.values():
+                n = (cell[0] + dr, cell[1] + dc)
+                if self.is_free(*n) and dist[n] < 0:
+                    dist[n] = dist[cell] + 1
+                    queue.append(n)
+        return dist
+
+    def copy(self) -> 'MinigridMaze':
+        return MinigridMaze(self.walls.copy(), dict(self.objects), list(self.comments),
+                            set(self.closed_doors), self.obstacles.copy(), set(self.blocked))
+
+
+MAX_OBJECTS = 26          # the core names objects by single lowercase letters
+
+
+@dataclass
+class MinigridWorld:
+    """A Minigrid grid as a core maze plus the task the mission asks for."""
+
+    maze: MinigridMaze
+    info: dict                     # letter -> ObjInfo
+    start: tuple                   # (row, col)
+    start_dir: int
+    clauses: list                  # the mission's ordered Clauses
+    candidates: list               # per clause: the letters that satisfy it
+    mission: str
+    pruned: int = 0                # candidates dropped for want of letters
+
+    @property
+    def letters(self):
+        return sorted(self.info)
+
+    def letter_at(self, cell) -> str | None:
+        for letter, inf in self.info.items():
+            if inf.cell == tuple(cell):
+                return letter
+        return None
+
+    def doors(self, locked: bool | None = None):
+        return [n for n, i in sorted(self.info.items()) if i.kind == 'door'
+                and (locked is None or i.locked == locked)]
+
+    # -- construction ------------------------------------------------------------------
+    @classmethod
+    def from_env(cls, env) -> 'MinigridWorld':
+        """Read the current (reset) state of a Minigrid env into a maze and a task."""
+        u = getattr(env, 'unwrapped', env)
+        grid = getattr(u, 'grid', None)
+        if grid is None or getattr(u, 'agent_pos', None) is None:
+            raise MinigridError('the environment has no grid yet: reset it first')
+        H, W = grid.height, grid.width
+        walls = np.zeros((H, W), dtype=bool)
+        items = {}                                # (row, col) -> WorldObj
+        for x in range(W):
+            for y in range(H):
+                obj = grid.get(x, y)
+                if obj is None or obj.type == 'floor':
+                    continue
+                if obj.type in ('wall', 'lava'):
+                    walls[y, x] = True
+                else:
+                    items[(y, x)] = obj
+        start = (int(u.agent_pos[1]), int(u.agent_pos[0]))
+        start_dir = int(u.agent_dir)
+
+        # Cells the agent can reach: doors and the keys of locked doors (it may pick them
+        # up) let the search through, other objects stop it (they are reachable
+        # themselves) -- BabyAI's check_objs_reachable rule.
+        locked_colors = {o.color for o in items.values() if o.type == 'door' and o.is_locked}
+        reach = np.zeros((H, W), dtype=bool)
+        reach[start] = True
+        queue = deque([start])
+        while queue:
+            cell = queue.popleft()
+            obj = items.get(cell)
+            if cell != start and obj is not None and not (
+                    obj.type == 'door' or (obj.type == 'key' and obj.color in locked_colors)):
+                continue
+            for dr, dc in DELTAS.values():
+                n = (cell[0] + dr, cell[1] + dc)
+                if 0 <= n[0] < H and 0 <= n[1] < W and not walls[n] and not reach[n]:
+                    reach[n] = True
+                    queue.append(n)
+        walls |= ~reach
+        items = {c: o for c, o in items.items() if reach[c]}
+
+        # The task: BabyAI clauses, else the goal square(s).
+        mission = str(getattr(u, 'mission', '') or '')
+        clauses = parse_mission(mission)
+        if clauses is None:
+            if not any(o.type == 'goal' for o in items.values()):
+                raise MinigridError(f'no reachable goal: the mission {mission!r} is not BabyAI '
+                                    'language and the grid has no goal square the agent can reach')
+            clauses = [Clause('reach', ObjDesc('goal'), 'reach the goal')]
+        cand_cells = [cls._match(u, items, cl, start, start_dir) for cl in clauses]
+        for cl, cells in zip(clauses, cand_cells):
+            if not cells:
+                raise MinigridError(f'no reachable goal: nothing the agent can reach matches '
+                                    f'"{cl.text}" in mission {mission!r}')
+
+        # Which objects become maze objects.
+        needed = {c for cells in cand_cells for c in cells}
+        keys = {c for c, o in items.items() if o.type == 'key' and o.color in locked_colors}
+        doors = {c for c, o in items.items() if o.type == 'door'}
+        doorways = cls._doorways(walls, items, reach)
+        fixed = doors | keys | doorways | {start}
+        cand_cells, pruned = cls._prune(cand_cells, fixed, MAX_OBJECTS - len(fixed), walls, start)
+        needed = {c for cells in cand_cells for c in cells}
+        chosen = sorted(fixed | needed)
+        if len(chosen) > MAX_OBJECTS:
+            raise MinigridError(f'{len(chosen)} objects needed but the core names objects by '
+                                f'one of {MAX_OBJECTS} letters')
+
+        # Letters: h is the start (or the door/doorway the agent starts in), the rest in
+        # (row, col) order.
+        free_letters = [ch for ch in 'abcdefgijklmnopqrstuvwxyz']
+        letter_of, info = {}, {}
+        for cell in chosen:
+            letter = 'h' if cell == start else free_letters.pop(0)
+            letter_of[cell] = letter
+            obj = items.get(cell)
+            if obj is None:
+                kind = 'doorway' if cell in doorways else 'start'
+                info[letter] = ObjInfo(letter, kind, None, cell, start=cell == start)
+            else:
+                is_door = obj.type == 'door'
+                info[letter] = ObjInfo(letter, obj.type, obj.color, cell,
+                                       locked=bool(is_door and obj.is_locked),
+                                       closed=bool(is_door and not obj.is_open),
+                                       start=cell == start)
+        obstacles = np.zeros((H, W), dtype=bool)
+        for cell in items:
+            if cell not in letter_of:
+                obstacles[cell] = True
+        objects = {letter_of[c]: c for c in chosen}
+        locked = {n for n, i in info.items() if i.locked}
+        try:
+            maze = MinigridMaze(walls, objects, [f'minigrid: {mission}'], set(), obstacles)
+        except MazeError as err:
+            raise MinigridError(f'cannot build a maze from this grid: {err}') from None
+        if not maze.edges:
+            raise MinigridError('no reachable goal: the object graph has no edges '
+                                f'(objects {sorted(objects)})')
+        maze.closed_doors = set(locked)
+        maze.blocked = {i.cell for i in info.values()
+                        if i.kind in ('key', 'ball', 'box') or (i.kind == 'door' and i.closed)}
+        candidates = [[letter_of[c] for c in cells] for cells in cand_cells]
+        return cls(maze, info, start, start_dir, clauses, candidates, mission, pruned)
+
+    @staticmethod
+    def _match(u, items, clause, start, start_dir):
+        """Cells of the reachable objects matching a clause's description."""
+        desc = clause.desc
+        room = None
+        if desc.loc and hasattr(u, 'room_from_pos'):
+            room = u.room_from_pos(start[1], start[0])
+        out = []
+        for cell, obj in sorted(items.items()):
+            if desc.type is not None and obj.type != desc.type:
+                continue
+            if desc.type is None and obj.type not in ('ball', 'box', 'key', 'door'):
+                continue
+            if desc.color is not None and obj.color != desc.color:
+                continue
+            if desc.loc:
+                if room is not None and not room.pos_inside(cell[1], cell[0]):
+                    continue
+                fr, fc = DIR_DELTA[start_dir]
+                vr, vc = cell[0] - start[0], cell[1] - start[1]
+                front = vr * fr + vc * fc
+                right = vr * fc - vc * fr        # d2 = (-dy, dx) in (x, y) = right of heading
+                ok = {'front': front > 0, 'behind': front < 0,
+                      'left': right < 0, 'right': right > 0}[desc.loc]
+                if not ok:
+                    continue
+            if clause.verb == 'pickup' and obj.type not in ('ball', 'box', 'key'):
+                continue
+            if clause.verb == 'open' and obj.type != 'door':
+                continue
+            out.append(cell)
+        return out
+
+    @staticmethod
+    def _doorways(walls, items, reach):
+        """One-cell wall gaps without a Minigrid door that join two different regions.
+
+        A gap cell has walls on two opposite sides and open cells on the other two, and
+        neither open neighbour is itself a gap (a one-wide corridor is not a doorway).
+        """
+        H, W = walls.shape
+
+        def open_(r, c):
+            return 0 <= r < H and 0 <= c < W and not walls[r, c]
+
+        gaps = set()
+        for r in range(H):
+            for c in range(W):
+                if walls[r, c] or (r, c) in items:
+                    continue
+                if not open_(r - 1, c) and not open_(r + 1, c) and open_(r, c - 1) and open_(r, c + 1):
+                    gaps.add(((r, c), ((r, c - 1), (r, c + 1))))
+                elif not open_(r, c - 1) and not open_(r, c + 1) and open_(r - 1, c) and open_(r + 1, c):
+                    gaps.add(((r, c), ((r - 1, c), (r + 1, c))))
+        gap_cells = {g for g, _ in gaps}
+        isolated = [(g, sides) for g, sides in gaps if not any(s in gap_cells for s in sides)]
+        # Regions with all candidate gaps and all doors cut out.
+        cut = {g for g, _ in isolated} | {c for c, o in items.items() if o.type == 'door'}
+        region = -np.ones((H, W), dtype=int)
+        n = 0
+        for r in range(H):
+            for c in range(W):
+                if walls[r, c] or (r, c) in cut or region[r, c] >= 0:
+                    continue
+                region[r, c] = n
+                queue = deque([(r, c)])
+                while queue:
+                    cr, cc = queue.popleft()
+                    for dr, dc in DELTAS.values():
+                        nr, nc = cr + dr, cc + dc
+                        if open_(nr, nc) and (nr, nc) not in cut and region[nr, nc] < 0:
+                            region[nr, nc] = n
+                            queue.append((nr, nc))
+                n += 1
+        sizes = np.bincount(region[region >= 0], minlength=n)
+        for cell in items:
+            if region[cell] >= 0:
+                sizes[region[cell]] += 1          # a region holding an object counts
+        # A doorway joins two rooms: not a lone dead-end cell, not a corridor cell.
+        return {g for g, (a, b) in isolated
+                if region[a] != region[b] and sizes[region[a]] > 1 and sizes[region[b]] > 1}
+
+    @staticmethod
+    def _prune(cand_cells, fixed, budget, walls, start):
+        """Keep the candidate objects within the letter budget: when there are too many,
+        drop from the longest candidate list the one farthest (straight line) from the
+        start, keeping at least one per clause. Returns (lists, number dropped)."""
+        lists = [list(c) for c in cand_cells]
+        dropped = 0
+
+        def extra():
+            return {c for cells in lists for c in cells} - fixed
+
+        while len(extra()) > budget:
+            idx = max(range(len(lists)), key=lambda i: len([c for c in lists[i] if c not in fixed]))
+            own = [c for c in lists[idx] if c not in fixed]
+            if len(lists[idx]) <= 1 or not own:
+                break
+            far = max(own, key=lambda c: abs(c[0] - start[0]) + abs(c[1] - start[1]))
+            for cells in lists:
+                if far in cells and len(cells) > 1:
+                    cells.remove(far)
+            dropped += 1
+        return lists, dropped
+
+
+DIMS = (1000, 2000, 4000, 8000, 16000)
+
+
+def capacity_dim(n_objects: int, theta: float = 0.1, z: float = 5.0) -> int:
+    """Hypervector length for a map of ``n_objects`` (Eq. 16-17) to recover every position.
+
+    A bundle of n bipolar terms keeps about sqrt(2 / (pi n)) of each (cosine); the noise
+    of a random pair is 1/sqrt(d). Asks for z standard deviations between that and the
+    recovery threshold theta, rounded up to one of DIMS so that few grid CMLs are learned.
+    """
+    mean = float(np.sqrt(2.0 / (np.pi * max(n_objects, 1))))
+    if mean <= theta:
+        return DIMS[-1]
+    need = (z / (mean - theta)) ** 2
+    return next((d for d in DIMS if d >= need), DIMS[-1])

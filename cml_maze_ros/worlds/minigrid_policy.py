@@ -1,0 +1,143 @@
+"""The goal sequence: the mission's clauses plus the doors and keys on the way, by generic rules."""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from .minigrid_env import MinigridError
+from .minigrid_grid import MinigridWorld
+
+@dataclass(frozen=True)
+class PolicyStep:
+    letter: str
+    verb: str        # reach, goto, pickup, open, pass
+    why: str         # the clause, or 'key for door x', 'door on the way'
+
+
+def imagined_cost(planner, a: str, b: str) -> float:
+    """Length of C_O's own imagined route a -> b (first edge, then rollout, Fig. 3b),
+    in the planner's edge weights (grid distances); inf when the gating allows none."""
+    i, j = planner.index(a), planner.index(b)
+    if i == j:
+        return 0.0
+    if not planner.reachable(i, j):
+        return float('inf')
+    cml, best = planner.cml, float('inf')
+    for k in np.flatnonzero(cml.G[:, i] > 0):
+        nxt = planner.edges[k][1]
+        route = [] if nxt == j else cml.rollout(nxt, j, {int(k), int(k) ^ 1})
+        if route is None:
+            continue
+        best = min(best, float(planner.weights[k] + planner.weights[route].sum()))
+    return best
+
+
+def _graph(maze):
+    adj = {n: set() for n in maze.object_names}
+    for a, b in maze.edges:
+        adj[a].add(b)
+        adj[b].add(a)
+    return adj
+
+
+def _connected(adj, a, b, removed=()):
+    seen, stack = {a}, [a]
+    while stack:
+        n = stack.pop()
+        if n == b:
+            return True
+        for m in adj[n]:
+            if m not in seen and m not in removed:
+                seen.add(m)
+                stack.append(m)
+    return False
+
+
+def cut_doors(world: MinigridWorld, adj, a: str, b: str) -> list[str]:
+    """Doors to open that every route a -> b in the object graph passes, in route order."""
+    doors = [d for d in world.doors() if world.info[d].closed and d not in (a, b)]
+    cuts = [d for d in doors if not _connected(adj, a, b, {d})]
+    hops = {a: 0}
+    queue = deque([a])
+    while queue:
+        n = queue.popleft()
+        for m in adj[n]:
+            if m not in hops:
+                hops[m] = hops[n] + 1
+                queue.append(m)
+    return sorted(cuts, key=lambda d: hops.get(d, 0))
+
+
+def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
+    """The goal sequence, by generic rules:
+
+    1. the mission's clauses in order (BabyAI language), else "reach the goal square";
+    2. a clause naming several objects ("a blue box") takes the one C_O imagines nearest
+       from the previous goal (:func:`imagined_cost`);
+    3. before each goal, the closed doors every route to it passes (cut nodes of the
+       object graph) are listed in turn (MultiRoom: the doors in turn, then the goal);
+    4. a locked door among them is preceded by a key of its colour (itself expanded by
+       rules 2-4), so DoorKey becomes key -> door -> goal.
+
+    Raises MinigridError when a goal cannot be reached even through every door.
+    """
+    adj = _graph(world.maze)
+    closed_now = set(planner.closed)
+    steps, anchor, unlocked = [], 'h', set()
+
+    def choose(cands, why):
+        costs = [imagined_cost(planner, anchor, c) for c in cands]
+        if not np.isfinite(min(costs)):
+            # Maybe behind a locked door: rank as if every door were unlocked.
+            shut = set(planner.closed)
+            for d in shut:
+                planner.open(d)
+            costs = [imagined_cost(planner, anchor, c) for c in cands]
+            for d in shut:
+                planner.close(d)
+        ok = [c for c, cost in zip(cands, costs) if _connected(adj, anchor, c)]
+        if not ok:
+            names = ', '.join(world.info[c].label for c in cands)
+            raise MinigridError(f'no reachable goal: {why} ({names}) cannot be reached '
+                                'from the start in the object graph')
+        return min(ok, key=lambda c: (costs[cands.index(c)], cands.index(c)))
+
+    def expand(target, verb, why, depth=0):
+        nonlocal anchor
+        if depth > len(world.info):
+            raise MinigridError('no reachable goal: keys and locked doors depend on each other')
+        for d in cut_doors(world, adj, anchor, target):
+            unlock(d, depth)
+            if not steps or steps[-1].letter != d:
+                steps.append(PolicyStep(d, 'pass', 'door on the way'))
+            anchor = d
+        if verb in ('open', 'pass'):
+            unlock(target, depth)
+        steps.append(PolicyStep(target, verb, why))
+        anchor = target
+
+    def unlock(d, depth):
+        """Rule 4: a locked door to open needs a key of its colour first."""
+        inf = world.info[d]
+        if inf.kind != 'door' or not inf.locked or d in unlocked:
+            return
+        keys = [k for k, i in sorted(world.info.items())
+                if i.kind == 'key' and i.color == inf.color]
+        if not keys:
+            raise MinigridError(f'no reachable goal: {inf.label} {d!r} must be opened '
+                                f'and there is no {inf.color} key')
+        key = choose(keys, f'the key of {inf.label}')
+        expand(key, 'pickup', f'key for door {d}', depth + 1)
+        unlocked.add(d)
+        planner.open(d)
+
+    try:
+        for clause, cands in zip(world.clauses, world.candidates):
+            target = choose(cands, f'"{clause.text}"')
+            expand(target, clause.verb, clause.text)
+    finally:
+        for d in set(planner.closed) ^ closed_now:
+            (planner.close if d in closed_now else planner.open)(d)
+    return steps
