@@ -2,6 +2,10 @@
 
     python -m cml_maze_ros.worlds.minigrid_cli MiniGrid-DoorKey-8x8-v0 --seeds 0-99 [--json]
                                                [--render out.png]
+    python -m cml_maze_ros.worlds.minigrid_cli --all --seeds 100-119 [--json FILE]
+
+``--all`` runs every registered env (minigrid_suite: ours, the oracle and BabyAIBot) and
+writes the table to docs/minigrid.md (``--out``).
 
 For every seed both agents run on the same freshly reset episode: the CML-HDC hierarchy
 (no training; see minigrid_adapter) and a BFS oracle that plans on the full grid with the
@@ -45,10 +49,20 @@ def parse_seeds(text: str) -> list[int]:
 
 
 def add_arguments(parser: argparse.ArgumentParser):
-    parser.add_argument('env_id', metavar='ENV_ID',
+    parser.add_argument('env_id', metavar='ENV_ID', nargs='?',
                         help='a Minigrid/BabyAI id, e.g. MiniGrid-DoorKey-8x8-v0, BabyAI-GoToSeq-v0')
+    parser.add_argument('--all', action='store_true',
+                        help='every registered Minigrid/BabyAI env; writes the table to --out')
     parser.add_argument('--seeds', default='0-9', help='seeds to run, e.g. 0-99 or 0-4,10 (default 0-9)')
-    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--json', nargs='?', const='-', default=None, metavar='FILE',
+                        help='print one JSON object (with --all: write the rows to FILE)')
+    parser.add_argument('--out', default='docs/minigrid.md', metavar='MD',
+                        help='with --all: the markdown table to write (default docs/minigrid.md)')
+    parser.add_argument('--time-limit', type=float, default=120.0, metavar='S',
+                        help='with --all: seconds per env before its row says "timed out" (default 120)')
+    parser.add_argument('--jobs', type=int, default=2, help='with --all: worker processes (default 2)')
+    parser.add_argument('--envs', default=None, metavar='REGEX',
+                        help='with --all: only the registered ids this regular expression matches')
     parser.add_argument('--render', metavar='PNG', default=None,
                         help="save a PNG of the planner's episode on the first seed")
     parser.add_argument('--d', type=int, default=0,
@@ -167,6 +181,11 @@ def _print_table(r):
 
 def run(args) -> int:
     """Entry point for ``cml-maze minigrid``; returns the exit status."""
+    if args.all:
+        return run_all(args)
+    if not args.env_id:
+        print('error: name an env id (e.g. MiniGrid-DoorKey-8x8-v0) or use --all', file=sys.stderr)
+        return 2
     try:
         seeds = parse_seeds(args.seeds)
         if args.d and args.d < 64:
@@ -180,16 +199,77 @@ def run(args) -> int:
     if args.json:
         if getattr(args, 'episodes', False):
             result['episodes'] = episodes
-        print(json.dumps(result))
+        if args.json == '-':
+            print(json.dumps(result))
+        else:
+            try:
+                with open(args.json, 'w') as f:
+                    f.write(json.dumps(result) + '\n')
+            except OSError as err:
+                print(f'error: {err}', file=sys.stderr)
+                return 2
+            _print_table(result)
     else:
         _print_table(result)
+    return 0
+
+
+def run_all(args) -> int:
+    """``--all``: every registered env (or those --envs matches) -> docs/minigrid.md."""
+    import re
+    from pathlib import Path
+
+    from .minigrid_suite import markdown, registered_envs, run_suite, summarize
+    try:
+        seeds = parse_seeds(args.seeds)
+        if args.env_id:
+            raise ValueError(f'--all runs every env: drop {args.env_id!r} (or use --envs REGEX)')
+        if args.time_limit < 0 or args.jobs < 1:
+            raise ValueError('--time-limit must be >= 0 and --jobs >= 1')
+        pattern = re.compile(args.envs) if args.envs else None
+    except (ValueError, re.error) as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
+    envs = [e for e in registered_envs() if pattern is None or pattern.search(e)]
+    if not envs:
+        print(f'error: --envs {args.envs!r} matches no registered env', file=sys.stderr)
+        return 2
+    t0 = time.time()
+    rows = run_suite(envs, seeds, args.time_limit, args.jobs)
+    meta = {'command': 'cml-maze minigrid ' + ' '.join(getattr(args, 'argv', []) or
+                                                      ['--all', '--seeds', args.seeds]),
+            'when': time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime()),
+            'seconds': time.time() - t0, 'jobs': args.jobs, 'time_limit': args.time_limit,
+            'seeds': args.seeds}
+    try:
+        if args.out:
+            Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.out).write_text(markdown(rows, meta))
+        if args.json and args.json != '-':
+            Path(args.json).write_text(json.dumps({'meta': meta, 'summary': summarize(rows),
+                                                   'rows': [r.to_json() for r in rows]}) + '\n')
+    except OSError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
+    s = summarize(rows)
+    if args.json == '-':
+        print(json.dumps({'meta': meta, 'summary': s, 'rows': [r.to_json() for r in rows]}))
+    else:
+        c = s['counts']
+        print(f"{s['envs']} envs, seeds {args.seeds}: {c.get('solved', 0)} solved, "
+              f"{c.get('partly', 0)} partly, {c.get('failed', 0)} failed, {c.get('refused', 0)} "
+              f"refused, {c.get('timed out', 0)} timed out, {c.get('error', 0)} errors "
+              f"({meta['seconds']:.0f} s)" + (f'; table in {args.out}' if args.out else ''))
     return 0
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='cml-maze minigrid', description=__doc__.splitlines()[0])
     add_arguments(parser)
-    return run(parser.parse_args(argv))
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = parser.parse_args(argv)
+    args.argv = argv
+    return run(args)
 
 
 if __name__ == '__main__':

@@ -49,6 +49,8 @@ def make_env(env_id: str, render_mode: str | None = None):
     from minigrid.minigrid_env import MiniGridEnv
     try:
         env = gym.make(env_id, render_mode=render_mode)
+    except gym.error.DependencyNotInstalled as err:
+        raise MinigridError(f'{env_id}: a dependency is missing ({err})') from None
     except gym.error.Error as err:
         raise MinigridError(f'unknown environment id {env_id!r} ({err}); Minigrid ids look '
                             'like MiniGrid-DoorKey-8x8-v0 or BabyAI-GoToSeq-v0') from None
@@ -59,6 +61,11 @@ def make_env(env_id: str, render_mode: str | None = None):
 
 
 def reset_env(env, seed: int | None):
-    """env.reset(seed=...) with BabyAI's rejection-sampling chatter kept off stdout."""
+    """env.reset(seed=...) with BabyAI's rejection-sampling chatter kept off stdout; a
+    file the env needs that the installed minigrid lacks is a MinigridError."""
     with contextlib.redirect_stdout(io.StringIO()):
-        return env.reset(seed=seed)
+        try:
+            return env.reset(seed=seed)
+        except FileNotFoundError as err:
+            raise MinigridError('the installed minigrid lacks a file this env needs: '
+                                f'{err.filename}') from None
