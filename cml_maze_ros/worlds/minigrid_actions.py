@@ -183,7 +183,7 @@ class MinigridEpisodeWorld(World):
         ex = self.agent.executive
         letter = self.agent.names[ex.subgoal]
         inf = self.world.info[letter]
-        if ex.subgoal == ex.goal and self.goal_verb() in ('goto', 'pickup', 'open'):
+        if ex.subgoal == ex.goal and self.goal_verb() in ('goto', 'pickup', 'open', 'dropnext'):
             return self.goal_verb()
         if inf.kind in ('door', 'doorway'):
             return 'pass'
@@ -195,25 +195,48 @@ class MinigridEpisodeWorld(World):
         mode = self.mode()
         if mode == 'stand' or (mode == 'pass' and self.maze.is_free(*target)):
             return tuple(cell) == tuple(target)
+        if mode == 'dropnext':
+            return bool(self.drop_cells(cell, target))
         return adjacent(cell, target)
 
     def arrival_cost(self, cell, heading, target) -> float:
-        if self.mode() == 'adjacent' or tuple(cell) == tuple(target):
+        mode = self.mode()
+        if mode == 'adjacent' or tuple(cell) == tuple(target):
             return 0.0
-        return float(turns_between(heading, DIR_DELTA.index(
-            (target[0] - cell[0], target[1] - cell[1]))))
+        faces = self.drop_cells(cell, target) if mode == 'dropnext' else [target]
+        return float(min(turns_between(heading, DIR_DELTA.index((f[0] - cell[0], f[1] - cell[1])))
+                         for f in faces))
+
+    def drop_cells(self, cell, target) -> list:
+        """Empty floor cells next to both the robot's ``cell`` and ``target``: where what is
+        carried can be put down next to the target (no maze object's cell, so no door,
+        doorway or start is ever blocked by it)."""
+        u, out = self.drv.u, []
+        letters = {i.cell for i in self.world.info.values()}
+        for dr, dc in DIR_DELTA:
+            f = (cell[0] + dr, cell[1] + dc)
+            if (adjacent(f, target) and self.maze.is_free(*f) and f not in letters
+                    and u.grid.get(f[1], f[0]) is None):
+                out.append(f)
+        return out
 
     def arrive(self, cell, target):
         """Next to a subgoal one cannot (or need not) stand on: step into a door, or face
         the object and pick it up / open it. Returns (robot cell, cell of the map query)."""
         mode = self.mode()
-        if mode == 'stand' or not adjacent(cell, target) or (
+        if mode == 'dropnext':
+            if not self.drop_cells(cell, target):
+                return None
+        elif mode == 'stand' or not adjacent(cell, target) or (
                 mode == 'pass' and self.maze.is_free(*target)):
             return None
         letter = self.agent.names[self.agent.executive.subgoal]
         if mode == 'pass':
             self.step_in(letter)
             return self.drv.pos, self.drv.pos
+        if mode == 'dropnext':
+            self.drop_next(cell, target)
+            return cell, target
         self.drv.face_cell(target)
         if mode == 'pickup':
             ok, dropped = self.drv.pickup(target)
@@ -225,6 +248,19 @@ class MinigridEpisodeWorld(World):
         elif mode == 'open' and not self.open_door_ahead(letter):
             raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
         return cell, target
+
+    def drop_next(self, cell, target):
+        """Put what is carried down on the drop cell the fewest turns away."""
+        if self.drv.u.carrying is None:
+            raise ActionFailed('nothing is carried to put down next to the target')
+        cells = self.drop_cells(cell, target)
+        f = min(cells, key=lambda f: turns_between(self.drv.dir, DIR_DELTA.index(
+            (f[0] - cell[0], f[1] - cell[1]))))
+        self.drv.face_cell(f)
+        self.drv.act(ACT_DROP)
+        if self.drv.u.carrying is not None and not self.drv.done:
+            raise ActionFailed(f'could not put the {self.drv.u.carrying.type} down at {f}')
+        self.maze.obstacles[f] = True            # it is in the way now
 
     def key_picked(self, letter):
         """A picked-up object leaves its cell; a carried key opens its doors in C_O."""

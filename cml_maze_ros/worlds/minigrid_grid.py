@@ -165,6 +165,12 @@ class MinigridMaze(Maze):
                             set(self.closed_doors), self.obstacles.copy(), set(self.blocked))
 
 
+def _fits(obj, desc) -> bool:
+    """Does a Minigrid object fit a description's type and colour?"""
+    return ((desc.type is None or obj.type == desc.type)
+            and (desc.color is None or obj.color == desc.color))
+
+
 MAX_OBJECTS = 26          # the core names objects by single lowercase letters
 
 
@@ -241,17 +247,7 @@ class MinigridWorld:
 
         # The task: BabyAI clauses, else the goal square(s).
         mission = str(getattr(u, 'mission', '') or '')
-        clauses = parse_mission(mission)
-        if clauses is None:
-            if not any(o.type == 'goal' for o in items.values()):
-                raise MinigridError(f'no reachable goal: the mission {mission!r} is not BabyAI '
-                                    'language and the grid has no goal square the agent can reach')
-            clauses = [Clause('reach', ObjDesc('goal'), 'reach the goal')]
-        cand_cells = [cls._match(u, items, cl, start, start_dir) for cl in clauses]
-        for cl, cells in zip(clauses, cand_cells):
-            if not cells:
-                raise MinigridError(f'no reachable goal: nothing the agent can reach matches '
-                                    f'"{cl.text}" in mission {mission!r}')
+        clauses, cand_cells = cls._task(u, items, mission, start, start_dir)
 
         # Which objects become maze objects.
         needed = {c for cells in cand_cells for c in cells}
@@ -301,6 +297,26 @@ class MinigridWorld:
                         if i.kind in ('key', 'ball', 'box') or (i.kind == 'door' and i.closed)}
         candidates = [[letter_of[c] for c in cells] for cells in cand_cells]
         return cls(maze, info, start, start_dir, clauses, candidates, mission, pruned)
+
+    @classmethod
+    def _task(cls, u, items, mission, start, start_dir):
+        """The mission's clauses (BabyAI language, else "reach the goal square") and the
+        cells of the reachable objects each may name. A pickup that what the agent holds
+        already satisfies (the first half of "put X next to Y" when X is carried) is done."""
+        clauses = parse_mission(mission)
+        if clauses is None:
+            if not any(o.type == 'goal' for o in items.values()):
+                raise MinigridError(f'no reachable goal: the mission {mission!r} is not BabyAI '
+                                    'language and the grid has no goal square the agent can reach')
+            clauses = [Clause('reach', ObjDesc('goal'), 'reach the goal')]
+        held = u.carrying
+        clauses = [cl for cl in clauses if not (cl.carried and held is not None and _fits(held, cl.desc))]
+        cand_cells = [cls._match(u, items, cl, start, start_dir) for cl in clauses]
+        for cl, cells in zip(clauses, cand_cells):
+            if not cells:
+                raise MinigridError(f'no reachable goal: nothing the agent can reach matches '
+                                    f'"{cl.text}" in mission {mission!r}')
+        return clauses, cand_cells
 
     @staticmethod
     def _match(u, items, clause, start, start_dir):

@@ -20,44 +20,71 @@ class ObjDesc:
 
 @dataclass(frozen=True)
 class Clause:
-    """One mission clause: verb in reach / goto / pickup / open, and what it names."""
+    """One mission clause: verb in reach / goto / pickup / open / dropnext (put what is
+    carried down next to the object described), and what it names. ``carried``: a pickup
+    that holding such an object already satisfies (the first half of "put X next to Y")."""
     verb: str
     desc: ObjDesc
     text: str
+    carried: bool = False
 
 
-_CLAUSE = re.compile(
-    r'^(go to|pick up|open) (?:the|a) (?:(' + '|'.join(COLOR_NAMES) + r') )?'
-    r'(ball|box|key|door|object)(?: (' + '|'.join(LOCATIONS) + r'))?$')
+_DESC = (r'(?:the|a) (?:(' + '|'.join(COLOR_NAMES) + r') )?(ball|box|key|door|object)'
+         r'(?: (' + '|'.join(LOCATIONS) + r'))?')
+_CLAUSE = re.compile(rf'^(go to|pick up|open) {_DESC}$')
+_PUT = re.compile(rf'^put {_DESC} (?:next to|near) {_DESC}$')
 _VERBS = {'go to': 'goto', 'pick up': 'pickup', 'open': 'open'}
+# Minigrid's own mission strings in BabyAI words (Fetch: "go fetch a blue key", "you must
+# fetch a ...", "get a ..."; RedBlueDoors: "open the red door then the blue door").
+_REWRITES = ((re.compile(r'^(?:you must fetch|go fetch|go get|fetch|get) (the|a) '), r'pick up \1 '),
+             (re.compile(r'(?<!,) then '), ', then '))
+
+
+def _desc(color, typ, loc) -> ObjDesc:
+    return ObjDesc(None if typ == 'object' else typ, color, LOCATIONS.get(loc))
+
+
+def _clauses_of(piece: str, verb_before: str | None, mission: str) -> list[Clause]:
+    """One action: go to / pick up / open X, or put X next to (near) Y -- which is two
+    clauses, pick up X then drop it next to Y. A piece with no verb ("the blue door" in
+    "open the red door then the blue door") takes the verb before it."""
+    m = _PUT.match(piece)
+    if m is not None:
+        move, fixed = _desc(*m.groups()[:3]), _desc(*m.groups()[3:])
+        return [Clause('pickup', move, piece, carried=True), Clause('dropnext', fixed, piece)]
+    if verb_before and re.match(r'^(the|a) ', piece):
+        piece = f'{verb_before} {piece}'
+    m = _CLAUSE.match(piece)
+    if m is None:
+        raise MinigridError(f'mission {mission!r}: cannot parse clause {piece!r}')
+    verb, color, typ, loc = m.groups()
+    return [Clause(_VERBS[verb], _desc(color, typ, loc), piece)]
 
 
 def parse_mission(mission: str) -> list[Clause] | None:
-    """The ordered clauses of a BabyAI mission, or None when it is not BabyAI language.
+    """The ordered clauses of a BabyAI mission, or None when it is not BabyAI language
+    (nor a Minigrid mission string said in its words, see _REWRITES).
 
     "A, then B" runs A before B; "A after you B" runs B before A; "A and B" may run in
-    any order and is kept in the written order. Each clause is "go to / pick up / open"
-    + "the/a" + [colour] + type + [location]. Raises MinigridError for BabyAI missions
-    this adapter does not do ("put ... next to ...") or cannot parse.
+    any order and is kept in the written order. Each action is "go to / pick up / open"
+    + "the/a" + [colour] + type + [location], or "put" + object + "next to" (or "near")
+    + object. Raises MinigridError for a mission in these words that does not parse.
     """
     text = ' '.join(str(mission).strip().lower().rstrip('.').split())
+    for pattern, repl in _REWRITES:
+        text = pattern.sub(repl, text)
     if not re.match(r'^(go to|pick up|open|put) ', text):
         return None
-    if text.startswith('put ') or ' put ' in text:
-        raise MinigridError(f'mission {mission!r}: "put ... next to" is not supported')
     if ', then ' in text:
         parts = text.split(', then ')
     elif ' after you ' in text:
         parts = text.split(' after you ')[::-1]
     else:
         parts = [text]
-    clauses = []
+    clauses, verb = [], None
     for part in parts:
         for piece in part.split(' and '):
-            m = _CLAUSE.match(piece.strip())
-            if m is None:
-                raise MinigridError(f'mission {mission!r}: cannot parse clause {piece!r}')
-            verb, color, typ, loc = m.groups()
-            clauses.append(Clause(_VERBS[verb], ObjDesc(None if typ == 'object' else typ,
-                                                        color, LOCATIONS.get(loc)), piece))
+            piece = piece.strip()
+            clauses += _clauses_of(piece, verb, mission)
+            verb = next((v for v in _VERBS if piece.startswith(v + ' ')), verb)
     return clauses

@@ -6,7 +6,7 @@ import heapq
 import numpy as np
 
 from .minigrid_actions import Driver, EpisodeOutcome
-from .minigrid_env import ACT_DONE, ACT_FORWARD, ACT_LEFT, ACT_RIGHT, ACT_TOGGLE, DIR_DELTA
+from .minigrid_env import ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_RIGHT, ACT_TOGGLE, DIR_DELTA
 from .minigrid_grid import MinigridWorld
 
 def oracle_tasks(world: MinigridWorld):
@@ -42,7 +42,12 @@ def _shortest(u, start, d0, verb, targets, carrying):
         if verb == 'reach':
             return (r, c) if (r, c) in targets else None
         dr, dc = DIR_DELTA[d]
-        return (r + dr, c + dc) if (r + dr, c + dc) in targets else None
+        f = (r + dr, c + dc)
+        if verb == 'dropnext':              # facing empty floor next to a target
+            free = 0 <= f[0] < H and 0 <= f[1] < W and u.grid.get(f[1], f[0]) is None
+            near = any(abs(f[0] - t[0]) + abs(f[1] - t[1]) == 1 for t in targets)
+            return f if free and near else None
+        return f if f in targets else None
 
     s0 = (start[0], start[1], d0)
     dist, prev = {s0: 0}, {}
@@ -130,6 +135,8 @@ def run_oracle_episode(env, world: MinigridWorld | None = None) -> EpisodeOutcom
             drv.pickup(hit)
         elif verb == 'open':
             drv.open_ahead(hit)
+        elif verb == 'dropnext':
+            drv.act(ACT_DROP)
     if not drv.done and not out.reason:
         drv.act(ACT_DONE)
     out.steps, out.reward = drv.steps, drv.reward

@@ -135,6 +135,8 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
 
     try:
         for clause, cands in zip(world.clauses, world.candidates):
+            if clause.verb == 'dropnext' and steps and steps[-1].verb == 'pickup':
+                cands = [c for c in cands if c != steps[-1].letter] or cands   # not next to itself
             target = choose(cands, f'"{clause.text}"')
             expand(target, clause.verb, clause.text)
     finally:

@@ -209,8 +209,29 @@ def test_parse_mission_orders_clauses():
     assert [(c.verb, c.desc.type, c.desc.loc) for c in cl] == [
         ('goto', 'box', 'left'), ('open', 'door', None)]
     assert parse_mission(MISSION) is None
-    with pytest.raises(MinigridError, match='not supported'):
-        parse_mission('put the red ball next to the blue box')
+    with pytest.raises(MinigridError, match='cannot parse'):
+        parse_mission('go to the red ball on the moon')
+
+
+def test_parse_mission_put_next_to_is_pick_up_then_drop_next_to():
+    cl = parse_mission('put the red ball next to a box on your right')
+    assert [(c.verb, c.desc.type, c.desc.color, c.desc.loc, c.carried) for c in cl] == [
+        ('pickup', 'ball', 'red', None, True), ('dropnext', 'box', None, 'right', False)]
+    near = parse_mission('put the yellow ball near the purple box')      # Minigrid PutNear
+    assert [c.verb for c in near] == ['pickup', 'dropnext']
+
+
+@pytest.mark.parametrize('mission,want', [
+    ('go fetch a blue key', [('pickup', 'key', 'blue')]),
+    ('you must fetch a red ball', [('pickup', 'ball', 'red')]),
+    ('get a key', [('pickup', 'key', None)]),
+    ('open the red door then the blue door', [('open', 'door', 'red'), ('open', 'door', 'blue')]),
+    ('put the red box next to a grey door and open a purple door after you pick up a key',
+     [('pickup', 'key', None), ('pickup', 'box', 'red'), ('dropnext', 'door', 'grey'),
+      ('open', 'door', 'purple')]),
+])
+def test_parse_mission_minigrid_strings_and_babyai_sequences(mission, want):
+    assert [(c.verb, c.desc.type, c.desc.color) for c in parse_mission(mission)] == want
 
 
 # --- end to end, one env family each ---------------------------------------------------------
