@@ -136,6 +136,12 @@ class EpisodeOutcome:
                 'reason': self.reason, 'policy': self.policy, 'object_path': self.object_path}
 
 
+# Goal verbs done by an action next to the goal: face it, then go-to (nothing more),
+# pickup, open (a door), dropnext (put the carried object next to it), clear (pick up what
+# is in the way), dropat (put it down on its spot), openbox (open it, take what it holds).
+ACTIONS = ('goto', 'pickup', 'open', 'dropnext', 'clear', 'dropat', 'openbox')
+
+
 class MinigridEpisodeWorld(World):
     """A reset Minigrid env as the world of the core episode loop (see module docstring).
 
@@ -148,6 +154,11 @@ class MinigridEpisodeWorld(World):
         super().__init__(world.maze)
         self.drv, self.world, self.agent, self.plan = drv, world, agent, plan
         self.reclose = None             # a locked door opened in C_O for a "go to" it
+        self.used_spots = set()         # spots with an object put down on them
+        # Spots are goals, never waypoints: closed in C_O's gating but while one is the goal.
+        for n, inf in world.info.items():
+            if inf.kind == 'spot':
+                agent.planner.close(n)
 
     @property
     def heading(self) -> int:
@@ -183,7 +194,7 @@ class MinigridEpisodeWorld(World):
         ex = self.agent.executive
         letter = self.agent.names[ex.subgoal]
         inf = self.world.info[letter]
-        if ex.subgoal == ex.goal and self.goal_verb() in ('goto', 'pickup', 'open', 'dropnext'):
+        if ex.subgoal == ex.goal and self.goal_verb() in ACTIONS:
             return self.goal_verb()
         if inf.kind in ('door', 'doorway'):
             return 'pass'
@@ -238,16 +249,29 @@ class MinigridEpisodeWorld(World):
             self.drop_next(cell, target)
             return cell, target
         self.drv.face_cell(target)
-        if mode == 'pickup':
-            ok, dropped = self.drv.pickup(target)
-            if dropped is not None:
-                self.maze.obstacles[dropped] = True     # what was put down is in the way
-            if not ok:
-                raise ActionFailed(f'pickup of {self.world.info[letter].label} failed')
-            self.key_picked(letter)
+        if mode == 'openbox':
+            self.drv.act(ACT_TOGGLE)               # the box gives way to what it holds
+            if self.drv.front() is None or self.drv.front().type == 'box':
+                raise ActionFailed(f'{self.world.info[letter].label} held nothing')
+        if mode in ('pickup', 'clear', 'openbox'):
+            self.take(letter, target)
+        elif mode == 'dropat':
+            self.drv.act(ACT_DROP)
+            if self.drv.u.carrying is not None and not self.drv.done:
+                raise ActionFailed(f'could not put the {self.drv.u.carrying.type} down at {target}')
+            self.used_spots.add(letter)
         elif mode == 'open' and not self.open_door_ahead(letter):
             raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
         return cell, target
+
+    def take(self, letter, target):
+        """Pick up the object ahead (putting down what is carried first)."""
+        ok, dropped = self.drv.pickup(target)
+        if dropped is not None:
+            self.maze.obstacles[dropped] = True     # what was put down is in the way
+        if not ok:
+            raise ActionFailed(f'pickup of {self.world.info[letter].label} failed')
+        self.key_picked(letter)
 
     def drop_next(self, cell, target):
         """Put what is carried down on the drop cell the fewest turns away."""
@@ -298,10 +322,14 @@ class MinigridEpisodeWorld(World):
             if self.reclose in self.maze.closed_doors:
                 planner.close(self.reclose)
             self.reclose = None
+        for spot in self.used_spots:       # a waypoint no more, once the robot has left it
+            (planner.open if names.index(spot) == ex.current else planner.close)(spot)
         goal = names[ex.goal]
         if goal in planner.closed and self.goal_verb() == 'goto':
             planner.open(goal)
             self.reclose = goal
+        elif goal in planner.closed and self.goal_verb() == 'dropat':
+            planner.open(goal)                 # the spot, closed again once used
 
     def begin_leg(self, agent, cell):
         """Leaving a door the robot only faced, toward its far side: go through it."""

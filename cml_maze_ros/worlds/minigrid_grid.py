@@ -24,6 +24,7 @@ import numpy as np
 
 from ..core.episode import adjacent as _adjacent
 from ..core.world import DELTAS, Maze, MazeError
+from .minigrid_clearing import blocker_route, drop_spot, key_boxes, movable
 from .minigrid_env import DIR_DELTA, MinigridError
 from .minigrid_mission import Clause, ObjDesc, parse_mission
 
@@ -37,6 +38,7 @@ class ObjInfo:
     locked: bool = False      # a door locked at the start
     closed: bool = False      # a door closed (or locked) at the start
     start: bool = False       # the agent starts on this cell
+    holds: str | None = None  # what a box holds, e.g. 'purple key'
 
     @property
     def label(self) -> str:
@@ -186,6 +188,8 @@ class MinigridWorld:
     candidates: list               # per clause: the letters that satisfy it
     mission: str
     pruned: int = 0                # candidates dropped for want of letters
+    blockers: dict = field(default_factory=dict)   # letter -> letters in the way to it
+    spot_of: dict = field(default_factory=dict)    # blocker letter -> where to put it down
 
     @property
     def letters(self):
@@ -223,25 +227,8 @@ class MinigridWorld:
                     items[(y, x)] = obj
         start = (int(u.agent_pos[1]), int(u.agent_pos[0]))
         start_dir = int(u.agent_dir)
-
-        # Cells the agent can reach: doors and the keys of locked doors (it may pick them
-        # up) let the search through, other objects stop it (they are reachable
-        # themselves) -- BabyAI's check_objs_reachable rule.
         locked_colors = {o.color for o in items.values() if o.type == 'door' and o.is_locked}
-        reach = np.zeros((H, W), dtype=bool)
-        reach[start] = True
-        queue = deque([start])
-        while queue:
-            cell = queue.popleft()
-            obj = items.get(cell)
-            if cell != start and obj is not None and not (
-                    obj.type == 'door' or (obj.type == 'key' and obj.color in locked_colors)):
-                continue
-            for dr, dc in DELTAS.values():
-                n = (cell[0] + dr, cell[1] + dc)
-                if 0 <= n[0] < H and 0 <= n[1] < W and not walls[n] and not reach[n]:
-                    reach[n] = True
-                    queue.append(n)
+        reach = cls._reach(walls, items, start)
         walls |= ~reach
         items = {c: o for c, o in items.items() if reach[c]}
 
@@ -249,15 +236,19 @@ class MinigridWorld:
         mission = str(getattr(u, 'mission', '') or '')
         clauses, cand_cells = cls._task(u, items, mission, start, start_dir)
 
-        # Which objects become maze objects.
-        needed = {c for cells in cand_cells for c in cells}
+        # Which objects become maze objects: doors, doorways, the start, keys of locked
+        # doors (or the boxes that hold them), the objects the mission names, and what is in
+        # the way of them with a spot to put it down.
         keys = {c for c, o in items.items() if o.type == 'key' and o.color in locked_colors}
+        boxes = key_boxes(items, locked_colors - {items[c].color for c in keys})
         doors = {c for c, o in items.items() if o.type == 'door'}
         doorways = cls._doorways(walls, items, reach)
-        fixed = doors | keys | doorways | {start}
+        fixed = doors | keys | boxes | doorways | {start}
         cand_cells, pruned = cls._prune(cand_cells, fixed, MAX_OBJECTS - len(fixed), walls, start)
         needed = {c for cells in cand_cells for c in cells}
-        chosen = sorted(fixed | needed)
+        blockers, spots = cls._clearing(walls, items, start, cand_cells, keys | boxes,
+                                        fixed | needed)
+        chosen = sorted(fixed | needed | set(spots) | set(spots.values()))
         if len(chosen) > MAX_OBJECTS:
             raise MinigridError(f'{len(chosen)} objects needed but the core names objects by '
                                 f'one of {MAX_OBJECTS} letters')
@@ -271,14 +262,17 @@ class MinigridWorld:
             letter_of[cell] = letter
             obj = items.get(cell)
             if obj is None:
-                kind = 'doorway' if cell in doorways else 'start'
+                kind = ('doorway' if cell in doorways else 'spot' if cell in spots.values()
+                        else 'start')
                 info[letter] = ObjInfo(letter, kind, None, cell, start=cell == start)
             else:
                 is_door = obj.type == 'door'
+                held = getattr(obj, 'contains', None)
                 info[letter] = ObjInfo(letter, obj.type, obj.color, cell,
                                        locked=bool(is_door and obj.is_locked),
                                        closed=bool(is_door and not obj.is_open),
-                                       start=cell == start)
+                                       start=cell == start,
+                                       holds=f'{held.color} {held.type}' if held else None)
         obstacles = np.zeros((H, W), dtype=bool)
         for cell in items:
             if cell not in letter_of:
@@ -293,10 +287,63 @@ class MinigridWorld:
             raise MinigridError('no reachable goal: the object graph has no edges '
                                 f'(objects {sorted(objects)})')
         maze.closed_doors = set(locked)
-        maze.blocked = {i.cell for i in info.values()
-                        if i.kind in ('key', 'ball', 'box') or (i.kind == 'door' and i.closed)}
+        maze.blocked = {i.cell for i in info.values() if i.kind in ('key', 'ball', 'box', 'spot')
+                        or (i.kind == 'door' and i.closed)}
         candidates = [[letter_of[c] for c in cells] for cells in cand_cells]
-        return cls(maze, info, start, start_dir, clauses, candidates, mission, pruned)
+        world = cls(maze, info, start, start_dir, clauses, candidates, mission, pruned)
+        world.blockers = {letter_of[t]: [letter_of[b] for b in bs] for t, bs in blockers.items()}
+        world.spot_of = {letter_of[b]: letter_of[sp] for b, sp in spots.items()}
+        return world
+
+    @staticmethod
+    def _reach(walls, items, start) -> np.ndarray:
+        """Cells the agent can reach: doors and movable objects (it may open them, pick
+        them up and put them down elsewhere) let the search through, other objects stop
+        it (they are reachable themselves)."""
+        H, W = walls.shape
+        reach = np.zeros((H, W), dtype=bool)
+        reach[start] = True
+        queue = deque([start])
+        while queue:
+            cell = queue.popleft()
+            obj = items.get(cell)
+            if cell != start and obj is not None and not (obj.type == 'door' or movable(obj)):
+                continue
+            for dr, dc in DELTAS.values():
+                n = (cell[0] + dr, cell[1] + dc)
+                if 0 <= n[0] < H and 0 <= n[1] < W and not walls[n] and not reach[n]:
+                    reach[n] = True
+                    queue.append(n)
+        return reach
+
+    @staticmethod
+    def _clearing(walls, items, start, cand_cells, key_cells, letters):
+        """Blockers (minigrid_clearing): for each object the task must reach, the movable
+        objects its cheapest route passes, unless another candidate of the same clause is
+        in the clear; and for each blocker a spot to put it down, the nearest to where it
+        stands off every route. Returns
+        ({target: [blockers]}, {blocker: spot})."""
+        groups = [list(cells) for cells in cand_cells] + [[k] for k in sorted(key_cells)]
+        routes = {}
+        for cells in groups:
+            found = {t: blocker_route(walls, items, start, t) for t in cells}
+            found = {t: r for t, r in found.items() if r is not None}
+            if found and not any(not r[0] for r in found.values()):
+                routes.update(found)
+        # a key (or the box holding it) in the way is taken anyway: no blocker
+        blockers = {t: [b for b in r[0] if b not in key_cells] for t, r in routes.items()}
+        blockers = {t: bs for t, bs in blockers.items() if bs}
+        avoid = {c for r in routes.values() for c in r[1]}
+        spots, taken = {}, set(letters)
+        for bs in blockers.values():
+            for b in bs:
+                if b in spots:
+                    continue
+                spot = drop_spot(walls, items, b, avoid | {b}, taken)
+                if spot is not None:
+                    spots[b] = spot
+                    taken.add(spot)
+        return {t: [b for b in bs if b in spots] for t, bs in blockers.items()}, spots
 
     @classmethod
     def _task(cls, u, items, mission, start, start_dir):

@@ -96,12 +96,18 @@ def run_oracle_episode(env, world: MinigridWorld | None = None) -> EpisodeOutcom
                 return
 
     def fetch_key(colors):
+        def at(cell):
+            return drv.u.grid.get(cell[1], cell[0])
         keys = [i.cell for i in world.info.values() if i.kind == 'key' and i.color in colors
-                and getattr(drv.u.grid.get(i.cell[1], i.cell[0]), 'type', None) == 'key']
+                and getattr(at(i.cell), 'type', None) == 'key']
+        keys += [i.cell for i in world.info.values() if i.kind == 'box' and getattr(
+            getattr(at(i.cell), 'contains', None), 'color', None) in colors]    # keys in boxes
         found = _shortest(drv.u, drv.pos, drv.dir, 'pickup', keys, drv.u.carrying) if keys else None
         if found is None:
             return False
         run(found[0])
+        if getattr(at(found[1]), 'type', None) == 'box':
+            drv.act(ACT_TOGGLE)
         return drv.pickup(found[1])[0]
 
     for verb, cells in oracle_tasks(world):

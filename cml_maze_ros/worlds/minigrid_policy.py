@@ -79,13 +79,16 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
     3. before each goal, the closed doors every route to it passes (cut nodes of the
        object graph) are listed in turn (MultiRoom: the doors in turn, then the goal);
     4. a locked door among them is preceded by a key of its colour (itself expanded by
-       rules 2-4), so DoorKey becomes key -> door -> goal.
+       rules 2-5), so DoorKey becomes key -> door -> goal; a key in a box is had by
+       opening the box (``openbox``);
+    5. what is in the way of a goal (MinigridWorld.blockers) is first picked up
+       (``clear``) and put down on its spot (``dropat``).
 
     Raises MinigridError when a goal cannot be reached even through every door.
     """
     adj = _graph(world.maze)
     closed_now = set(planner.closed)
-    steps, anchor, unlocked = [], 'h', set()
+    steps, anchor, unlocked, cleared = [], 'h', set(), set()
 
     def choose(cands, why):
         costs = [imagined_cost(planner, anchor, c) for c in cands]
@@ -108,6 +111,7 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
         nonlocal anchor
         if depth > len(world.info):
             raise MinigridError('no reachable goal: keys and locked doors depend on each other')
+        clear_way(target, depth)
         for d in cut_doors(world, adj, anchor, target):
             unlock(d, depth)
             if not steps or steps[-1].letter != d:
@@ -118,6 +122,15 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
         steps.append(PolicyStep(target, verb, why))
         anchor = target
 
+    def clear_way(target, depth):
+        """Rule 5: what is in the way of the target is picked up and put down on a spot
+        where it blocks nothing, first."""
+        for b in world.blockers.get(target, ()):
+            if b not in cleared:
+                cleared.add(b)
+                expand(b, 'clear', f'in the way of {world.info[target].label}', depth + 1)
+                expand(world.spot_of[b], 'dropat', 'out of the way', depth + 1)
+
     def unlock(d, depth):
         """Rule 4: a locked door to open needs a key of its colour first."""
         inf = world.info[d]
@@ -125,11 +138,13 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
             return
         keys = [k for k, i in sorted(world.info.items())
                 if i.kind == 'key' and i.color == inf.color]
-        if not keys:
+        boxes = [k for k, i in sorted(world.info.items())
+                 if i.kind == 'box' and i.holds == f'{inf.color} key']
+        if not keys + boxes:
             raise MinigridError(f'no reachable goal: {inf.label} {d!r} must be opened '
                                 f'and there is no {inf.color} key')
-        key = choose(keys, f'the key of {inf.label}')
-        expand(key, 'pickup', f'key for door {d}', depth + 1)
+        key = choose(keys + boxes, f'the key of {inf.label}')
+        expand(key, 'pickup' if key in keys else 'openbox', f'key for door {d}', depth + 1)
         unlocked.add(d)
         planner.open(d)
 

@@ -1,0 +1,104 @@
+"""Clearing the way: objects in the way of the task, where to put them, keys in boxes.
+
+Minigrid balls, boxes and keys can be picked up and put down elsewhere, so an object in
+the one cell in front of a door (ObstructedMaze, BlockedUnlockPickup) or in a corridor does
+not cut the route: it is a *blocker*, and the chain gains two goals for it, pick it up
+(``clear``) and put it down on a *spot* where it blocks nothing (``dropat``). A key that
+lies in a box (KeyInBox, ObstructedMaze ...h) is reached by opening the box
+(``openbox``), which leaves the key in its cell to be picked up.
+
+Everything here reads the grid only (cells as (row, col)); the letters and the policy
+are made from it in minigrid_grid / minigrid_policy.
+"""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from ..core.world import DELTAS
+
+MOVABLE = ('ball', 'box', 'key')
+
+
+def movable(obj) -> bool:
+    return obj is not None and obj.type in MOVABLE
+
+
+def _neighbours(cell, shape):
+    for dr, dc in DELTAS.values():
+        n = (cell[0] + dr, cell[1] + dc)
+        if 0 <= n[0] < shape[0] and 0 <= n[1] < shape[1]:
+            yield n
+
+
+def blocker_route(walls, items, start, target):
+    """The movable objects the cheapest route from ``start`` to a cell next to ``target``
+    passes, in route order: a 0-1 search where stepping onto a movable object costs 1
+    (it must be moved) and onto free floor or a door 0. Other objects at the target
+    itself do not count. Returns (blockers, route cells) or None when no route exists."""
+    target = tuple(target)
+    dist, prev = {tuple(start): 0}, {}
+    dq = deque([tuple(start)])
+    goal = None
+    while dq:
+        cell = dq.popleft()
+        if cell != tuple(start) and cell == target:
+            goal = cell
+            break
+        for n in _neighbours(cell, walls.shape):
+            if walls[n]:
+                continue
+            obj = items.get(n)
+            if n != target and obj is not None and not (obj.type == 'door' or movable(obj)):
+                continue
+            w = 1 if (n != target and movable(obj)) else 0
+            if dist[cell] + w < dist.get(n, np.inf):
+                dist[n], prev[n] = dist[cell] + w, cell
+                (dq.appendleft if w == 0 else dq.append)(n)
+    if goal is None:
+        return None
+    route, cell = [], goal
+    while cell in prev:
+        route.append(cell)
+        cell = prev[cell]
+    route.reverse()
+    blockers = [c for c in route[:-1] if movable(items.get(c))]
+    return blockers, route
+
+
+def key_boxes(items, colors) -> set:
+    """Cells of the boxes that hold a key of one of ``colors``."""
+    return {c for c, o in items.items() if o.type == 'box' and o.contains is not None
+            and o.contains.type == 'key' and o.contains.color in colors}
+
+
+def drop_spot(walls, items, near, avoid: set, taken: set):
+    """The free cell nearest to ``near`` (over free floor) where an object blocks nothing:
+    not on a route (``avoid``), not a spot already ``taken``, no door next to it, and not
+    a gap between two walls (a corridor or doorway cell). None when there is none."""
+    shape = walls.shape
+
+    def free(c):
+        return not walls[c] and items.get(c) is None
+
+    def wall_or_edge(c):
+        return not (0 <= c[0] < shape[0] and 0 <= c[1] < shape[1]) or walls[c]
+
+    seen, queue = {tuple(near)}, deque([tuple(near)])
+    items = {c: o for c, o in items.items() if c != tuple(near)}    # it is taken away
+    while queue:
+        cell = queue.popleft()
+        r, c = cell
+        doors_next = any(getattr(items.get(n), 'type', None) == 'door'
+                         for n in _neighbours(cell, shape))
+        gap = ((wall_or_edge((r - 1, c)) and wall_or_edge((r + 1, c)))
+               or (wall_or_edge((r, c - 1)) and wall_or_edge((r, c + 1))))
+        if (cell != tuple(near) and free(cell) and cell not in avoid and cell not in taken
+                and not doors_next and not gap):
+            return cell
+        for n in _neighbours(cell, shape):
+            if n not in seen and free(n):
+                seen.add(n)
+                queue.append(n)
+    return None
