@@ -14,7 +14,7 @@ from functools import lru_cache
 import numpy as np
 
 from . import hdc
-from .cml import CML, PlanningError, directed_edges
+from .cml import CML, PlanningError, directed_edges, gating_matrix
 from .episode import Episode, World
 from .grid import GridCML, shared_grid, tracker_inhibit
 from .landmarks import ObjectGraph, derive_graph, line_of_sight_graph
@@ -115,7 +115,7 @@ class ObjectPlanner:
     """
 
     def __init__(self, source, symbols: np.ndarray, theta: float = 0.1,
-                 distance_aware: bool = True, closed=None):
+                 distance_aware: bool = True, closed=None, actions=None):
         graph = as_graph(source)
         self.names = graph.names
         self.symbols = np.asarray(symbols)
@@ -124,11 +124,12 @@ class ObjectPlanner:
         if closed is None:
             closed = getattr(source, 'closed_doors', ())
         self.closed: set[str] = set(closed)
-        self.rebuild(graph)
+        self.rebuild(graph, actions)
 
-    def rebuild(self, source):
+    def rebuild(self, source, actions=None):
         """(Re)derive edges and weights from the graph (or maze); states O never change
-        (Eq. 4)."""
+        (Eq. 4). ``actions``: edge actions A (d x e, in ``directed_edges`` order) learned
+        elsewhere (the delta rule of an exploring agent) instead of computed by Eq. 4."""
         graph = as_graph(source)
         idx = {n: i for i, n in enumerate(self.names)}
         self.edges = directed_edges([(idx[a], idx[b]) for a, b in graph.edges])
@@ -137,7 +138,10 @@ class ObjectPlanner:
         else:
             self.weights = np.ones(len(self.edges))
         S = self.symbols.T.astype(float)
-        self.cml = CML.computed(S, self.edges, None, self.theta)
+        if actions is None:
+            self.cml = CML.computed(S, self.edges, None, self.theta)
+        else:
+            self.cml = CML(S, actions, gating_matrix(self.edges, S.shape[1]), self.edges, self.theta)
         for name in self.closed:
             self.cml.close_node(idx[name])
         self._weigh_utilities()
@@ -493,7 +497,8 @@ def build_map(names, symbols, grid: GridCML, positions, config: AgentConfig,
         if capacity is None or capacity <= 1 or out.consistent():
             return out
         bundles = out.vectors.shape[0] + 1          # one bundle more, entries spread evenly
-        capacity = max(1, -(-len(out.names) // bundles))
+        # (fewer entries per bundle every round: spreading evenly can give the same count)
+        capacity = max(1, min(capacity - 1, -(-len(out.names) // bundles)))
 
 
 # Random position keys depend only on (encoding, grid size, d, rng seed): most runs build

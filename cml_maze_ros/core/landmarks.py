@@ -185,6 +185,11 @@ class _Follower:
         return True
 
 
+# The public name of the follower, for an agent that cuts paths over a maze it has
+# only partly seen (core/explore.py).
+Follower = _Follower
+
+
 def cut_points(follower: _Follower, path, nodes_at: dict, lookahead: int = 6):
     """Indices into ``path`` where a chain of walkable segments changes segment.
 

@@ -1,0 +1,421 @@
+"""``knowledge: explore``: an agent in a maze it does not know learns its cognitive maps online.
+
+The agent starts with its grid CML C_P only (the shared N/E/S/W actions: the instinct)
+and its sensors (core/belief.py: touch, the object on its cell, an optional view). It has
+no object graph and no map. Everything else is learned as it goes:
+
+* **Nodes.** Each object it sees becomes a node state of C_O (its stable symbol) and an
+  entry of the map (Eq. 16-17, rebuilt when a node is added); so does each landmark it
+  cuts on its own routes.
+* **Edges.** Each traversal between two nodes trains the pair of edge actions by the delta
+  rule (Eq. 1-3, node states fixed: core/cml.train_delta_rule), with the measured number
+  of moves as the edge's weight (G = 1/w); a shorter traversal later lowers the weight.
+* **Routes.** To go to a cell it plans on what it knows. When it stands on a node and the
+  target is a node that C_O reaches no longer than the shortest route it knows on its
+  belief, C_O plans (ObjectPlanner: resistance-weighted A⁺ and the lookahead) and the map
+  gives each subgoal's cell. Otherwise it takes the shortest route over sensed cells and
+  cuts it, as landmarks.derive_graph does on a known maze, into stretches C_P walks
+  exactly (landmarks.cut_points, simulated on the belief's touch sensors, which are exact
+  on sensed cells); the cut points are the new landmarks and each stretch walked is a
+  traversal that trains its edge. A route that C_P walks in one stretch needs no node.
+* **Exploring.** While the current goal has not been seen, it goes to a frontier (a known
+  free cell with an unknown neighbour: core/belief.py) by C_P steps, the nearest over
+  sensed cells; once the goal has been seen but is not yet reachable over known cells,
+  the frontier that minimises the way there plus the optimistic way on to the goal
+  (unknown cells counted free). A leg toward a frontier ends early when the frontier is
+  seen into or the goal is found. Goal-directed: as soon as the goal's cell is known and
+  reachable, it goes there.
+
+What was learned stays: the next policy of the same agent plans on the learned C_O and
+map, and explores only for a goal it has never seen. ``core/frontier.py`` is the classic
+baseline with the same sensors (nearest frontier, BFS over what has been seen).
+"""
+from __future__ import annotations
+
+import heapq
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .belief import WALL, Belief, Grid, Sensors, check_view_radius
+from .cml import PlanningError, train_delta_rule
+from .grid import shared_grid, tracker_inhibit
+from .hierarchy import (AgentConfig, ObjectPlanner, PolicyEncoder, build_map, build_symbols,
+                        parse_policy_names)
+from .landmarks import Follower, ObjectGraph, cut_points, landmark_name
+from .mapping import decode_policy
+from .world import MOVES, Maze, object_long_name
+
+KNOWLEDGE = ('given', 'explore')
+
+
+def check_knowledge(knowledge: str) -> str:
+    if knowledge not in KNOWLEDGE:
+        raise ValueError(f'unknown knowledge {knowledge!r}: expected one of {", ".join(KNOWLEDGE)}')
+    return knowledge
+
+
+class ExploreFailed(RuntimeError):
+    """The policy cannot be completed (a goal never found, or the move budget spent)."""
+
+
+@dataclass
+class ExploreResult:
+    """One policy of an exploring agent (or of the baseline)."""
+    success: bool
+    goals: list
+    goals_reached: list
+    moves: int
+    explore_moves: int
+    optimal_moves: int | None
+    reason: str = ''
+    path: list = field(default_factory=list)
+    nodes: int = 0
+    edges: int = 0
+
+    @property
+    def ratio(self) -> float | None:
+        return self.moves / self.optimal_moves if self.optimal_moves else None
+
+    def to_json(self) -> dict:
+        return {'success': self.success, 'goals': self.goals, 'goals_reached': self.goals_reached,
+                'moves': self.moves, 'optimal_moves': self.optimal_moves,
+                'explore_moves': self.explore_moves, 'reason': self.reason,
+                'learned_nodes': self.nodes, 'learned_edges': self.edges}
+
+
+# --- C_O, learned ------------------------------------------------------------------------
+
+class LearnedGraph:
+    """C_O as it is learned: nodes (objects and landmarks, in the order found), undirected
+    edges with their measured lengths, and the edge actions A (d x 2 per edge, in
+    ``directed_edges`` order) trained by the delta rule."""
+
+    def __init__(self, config: AgentConfig):
+        self.config = config
+        self.names: list = []
+        self.cells: dict = {}
+        self.at: dict = {}
+        self.edges: list = []
+        self.weights: list = []
+        self.actions = np.zeros((config.d, 0))
+        self.rng = np.random.default_rng([config.seed, 3571])
+        self.renamed: dict = {}           # landmark -> the object found on its cell
+        self.version = 0                  # bumps on every change C_O or the map must see
+        self.delta_epochs = 0
+
+    def add(self, name: str, cell) -> bool:
+        """A node for ``name`` at ``cell``; False when it is one already."""
+        if name in self.cells:
+            return False
+        cell = (int(cell[0]), int(cell[1]))
+        if cell in self.at:                 # an object found where a landmark was cut
+            self._rename(self.at[cell], name)
+            return True
+        self.names.append(name)
+        self.cells[name] = cell
+        self.at[cell] = name
+        self.version += 1
+        return True
+
+    def landmark(self, cell) -> str:
+        """The node at ``cell``, a new landmark if there is none."""
+        cell = (int(cell[0]), int(cell[1]))
+        if cell not in self.at:
+            self.add(landmark_name(cell), cell)
+        return self.at[cell]
+
+    def _rename(self, old: str, new: str):
+        """A landmark becomes the object found on its cell: same node, the object's symbol;
+        the actions of its edges are learned again for that symbol."""
+        self.names[self.names.index(old)] = new
+        self.renamed[old] = new
+        self.cells[new] = self.cells.pop(old)
+        self.at[self.cells[new]] = new
+        for k, (a, b) in enumerate(self.edges):
+            if old in (a, b):
+                self.edges[k] = (new if a == old else a, new if b == old else b)
+                self.actions[:, 2 * k:2 * k + 2] = self._train(*self.edges[k])
+        self.version += 1
+
+    def _train(self, a: str, b: str) -> np.ndarray:
+        """The actions a -> b and b -> a by the delta rule (Eq. 1-3) on the fixed node
+        states, from random actions."""
+        S = build_symbols([a, b], self.config).T.astype(float)
+        A0 = self.rng.normal(0.0, 1.0, size=(self.config.d, 2))
+        _, A, epochs, _ = train_delta_rule(2, [(0, 1), (1, 0)], self.config.d, self.rng, lr=0.5,
+                                           S0=S, A0=A0, learn_states=False)
+        self.delta_epochs += epochs
+        return A
+
+    def symbols(self) -> np.ndarray:
+        return build_symbols(self.names, self.config)
+
+    def learn(self, a: str, b: str, moves: int):
+        """A traversal a -> b of ``moves`` moves: a new edge gets its two actions by the delta
+        rule (Eq. 1-3 on the fixed node states, from random actions); a known edge keeps the
+        shortest length measured."""
+        a, b = self.renamed.get(a, a), self.renamed.get(b, b)
+        if a == b or moves <= 0:
+            return
+        for k, edge in enumerate(self.edges):
+            if set(edge) == {a, b}:
+                if moves < self.weights[k]:
+                    self.weights[k] = float(moves)
+                    self.version += 1
+                return
+        self.actions = np.hstack([self.actions, self._train(a, b)])
+        self.edges.append((a, b))
+        self.weights.append(float(moves))
+        self.version += 1
+
+    def graph(self) -> ObjectGraph:
+        return ObjectGraph(list(self.names), dict(self.cells), list(self.edges), list(self.weights))
+
+    def route_length(self, a: str, b: str) -> float:
+        """Dijkstra over the learned edges (inf without a route)."""
+        adj: dict = {}
+        for (x, y), w in zip(self.edges, self.weights):
+            adj.setdefault(x, []).append((y, w))
+            adj.setdefault(y, []).append((x, w))
+        dist, heap = {a: 0.0}, [(0.0, a)]
+        while heap:
+            d, u = heapq.heappop(heap)
+            if u == b:
+                return d
+            if d > dist[u]:
+                continue
+            for v, w in adj.get(u, ()):
+                if d + w < dist.get(v, np.inf):
+                    dist[v] = d + w
+                    heapq.heappush(heap, (d + w, v))
+        return float('inf')
+
+
+# --- the agent -------------------------------------------------------------------------
+
+class ExploringAgent:
+    """One robot with its sensors in one maze, learning as it runs policy after policy."""
+
+    def __init__(self, sensors: Sensors, start, config: AgentConfig = AgentConfig(), grid=None):
+        self.sensors, self.config = sensors, config
+        rows, cols = sensors.rows, sensors.cols
+        self.grid = grid or shared_grid(rows, cols, config.d, config.seed)
+        self.belief = Belief(rows, cols)
+        self.learned = LearnedGraph(config)
+        self.pos = (int(start[0]), int(start[1]))
+        self.moves = self.explore_moves = 0
+        self.path = [self.pos]
+        self.exploring = False
+        self._built = {}                  # 'map' / 'planner' -> (version, object)
+        self.max_moves = 0
+        self._sense()
+
+    # --- sensing and moving ----------------------------------------------------------
+    def _sense(self):
+        self.touch = self.sensors.sense(self.pos)
+        for name in self.belief.update(self.touch):
+            self.learned.add(name, self.belief.objects[name])
+        self.touch = self.touch.touch
+
+    def _move(self, move: str):
+        self.pos = tuple(self.sensors.move(self.pos, move))
+        self.moves += 1
+        self.explore_moves += self.exploring
+        self.path.append(self.pos)
+        if self.moves > self.max_moves:
+            raise ExploreFailed(f'dithering: more than {self.max_moves} moves for this policy')
+        self._sense()
+
+    # --- the learned map and C_O, built when asked for -------------------------------
+    def _current(self, what: str):
+        version = self.learned.version
+        hit = self._built.get(what)
+        if hit is None or hit[0] != version:
+            names, symbols = self.learned.names, self.learned.symbols()
+            if what == 'map':
+                obj = build_map(names, symbols, self.grid, self.learned.cells, self.config)
+            else:
+                obj = ObjectPlanner(self.learned.graph(), symbols, self.config.theta,
+                                    distance_aware=True, closed=(), actions=self.learned.actions)
+            hit = self._built[what] = (version, obj)
+        return hit[1]
+
+    @property
+    def object_map(self):
+        return self._current('map')
+
+    # --- C_P legs -------------------------------------------------------------------
+    def _leg(self, target, expected: int, stop=None) -> bool:
+        """C_P from here to ``target`` with the touch sensors as gating and the path tracker.
+        False when ``stop()`` says so, or when the walk runs past twice the moves expected
+        (it left the route simulated on the belief): the caller plans again from here."""
+        grid, target = self.grid, tuple(target)
+        p_star, p_t = np.ascontiguousarray(grid.state(target)), grid.state(self.pos)
+        visited, n = {self.pos}, 0
+        while self.pos != target:
+            step = grid.step(p_star, p_t, self.touch, tracker_inhibit(self.pos, visited), bounded=True)
+            if step is None:
+                raise ExploreFailed(f'robot at {self.pos} is boxed in: every touch sensor reads a wall')
+            self._move(MOVES[step.move])
+            p_t = step.next_state                       # path integration s_t + a
+            visited.add(self.pos)
+            n += 1
+            if (stop is not None and stop()) or n > 2 * expected + 4:
+                return self.pos == target
+        return True
+
+    def _follow_chain(self, path, stop=None) -> bool:
+        """Walk a route over sensed cells, cut into stretches C_P walks exactly; each cut is
+        a node, each stretch walked a traversal that trains its edge."""
+        cuts = cut_points(Follower(self.belief, self.grid), path, self.learned.at)
+        if len(cuts) == 2 and not (path[0] in self.learned.at and path[-1] in self.learned.at):
+            return self._leg(path[-1], len(path) - 1, stop)
+        names = [self.learned.landmark(path[i]) for i in cuts]
+        for i, j, a, b in zip(cuts, cuts[1:], names, names[1:]):
+            before = self.moves
+            if not self._leg(path[j], j - i, stop):
+                return False
+            self.learned.learn(a, b, self.moves - before)
+        return True
+
+    def _follow_co(self, a: str, b: str, stop=None):
+        """C_O plans from node a to node b, the map gives each subgoal's cell, C_P walks
+        there; every edge walked is re-measured. None when C_O or the map cannot serve the
+        request (the caller cuts a route instead)."""
+        planner, object_map = self._current('planner'), self.object_map
+        planner.forget_traversed()
+        symbols = planner.symbols
+        current = a
+        while current != b:
+            try:
+                nxt, hv, _ = planner.plan(symbols[planner.index(b)], symbols[planner.index(current)])
+            except PlanningError:
+                return None
+            found = object_map.query_position(hv)
+            if found is None or found[0] != planner.names[nxt]:
+                return None
+            before, weight = self.moves, self.learned.route_length(current, found[0])
+            if not self._leg(found[1], int(weight), stop):
+                return False
+            if object_map.object_at(self.pos) != found[0]:      # o_t = map ⊙ p_t
+                return None
+            self.learned.learn(current, found[0], self.moves - before)
+            current = found[0]
+        return True
+
+    def go_to(self, target, stop=None) -> bool:
+        """Go to a known cell by CML steps (C_O's plan or a cut route). False when ``stop``
+        interrupted the way, or when no way over known cells leads there."""
+        target = tuple(target)
+        for _ in range(8 * self.belief.rows * self.belief.cols):
+            if self.pos == target:
+                return True
+            path = Grid(self.belief.sensed_mask()).path(self.pos, target)
+            if path is None:
+                return False
+            a, b = self.learned.at.get(self.pos), self.learned.at.get(target)
+            done = None
+            if a and b and len(self.learned.edges) and \
+                    self.learned.route_length(a, b) <= len(path) - 1 + 1e-9:
+                done = self._follow_co(a, b, stop)
+            if done is None:
+                done = self._follow_chain(path, stop)
+            if not done and stop is not None and stop():
+                return False
+        raise ExploreFailed(f'no arrival at {target}: every way planned was left')
+
+    # --- exploring ----------------------------------------------------------------
+    def frontier(self, goal_cell=None):
+        """The frontier to explore next: the nearest over sensed cells; with the goal's cell
+        known, the one with the shortest way there plus the optimistic way on."""
+        frontier = np.argwhere(self.belief.frontier_mask())
+        if not len(frontier):
+            return None
+        sensed = Grid(self.belief.sensed_mask())
+        dist = sensed.distances(self.pos)
+        onward = None
+        if goal_cell is not None:
+            onward = Grid(self.belief.known != WALL).distances(goal_cell)
+        best, best_key = None, None
+        for r, c in frontier.tolist():
+            d = sensed.reach(dist, (r, c))
+            if d < 0:
+                continue
+            extra = 0 if onward is None else onward[sensed.flat((r, c))]
+            if extra < 0:
+                continue
+            key = (d + extra, d)
+            if best_key is None or key < best_key:
+                best, best_key = (r, c), key
+        return best
+
+    def reachable(self, cell) -> bool:
+        sensed = Grid(self.belief.sensed_mask())
+        return sensed.reach(sensed.distances(self.pos), cell) >= 0
+
+    def find(self, goal: str):
+        """Explore until ``goal`` has been seen and is reachable, then go there."""
+        while True:
+            cell = self.belief.objects.get(goal)
+            if cell is not None and self.reachable(cell):
+                self.exploring = False
+                if self.go_to(cell):
+                    return
+                continue
+            target = self.frontier(cell)
+            if target is None:
+                raise ExploreFailed(f'unreachable: {object_long_name(goal)} was not found: every '
+                                    'cell the robot can reach is explored')
+            self.exploring = True
+            known = cell is not None
+            self.go_to(target, stop=lambda: (self.belief.objects.get(goal) is not None) != known
+                       or not self.belief.frontier_mask()[target])
+
+    # --- policies ----------------------------------------------------------------
+    def run(self, goals) -> ExploreResult:
+        """One policy (names in order, or a policy text) from where the robot stands: the
+        policy hypervector (Eq. 13) is decoded goal by goal and each goal found."""
+        names = sorted(set(goals))
+        encoder = PolicyEncoder(names, build_symbols(names, self.config), self.config)
+        order = [names[i] for i in decode_policy(encoder(list(goals)), encoder.symbols,
+                                                 self.config.theta, end=encoder.end)]
+        start, moves0, explore0 = self.pos, self.moves, self.explore_moves
+        self.max_moves = moves0 + 4 * self.belief.rows * self.belief.cols * (len(order) + 1)
+        reached, reason = [], ''
+        try:
+            for goal in order:
+                self.find(goal)
+                reached.append(goal)
+        except ExploreFailed as err:
+            reason = str(err)
+        self.exploring = False
+        optimal = optimal_moves(self.sensors.maze, start, order)
+        return ExploreResult(reached == order and bool(order), order, reached, self.moves - moves0,
+                             self.explore_moves - explore0, optimal, reason,
+                             self.path[len(self.path) - 1 - (self.moves - moves0):],
+                             len(self.learned.names), len(self.learned.edges))
+
+
+def optimal_moves(maze: Maze, start, goals):
+    """The full-knowledge BFS optimum of a policy from ``start`` (None when a goal is not in
+    the maze or not reachable)."""
+    if any(g not in maze.objects for g in goals):
+        return None
+    return maze.optimal_moves(start, [maze.objects[g] for g in goals])
+
+
+def policy_goals(text, maze: Maze) -> list:
+    """A policy text ('k t h') as object names of ``maze`` (unknown names raise)."""
+    return parse_policy_names(text, maze.object_names) if isinstance(text, str) else list(text)
+
+
+def explore_policies(maze: Maze, policies, view_radius: int = 0,
+                     config: AgentConfig = AgentConfig(), start=None):
+    """Run ``policies`` one after the other with one exploring agent that starts at home
+    (or ``start``) knowing nothing; returns (agent, [ExploreResult])."""
+    check_view_radius(view_radius)
+    if maze.closed_doors:
+        raise ValueError('knowledge explore takes a maze with every door open')
+    agent = ExploringAgent(Sensors(maze, view_radius), start or maze.objects['h'], config)
+    return agent, [agent.run(policy_goals(p, maze)) for p in policies]
