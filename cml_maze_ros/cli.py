@@ -9,7 +9,9 @@ import argparse
 import json
 import sys
 
+from .core.belief import check_view_radius
 from .core.cml import PlanningError
+from .core.explore import check_knowledge, explore_policies, policy_goals
 from .core.hdc import HypervectorError
 from .core.hierarchy import Agent, AgentConfig
 from .core.kinds import KINDS, generate_maze, parse_size
@@ -40,13 +42,20 @@ def _solve_maze(args):
 
 
 def _solve(args) -> int:
+    check_knowledge(args.knowledge)
+    check_view_radius(args.view_radius)
+    policies = args.policy or ['k t h']
     maze = _solve_maze(args)
-    agent = Agent(maze, AgentConfig(d=args.d, seed=args.agent_seed, theta=args.theta,
-                                    encoding=args.encoding))
+    config = AgentConfig(d=args.d, seed=args.agent_seed, theta=args.theta, encoding=args.encoding)
+    if args.knowledge == 'explore':
+        return _solve_explore(args, maze, config, policies)
+    if len(policies) > 1:
+        raise ValueError('several --policy runs are for --knowledge explore')
+    agent = Agent(maze, config)
     for door in args.close_door or []:
         agent.close_door(door)
     viable = agent.map.viable()
-    result = agent.run(args.policy)
+    result = agent.run(policies[0])
     graph = agent.graph
     if args.json:
         out = result.to_json()
@@ -72,6 +81,32 @@ def _solve(args) -> int:
               + (f'   ratio: {result.ratio:.3f}' if result.ratio else ''))
         print('success' if result.success else f'FAILED: {result.reason}')
     return 0 if result.success else 1
+
+
+def _solve_explore(args, maze, config, policies) -> int:
+    """--knowledge explore: the policies one after the other with one agent that starts
+    knowing nothing but its grid CML and sensors."""
+    if args.close_door:
+        raise ValueError('--close-door is for --knowledge given')
+    for p in policies:
+        policy_goals(p, maze)                      # unknown names: one line, exit 2
+    agent, results = explore_policies(maze, policies, args.view_radius, config)
+    if args.json:
+        for r in results:
+            print(json.dumps(r.to_json()))
+    else:
+        learned = agent.learned
+        path = [c for r in results for c in r.path]
+        print(draw_run(maze, path, [learned.cells[n] for n in learned.names
+                                    if n not in maze.objects]))
+        print()
+        print(f'knowledge: explore   view radius: {args.view_radius}   learned C_O: '
+              f'{len(learned.names)} nodes, {len(learned.edges)} edges')
+        for r in results:
+            print(f'policy {" -> ".join(r.goals)}: ' + ('success' if r.success else f'FAILED: {r.reason}')
+                  + f'   moves {r.moves} (exploring {r.explore_moves})   full-knowledge optimum '
+                  f'{r.optimal_moves}' + (f'   ratio {r.ratio:.3f}' if r.ratio else ''))
+    return 0 if all(r.success for r in results) else 1
 
 
 def draw_run(maze, path, landmarks) -> str:
@@ -133,7 +168,14 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument('--size', metavar='RxC', help=f'generated maze size (default {DEFAULT_SIZE})')
     solve.add_argument('--density', type=float, metavar='P',
                        help='wall density of --kind field, 0 to 0.6 (default 0.15)')
-    solve.add_argument('--policy', default='k t h', help='goal sequence, e.g. "k t h"')
+    solve.add_argument('--policy', action='append', metavar='P',
+                       help='goal sequence, e.g. "k t h" (default); repeat it with --knowledge '
+                            'explore to run policies one after the other with one agent')
+    solve.add_argument('--knowledge', default='given', metavar='K',
+                       help='given (the maze is known: default) or explore (learn it online)')
+    solve.add_argument('--view-radius', type=int, default=0, metavar='R',
+                       help='--knowledge explore: cells in line of sight within R are seen (default 0: '
+                            'touch and the own cell only)')
     solve.add_argument('--close-door', action='append', metavar='DOOR',
                        help='close this door before the run (repeatable)')
     solve.add_argument('--encoding', choices=ENCODINGS, default='ours')

@@ -197,7 +197,8 @@ class LearnedGraph:
 class ExploringAgent:
     """One robot with its sensors in one maze, learning as it runs policy after policy."""
 
-    def __init__(self, sensors: Sensors, start, config: AgentConfig = AgentConfig(), grid=None):
+    def __init__(self, sensors: Sensors, start, config: AgentConfig = AgentConfig(), grid=None,
+                 optimistic: bool = True):
         self.sensors, self.config = sensors, config
         rows, cols = sensors.rows, sensors.cols
         self.grid = grid or shared_grid(rows, cols, config.d, config.seed)
@@ -209,6 +210,7 @@ class ExploringAgent:
         self.exploring = False
         self._built = {}                  # 'map' / 'planner' -> (version, object)
         self.max_moves = 0
+        self.optimistic = optimistic
         self._sense()
 
     # --- sensing and moving ----------------------------------------------------------
@@ -271,12 +273,12 @@ class ExploringAgent:
         cuts = cut_points(Follower(self.belief, self.grid), path, self.learned.at)
         if len(cuts) == 2 and not (path[0] in self.learned.at and path[-1] in self.learned.at):
             return self._leg(path[-1], len(path) - 1, stop)
-        names = [self.learned.landmark(path[i]) for i in cuts]
-        for i, j, a, b in zip(cuts, cuts[1:], names, names[1:]):
+        for i, j in zip(cuts, cuts[1:]):
             before = self.moves
             if not self._leg(path[j], j - i, stop):
-                return False
-            self.learned.learn(a, b, self.moves - before)
+                return False                        # an interrupted stretch learns nothing
+            self.learned.learn(self.learned.landmark(path[i]), self.learned.landmark(path[j]),
+                               self.moves - before)
         return True
 
     def _follow_co(self, a: str, b: str, stop=None):
@@ -350,6 +352,16 @@ class ExploringAgent:
                 best, best_key = (r, c), key
         return best
 
+    def _shortcut(self, cell, frontier) -> bool:
+        """Optimism (while the policy still explores): does the way to the goal's ``cell``
+        through ``frontier``, unknown cells counted free, beat the known way there?"""
+        if frontier is None or not self.optimistic:
+            return False
+        sensed = Grid(self.belief.sensed_mask())
+        dist = sensed.distances(self.pos)
+        onward = Grid(self.belief.known != WALL).distances(cell)
+        return sensed.reach(dist, frontier) + onward[sensed.flat(frontier)] < sensed.reach(dist, cell)
+
     def reachable(self, cell) -> bool:
         sensed = Grid(self.belief.sensed_mask())
         return sensed.reach(sensed.distances(self.pos), cell) >= 0
@@ -358,12 +370,12 @@ class ExploringAgent:
         """Explore until ``goal`` has been seen and is reachable, then go there."""
         while True:
             cell = self.belief.objects.get(goal)
-            if cell is not None and self.reachable(cell):
+            target = self.frontier(cell)
+            if cell is not None and self.reachable(cell) and not self._shortcut(cell, target):
                 self.exploring = False
                 if self.go_to(cell):
                     return
                 continue
-            target = self.frontier(cell)
             if target is None:
                 raise ExploreFailed(f'unreachable: {object_long_name(goal)} was not found: every '
                                     'cell the robot can reach is explored')
