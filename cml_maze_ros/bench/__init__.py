@@ -18,9 +18,11 @@ Sections (``--sections``, comma-separated; default all):
 * ``kinds``    every maze kind (paper, rooms, labyrinth, braid, field, caves) at 10x20 ..
   101x101: success, moves / BFS, landmarks and C_O size, build time; the first move after
   a goal change vs an A* replan.
+* ``explore``  ``knowledge: explore`` on every kind at 10x20 and 21x41: the exploring CML
+  agent vs frontier + BFS vs the full-knowledge optimum, the second policy, the learned C_O.
 
 One module per section (quality, latency, scale, batch, ros + ros_runs + ros_trace,
-kinds), helpers in common, the markdown report in report, the command line in runner.
+kinds, explore), helpers in common, the markdown report in report, the command line in runner.
 
 Every time is wall-clock on the machine that runs it and is printed next to a baseline
 measured in the same process (networkx on the same maze, or a DDS ping), so the ratios
@@ -34,6 +36,7 @@ from .batch import batch, batch_markdown  # noqa: F401
 from .common import (DEFAULT_OUT, REPO_ROOT, TARGETS, fmt, fmt_bytes, goal_segments,  # noqa: F401
                      grid_graph, log, manhattan, mark, md_table, memory_of, object_graph, per_call_us,
                      progress, split_legs, stats)
+from .explore import explore_bench, explore_markdown, explore_targets  # noqa: F401
 from .kinds import (KIND_SIZES, KINDS, SEED0, goal_change, kind_episode, kinds, kinds_markdown,  # noqa: F401
                     kinds_targets)
 from .latency import latency, latency_markdown  # noqa: F401

@@ -8,6 +8,7 @@ import numpy as np
 
 from .batch import batch_markdown
 from .common import REPO_ROOT, TARGETS, fmt, mark, md_table
+from .explore import explore_markdown, explore_targets
 from .kinds import kinds_markdown, kinds_targets
 from .latency import latency_markdown
 from .quality import quality_markdown
@@ -55,6 +56,8 @@ def summary_markdown(results: dict) -> str:
                      mark(B['wall_1000_s'] <= TARGETS['batch_1000_s'])])
     if results.get('kinds'):
         rows += kinds_targets(results['kinds'])
+    if results.get('explore'):
+        rows += explore_targets(results['explore'])
     return md_table(['target', 'wanted', 'measured', 'met'], rows) if rows else ''
 
 
@@ -102,6 +105,8 @@ def render_markdown(results: dict, args, command: str) -> str:
         out += ['## 5. Batch throughput', '', batch_markdown(results['batch']), '']
     if 'kinds' in results:
         out += ['## 6. Maze kinds', '', kinds_markdown(results['kinds']), '']
+    if 'explore' in results:
+        out += ['## 7. Unknown maze: explore', '', explore_markdown(results['explore']), '']
     figs = sorted((REPO_ROOT / 'docs' / 'figures').glob('*.png'))
     if figs:
         out += ['## Figures', '', 'Made by `cml-maze figures` (`python -m cml_maze_ros.figures`, '

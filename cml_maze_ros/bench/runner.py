@@ -15,6 +15,7 @@ from ..core.grid import shared_grid
 from ..core.mapping import ENCODINGS
 from .batch import batch, batch_markdown
 from .common import DEFAULT_OUT, REPO_ROOT, log
+from .explore import EXPLORE_SIZES, explore_bench, explore_markdown
 from .kinds import GOAL_CHANGE_SIZES, KIND_SIZES, kinds, kinds_markdown
 from .latency import latency, latency_markdown
 from .quality import quality, quality_markdown
@@ -23,7 +24,7 @@ from .ros import ros_graph, ros_markdown
 from .scale import (OBJECT_SCALES, grid_training_cost, plot_step_cost, scale_d, scale_grid,
                     scale_markdown, scale_objects, step_cost_curve)
 
-SECTIONS = ('quality', 'latency', 'scale', 'batch', 'ros', 'kinds')
+SECTIONS = ('quality', 'latency', 'scale', 'batch', 'ros', 'kinds', 'explore')
 
 QUICK = dict(quality_n=100, latency_seeds=(0,), latency_number=100, latency_repeat=3, episode_reps=5,
              grid_sizes=((10, 20), (50, 50)), grid_mazes=(10, 4), grid_extra=(),
@@ -31,7 +32,8 @@ QUICK = dict(quality_n=100, latency_seeds=(0,), latency_number=100, latency_repe
              ds=(256, 1000, 4000), d_mazes=10, curve_ds=(256, 1000, 4000), scale_number=60,
              scale_repeat=3, batch_n=200, train_sizes=((10, 20),), ros_seeds=(0,), rtt_n=50, ros_long=1, ros_trace=False,
              ros_profile=False, kinds_sizes=KIND_SIZES[:2], kinds_mazes=(3, 3), gc_sizes=(KIND_SIZES[1],),
-             gc_mazes=2, gc_number=5, gc_repeat=3, gc_astar_number=3)
+             gc_mazes=2, gc_number=5, gc_repeat=3, gc_astar_number=3,
+             explore_sizes=EXPLORE_SIZES[:1], explore_mazes=(1,))
 # kinds: fewer mazes at 101x101, where one maze of each kind costs the most; the counts
 # were chosen from timed single episodes to keep the section under half an hour on two
 # cores, and the report prints the seconds each size took.
@@ -42,7 +44,8 @@ FULL = dict(quality_n=2000, latency_seeds=(0, 1, 2, 3, 4), latency_number=300, l
             curve_ds=(256, 512, 1000, 2000, 4000, 10000), scale_number=200, scale_repeat=5,
             batch_n=1000, train_sizes=((10, 20), (15, 30), (20, 40)), ros_seeds=(0, 1, 2), rtt_n=300, ros_long=3, ros_trace=True,
             ros_profile=True, kinds_sizes=KIND_SIZES, kinds_mazes=(500, 500, 500, 100), gc_sizes=GOAL_CHANGE_SIZES,
-            gc_mazes=10, gc_number=20, gc_repeat=5, gc_astar_number=5)
+            gc_mazes=10, gc_number=20, gc_repeat=5, gc_astar_number=5,
+            explore_sizes=EXPLORE_SIZES, explore_mazes=(30, 10))
 
 
 def _package_doc() -> str:
@@ -138,9 +141,15 @@ def run_kinds(args, cfg, results):
     return '## Maze kinds', kinds_markdown(results['kinds'])
 
 
+def run_explore(args, cfg, results):
+    log(f'[bench] explore: mazes per kind {cfg["explore_mazes"]} at {cfg["explore_sizes"]}')
+    results['explore'] = explore_bench(cfg['explore_sizes'], cfg['explore_mazes'])
+    return '## Explore', explore_markdown(results['explore'])
+
+
 # The order the sections run in (not the order of SECTIONS, which is the --sections list).
 RUNNERS = (('quality', run_quality), ('latency', run_latency), ('ros', run_ros), ('scale', run_scale),
-           ('batch', run_batch), ('kinds', run_kinds))
+           ('batch', run_batch), ('kinds', run_kinds), ('explore', run_explore))
 
 
 def _chosen_sections(args):

@@ -14,6 +14,7 @@ sensed is walked by C_P in the world exactly as it is simulated on the belief.
 """
 from __future__ import annotations
 
+import heapq
 from dataclasses import dataclass
 
 import numpy as np
@@ -174,6 +175,22 @@ class Grid:
     def distances(self, cell) -> list:
         """BFS distances (flat, -1 unreached) from ``cell`` over the passable cells."""
         return _flat_bfs(self.free, self.flat(cell), self.width)
+
+    def weighted_distances(self, cell, cost: list) -> list:
+        """Dijkstra from ``cell`` over the passable cells, entering flat cell i costing
+        ``cost[i]`` (flat, padded like the mask); unreached cells are -1."""
+        start = self.flat(cell)
+        dist = [-1.0] * len(self.free)
+        dist[start], heap = 0.0, [(0.0, start)]
+        while heap:
+            d, i = heapq.heappop(heap)
+            if d > dist[i]:
+                continue
+            for j in (i + 1, i + self.width, i - self.width, i - 1):
+                if self.free[j] and (dist[j] < 0 or d + cost[j] < dist[j]):
+                    dist[j] = d + cost[j]
+                    heapq.heappush(heap, (dist[j], j))
+        return dist
 
     def reach(self, dist: list, cell) -> int:
         """The distance to ``cell`` when it is entered from a reached passable neighbour

@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .belief import WALL, Belief, Grid, Sensors, check_view_radius
+from .belief import UNKNOWN, WALL, Belief, Grid, Sensors, check_view_radius
 from .cml import PlanningError, train_delta_rule
 from .grid import shared_grid, tracker_inhibit
 from .hierarchy import (AgentConfig, ObjectPlanner, PolicyEncoder, build_map, build_symbols,
@@ -47,6 +47,7 @@ from .mapping import decode_policy
 from .world import MOVES, Maze, object_long_name
 
 KNOWLEDGE = ('given', 'explore')
+UNKNOWN_COST = 1.5        # an unknown cell on an optimistic way: one move, and the risk of a wall
 
 
 def check_knowledge(knowledge: str) -> str:
@@ -336,9 +337,7 @@ class ExploringAgent:
             return None
         sensed = Grid(self.belief.sensed_mask())
         dist = sensed.distances(self.pos)
-        onward = None
-        if goal_cell is not None:
-            onward = Grid(self.belief.known != WALL).distances(goal_cell)
+        onward = None if goal_cell is None else self._onward(goal_cell)
         best, best_key = None, None
         for r, c in frontier.tolist():
             d = sensed.reach(dist, (r, c))
@@ -359,8 +358,17 @@ class ExploringAgent:
             return False
         sensed = Grid(self.belief.sensed_mask())
         dist = sensed.distances(self.pos)
-        onward = Grid(self.belief.known != WALL).distances(cell)
+        onward = self._onward(cell)
         return sensed.reach(dist, frontier) + onward[sensed.flat(frontier)] < sensed.reach(dist, cell)
+
+    def _onward(self, cell) -> list:
+        """The optimistic way from every cell to ``cell`` (flat): known free cells cost one
+        move, unknown ones UNKNOWN_COST (a guess that may turn out a wall)."""
+        mask = self.belief.known != WALL
+        grid = Grid(mask)
+        unknown = Grid(self.belief.known == UNKNOWN).free
+        cost = [UNKNOWN_COST if u else 1.0 for u in unknown]
+        return grid.weighted_distances(cell, cost)
 
     def reachable(self, cell) -> bool:
         sensed = Grid(self.belief.sensed_mask())

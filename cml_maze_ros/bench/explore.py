@@ -1,0 +1,158 @@
+"""Section explore: ``knowledge: explore`` on every maze kind, against frontier + BFS.
+
+Per kind and size, on maze seeds none of the development runs used: the exploring CML
+agent (core/explore.py) and the classic baseline (core/frontier.py: nearest frontier,
+BFS over what has been seen), same sensors, same view radius, same start (home), each
+running POLICY and then SECOND with what it learned. Reported: success, total moves of
+POLICY (exploring included) over the full-knowledge BFS optimum, ours over the baseline,
+the second policy over its optimum (and whether it explored), and what the learned C_O
+looks like: nodes, edges, and its routes between the objects over the BFS optimum.
+An exception is a failed episode with its reason, never a crash of the bench.
+"""
+from __future__ import annotations
+
+import time
+from itertools import combinations
+
+import numpy as np
+
+from ..core.explore import explore_policies
+from ..core.frontier import frontier_policies
+from ..core.kinds import KINDS, generate_maze
+from .common import fmt, mark, md_table, progress, stats
+
+EXPLORE_SIZES = ((10, 20), (21, 41))
+EXPLORE_SEED0 = 5000            # development used seeds 0..9
+VIEW_RADIUS = 3
+POLICY, SECOND = 'k t h', 't k h'
+TARGETS = {'success': 1.0, 'of_optimal': 2.0, 'of_baseline': 1.0, 'second': 1.10}
+
+
+def learned_routes(agent, maze) -> list:
+    """For each pair of real objects C_O has learned: its route length over BFS (None when
+    the learned graph has no route between them)."""
+    out = []
+    objects = [n for n in agent.learned.names if n in maze.objects]
+    for a, b in combinations(objects, 2):
+        bfs = maze.optimal_moves(maze.objects[a], [maze.objects[b]])
+        if bfs:
+            got = agent.learned.route_length(a, b)
+            out.append(got / bfs if np.isfinite(got) else None)
+    return out
+
+
+def explore_episode(kind: str, rows: int, cols: int, seed: int, radius: int) -> dict:
+    rec = {'seed': seed, 'success': False, 'base_success': False}
+    try:
+        maze = generate_maze(kind, rows, cols, seed)
+        t0 = time.perf_counter()
+        agent, (ours, second) = explore_policies(maze, [POLICY, SECOND], radius)
+        rec['ours_s'] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        _, (base, base2) = frontier_policies(maze, [POLICY, SECOND], radius)
+        rec['base_s'] = time.perf_counter() - t0
+    except Exception as err:
+        rec['reason'] = f'{type(err).__name__}: {err}'[:200]
+        return rec
+    routes = learned_routes(agent, maze)
+    rec.update(success=ours.success and second.success, base_success=base.success and base2.success,
+               moves=ours.moves, explore=ours.explore_moves, optimal=ours.optimal_moves,
+               base=base.moves, second=second.moves, second_optimal=second.optimal_moves,
+               second_explore=second.explore_moves, base_second=base2.moves,
+               nodes=len(agent.learned.names), edges=len(agent.learned.edges),
+               routes=[r for r in routes if r is not None], missing=sum(r is None for r in routes),
+               reason=ours.reason or second.reason)
+    return rec
+
+
+def explore_row(kind: str, rows: int, cols: int, n: int, radius: int, seed0: int) -> dict:
+    t0 = time.perf_counter()
+    recs = [explore_episode(kind, rows, cols, s, radius)
+            for s in progress(range(seed0, seed0 + n), f'explore {kind} {rows}x{cols}')]
+    ok = [r for r in recs if r['success'] and r['base_success']]
+
+    def mean(key, over=None):
+        return stats((r[key] / r[over]) if over else r[key] for r in ok if not over or r[over])
+
+    fails = [f'{r["seed"]}: {r.get("reason", "")}' for r in recs if not r['success']]
+    return {'kind': kind, 'rows': rows, 'cols': cols, 'n': n, 'seconds': time.perf_counter() - t0,
+            'success': sum(r['success'] for r in recs) / max(1, n),
+            'base_success': sum(r['base_success'] for r in recs) / max(1, n),
+            'moves': mean('moves'), 'base': mean('base'), 'optimal': mean('optimal'),
+            'of_optimal': mean('moves', 'optimal'), 'base_of_optimal': mean('base', 'optimal'),
+            'of_baseline': (sum(r['moves'] for r in ok) / sum(r['base'] for r in ok)) if ok else None,
+            'explore_share': (sum(r['explore'] for r in ok) / max(1, sum(r['moves'] for r in ok))),
+            'second': mean('second', 'second_optimal'),
+            'base_second': mean('base_second', 'second_optimal'),
+            'second_explore': sum(r['second_explore'] for r in ok),
+            'nodes': mean('nodes'), 'edges': mean('edges'),
+            'routes': stats(x for r in ok for x in r['routes']),
+            'missing_routes': sum(r['missing'] for r in ok), 'failures': fails[:3],
+            'ours_s': mean('ours_s'), 'base_s': mean('base_s')}
+
+
+def explore_bench(sizes=EXPLORE_SIZES, n_mazes=(30, 10), radius: int = VIEW_RADIUS,
+                  seed0: int = EXPLORE_SEED0, kind_names=KINDS) -> dict:
+    t0 = time.perf_counter()
+    rows = [explore_row(kind, r, c, n, radius, seed0)
+            for (r, c), n in zip(sizes, n_mazes) for kind in kind_names]
+    return {'rows': rows, 'radius': radius, 'seed0': seed0, 'seconds': time.perf_counter() - t0,
+            'counts': {f'{r}x{c}': n for (r, c), n in zip(sizes, n_mazes)}}
+
+
+def _overall(X: dict) -> dict:
+    rows = [r for r in X['rows'] if r['of_optimal']['mean'] is not None]
+    return {'of_optimal': float(np.mean([r['of_optimal']['mean'] for r in rows])) if rows else None,
+            'of_baseline': float(np.mean([r['of_baseline'] for r in rows])) if rows else None,
+            'second': float(np.mean([r['second']['mean'] for r in rows])) if rows else None,
+            'second_max': max((r['second']['max'] for r in rows), default=None),
+            'success': min((r['success'] for r in X['rows']), default=None)}
+
+
+def explore_markdown(X: dict) -> str:
+    counts = ', '.join(f'{n} per kind at {s}' for s, n in X['counts'].items())
+    head = (f'`generate_maze(kind, rows, cols, seed)`, maze seeds {X["seed0"]} on ({counts}; '
+            f'development used seeds 0..9), view radius {X["radius"]}, start at home. Ours: '
+            f'`explore_policies(maze, ["{POLICY}", "{SECOND}"], {X["radius"]})`; baseline: '
+            f'`frontier_policies` on the same. Moves of "{POLICY}" include exploring; the '
+            f'optimum is the full-knowledge BFS from home. "2nd" is "{SECOND}" run next by the same '
+            f'agent, over its own optimum. Learned C_O routes: Dijkstra over the learned edges '
+            f'between every two objects found, over their BFS distance. Section {X["seconds"]:.0f} s.')
+    rows = [[f'`{r["kind"]}`', f'{r["rows"]}x{r["cols"]}', r['n'],
+             f'{r["success"] * 100:.0f} % / {r["base_success"] * 100:.0f} %',
+             f'{fmt(r["moves"]["mean"], ".1f")} / {fmt(r["base"]["mean"], ".1f")} / '
+             f'{fmt(r["optimal"]["mean"], ".1f")}',
+             f'{fmt(r["of_optimal"]["mean"], ".2f")} / {fmt(r["base_of_optimal"]["mean"], ".2f")}',
+             fmt(r['of_baseline'], '.3f'), f'{r["explore_share"] * 100:.0f} %',
+             f'{fmt(r["second"]["mean"], ".3f")} / {fmt(r["second"]["max"], ".2f")}',
+             fmt(r['base_second']['mean'], '.3f'), r['second_explore'],
+             f'{fmt(r["nodes"]["mean"], ".1f")} / {fmt(r["edges"]["mean"], ".1f")}',
+             f'{fmt(r["routes"]["mean"], ".3f")} / {fmt(r["routes"]["max"], ".2f")} '
+             f'({r["missing_routes"]} none)',
+             f'{fmt(r["ours_s"]["mean"], ".2f")} / {fmt(r["base_s"]["mean"], ".2f")}',
+             '; '.join(r['failures']) or '-'] for r in X['rows']]
+    table = md_table(['kind', 'grid', 'mazes', 'success ours / baseline',
+                      f'moves "{POLICY}" ours / baseline / optimum (mean)',
+                      'ours / optimum, baseline / optimum', 'ours / baseline (total moves)',
+                      'exploring share', '2nd / optimum mean / max', 'baseline 2nd / optimum',
+                      '2nd exploring moves', 'learned C_O nodes / edges',
+                      'learned routes / BFS mean / max', 's per maze ours / baseline', 'failures'], rows)
+    return head + '\n\n' + table
+
+
+def explore_targets(X: dict) -> list:
+    o = _overall(X)
+    if o['success'] is None:
+        return []
+    return [
+        ['explore: success, every kind at every size', '100 %', f'lowest {o["success"] * 100:.1f} %',
+         mark(o['success'] >= TARGETS['success'])],
+        [f'explore: moves of "{POLICY}" / full-knowledge optimum, mean over the rows',
+         f'<= {TARGETS["of_optimal"]}', fmt(o['of_optimal'], '.3f'),
+         mark(o['of_optimal'] is not None and o['of_optimal'] <= TARGETS['of_optimal'])],
+        ['explore: ours / frontier+BFS moves, mean over the rows', f'<= {TARGETS["of_baseline"]}',
+         fmt(o['of_baseline'], '.3f'),
+         mark(o['of_baseline'] is not None and o['of_baseline'] <= TARGETS['of_baseline'])],
+        ['explore: second policy / its optimum, mean (max)', f'<= {TARGETS["second"]}',
+         f'{fmt(o["second"], ".3f")} ({fmt(o["second_max"], ".2f")})',
+         mark(o['second'] is not None and o['second'] <= TARGETS['second'])]]
