@@ -211,7 +211,7 @@ class ExploringAgent:
         self.exploring = False
         self._built = {}                  # 'map' / 'planner' -> (version, object)
         self.max_moves = 0
-        self.optimistic = optimistic
+        self.optimism = self.optimistic = optimistic
         self._sense()
 
     # --- sensing and moving ----------------------------------------------------------
@@ -401,6 +401,9 @@ class ExploringAgent:
         order = [names[i] for i in decode_policy(encoder(list(goals)), encoder.symbols,
                                                  self.config.theta, end=encoder.end)]
         start, moves0, explore0 = self.pos, self.moves, self.explore_moves
+        # a policy whose goals were all seen plans on what was learned and explores nothing;
+        # one that must explore anyway is optimistic toward goals it has seen
+        self.optimistic = self.optimism and any(g not in self.belief.objects for g in order)
         self.max_moves = moves0 + 4 * self.belief.rows * self.belief.cols * (len(order) + 1)
         reached, reason = [], ''
         try:

@@ -1,0 +1,147 @@
+"""knowledge: explore (core/belief, core/explore, core/frontier): sensors, belief, the
+exploring agent learning C_O and the map online, the frontier+BFS baseline, the CLI."""
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from cml_maze_ros import cli
+from cml_maze_ros.core.belief import FREE, UNKNOWN, WALL, Belief, Sensors, check_view_radius
+from cml_maze_ros.core.explore import (ExploringAgent, check_knowledge, explore_policies)
+from cml_maze_ros.core.frontier import frontier_policies
+from cml_maze_ros.core.hierarchy import build_symbols
+from cml_maze_ros.core.kinds import KINDS, generate_maze, min_size
+from cml_maze_ros.core.landmarks import walk
+from cml_maze_ros.core.world import generate_paper_maze, parse_maze
+
+CORRIDOR = parse_maze('\n'.join([
+    '#########',
+    '#h..#..t#',
+    '###.#.###',
+    '#k......#',
+    '#########',
+]))
+
+
+def test_view_radius_and_knowledge_are_checked():
+    assert check_view_radius(0) == 0 and check_view_radius(3) == 3
+    for bad in (-1, 1.5, True, 'x', None):
+        with pytest.raises(ValueError, match='view radius'):
+            check_view_radius(bad)
+    assert check_knowledge('explore') == 'explore'
+    with pytest.raises(ValueError, match='given, explore'):
+        check_knowledge('maybe')
+
+
+def test_touch_reveals_free_neighbours_but_not_what_stands_on_them():
+    sensors = Sensors(CORRIDOR, 0)
+    belief = Belief(*CORRIDOR.shape)
+    assert belief.update(sensors.sense((3, 2))) == []          # k stands next door, unseen
+    assert belief.known[3, 1] == FREE and belief.known[2, 2] == WALL
+    assert belief.known[1, 1] == UNKNOWN
+    assert belief.frontier_mask()[3, 1]                           # free, object unknown
+    assert belief.update(sensors.sense((3, 1))) == ['k']
+    assert belief.objects == {'k': (3, 1)}
+
+
+def test_the_view_stops_at_walls():
+    sensors = Sensors(CORRIDOR, 4)
+    seen = {cell: name for cell, free, name in sensors.sense((1, 1)).seen}
+    assert (1, 3) in seen and (1, 4) in seen                     # along the corridor, to the wall
+    assert (1, 5) not in seen                                     # behind the wall
+    assert 'k' not in seen.values()                               # behind the corridor's floor
+    seen = {name for _, _, name in Sensors(CORRIDOR, 4).sense((3, 3)).seen}
+    assert 'k' in seen
+
+
+@settings(max_examples=24, deadline=None)
+@given(kind=st.sampled_from(KINDS), seed=st.integers(0, 10 ** 6), radius=st.integers(0, 3),
+       extra=st.tuples(st.integers(0, 5), st.integers(0, 8)))
+def test_explore_always_completes_and_learns_real_traversals(kind, seed, radius, extra):
+    rows, cols = (a + b for a, b in zip(min_size(kind), extra))
+    maze = generate_maze(kind, rows, cols, seed)
+    agent, (first, second) = explore_policies(maze, ['k t h', 't k h'], radius)
+    for r in (first, second):
+        assert r.success, r.reason
+        assert r.goals_reached == r.goals
+        assert r.optimal_moves <= r.moves and 0 <= r.explore_moves <= r.moves
+    assert agent.path[0] == maze.objects['h'] and agent.pos == maze.objects['h']
+    assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in zip(agent.path, agent.path[1:]))
+    assert second.explore_moves == 0                 # every goal was seen: nothing to explore
+    learned = agent.learned
+    for name in learned.names:                       # every node is where the world has it
+        if name in maze.objects:
+            assert learned.cells[name] == maze.objects[name]
+        else:
+            assert not maze.walls[learned.cells[name]]
+    for (a, b), w in zip(learned.edges, learned.weights):
+        ca, cb = learned.cells[a], learned.cells[b]
+        assert maze.optimal_moves(ca, [cb]) <= w           # no traversal beats the BFS
+        assert walk(maze, agent.grid, ca, cb, int(w)) is not None     # C_P walks it, both ways
+        assert walk(maze, agent.grid, cb, ca, int(w)) is not None
+
+
+def test_edge_actions_are_learned_by_the_delta_rule():
+    agent, _ = explore_policies(generate_maze('labyrinth', 11, 21, 4), ['k t h'], 2)
+    learned = agent.learned
+    assert learned.edges and learned.delta_epochs > 0
+    S = build_symbols(learned.names, agent.config).T
+    index = {n: i for i, n in enumerate(learned.names)}
+    for k, (a, b) in enumerate(learned.edges):
+        forward, back = learned.actions[:, 2 * k], learned.actions[:, 2 * k + 1]
+        np.testing.assert_allclose(forward, S[:, index[b]] - S[:, index[a]], atol=1e-3)
+        np.testing.assert_allclose(back, S[:, index[a]] - S[:, index[b]], atol=1e-3)
+
+
+def test_what_was_learned_stays_learned():
+    maze = generate_paper_maze(7)
+    agent, (first,) = explore_policies(maze, ['k t h'])
+    nodes, belief = list(agent.learned.names), agent.belief.known.copy()
+    again = agent.run(['k', 't', 'h'])
+    assert again.success and again.explore_moves == 0
+    assert again.moves < first.moves
+    assert again.moves <= 1.10 * again.optimal_moves
+    assert agent.learned.names[:len(nodes)] == nodes        # nothing forgotten
+    assert (agent.belief.known == belief).all()              # no cell explored again
+
+
+def test_a_goal_that_is_not_there_fails_after_exploring_everything():
+    agent = ExploringAgent(Sensors(CORRIDOR, 1), CORRIDOR.objects['h'])
+    result = agent.run(['z'])
+    assert not result.success and result.reason.startswith('unreachable')
+    assert not agent.belief.frontier_mask().any()
+
+
+def test_the_baseline_completes_the_same_policies():
+    for kind in KINDS:
+        maze = generate_maze(kind, 10, 20, 11)
+        _, results = frontier_policies(maze, ['k t h', 't k h'], 2)
+        assert all(r.success and r.moves >= r.optimal_moves for r in results)
+
+
+def test_explore_mode_on_the_command_line(capsys):
+    rc = cli.main(['solve', '--knowledge', 'explore', '--seed', '3', '--view-radius', '2',
+                   '--policy', 'k t h', '--policy', 't k h', '--json'])
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert rc == 0 and len(lines) == 2
+    first, second = map(json.loads, lines)
+    for out in (first, second):
+        assert {'success', 'moves', 'optimal_moves', 'explore_moves', 'reason'} <= set(out)
+        assert out['success']
+    assert first['explore_moves'] > 0 and second['explore_moves'] == 0
+    assert cli.main(['solve', '--knowledge', 'explore', '--kind', 'caves', '--seed', '2']) == 0
+    assert 'learned C_O' in capsys.readouterr().out
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--knowledge', 'later'], 'unknown knowledge'),
+    (['--knowledge', 'explore', '--view-radius', '-1'], 'view radius'),
+    (['--knowledge', 'explore', '--policy', 'k q'], "unknown object 'q'"),
+    (['--policy', 'k', '--policy', 't'], 'several --policy'),
+])
+def test_bad_explore_input_is_one_line_and_exit_2(args, message, capsys):
+    assert cli.main(['solve', *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
