@@ -364,11 +364,24 @@ class ExploringAgent:
     def _onward(self, cell) -> list:
         """The optimistic way from every cell to ``cell`` (flat): known free cells cost one
         move, unknown ones UNKNOWN_COST (a guess that may turn out a wall)."""
-        mask = self.belief.known != WALL
-        grid = Grid(mask)
+        grid = Grid(self.belief.known != WALL)
         unknown = Grid(self.belief.known == UNKNOWN).free
-        cost = [UNKNOWN_COST if u else 1.0 for u in unknown]
+        guess = self.detour()
+        cost = [guess if u else 1.0 for u in unknown]
         return grid.weighted_distances(cell, cost)
+
+    def detour(self) -> float:
+        """What an unknown cell on an optimistic way costs: the maze's detour factor as
+        measured on what is known (shortest way over sensed cells from the robot over the
+        Manhattan distance, mean over those cells; at least UNKNOWN_COST): unknown space is
+        guessed as winding as the known space."""
+        sensed = Grid(self.belief.sensed_mask())
+        dist = np.array(sensed.distances(self.pos)).reshape(self.belief.rows + 2, -1)[1:-1, 1:-1]
+        r, c = np.nonzero(dist > 0)
+        if not len(r):
+            return UNKNOWN_COST
+        manhattan = np.abs(r - self.pos[0]) + np.abs(c - self.pos[1])
+        return max(UNKNOWN_COST, float(np.mean(dist[r, c] / manhattan)))
 
     def reachable(self, cell) -> bool:
         sensed = Grid(self.belief.sensed_mask())
