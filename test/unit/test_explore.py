@@ -145,3 +145,16 @@ def test_bad_explore_input_is_one_line_and_exit_2(args, message, capsys):
     assert cli.main(['solve', *args]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0]
+
+
+def test_the_explore_bench_section_reports_ours_the_baseline_and_the_optimum(tmp_path, capsys):
+    from cml_maze_ros import bench
+    out = tmp_path / 'b.json'
+    assert bench.main(['--quick', '--sections', 'explore', '--no-write', '--json', str(out)]) == 0
+    text = capsys.readouterr().out
+    assert '## Explore' in text and 'explore: ours / frontier+BFS moves' in text
+    rows = json.loads(out.read_text())['explore']['rows']
+    assert sorted(r['kind'] for r in rows) == sorted(KINDS)
+    for r in rows:
+        assert r['success'] == 1.0 and r['base_success'] == 1.0
+        assert r['of_optimal']['mean'] >= 1.0 and r['second']['mean'] >= 1.0
