@@ -15,7 +15,7 @@ from ..core.grid import shared_grid
 from ..core.mapping import ENCODINGS
 from .batch import batch, batch_markdown
 from .common import DEFAULT_OUT, REPO_ROOT, log
-from .explore import EXPLORE_SIZES, explore_bench, explore_markdown
+from .explore import EXPLORE_SIZES, VIEW_RADIUS, explore_bench, explore_markdown
 from .kinds import GOAL_CHANGE_SIZES, KIND_SIZES, kinds, kinds_markdown
 from .latency import latency, latency_markdown
 from .quality import quality, quality_markdown
@@ -64,6 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--no-write', action='store_true', help='print only, write no report')
     p.add_argument('--json', metavar='FILE', help='also write the raw results as JSON')
     p.add_argument('--mazes', type=int, help='number of mazes for the quality section')
+    p.add_argument('--view-radius', type=int, default=VIEW_RADIUS, metavar='R',
+                   help=f'view radius of the explore section (default {VIEW_RADIUS})')
     p.add_argument('--figure', default=None,
                    help='cost-per-step figure (full run default: docs/figures/step_cost.png)')
     return p
@@ -143,7 +145,7 @@ def run_kinds(args, cfg, results):
 
 def run_explore(args, cfg, results):
     log(f'[bench] explore: mazes per kind {cfg["explore_mazes"]} at {cfg["explore_sizes"]}')
-    results['explore'] = explore_bench(cfg['explore_sizes'], cfg['explore_mazes'])
+    results['explore'] = explore_bench(cfg['explore_sizes'], cfg['explore_mazes'], args.view_radius)
     return '## Explore', explore_markdown(results['explore'])
 
 
@@ -167,7 +169,8 @@ def _chosen_sections(args):
 def _command(args) -> str:
     return 'cml-maze bench' + (' --quick' if args.quick else '') + \
         ('' if args.sections == ','.join(SECTIONS) else f' --sections {args.sections}') + \
-        (f' --mazes {args.mazes}' if args.mazes else '')
+        (f' --mazes {args.mazes}' if args.mazes else '') + \
+        (f' --view-radius {args.view_radius}' if args.view_radius != VIEW_RADIUS else '')
 
 
 def _write(args, results) -> None:
@@ -183,6 +186,9 @@ def _write(args, results) -> None:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    if args.view_radius < 0:
+        print(f'cml-maze bench: view radius must be >= 0, got {args.view_radius}', file=sys.stderr)
+        return 2
     cfg = QUICK if args.quick else FULL
     sections = _chosen_sections(args)
     if sections is None:

@@ -158,3 +158,10 @@ def test_the_explore_bench_section_reports_ours_the_baseline_and_the_optimum(tmp
     for r in rows:
         assert r['success'] == 1.0 and r['base_success'] == 1.0
         assert r['of_optimal']['mean'] >= 1.0 and r['second']['mean'] >= 1.0
+
+
+def test_a_negative_bench_view_radius_is_one_line_and_exit_2(capsys):
+    from cml_maze_ros import bench
+    assert bench.main(['--quick', '--sections', 'explore', '--view-radius', '-1']) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and 'view radius' in err[0]
