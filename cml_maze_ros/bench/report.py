@@ -9,6 +9,7 @@ import numpy as np
 from .batch import batch_markdown
 from .common import REPO_ROOT, TARGETS, fmt, mark, md_table
 from .hosts import hosts_markdown, hosts_targets
+from .explore import explore_markdown, explore_targets
 from .kinds import kinds_markdown, kinds_targets
 from .latency import latency_markdown
 from .quality import quality_markdown
@@ -59,6 +60,8 @@ def summary_markdown(results: dict) -> str:
     Hs = results.get('hosts')
     if Hs and 'skipped' not in Hs:
         rows += _hosts_target_rows(hosts_targets(Hs))
+    if results.get('explore'):
+        rows += explore_targets(results['explore'])
     return md_table(['target', 'wanted', 'measured', 'met'], rows) if rows else ''
 
 
@@ -121,6 +124,8 @@ def render_markdown(results: dict, args, command: str) -> str:
         out += ['## 6. Maze kinds', '', kinds_markdown(results['kinds']), '']
     if 'hosts' in results:
         out += ['## 7. Several hosts', '', hosts_markdown(results['hosts']), '']
+    if 'explore' in results:
+        out += ['## 8. Unknown maze: explore', '', explore_markdown(results['explore']), '']
     figs = sorted((REPO_ROOT / 'docs' / 'figures').glob('*.png'))
     if figs:
         out += ['## Figures', '', 'Made by `cml-maze figures` (`python -m cml_maze_ros.figures`, '
