@@ -164,6 +164,18 @@ def lookahead_step(grid, world: World, p_star, p_t, pos, heading, visited, dead,
     return grid.step(p_star, p_t, gating, only, bounded=True)
 
 
+def imagination_limit(maze, cell, target, budget: int) -> int:
+    """How far C_P's route is imagined (the lookahead): twice the grid distance to the
+    target (or to a cell next to it) plus the maze's half perimeter, at most ``budget``
+    moves. A route that has not arrived by then loses to any that has."""
+    dist = maze.bfs_distances(cell)
+    near = [dist[n] for n in [tuple(target)] + list(maze.neighbours(target))
+            if maze.in_bounds(*n) and dist[n] >= 0]
+    if not near:
+        return budget
+    return int(min(budget, 2 * min(near) + maze.rows + maze.cols))
+
+
 class Episode:
     """Algorithm A.2 for one agent (core.hierarchy.Agent) in one world.
 
@@ -248,6 +260,8 @@ class Episode:
         if target != self._leg:
             self._leg, self._dead, self._p_t = target, set(), agent.grid.state(pos)
             self._p_star = np.ascontiguousarray(agent.grid.state(target))
+            if self.lookahead:
+                self._limit = imagination_limit(world.maze, pos, target, ex.leg_budget)
         step = self._choose(pos, target)
         if step is None:
             ex.fail(f'robot at {pos} is boxed in: every touch sensor reads a wall')
@@ -271,7 +285,7 @@ class Episode:
         p_star = self._p_star
         if self.lookahead:
             return lookahead_step(grid, world, p_star, self._p_t, pos, world.heading,
-                                  ex.leg_cells, self._dead, target, limit=ex.leg_budget)
+                                  ex.leg_cells, self._dead, target, limit=self._limit)
         touch = world.touch(pos)
         if self.tracker == 'pockets':
             inhibit = path_tracker(pos, touch, ex.leg_cells, self._dead)

@@ -364,6 +364,7 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
                             f'needs {maze.rows}x{maze.cols} with d={config.d}')
     agent = Agent(maze, config, grid=grid, landmarks=False)   # the env's own rooms and doors
     plan = derive_policy(world, agent.planner)
+    world, agent, plan = _without_idle(env, world, agent, plan, config, grid)
     drv = Driver(env)
     mworld = MinigridEpisodeWorld(drv, world, agent, plan)
     episode = Episode(agent, mworld, tracker='pockets', lookahead=lookahead)
@@ -371,6 +372,24 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
     budget = agent.executive.leg_budget * (len(letters) + 1) * 4
     walk = episode.run(letters, drv.pos, max_moves=max(budget, int(drv.u.max_steps)))
     return _outcome(agent, world, drv, plan, walk.path)
+
+
+def _without_idle(env, world, agent, plan, config, grid):
+    """Keys, balls and boxes the goal sequence does not use are obstacles like any
+    distractor, not maze objects: C_O then plans no route past one (a key on the inner
+    doorstep of a door makes that door a dead end). The world is read again without them
+    and the sequence derived again; if that fails, the first reading stays."""
+    used = {s.letter for s in plan}
+    idle = frozenset(i.cell for n, i in world.info.items()
+                     if i.kind in ('key', 'ball', 'box') and n not in used)
+    if not idle:
+        return world, agent, plan
+    try:
+        again = MinigridWorld.from_env(env, idle=idle)
+        other = Agent(again.maze, config, grid=grid, landmarks=False)
+        return again, other, derive_policy(again, other.planner)
+    except MinigridError:
+        return world, agent, plan
 
 
 def _outcome(agent, world, drv, plan, path) -> EpisodeOutcome:

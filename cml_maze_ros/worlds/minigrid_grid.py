@@ -69,11 +69,16 @@ class MinigridMaze(Maze):
 
     def __post_init__(self):
         shape = np.shape(self.walls)
-        self.obstacles = (np.zeros(shape, dtype=bool) if self.obstacles is None
-                          else np.asarray(self.obstacles, dtype=bool))
+        obstacles = (np.zeros(shape, dtype=bool) if self.obstacles is None
+                     else np.asarray(self.obstacles, dtype=bool))
+        # The core's checks (no object walled in) see no obstacles: they can be moved away
+        # (a door between two boxes); the analysis sees them (set at its start).
+        self.obstacles, self._pending = np.zeros(shape, dtype=bool), obstacles
         super().__post_init__()
 
     def _analyse(self):
+        if self._pending is not None:
+            self.obstacles, self._pending = self._pending, None
         super()._analyse()
         # Keep the line-of-sight edges whose room really connects the pair around the
         # obstacles, and add objects side by side: the core misses those when both sit in
@@ -207,8 +212,10 @@ class MinigridWorld:
 
     # -- construction ------------------------------------------------------------------
     @classmethod
-    def from_env(cls, env) -> 'MinigridWorld':
-        """Read the current (reset) state of a Minigrid env into a maze and a task."""
+    def from_env(cls, env, idle=frozenset()) -> 'MinigridWorld':
+        """Read the current (reset) state of a Minigrid env into a maze and a task.
+        ``idle``: cells of keys / boxes the goal sequence does not use; they are obstacles,
+        never maze objects (C_O then plans no route past them)."""
         u = getattr(env, 'unwrapped', env)
         grid = getattr(u, 'grid', None)
         if grid is None or getattr(u, 'agent_pos', None) is None:
@@ -235,18 +242,20 @@ class MinigridWorld:
         # The task: BabyAI clauses, else the goal square(s).
         mission = str(getattr(u, 'mission', '') or '')
         clauses, cand_cells = cls._task(u, items, mission, start, start_dir)
+        cand_cells = [[c for c in cells if c not in idle] or cells for cells in cand_cells]
 
         # Which objects become maze objects: doors, doorways, the start, keys of locked
         # doors (or the boxes that hold them), the objects the mission names, and what is in
         # the way of them with a spot to put it down.
-        keys = {c for c, o in items.items() if o.type == 'key' and o.color in locked_colors}
-        boxes = key_boxes(items, locked_colors - {items[c].color for c in keys})
+        keys = {c for c, o in items.items()
+                if o.type == 'key' and o.color in locked_colors and c not in idle}
+        boxes = key_boxes(items, locked_colors - {items[c].color for c in keys}) - set(idle)
         doors = {c for c, o in items.items() if o.type == 'door'}
         doorways = cls._doorways(walls, items, reach)
         fixed = doors | keys | boxes | doorways | {start}
         cand_cells, pruned = cls._prune(cand_cells, fixed, MAX_OBJECTS - len(fixed), walls, start)
         needed = {c for cells in cand_cells for c in cells}
-        blockers, spots = cls._clearing(walls, items, start, cand_cells, keys | boxes,
+        blockers, spots = cls._clearing(walls, items, start, cand_cells, keys | boxes | doors,
                                         fixed | needed)
         chosen = sorted(fixed | needed | set(spots) | set(spots.values()))
         if len(chosen) > MAX_OBJECTS:
@@ -318,7 +327,8 @@ class MinigridWorld:
 
     @staticmethod
     def _clearing(walls, items, start, cand_cells, key_cells, letters):
-        """Blockers (minigrid_clearing): for each object the task must reach, the movable
+        """Blockers (minigrid_clearing): for each object the task must reach (``cand_cells``
+        per clause, each of ``key_cells``: keys, boxes holding keys, doors), the movable
         objects its cheapest route passes, unless another candidate of the same clause is
         in the clear; and for each blocker a spot to put it down, the nearest to where it
         stands off every route. Returns
@@ -330,9 +340,7 @@ class MinigridWorld:
             found = {t: r for t, r in found.items() if r is not None}
             if found and not any(not r[0] for r in found.values()):
                 routes.update(found)
-        # a key (or the box holding it) in the way is taken anyway: no blocker
-        blockers = {t: [b for b in r[0] if b not in key_cells] for t, r in routes.items()}
-        blockers = {t: bs for t, bs in blockers.items() if bs}
+        blockers = {t: r[0] for t, r in routes.items() if r[0]}
         avoid = {c for r in routes.values() for c in r[1]}
         spots, taken = {}, set(letters)
         for bs in blockers.values():

@@ -36,7 +36,7 @@ _PUT = re.compile(rf'^put {_DESC} (?:next to|near) {_DESC}$')
 _VERBS = {'go to': 'goto', 'pick up': 'pickup', 'open': 'open'}
 # Minigrid's own mission strings in BabyAI words (Fetch: "go fetch a blue key", "you must
 # fetch a ...", "get a ..."; RedBlueDoors: "open the red door then the blue door").
-_REWRITES = ((re.compile(r'^(?:you must fetch|go fetch|go get|fetch|get) (the|a) '), r'pick up \1 '),
+_REWRITES = ((re.compile(rf'^(?:you must fetch|go fetch|go get|fetch|get) (?={_DESC}$)'), 'pick up '),
              (re.compile(r'(?<!,) then '), ', then '))
 
 

@@ -111,12 +111,13 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
         nonlocal anchor
         if depth > len(world.info):
             raise MinigridError('no reachable goal: keys and locked doors depend on each other')
-        clear_way(target, depth)
         for d in cut_doors(world, adj, anchor, target):
+            clear_way(d, depth)
             unlock(d, depth)
             if not steps or steps[-1].letter != d:
                 steps.append(PolicyStep(d, 'pass', 'door on the way'))
             anchor = d
+        clear_way(target, depth)
         if verb in ('open', 'pass'):
             unlock(target, depth)
         steps.append(PolicyStep(target, verb, why))
@@ -125,8 +126,12 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
     def clear_way(target, depth):
         """Rule 5: what is in the way of the target is picked up and put down on a spot
         where it blocks nothing, first."""
+        taken = {s.letter for s in steps if s.verb in ('pickup', 'openbox', 'clear')}
+        inf = world.info[target]
         for b in world.blockers.get(target, ()):
-            if b not in cleared:
+            own_key = inf.kind == 'door' and inf.locked and (
+                world.info[b].label == f'{inf.color} key' or world.info[b].holds == f'{inf.color} key')
+            if b not in cleared and b not in taken and not own_key:   # its key: unlock takes it
                 cleared.add(b)
                 expand(b, 'clear', f'in the way of {world.info[target].label}', depth + 1)
                 expand(world.spot_of[b], 'dropat', 'out of the way', depth + 1)
