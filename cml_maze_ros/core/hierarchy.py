@@ -175,6 +175,20 @@ class ObjectPlanner:
         self.cml.close_node(self.index(name))
         self._weigh_utilities()
 
+    def close_all(self, names):
+        """Close several nodes at once (one re-weighing of the utilities)."""
+        for name in names:
+            self.closed.add(name)
+            self.cml.close_node(self.index(name))
+        self._weigh_utilities()
+
+    def open_all(self, names):
+        """Open several nodes at once (one re-weighing of the utilities)."""
+        for name in names:
+            self.closed.discard(name)
+            self.cml.open_node(self.index(name))
+        self._weigh_utilities()
+
     def open(self, name: str):
         self.closed.discard(name)
         self.cml.open_node(self.index(name))

@@ -156,9 +156,9 @@ class MinigridEpisodeWorld(World):
         self.reclose = None             # a locked door opened in C_O for a "go to" it
         self.used_spots = set()         # spots with an object put down on them
         # Spots are goals, never waypoints: closed in C_O's gating but while one is the goal.
-        for n, inf in world.info.items():
-            if inf.kind == 'spot':
-                agent.planner.close(n)
+        spots = [n for n, inf in world.info.items() if inf.kind == 'spot']
+        if spots:
+            agent.planner.close_all(spots)
 
     @property
     def heading(self) -> int:
@@ -323,7 +323,11 @@ class MinigridEpisodeWorld(World):
                 planner.close(self.reclose)
             self.reclose = None
         for spot in self.used_spots:       # a waypoint no more, once the robot has left it
-            (planner.open if names.index(spot) == ex.current else planner.close)(spot)
+            here = names.index(spot) == ex.current
+            if here and spot in planner.closed:
+                planner.open(spot)
+            elif not here and spot not in planner.closed:
+                planner.close(spot)
         goal = names[ex.goal]
         if goal in planner.closed and self.goal_verb() == 'goto':
             planner.open(goal)

@@ -94,12 +94,10 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
         costs = [imagined_cost(planner, anchor, c) for c in cands]
         if not np.isfinite(min(costs)):
             # Maybe behind a locked door: rank as if every door were unlocked.
-            shut = set(planner.closed)
-            for d in shut:
-                planner.open(d)
+            shut = sorted(planner.closed)
+            planner.open_all(shut)
             costs = [imagined_cost(planner, anchor, c) for c in cands]
-            for d in shut:
-                planner.close(d)
+            planner.close_all(shut)
         ok = [c for c, cost in zip(cands, costs) if _connected(adj, anchor, c)]
         if not ok:
             names = ', '.join(world.info[c].label for c in cands)
@@ -160,6 +158,8 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
             target = choose(cands, f'"{clause.text}"')
             expand(target, clause.verb, clause.text)
     finally:
-        for d in set(planner.closed) ^ closed_now:
-            (planner.close if d in closed_now else planner.open)(d)
+        changed = set(planner.closed) ^ closed_now
+        if changed:
+            planner.open_all(sorted(changed - closed_now))
+            planner.close_all(sorted(changed & closed_now))
     return steps
