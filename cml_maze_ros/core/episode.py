@@ -9,7 +9,9 @@ Everything a world adds is behind :class:`World`:
 * ``gating(touch, heading)``: the sensors as edge-weight gating 1/w, w the cost of each
   move (a maze: the sensors as they are; a robot that turns: 1 + the turns it needs);
 * ``move_cost(heading, move)``: what one move costs and the heading after it;
-* ``move(cell, move)``: make the move in the world, returning the new cell;
+* ``move(cell, move)``: make the move in the world, returning the new cell (the same
+  cell when the world did not let it move: the loop then plans again from there);
+* ``wait()``: when every move is blocked, wait a step (objects that move) or give up;
 * ``arrive(cell, target)``: the action at an arrival next to a subgoal one cannot stand on
   (pick up a key, open a door, step through it), returning the cell the executive's map
   query is made at, or None when the world has no such action here;
@@ -72,6 +74,10 @@ class World:
 
     def arrive(self, cell, target):
         return None
+
+    def wait(self) -> bool:
+        """Boxed in: wait a step (the world may change) instead of failing? Default no."""
+        return False
 
     def arrived(self, cell, target) -> bool:
         return tuple(cell) == tuple(target)
@@ -264,10 +270,14 @@ class Episode:
                 self._limit = imagination_limit(world.maze, pos, target, ex.leg_budget)
         step = self._choose(pos, target)
         if step is None:
+            if world.wait():
+                return pos
             ex.fail(f'robot at {pos} is boxed in: every touch sensor reads a wall')
             return None
-        pos = tuple(world.move(pos, MOVES[step.move]))
-        self._p_t = step.next_state                # path integration s_t + a
+        new = tuple(world.move(pos, MOVES[step.move]))
+        if new == pos and new != next_cell(pos, MOVES[step.move]):
+            return pos                             # the world did not let it move: replan
+        pos, self._p_t = new, step.next_state      # path integration s_t + a
         out.path.append(pos)
         out.moves += 1
         if self.on_move:

@@ -155,6 +155,12 @@ class MinigridEpisodeWorld(World):
         self.drv, self.world, self.agent, self.plan = drv, world, agent, plan
         self.reclose = None             # a locked door opened in C_O for a "go to" it
         self.used_spots = set()         # spots with an object put down on them
+        self.moving = False             # objects move by themselves (refresh)
+        # cells whose obstacle flag refresh leaves alone: the maze objects' own cells, but
+        # the start's and doorways' (empty floor, where a moving object may stand)
+        self.fixed_cells = np.zeros(world.maze.shape, dtype=bool)
+        for inf in world.info.values():
+            self.fixed_cells[inf.cell] = inf.kind not in ('start', 'doorway')
         # Spots are goals, never waypoints: closed in C_O's gating but while one is the goal.
         spots = [n for n, inf in world.info.items() if inf.kind == 'spot']
         if spots:
@@ -177,11 +183,47 @@ class MinigridEpisodeWorld(World):
         return turns_between(heading, d) + 1, d
 
     def move(self, cell, move: str):
-        expected = next_cell(cell, move)
-        self.drv.move(move)
-        if self.drv.pos != expected and not self.drv.done:
+        """Turn to face the move, look again (objects may have moved meanwhile), and go
+        forward only into a cell one may enter: a collision ends a Minigrid episode."""
+        expected, steps = next_cell(cell, move), self.drv.steps
+        self.drv.face(MOVE_TO_DIR[move])
+        self.refresh()
+        ahead = self.drv.front()
+        if self.drv.done or (ahead is not None and not ahead.can_overlap()):
+            if self.drv.steps == steps and not self.drv.done:   # nothing moved meanwhile
+                raise ActionFailed(f'move {move} from {cell} runs into a {ahead.type}')
+            return cell                        # the way is taken now: plan again from here
+        self.drv.act(ACT_FORWARD)
+        self.refresh()
+        if self.drv.pos != expected and not self.drv.done and not self.moving:
             raise ActionFailed(f'move {move} from {cell} was blocked in Minigrid')
         return self.drv.pos
+
+    def wait(self) -> bool:
+        """Boxed in by objects that move (Dynamic-Obstacles): turn on the spot, which lets
+        them move, rather than give up."""
+        if not self.moving or self.drv.done:
+            return False
+        self.drv.act(ACT_LEFT)
+        self.refresh()
+        return True
+
+    def refresh(self):
+        """Read the grid's objects that are not maze objects again into the obstacles:
+        objects that move by themselves (Dynamic-Obstacles) are where they are now, and
+        ``moving`` says that some did."""
+        u, maze = self.drv.u, self.maze
+        now = np.zeros(maze.shape, dtype=bool)
+        for y in range(u.grid.height):
+            for x in range(u.grid.width):
+                obj = u.grid.get(x, y)
+                if obj is not None and obj.type not in ('wall', 'lava', 'floor'):
+                    now[y, x] = True
+        now &= ~self.fixed_cells & ~maze.walls
+        old = maze.obstacles & ~self.fixed_cells
+        if not np.array_equal(now, old):
+            self.moving = True
+            maze.obstacles = now | (maze.obstacles & self.fixed_cells)
 
     # -- what to do at the subgoal ---------------------------------------------------------
     def goal_verb(self) -> str:
