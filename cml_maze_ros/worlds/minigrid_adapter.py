@@ -6,11 +6,15 @@ The adapter is split by concern; this module gathers their public names:
 * ``minigrid_mission``: the mission language (BabyAI clauses, Minigrid mission strings);
 * ``minigrid_grid``: grid conversion, a Minigrid grid -> the core Maze and the task's objects
   (:class:`MinigridWorld`);
+* ``minigrid_clearing``: objects in the way of the task, spots to put them down, keys
+  in boxes;
 * ``minigrid_policy``: the goal sequence derived from the mission by generic rules
   (:func:`derive_policy`);
 * ``minigrid_actions``: driving the env (:class:`Driver`) and the Minigrid world of the
   core's one episode loop (:class:`MinigridEpisodeWorld`, :func:`run_cml_episode`);
-* ``minigrid_oracle``: the BFS oracle on the full grid (:func:`run_oracle_episode`).
+* ``minigrid_oracle``: the BFS oracle on the full grid (:func:`run_oracle_episode`);
+* ``minigrid_suite``: every registered env against the oracle and BabyAIBot
+  (``cml-maze minigrid --all``).
 """
 from __future__ import annotations
 

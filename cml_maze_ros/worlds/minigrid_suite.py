@@ -144,6 +144,8 @@ def _one_seed(env, seed, row: EnvRow, agents, both: list, has_bot: bool):
 
 def run_env(env_id: str, seeds, time_limit: float = 60.0) -> EnvRow:
     """One env over ``seeds`` within ``time_limit`` seconds (0: none)."""
+    import gymnasium as gym
+    gym.logger.min_level = gym.logger.ERROR       # "out of date" notes would break the bar
     row = EnvRow(env_id, family(env_id), seeds=len(seeds))
     agents, both = (Agents(), Agents(), Agents()), []
     t0 = time.time()

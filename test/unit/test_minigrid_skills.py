@@ -1,0 +1,110 @@
+"""Skills as goals of the chain: put next to, clear the way, open a box for its key,
+Minigrid's own mission strings, moving obstacles. Each on real envs (a few seeds each) and
+on the pieces that derive them from the grid."""
+import numpy as np
+import pytest
+
+from cml_maze_ros.worlds.minigrid_adapter import (MinigridWorld, make_env, reset_env,
+                                                  run_cml_episode)
+from cml_maze_ros.worlds.minigrid_clearing import blocker_route, drop_spot
+
+
+def play(env_id, seed):
+    env = make_env(env_id)
+    try:
+        reset_env(env, seed)
+        world = MinigridWorld.from_env(env)
+        out = run_cml_episode(env, world)
+        return env.unwrapped, world, out
+    finally:
+        env.close()
+
+
+def verbs(out):
+    return [p.split(':', 1)[1].split()[0] for p in out.policy]
+
+
+@pytest.mark.parametrize('env_id', ['BabyAI-PutNextLocal-v0', 'BabyAI-PutNextS5N2-v0',
+                                    'MiniGrid-PutNear-6x6-N2-v0'])
+@pytest.mark.parametrize('seed', [0, 1])
+def test_put_next_to_picks_up_then_drops_next_to_the_object(env_id, seed):
+    u, world, out = play(env_id, seed)
+    assert out.success, out.reason
+    assert verbs(out)[-2:] == ['pickup', 'dropnext']
+    assert u.carrying is None
+
+
+def test_put_next_to_when_already_carrying_skips_the_pickup():
+    u, world, out = play('BabyAI-PutNextS5N2Carrying-v0', 0)
+    assert out.success, out.reason
+    assert 'pickup' not in verbs(out) and verbs(out)[-1] == 'dropnext'
+
+
+@pytest.mark.parametrize('env_id,seed', [('MiniGrid-BlockedUnlockPickup-v0', 0),
+                                         ('BabyAI-UnlockPickupDist-v0', 0),
+                                         ('MiniGrid-ObstructedMaze-1Dlhb-v0', 1)])
+def test_a_ball_in_the_way_is_cleared_to_a_spot_that_blocks_nothing(env_id, seed):
+    u, world, out = play(env_id, seed)
+    assert out.success, out.reason
+    v = verbs(out)
+    assert 'clear' in v and v[v.index('clear') + 1] == 'dropat'
+    for blocker, spot in world.spot_of.items():
+        cell = world.info[spot].cell
+        assert u.grid.get(cell[1], cell[0]) is not None          # something was put there
+        for dr, dc in ((0, 1), (1, 0), (0, -1), (-1, 0)):
+            near = u.grid.get(cell[1] + dc, cell[0] + dr)
+            assert near is None or near.type != 'door'
+
+
+@pytest.mark.parametrize('env_id,seed', [('BabyAI-KeyInBox-v0', 0), ('BabyAI-KeyInBox-v0', 2),
+                                         ('MiniGrid-ObstructedMaze-1Dlh-v0', 0)])
+def test_a_key_in_a_box_is_had_by_opening_the_box(env_id, seed):
+    u, world, out = play(env_id, seed)
+    assert out.success, out.reason
+    assert 'openbox' in verbs(out)
+
+
+@pytest.mark.parametrize('env_id', ['MiniGrid-Fetch-8x8-N3-v0', 'MiniGrid-RedBlueDoors-8x8-v0',
+                                    'MiniGrid-GoToDoor-8x8-v0'])
+def test_minigrid_mission_strings(env_id):
+    for seed in range(3):
+        _, _, out = play(env_id, seed)
+        assert out.success, (seed, out.reason)
+
+
+@pytest.mark.parametrize('env_id', ['MiniGrid-Dynamic-Obstacles-8x8-v0',
+                                    'MiniGrid-Dynamic-Obstacles-Random-6x6-v0'])
+def test_moving_obstacles_are_avoided_not_bumped(env_id):
+    for seed in range(3):
+        _, _, out = play(env_id, seed)
+        assert out.success and out.reward > 0, (seed, out.reason)   # a collision gives -1
+
+
+def test_blocker_route_counts_the_object_in_a_corridor():
+    walls = np.ones((3, 7), dtype=bool)
+    walls[1, :] = False                       # a one-wide corridor (1, 0) .. (1, 6)
+
+    class Ball:
+        type = 'ball'
+
+    items = {(1, 3): Ball()}
+    blockers, route = blocker_route(walls, items, (1, 0), (1, 6))
+    assert blockers == [(1, 3)]
+    assert route[0] == (1, 1) and route[-1] == (1, 6)
+    assert blocker_route(walls, {}, (1, 0), (1, 6))[0] == []
+
+
+def test_drop_spot_is_off_the_route_and_not_next_to_a_door():
+    walls = np.zeros((5, 5), dtype=bool)
+    walls[:, 0] = walls[:, 4] = walls[0, :] = walls[4, :] = True
+
+    class Door:
+        type = 'door'
+
+    items = {(2, 0): Door()}
+    walls[2, 0] = False
+    avoid = {(1, 1), (1, 2), (1, 3)}
+    spot = drop_spot(walls, items, (1, 1), avoid, set())
+    assert spot is not None and spot not in avoid
+    assert spot != (2, 1)                     # next to the door
+    assert not walls[spot]
