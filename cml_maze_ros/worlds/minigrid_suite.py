@@ -83,8 +83,9 @@ class EnvRow:
         return asdict(self)
 
 
-class EnvTimeout(Exception):
-    pass
+class EnvTimeout(BaseException):
+    """The per-env time limit (a BaseException: no ``except Exception`` on the way, in
+    the bot or elsewhere, may swallow it)."""
 
 
 def _alarm(_signum, _frame):
