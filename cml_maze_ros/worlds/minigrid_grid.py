@@ -92,6 +92,18 @@ class MinigridMaze(Maze):
                 if (a, b) not in have and _adjacent(self.objects[a], self.objects[b]):
                     edges.append((a, b))
                     have.add((a, b))
+        # A door in a wall next to a corner can be out of sight of an object in its own
+        # room (GoToDoor: start in a corner, door in the side wall): objects that share a
+        # room are joined when the room connects them, so that no other door has to be
+        # passed (toggled) on the way.
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                pair = (a, b)
+                if pair in have or not (self.object_rooms[a] & self.object_rooms[b]):
+                    continue
+                if self.room_distance(a, b) is not None:
+                    edges.append(pair)
+                    have.add(pair)
         # Line of sight can leave a non-convex room (an L-shaped region, a room around a
         # lava strip) in pieces: join its pieces by their nearest pair of objects.
         for room in range(self.n_rooms):

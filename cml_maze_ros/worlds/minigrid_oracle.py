@@ -106,6 +106,9 @@ def run_oracle_episode(env, world: MinigridWorld | None = None) -> EpisodeOutcom
         if found is None:
             return False
         run(found[0])
+        r, c = drv.pos
+        if drv.done or abs(r - found[1][0]) + abs(c - found[1][1]) != 1:
+            return False                   # the episode ended on the way
         if getattr(at(found[1]), 'type', None) == 'box':
             drv.act(ACT_TOGGLE)
         return drv.pickup(found[1])[0]
