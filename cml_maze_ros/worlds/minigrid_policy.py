@@ -94,12 +94,10 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
         costs = [imagined_cost(planner, anchor, c) for c in cands]
         if not np.isfinite(min(costs)):
             # Maybe behind a locked door: rank as if every door were unlocked.
-            shut = set(planner.closed)
-            for d in shut:
-                planner.open(d)
+            shut = sorted(planner.closed)
+            planner.open_all(shut)
             costs = [imagined_cost(planner, anchor, c) for c in cands]
-            for d in shut:
-                planner.close(d)
+            planner.close_all(shut)
         ok = [c for c, cost in zip(cands, costs) if _connected(adj, anchor, c)]
         if not ok:
             names = ', '.join(world.info[c].label for c in cands)
@@ -111,12 +109,13 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
         nonlocal anchor
         if depth > len(world.info):
             raise MinigridError('no reachable goal: keys and locked doors depend on each other')
-        clear_way(target, depth)
         for d in cut_doors(world, adj, anchor, target):
+            clear_way(d, depth)
             unlock(d, depth)
             if not steps or steps[-1].letter != d:
                 steps.append(PolicyStep(d, 'pass', 'door on the way'))
             anchor = d
+        clear_way(target, depth)
         if verb in ('open', 'pass'):
             unlock(target, depth)
         steps.append(PolicyStep(target, verb, why))
@@ -125,8 +124,12 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
     def clear_way(target, depth):
         """Rule 5: what is in the way of the target is picked up and put down on a spot
         where it blocks nothing, first."""
+        taken = {s.letter for s in steps if s.verb in ('pickup', 'openbox', 'clear')}
+        inf = world.info[target]
         for b in world.blockers.get(target, ()):
-            if b not in cleared:
+            own_key = inf.kind == 'door' and inf.locked and (
+                world.info[b].label == f'{inf.color} key' or world.info[b].holds == f'{inf.color} key')
+            if b not in cleared and b not in taken and not own_key:   # its key: unlock takes it
                 cleared.add(b)
                 expand(b, 'clear', f'in the way of {world.info[target].label}', depth + 1)
                 expand(world.spot_of[b], 'dropat', 'out of the way', depth + 1)
@@ -155,6 +158,8 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
             target = choose(cands, f'"{clause.text}"')
             expand(target, clause.verb, clause.text)
     finally:
-        for d in set(planner.closed) ^ closed_now:
-            (planner.close if d in closed_now else planner.open)(d)
+        changed = set(planner.closed) ^ closed_now
+        if changed:
+            planner.open_all(sorted(changed - closed_now))
+            planner.close_all(sorted(changed & closed_now))
     return steps

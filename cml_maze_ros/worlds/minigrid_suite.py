@@ -83,8 +83,9 @@ class EnvRow:
         return asdict(self)
 
 
-class EnvTimeout(Exception):
-    pass
+class EnvTimeout(BaseException):
+    """The per-env time limit (a BaseException: no ``except Exception`` on the way, in
+    the bot or elsewhere, may swallow it)."""
 
 
 def _alarm(_signum, _frame):
@@ -144,6 +145,8 @@ def _one_seed(env, seed, row: EnvRow, agents, both: list, has_bot: bool):
 
 def run_env(env_id: str, seeds, time_limit: float = 60.0) -> EnvRow:
     """One env over ``seeds`` within ``time_limit`` seconds (0: none)."""
+    import gymnasium as gym
+    gym.logger.min_level = gym.logger.ERROR       # "out of date" notes would break the bar
     row = EnvRow(env_id, family(env_id), seeds=len(seeds))
     agents, both = (Agents(), Agents(), Agents()), []
     t0 = time.time()
