@@ -121,11 +121,8 @@ def main(argv=None) -> int:
         print(f'cml-maze foxglove: error: --port must be 0 to 65535, got {args.port}',
               file=sys.stderr)
         return EXIT_USAGE
-    from . import dds_profile
-    try:
-        dds_profile.apply()
-    except ValueError as err:
-        print(f'cml-maze foxglove: error: {err}', file=sys.stderr)
+    from .recording import dds_settings
+    if not dds_settings('cml-maze foxglove'):
         return EXIT_USAGE
     try:
         bridge = FoxgloveBridge(args.host, args.port, args.namespace)

@@ -248,11 +248,8 @@ def record_main(argv=None) -> int:
         print(f'cml-maze record: error: {args.out} exists (--overwrite replaces it)',
               file=sys.stderr)
         return EXIT_USAGE
-    from cml_maze_ros import dds_profile, launcher
-    try:
-        dds_profile.apply()
-    except ValueError as err:
-        print(f'cml-maze record: error: {err}', file=sys.stderr)
+    from cml_maze_ros import launcher
+    if not dds_settings('cml-maze record'):
         return EXIT_USAGE
     namespace = _namespace_of(launch_args)
     partial = str(out) + '.part'
@@ -278,6 +275,18 @@ def record_main(argv=None) -> int:
         print(f'[record] {total} messages on {topics} topics in {out} '
               f'({out.stat().st_size / 1024:.0f} KiB)', file=sys.stderr)
     return rc
+
+
+def dds_settings(prog: str) -> bool:
+    """The project's DDS settings for this process (dds_profile.apply); False after one
+    line saying why they cannot be had (a CLI then exits 2)."""
+    from cml_maze_ros import dds_profile
+    try:
+        dds_profile.apply()
+    except ValueError as err:
+        print(f'{prog}: error: {err}', file=sys.stderr)
+        return False
+    return True
 
 
 def _namespace_of(launch_args) -> str | None:

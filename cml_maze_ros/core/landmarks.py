@@ -46,8 +46,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .belief import Grid
 from .grid import GridCML
-from .world import DELTAS, MOVES, OBJECT_NAMES, Maze, _flat_bfs, _padded
+from .world import DELTAS, MOVES, OBJECT_NAMES, Maze
 
 
 @dataclass
@@ -205,24 +206,13 @@ def cut_points(follower: _Follower, path, nodes_at: dict, lookahead: int = 6):
 
 # --- shortest routes ------------------------------------------------------------------
 
-class _Space:
+class _Space(Grid):
     """The free cells of a maze (closed doors are walls) on a padded flat grid."""
 
     def __init__(self, maze: Maze):
-        self.rows, self.cols = maze.shape
-        self.width = self.cols + 2
-        self.free = _padded(~maze.walls)
+        super().__init__(~maze.walls)
         for d in maze.closed_doors:
             self.free[self.flat(maze.objects[d])] = False
-
-    def flat(self, cell) -> int:
-        return (int(cell[0]) + 1) * self.width + int(cell[1]) + 1
-
-    def cell(self, i: int):
-        return (i // self.width - 1, i % self.width - 1)
-
-    def distances(self, cell) -> list:
-        return _flat_bfs(self.free, self.flat(cell), self.width)
 
     def path(self, dist_to_goal: list, start):
         """A shortest path from ``start`` down the distance field of the goal; among equal
