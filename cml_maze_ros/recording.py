@@ -66,7 +66,7 @@ def _field_types(text: str, pkg: str) -> list[str]:
         line = line.split('#', 1)[0].strip()
         if not line:
             continue
-        ftype, _, rest = line.partition(' ')
+        ftype, rest = (line.split(None, 1) + [''])[:2]
         name = re.split(r'[\s=]', rest.strip())[0]
         if rest.strip()[len(name):].lstrip().startswith('='):
             continue                                   # a constant: TYPE NAME=VALUE
