@@ -174,7 +174,7 @@ class Hosts:
 
     def close(self) -> None:
         """Stop every process started here (SIGINT, then harder), delete every namespace."""
-        from .launcher import stop_process
+        from .supervisor import stop_process
         for proc in reversed(self._procs):
             try:
                 stop_process(proc, sigint_timeout=8.0)
@@ -214,7 +214,7 @@ class Hosts:
         return self.popen(name, cmd, env=ros_host_env(domain_id, env), **kwargs)
 
     def stop(self, proc: subprocess.Popen, sigint_timeout: float = 8.0) -> int:
-        from .launcher import stop_process
+        from .supervisor import stop_process
         rc = stop_process(proc, sigint_timeout=sigint_timeout)
         if proc in self._procs:
             self._procs.remove(proc)

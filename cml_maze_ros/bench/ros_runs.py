@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import ros_io
 from ..core.world import MOVES
-from ..launcher import stop_process
+from ..supervisor import stop_process
 from .common import PACKAGE_DIR, REPO_ROOT
 
 _ECHO = r'''

@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from cml_maze_ros.launcher import stop_process  # noqa: E402  (the launcher's escalation)
+from cml_maze_ros.supervisor import stop_process  # noqa: E402  (the launcher's escalation)
 
 # Domain ids 1..100; a random start per pytest process so that two test runs on one
 # machine rarely share a domain, then one fresh id per test. CML_TEST_DOMAIN_BASE pins the

@@ -18,7 +18,7 @@ import pytest
 from conftest import pid_alive, wait_until
 
 from cml_maze_ros import ros_io
-from cml_maze_ros.launcher import ChildSpec, ProcessSupervisor
+from cml_maze_ros.supervisor import ChildSpec, ProcessSupervisor
 
 # Discovery on a loaded 2-core machine can still lose a race the tests guard against; a
 # rerun is reported by -rR, so a flake shows in the log rather than passing silently.
