@@ -259,6 +259,11 @@ def record_main(argv=None) -> int:
     try:
         if '--exit-on-complete' not in launch_args:
             launch_args = list(launch_args) + ['--exit-on-complete']
+        if '--no-status' not in launch_args and \
+                not any(a.startswith('wait_for_listeners:=') for a in launch_args):
+            # the executive's first move waits for both status readers: the launcher's
+            # and ours (a short run would be over before a late recorder matched it)
+            launch_args = list(launch_args) + ['-p', 'wait_for_listeners:=2']
         # The executive makes the first move: it starts once the recorder has discovered
         # the other nodes, so that nothing of a short run is missed.
         rc = launcher.main(launch_args, executive_when=lambda: recorder.tap.publishers_seen(

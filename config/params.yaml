@@ -22,6 +22,7 @@
     policy: 'k t h'       # initial policy (object letters or names, visiting order); '' = wait; 'mission' = a minigrid world's goal sequence
     step_period: 0.0      # seconds between moves (0.0 = as fast as possible)
     wait_for_listener: 5.0  # executive: with a policy parameter, wait up to this long (s) for a status subscriber before the first move
+    wait_for_listeners: 1 # executive: ... for this many status subscribers (cml-maze record: 2, the launcher's and the recorder's)
     state_dir: ''         # folder where each node saves its run state (resumed after a crash); '' = none
     standard_topics: true # also publish occupancy, path, planned_path, markers, pose_stamped (RViz2 / Foxglove)
     resolution: 1.0       # metres per cell of the map-frame topics

@@ -219,15 +219,17 @@ class ExecutiveNode(Node):
             self.publish_map()
 
     def start_initial_policy(self):
-        """Accept the ``policy`` parameter once someone watches status (the launcher's view,
-        ``cml-maze echo``), or after ``wait_for_listener`` seconds: DDS discovery takes a
-        few seconds here, and a fast run would otherwise be over before the view sees it."""
+        """Accept the ``policy`` parameter once ``wait_for_listeners`` subscribers watch
+        status (the launcher's view, ``cml-maze echo``, a recorder), or after
+        ``wait_for_listener`` seconds: DDS discovery takes a few seconds here, and a fast
+        run would otherwise be over before the view sees it."""
         deadline = time.monotonic() + float(self.params.get('wait_for_listener', 0.0))
+        wanted = max(1, int(self.params.get('wait_for_listeners', 1)))
         seen = []
 
         def start():
             now = time.monotonic()
-            if self.status_pub.get_subscription_count() and not seen:
+            if self.status_pub.get_subscription_count() >= wanted and not seen:
                 seen.append(now)
             # Our writer matching the listener's reader is half of it: the reader matches
             # our writer on its own schedule (0.1 s and more apart here) and drops what
