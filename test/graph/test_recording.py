@@ -35,9 +35,10 @@ def _read(path):
     return messages, schemas
 
 
-@pytest.fixture(scope='module')
+@pytest.fixture
 def recording(tmp_path_factory):
-    """One recorded run of the paper maze of SEED (its own DDS domain)."""
+    """A recorded run of the paper maze of SEED (its own DDS domain); one per test, so
+    that a rerun of a failed test records afresh."""
     from conftest import next_domain_id       # noqa: E402  (the graph tests' conftest)
     import os
     out = tmp_path_factory.mktemp('rec') / 'run.mcap'
