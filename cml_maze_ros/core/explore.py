@@ -417,20 +417,28 @@ class ExploringAgent:
         # a policy whose goals were all seen plans on what was learned and explores nothing;
         # one that must explore anyway is optimistic toward goals it has seen
         self.optimistic = self.optimism and any(g not in self.belief.objects for g in order)
-        self.max_moves = moves0 + 4 * self.belief.rows * self.belief.cols * (len(order) + 1)
-        reached, reason = [], ''
-        try:
-            for goal in order:
-                self.find(goal)
-                reached.append(goal)
-        except ExploreFailed as err:
-            reason = str(err)
-        self.exploring = False
+        reached, reason = find_in_turn(self, order)
         optimal = optimal_moves(self.sensors.maze, start, order)
         return ExploreResult(reached == order and bool(order), order, reached, self.moves - moves0,
                              self.explore_moves - explore0, optimal, reason,
                              self.path[len(self.path) - 1 - (self.moves - moves0):],
                              len(self.learned.names), len(self.learned.edges))
+
+
+def find_in_turn(robot, goals) -> tuple[list, str]:
+    """Find ``goals`` one after the other (``robot.find``), with a move budget for the
+    policy; returns the goals reached and why it stopped ('' when all were)."""
+    belief = robot.belief
+    robot.max_moves = robot.moves + 4 * belief.rows * belief.cols * (len(goals) + 1)
+    reached, reason = [], ''
+    try:
+        for goal in goals:
+            robot.find(goal)
+            reached.append(goal)
+    except ExploreFailed as err:
+        reason = str(err)
+    robot.exploring = False
+    return reached, reason
 
 
 def optimal_moves(maze: Maze, start, goals):

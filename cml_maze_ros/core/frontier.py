@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .belief import Belief, Grid, Sensors, check_view_radius
-from .explore import ExploreFailed, ExploreResult, optimal_moves, policy_goals
+from .explore import ExploreFailed, ExploreResult, find_in_turn, optimal_moves, policy_goals
 from .world import DELTAS, Maze, object_long_name
 
 _MOVE_OF = {v: k for k, v in DELTAS.items()}
@@ -72,15 +72,7 @@ class FrontierBFS:
     def run(self, goals) -> ExploreResult:
         goals = list(goals)
         start, moves0, explore0 = self.pos, self.moves, self.explore_moves
-        self.max_moves = moves0 + 4 * self.belief.rows * self.belief.cols * (len(goals) + 1)
-        reached, reason = [], ''
-        try:
-            for goal in goals:
-                self.find(goal)
-                reached.append(goal)
-        except ExploreFailed as err:
-            reason = str(err)
-        self.exploring = False
+        reached, reason = find_in_turn(self, goals)
         return ExploreResult(reached == goals and bool(goals), goals, reached, self.moves - moves0,
                              self.explore_moves - explore0,
                              optimal_moves(self.sensors.maze, start, goals), reason)

@@ -123,7 +123,7 @@ def walk(maze: Maze, grid: GridCML, start, goal, max_moves: int):
 _STEPS = tuple((dr, dc) for dr, dc in (DELTAS[m] for m in MOVES))
 
 
-class _Follower:
+class Follower:
     """Whether C_P walks a stretch of a path exactly, decided on the lattice coefficients
     (GridCML.lattice_utilities: the same move order as the agent's bounded utilities, and
     the same gating by touch, path tracker and tie rule as GridCML.step)."""
@@ -175,12 +175,7 @@ class _Follower:
         return True
 
 
-# The public name of the follower, for an agent that cuts paths over a maze it has
-# only partly seen (core/explore.py).
-Follower = _Follower
-
-
-def cut_points(follower: _Follower, path, nodes_at: dict, lookahead: int = 6):
+def cut_points(follower: Follower, path, nodes_at: dict, lookahead: int = 6):
     """Indices into ``path`` where a chain of walkable segments changes segment.
 
     From each cut s the next cut is the farthest e (scanning on until ``lookahead`` cells
@@ -245,7 +240,7 @@ class _Builder:
     def __init__(self, maze: Maze, grid: GridCML):
         self.maze, self.grid = maze, grid
         self.space = _Space(maze)
-        self.follower = _Follower(maze, grid)
+        self.follower = Follower(maze, grid)
         self.cells = dict(maze.objects)
         self.nodes_at = {tuple(c): n for n, c in maze.objects.items()}
         self.adj: dict[str, list] = {}
