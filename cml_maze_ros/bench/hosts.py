@@ -21,7 +21,6 @@ import random
 import subprocess
 import sys
 import threading
-import time
 
 import numpy as np
 
@@ -80,6 +79,7 @@ def _ping_main(n: int, timeout: float, budget: float) -> int:
     import rclpy
     from std_msgs.msg import String
     from .. import dds_profile, ros_io
+    from .ros_runs import ping_pong, wait_for_echo
     dds_profile.apply()
     rclpy.init()
     node = rclpy.create_node('cml_hosts_ping')
@@ -88,33 +88,11 @@ def _ping_main(n: int, timeout: float, budget: float) -> int:
     got = []
     pub = node.create_publisher(String, 'cml_hosts_ping', _reliable_qos())
     node.create_subscription(String, 'cml_hosts_pong', lambda m: got.append(m.data), _reliable_qos())
-    msg = String()
-    deadline = time.monotonic() + 30
-    while not got and time.monotonic() < deadline:
-        msg.data = 'hello'
-        pub.publish(msg)
-        executor.spin_once(timeout_sec=0.2)
-    if not got:
+    if not wait_for_echo(executor, pub, got, String(), poll=0.2, settle=10):
         print(json.dumps({'error': 'no echo within 30 s'}), flush=True)
         return 1
-    for _ in range(10):
-        executor.spin_once(timeout_sec=0.01)
-    rtts, lost, body = [], 0, 'x' * PING_PAYLOAD
-    end = time.monotonic() + budget
-    for i in range(n):
-        if time.monotonic() > end:
-            break
-        got.clear()
-        msg.data = f'{i} {body}'
-        t0 = time.perf_counter()
-        pub.publish(msg)
-        while not any(g.startswith(f'{i} ') for g in got):
-            executor.spin_once(timeout_sec=0.05)
-            if time.perf_counter() - t0 > timeout:
-                lost += 1
-                break
-        else:
-            rtts.append(time.perf_counter() - t0)
+    rtts, lost = ping_pong(executor, pub, got, String(), n, PING_PAYLOAD, timeout=timeout,
+                           poll=0.05, budget=budget)
     r = np.array(rtts) * 1e3 if rtts else np.array([np.nan])
     print(json.dumps({'n': len(rtts), 'timed_out': lost, 'median_ms': float(np.median(r)),
                       'mean_ms': float(np.mean(r)), 'p95_ms': float(np.percentile(r, 95)),

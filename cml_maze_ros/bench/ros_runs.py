@@ -61,6 +61,43 @@ def _ros_env() -> dict:
     return env
 
 
+def wait_for_echo(executor, pub, got: list, msg, poll: float, settle: int,
+                  deadline_s: float = 30.0) -> bool:
+    """Publish 'hello' until the echo answers (discovery done), then spin ``settle`` short
+    rounds so the late discovery traffic is over. False when nothing came back."""
+    deadline = time.monotonic() + deadline_s
+    while not got and time.monotonic() < deadline:
+        msg.data = 'hello'
+        pub.publish(msg)
+        executor.spin_once(timeout_sec=poll)
+    for _ in range(settle if got else 0):
+        executor.spin_once(timeout_sec=0.01)
+    return bool(got)
+
+
+def ping_pong(executor, pub, got: list, msg, n: int, payload: int, timeout: float,
+              poll: float, budget: float = float('inf')) -> tuple[list, int]:
+    """``n`` pings of ``payload`` bytes, one at a time, each waited for up to ``timeout`` s,
+    all in at most ``budget`` s. Returns (round trips in s of those answered, lost)."""
+    rtts, lost, body = [], 0, 'x' * payload
+    end = time.monotonic() + budget
+    for i in range(n):
+        if time.monotonic() > end:
+            break
+        got.clear()
+        msg.data = f'{i} {body}'
+        t0 = time.perf_counter()
+        pub.publish(msg)
+        while not any(g.startswith(f'{i} ') for g in got):
+            executor.spin_once(timeout_sec=poll)
+            if time.perf_counter() - t0 > timeout:
+                lost += 1
+                break
+        else:
+            rtts.append(time.perf_counter() - t0)
+    return rtts, lost
+
+
 def dds_round_trip(n: int = 300, payload: int = 120, executor: str = 'single') -> dict:
     """Ping-pong over two topics to an echo process on the same machine (std_msgs/String),
     both ends spinning the rclpy executor ``executor`` (ros_io.make_executor)."""
@@ -83,28 +120,9 @@ def dds_round_trip(n: int = 300, payload: int = 120, executor: str = 'single') -
         got = []
         pub = node.create_publisher(String, 'cml_bench_ping', 10)
         node.create_subscription(String, 'cml_bench_pong', lambda m: got.append(m.data), 10)
-        msg = String()
-        deadline = time.monotonic() + 30
-        while not got and time.monotonic() < deadline:    # discovery
-            msg.data = 'hello'
-            pub.publish(msg)
-            ex.spin_once(timeout_sec=0.1)
-        if not got:
+        if not wait_for_echo(ex, pub, got, String(), poll=0.1, settle=20):
             raise RuntimeError('no echo within 30 s (DDS discovery failed?)')
-        for _ in range(20):
-            ex.spin_once(timeout_sec=0.01)
-        rtts = []
-        body = 'x' * payload
-        for i in range(n):
-            got.clear()
-            msg.data = f'{i} {body}'
-            t0 = time.perf_counter()
-            pub.publish(msg)
-            while not any(g.startswith(f'{i} ') for g in got):
-                ex.spin_once(timeout_sec=1.0)
-                if time.perf_counter() - t0 > 5:
-                    break
-            rtts.append(time.perf_counter() - t0)
+        rtts, lost = ping_pong(ex, pub, got, String(), n, payload, timeout=5.0, poll=1.0)
         ex.shutdown()
         node.destroy_node()
     finally:
@@ -115,8 +133,11 @@ def dds_round_trip(n: int = 300, payload: int = 120, executor: str = 'single') -
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+    if not rtts:
+        raise RuntimeError(f'none of {n} pings was answered within 5 s')
     r = np.array(rtts) * 1e3
-    return {'n': n, 'executor': executor, 'median_ms': float(np.median(r)),
+    return {'n': len(rtts), 'timed_out': lost, 'executor': executor,
+            'median_ms': float(np.median(r)),
             'p95_ms': float(np.percentile(r, 95)), 'min_ms': float(r.min())}
 
 
