@@ -217,44 +217,10 @@ def room_grid_maze(seed: int, rooms=(2, 3), room_size=(4, 6), n_objects: int | N
     if n_doors > len(DOOR_LETTERS):
         raise MazeError(f'{n_doors} doors but only {len(DOOR_LETTERS)} single-letter names')
     rng = np.random.default_rng(seed)
-    rows, cols = room_grid_shape((rr, rc), (h, w))
-    walls = np.zeros((rows, cols), dtype=bool)
-    for i in range(1, rr):
-        walls[i * (h + 1) - 1, :] = True
-    for j in range(1, rc):
-        walls[:, j * (w + 1) - 1] = True
-    # wall segments: (room a, room b, door cell)
-    segs = []
-    for i in range(rr):
-        for j in range(rc):
-            r0, c0 = i * (h + 1), j * (w + 1)
-            if j + 1 < rc:
-                segs.append((i * rc + j, i * rc + j + 1,
-                             (r0 + int(rng.integers(h)), (j + 1) * (w + 1) - 1)))
-            if i + 1 < rr:
-                segs.append((i * rc + j, (i + 1) * rc + j,
-                             ((i + 1) * (h + 1) - 1, c0 + int(rng.integers(w)))))
-    order = [int(k) for k in rng.permutation(len(segs))]
-    parent = list(range(rr * rc))
-
-    def find(x):
-        while parent[x] != x:
-            parent[x] = parent[parent[x]]
-            x = parent[x]
-        return x
-
-    tree, rest = [], []
-    for k in order:                       # randomised Kruskal: a spanning tree first
-        a, b, _ = segs[k]
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[ra] = rb
-            tree.append(k)
-        else:
-            rest.append(k)
-    chosen = sorted(tree + rest[:n_doors - len(tree)])
+    walls = _room_grid_walls((rr, rc), (h, w))
+    segs = _wall_segments((rr, rc), (h, w), rng)
     objects = {}
-    for letter, k in zip(DOOR_LETTERS, chosen):
+    for letter, k in zip(DOOR_LETTERS, _door_segments(segs, rr * rc, n_doors, rng)):
         cell = segs[k][2]
         walls[cell] = False
         objects[letter] = cell
@@ -271,6 +237,58 @@ def room_grid_maze(seed: int, rooms=(2, 3), room_size=(4, 6), n_objects: int | N
     if len(maze.doors) != n_doors:   # every door must be recognised as a door
         raise MazeError(f'generator bug: {len(maze.doors)} doors recognised, {n_doors} built')
     return maze
+
+
+def _room_grid_walls(rooms, room_size) -> np.ndarray:
+    """The walls of a room lattice: one-cell walls between the rooms, no doors yet."""
+    (rr, rc), (h, w) = rooms, room_size
+    walls = np.zeros(room_grid_shape((rr, rc), (h, w)), dtype=bool)
+    for i in range(1, rr):
+        walls[i * (h + 1) - 1, :] = True
+    for j in range(1, rc):
+        walls[:, j * (w + 1) - 1] = True
+    return walls
+
+
+def _wall_segments(rooms, room_size, rng) -> list:
+    """Every wall segment between neighbouring rooms as (room a, room b, door cell), the
+    door cell drawn at random along the segment (rooms numbered row by row)."""
+    (rr, rc), (h, w) = rooms, room_size
+    segs = []
+    for i in range(rr):
+        for j in range(rc):
+            r0, c0 = i * (h + 1), j * (w + 1)
+            if j + 1 < rc:
+                segs.append((i * rc + j, i * rc + j + 1,
+                             (r0 + int(rng.integers(h)), (j + 1) * (w + 1) - 1)))
+            if i + 1 < rr:
+                segs.append((i * rc + j, (i + 1) * rc + j,
+                             ((i + 1) * (h + 1) - 1, c0 + int(rng.integers(w)))))
+    return segs
+
+
+def _door_segments(segs, n_rooms: int, n_doors: int, rng) -> list:
+    """Indices of the segments that get a door: a random spanning tree of the rooms
+    (randomised Kruskal, so every room is reachable), then random extra segments up to
+    ``n_doors``; sorted."""
+    parent = list(range(n_rooms))
+
+    def find(x):
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    tree, rest = [], []
+    for k in (int(k) for k in rng.permutation(len(segs))):
+        a, b, _ = segs[k]
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[ra] = rb
+            tree.append(k)
+        else:
+            rest.append(k)
+    return sorted(tree + rest[:n_doors - len(tree)])
 
 
 MAX_ROOMS_PER_AXIS = 8
