@@ -137,30 +137,44 @@ def fig2(out: Path, d: int = 1000, source: str = 'k', target: str = 't') -> Path
     agent = Agent(maze, AgentConfig(d=d, encoding='paper'))
     cml, names = agent.planner.cml, agent.names
     idx = {n: i for i, n in enumerate(names)}
-    route = cml.plan(idx[source], idx[target])
+    route = [names[i] for i in cml.plan(idx[source], idx[target])]
     step = cml.step(cml.S[:, idx[target]], cml.S[:, idx[source]])
-    u, g = step.utilities, step.gating
-    gu = g * u
     labels = [f'{names[i]}→{names[j]}' for i, j in cml.edges]
-    pos = object_layout(maze)
 
     fig = plt.figure(figsize=(13, 8.2))
     gs = fig.add_gridspec(2, 3, height_ratios=[1.15, 1])
-    ax = fig.add_subplot(gs[0, :2])
+    _fig2_route(fig.add_subplot(gs[0, :2]), maze, route)
+    _fig2_edge_values(plt, fig, fig.add_subplot(gs[0, 2]), maze, cml, names, step,
+                      f'g ⊙ u on the edges leaving {source}\n(WTA winner: {labels[step.action]})')
+    _fig2_bars(plt, fig, gs, cml, names, labels, step, source)
+    fig.suptitle(f'Fig. 2 — one object-CML step ({len(names)} objects, {len(cml.edges)} directed edge '
+                 f'actions, d = {d}; maze mazes/paper_fig1.txt)', fontsize=12)
+    fig.tight_layout()
+    return _save(fig, out / 'fig2_object_cml_step.png')
+
+
+def _fig2_route(ax, maze: Maze, route: list):
+    """Panel a: the maze, its object graph (grey) and C_O's route (red arrows)."""
+    source, target = route[0], route[-1]
+    pos = object_layout(maze)
     draw_maze(ax, maze, title=f'a) C_O plans {source} → {target}: route '
-              f'{object_route_text([names[i] for i in route])} (red), object graph (grey)')
+              f'{object_route_text(route)} (red), object graph (grey)')
     for a, b in maze.edges:
         (x0, y0), (x1, y1) = pos[a], pos[b]
         ax.plot([x0, x1], [y0, y1], color='0.55', lw=1.2, ls='--', zorder=2)
-    for i, j in zip(route, route[1:]):
-        (x0, y0), (x1, y1) = pos[names[i]], pos[names[j]]
+    for a, b in zip(route, route[1:]):
+        (x0, y0), (x1, y1) = pos[a], pos[b]
         ax.annotate('', xy=(x1, y1), xytext=(x0, y0), zorder=6,
                     arrowprops=dict(arrowstyle='-|>', color='red', lw=2.5, mutation_scale=16))
     ax.plot(*pos[target], marker='*', ms=22, color='gold', mec='k', zorder=8)
     ax.plot(*pos[source], marker='o', ms=24, mfc='none', mec='red', mew=2.5, zorder=8)
 
-    # The graph view of g ⊙ u: edges leaving the current node, width and colour by value.
-    axg = fig.add_subplot(gs[0, 2])
+
+def _fig2_edge_values(plt, fig, axg, maze: Maze, cml, names, step, title: str):
+    """The graph view of g ⊙ u: the edges leaving the current node, width and colour by
+    value, over the object graph."""
+    u, g = step.utilities, step.gating
+    gu, pos = g * u, object_layout(maze)
     vmax = float(np.abs(u).max()) or 1.0
     cmap = plt.get_cmap('coolwarm')
     for a, b in maze.edges:
@@ -183,9 +197,13 @@ def fig2(out: Path, d: int = 1000, source: str = 'k', target: str = 't') -> Path
     axg.set_yticks([])
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(-vmax, vmax))
     fig.colorbar(sm, ax=axg, fraction=0.04, pad=0.02, label='g ⊙ u')
-    axg.set_title(f'g ⊙ u on the edges leaving {source}\n(WTA winner: {labels[step.action]})',
-                  fontsize=10)
+    axg.set_title(title, fontsize=10)
 
+
+def _fig2_bars(plt, fig, gs, cml, names, labels, step, source: str):
+    """Panels b-d: u, g and g ⊙ u per directed edge action, the WTA winner marked."""
+    u, g = step.utilities, step.gating
+    gu, vmax = g * u, float(np.abs(u).max()) or 1.0
     order = np.argsort([(names[i], names[j]) for i, j in cml.edges], axis=0)[:, 0]
     x = np.arange(len(labels))
     for col, (vals, title, cm) in enumerate(((u, 'b) utilities u = A⁺(s* − s_t)  (Eq. 5)', 'coolwarm'),
@@ -208,10 +226,6 @@ def fig2(out: Path, d: int = 1000, source: str = 'k', target: str = 't') -> Path
         axb.set_xticklabels([labels[k] for k in order], rotation=90, fontsize=7)
         axb.set_title(title, fontsize=10)
         axb.set_xlim(-0.7, len(x) - 0.3)
-    fig.suptitle(f'Fig. 2 — one object-CML step ({len(names)} objects, {len(cml.edges)} directed edge '
-                 f'actions, d = {d}; maze mazes/paper_fig1.txt)', fontsize=12)
-    fig.tight_layout()
-    return _save(fig, out / 'fig2_object_cml_step.png')
 
 
 # --------------------------------------------------------------------------------------
