@@ -75,6 +75,39 @@ def read_traces(folder) -> dict:
     return out
 
 
+def segment_stats(x, intervals: int) -> dict:
+    """Median, mean, p90 (ms) of one segment's durations, and its share per move."""
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return {'median_ms': None, 'mean_ms': None, 'per_move_ms': 0.0, 'n': 0}
+    return {'median_ms': float(np.median(x) * 1e3), 'mean_ms': float(x.mean() * 1e3),
+            'p90_ms': float(np.percentile(x, 90) * 1e3), 'n': int(x.size),
+            'per_move_ms': float(x.sum() / intervals * 1e3)}
+
+
+def node_load(events, t0: float, t1: float, intervals: int) -> dict:
+    """One process's callbacks, busy time, publishes and publish time per move, over the
+    window [t0, t1] of ``intervals`` moves."""
+    calls, busy, pubs, pub_s, start, pstart = Counter(), Counter(), Counter(), Counter(), {}, {}
+    for t, kind, topic in events:
+        if not t0 <= t <= t1:
+            continue
+        if kind == 'cb':
+            start[topic] = t
+            calls[topic] += 1
+        elif kind == 'end' and topic in start:
+            busy[topic] += t - start.pop(topic)
+        elif kind == 'pub':
+            pstart[topic] = t
+            pubs[topic] += 1
+        elif kind == 'pubend' and topic in pstart:
+            pub_s[topic] += t - pstart.pop(topic)
+    return {'callbacks': {k: v / intervals for k, v in calls.items()},
+            'busy_ms': {k: v / intervals * 1e3 for k, v in busy.items()},
+            'publishes': {k: v / intervals for k, v in pubs.items()},
+            'publish_ms': {k: v / intervals * 1e3 for k, v in pub_s.items()}}
+
+
 def analyse_trace(ev: dict) -> dict:
     """Cut each move into its four segments on the critical path and account for the rest.
 
@@ -103,35 +136,10 @@ def analyse_trace(ev: dict) -> dict:
                        for a, b in zip(gp_cb[:-1], gp_pub[1:])])
     per_move = (t1 - t0) / (n - 1)
 
-    def st(x):
-        x = np.asarray(x, dtype=float)
-        if x.size == 0:
-            return {'median_ms': None, 'mean_ms': None, 'per_move_ms': 0.0, 'n': 0}
-        return {'median_ms': float(np.median(x) * 1e3), 'mean_ms': float(x.mean() * 1e3),
-                'p90_ms': float(np.percentile(x, 90) * 1e3), 'n': int(x.size),
-                'per_move_ms': float(x.sum() / (n - 1) * 1e3)}
-    segments = {'hop1': st(hop1[:-1]), 'maze_sim': st(ms_work[:-1]), 'hop2': st(hop2[:-1]),
-                'grid_planner': st(gap[~waited]), 'subgoal_wait': st(gap[waited])}
-    nodes = {}
-    for node, events in ev.items():
-        calls, busy, pubs, pub_s, start, pstart = Counter(), Counter(), Counter(), Counter(), {}, {}
-        for t, kind, topic in events:
-            if not t0 <= t <= t1:
-                continue
-            if kind == 'cb':
-                start[topic] = t
-                calls[topic] += 1
-            elif kind == 'end' and topic in start:
-                busy[topic] += t - start.pop(topic)
-            elif kind == 'pub':
-                pstart[topic] = t
-                pubs[topic] += 1
-            elif kind == 'pubend' and topic in pstart:
-                pub_s[topic] += t - pstart.pop(topic)
-        nodes[node] = {'callbacks': {k: v / (n - 1) for k, v in calls.items()},
-                       'busy_ms': {k: v / (n - 1) * 1e3 for k, v in busy.items()},
-                       'publishes': {k: v / (n - 1) for k, v in pubs.items()},
-                       'publish_ms': {k: v / (n - 1) * 1e3 for k, v in pub_s.items()}}
+    segments = {'hop1': hop1[:-1], 'maze_sim': ms_work[:-1], 'hop2': hop2[:-1],
+                'grid_planner': gap[~waited], 'subgoal_wait': gap[waited]}
+    segments = {k: segment_stats(v, n - 1) for k, v in segments.items()}
+    nodes = {node: node_load(events, t0, t1, n - 1) for node, events in ev.items()}
     return {'moves': n, 'ms_per_move': per_move * 1e3, 'segments': segments,
             'subgoal_waits': int(waited.sum()), 'nodes': nodes}
 
