@@ -18,6 +18,22 @@ from .ros_runs import (LONG_POLICY, _message_sizes, dds_round_trip, inprocess_st
 from .ros_trace import profile_markdown, ros_profile_run, ros_trace_run, trace_markdown
 
 
+# The launcher listens to status only (--view none): the view is a sixth consumer of every
+# move on two cores; one long run with it is reported beside the others.
+QUIET = ('--view', 'none')
+# The long runs, interleaved so that load changes hit them all: (key, executor, view label,
+# launcher arguments, record?). "no std topics" is the cost of the standard topics
+# (occupancy, path, markers, ...): the same run without them; "recorded" the cost of a
+# recorder watching every topic (cml-maze record).
+LONG_VARIANTS = (
+    ('long', 'events', 'none', QUIET, False),
+    ('long_single', 'single', 'none', QUIET + ('-p', 'executor:=single'), False),
+    ('long_view', 'events', 'plain', ('--view', 'plain'), False),
+    ('long_nostd', 'events', 'none, no std topics', QUIET + ('-p', 'standard_topics:=false'), False),
+    ('long_rec', 'events', 'none, recorded', QUIET, True),
+)
+
+
 def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace: bool = True,
               profile: bool = True) -> dict:
     why = ros_available()
@@ -28,45 +44,12 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
     rtts = {ex: dds_round_trip(rtt_n, payload=sizes['move_result'] - 4, executor=ex)
             for ex in ros_io.EXECUTORS}
     rtt = min(rtts.values(), key=lambda r: r['median_ms'])   # the bound: the faster one
-    log(f'[bench] ros: {len(maze_seeds)} short + {long_runs} x 3 long launcher runs')
-    # The launcher listens to status only (--view none): the view is a sixth consumer of
-    # every move on two cores; one long run with it is reported beside the others.
-    quiet = ('--view', 'none')
-    runs = [ros_episode(s, launcher_args=quiet) for s in maze_seeds]
-    long, long_single, long_view, long_nostd, long_rec = [], [], [], [], []
-    rec_dir = tempfile.mkdtemp(prefix='cml_maze_bench_rec_')
-    record = ('-m', 'cml_maze_ros.cli', 'record', '--overwrite', '--out',
-              os.path.join(rec_dir, 'run.mcap'))
-    for _ in range(long_runs):              # interleaved, so load changes hit all five
-        long.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY, launcher_args=quiet))
-        long_single.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY,
-                                       launcher_args=quiet + ('-p', 'executor:=single')))
-        long_view.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY,
-                                     launcher_args=('--view', 'plain')))
-        # the cost of the standard topics (occupancy, path, markers, ...): the same run
-        # without them
-        long_nostd.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY,
-                                      launcher_args=quiet + ('-p', 'standard_topics:=false')))
-        # ... and of a recorder watching every topic (cml-maze record)
-        long_rec.append(ros_episode(0, timeout=60.0, policy=LONG_POLICY, launcher_args=quiet,
-                                    command=record))
-        long_rec[-1]['mcap_kib'] = os.path.getsize(record[-1]) / 1024
-    shutil.rmtree(rec_dir, ignore_errors=True)
-    for run, executor, view in ([(r, 'events', 'none') for r in runs + long]
-                                + [(r, 'single', 'none') for r in long_single]
-                                + [(r, 'events', 'plain') for r in long_view]
-                                + [(r, 'events', 'none, no std topics') for r in long_nostd]
-                                + [(r, 'events', 'none, recorded') for r in long_rec]):
-        run['executor'], run['view'] = executor, view
-    inproc = []
-    for s in maze_seeds:
-        agent = Agent(generate_paper_maze(s), AgentConfig())
-        t0 = time.perf_counter()
-        r = agent.run('k t h')
-        inproc.append({'moves': r.moves, 's': time.perf_counter() - t0})
-    out = {'rtt': rtt, 'rtts': rtts, 'runs': runs, 'long': long, 'long_single': long_single,
-           'long_view': long_view, 'long_nostd': long_nostd, 'long_rec': long_rec,
-           'inproc': inproc, 'sizes': sizes}
+    log(f'[bench] ros: {len(maze_seeds)} short + {long_runs} x {len(LONG_VARIANTS)} long launcher runs')
+    runs = [ros_episode(s, launcher_args=QUIET) for s in maze_seeds]
+    for run in runs:
+        run['executor'], run['view'] = 'events', 'none'
+    out = {'rtt': rtt, 'rtts': rtts, 'runs': runs, **_long_runs(long_runs),
+           'inproc': _inprocess_runs(maze_seeds), 'sizes': sizes}
     try:
         out['step_path'] = inprocess_step_path()
     except Exception as err:                                  # pragma: no cover
@@ -77,14 +60,45 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
     if profile:
         log('[bench] ros: py-spy run')
         out['profile'] = ros_profile_run()
-    ok = [r['moves_per_s'] for r in long if r.get('ok') and r.get('moves_per_s')]
-    out['moves_per_s'] = float(np.median(ok)) if ok else None
-    for key in ('long_single', 'long_view', 'long_nostd', 'long_rec'):
+    for key, *_ in LONG_VARIANTS:
         got = [r['moves_per_s'] for r in out[key] if r.get('ok') and r.get('moves_per_s')]
-        out[f'{key}_moves_per_s'] = float(np.median(got)) if got else None
+        out['moves_per_s' if key == 'long' else f'{key}_moves_per_s'] = (
+            float(np.median(got)) if got else None)
     out['bound_moves_per_s'] = 1e3 / rtt['median_ms']
-    out['of_bound'] = out['moves_per_s'] / out['bound_moves_per_s'] if ok else None
+    out['of_bound'] = (out['moves_per_s'] / out['bound_moves_per_s']
+                       if out['moves_per_s'] else None)
     return out
+
+
+def _long_runs(long_runs: int) -> dict:
+    """``long_runs`` rounds of every LONG_VARIANTS run of the long policy on maze 0."""
+    out = {key: [] for key, *_ in LONG_VARIANTS}
+    rec_dir = tempfile.mkdtemp(prefix='cml_maze_bench_rec_')
+    mcap = os.path.join(rec_dir, 'run.mcap')
+    record = ('-m', 'cml_maze_ros.cli', 'record', '--overwrite', '--out', mcap)
+    try:
+        for _ in range(long_runs):
+            for key, executor, view, args, recorded in LONG_VARIANTS:
+                run = ros_episode(0, timeout=60.0, policy=LONG_POLICY, launcher_args=args,
+                                  **({'command': record} if recorded else {}))
+                if recorded:
+                    run['mcap_kib'] = os.path.getsize(mcap) / 1024
+                run['executor'], run['view'] = executor, view
+                out[key].append(run)
+    finally:
+        shutil.rmtree(rec_dir, ignore_errors=True)
+    return out
+
+
+def _inprocess_runs(maze_seeds) -> list:
+    """The same mazes in one process (Agent.run): moves and seconds."""
+    inproc = []
+    for s in maze_seeds:
+        agent = Agent(generate_paper_maze(s), AgentConfig())
+        t0 = time.perf_counter()
+        r = agent.run('k t h')
+        inproc.append({'moves': r.moves, 's': time.perf_counter() - t0})
+    return inproc
 
 
 def ros_markdown(R: dict) -> str:
