@@ -468,6 +468,75 @@ def layout_graph(layout: Mapping):
     return graph, set(maze.closed_doors)
 
 
+def observation_to_msg(obs, seq: int = 0, moves: int = 0):
+    """observation: one reading of the sensors (core/belief.py Observation) as JSON:
+    {"seq": move seq answered (0: none), "moves", "cell": [r, c], "touch": [E, S, N, W],
+    "here": object or null, "seen": [[r, c, free (0/1), object or null], ...]}."""
+    t = np.asarray(obs.touch)
+    _check_touch(t)
+    return json_to_msg({'seq': int(seq), 'moves': int(moves),
+                        'cell': [int(obs.cell[0]), int(obs.cell[1])],
+                        'touch': t.astype(int).tolist(), 'here': obs.here,
+                        'seen': [[int(c[0]), int(c[1]), int(bool(free)), name]
+                                 for c, free, name in obs.seen]}, 'observation')
+
+
+def msg_to_observation(msg):
+    """observation message -> (core Observation, {"seq", "moves"}); MessageError if malformed."""
+    from cml_maze_ros.core.belief import Observation
+    obj = msg_to_json(msg, 'observation')
+    try:
+        cell = (int(obj['cell'][0]), int(obj['cell'][1]))
+        touch = np.asarray(obj['touch'])
+        _check_touch(touch)
+        seen = [((int(r), int(c)), bool(free), None if name is None else str(name))
+                for r, c, free, name in obj['seen']]
+        here = None if obj['here'] is None else str(obj['here'])
+        meta = {'seq': int(obj['seq']), 'moves': int(obj['moves'])}
+    except (TypeError, ValueError, IndexError) as err:
+        raise MessageError(f'malformed observation: {err}: {msg.data[:200]!r}') from None
+    return Observation(cell, tuple(int(v) for v in touch), here, seen), meta
+
+
+_DISCOVERY_KEYS = {'node': ('name', 'cell'), 'edge': ('a', 'b', 'moves', 'weight')}
+
+
+def discovery_to_msg(event: Mapping):
+    """discoveries: one event of the learned C_O (core/explore_log.py RecordingGraph) as JSON."""
+    _check_discovery(event)
+    return json_to_msg(event, 'discoveries')
+
+
+def msg_to_discovery(msg) -> dict:
+    """discoveries message -> the event dict; MessageError if malformed."""
+    event = msg_to_json(msg, 'discoveries')
+    _check_discovery(event)
+    return event
+
+
+def _check_discovery(event):
+    kind = event.get('kind')
+    if kind not in _DISCOVERY_KEYS:
+        raise MessageError(f"discovery kind must be 'node' or 'edge', got {kind!r}")
+    missing = [k for k in _DISCOVERY_KEYS[kind] if k not in event]
+    if missing:
+        raise MessageError(f'{kind} discovery is missing field(s) {missing}: {dict(event)!r}')
+    if isinstance(event['seq'], bool) or not isinstance(event['seq'], int) or event['seq'] < 1:
+        raise MessageError(f'discovery seq must be an integer >= 1, got {event["seq"]!r}')
+
+
+def discovery_text(event: Mapping) -> str:
+    """One line for `cml-maze echo discoveries`."""
+    if event['kind'] == 'node':
+        what = f'node {event["name"]} at {tuple(event["cell"])}'
+        if event.get('replaces'):
+            what += f' (was landmark {event["replaces"]})'
+    else:
+        what = f'edge {event["a"]} -- {event["b"]}: {event["moves"]} moves (length {event["weight"]:g})'
+    return (f'discovery {event["seq"]}: {what}; learned C_O {event["nodes"]} nodes, '
+            f'{event["edges"]} edges')
+
+
 def parse_move_object(text: str) -> tuple[str, int, int]:
     """'<name> <row> <col>' -> (name, row, col); raises MessageError saying what is wrong."""
     parts = str(text).split()

@@ -26,4 +26,6 @@
     state_dir: ''         # folder where each node saves its run state (resumed after a crash); '' = none
     standard_topics: true # also publish occupancy, path, planned_path, markers, pose_stamped (RViz2 / Foxglove)
     resolution: 1.0       # metres per cell of the map-frame topics
+    knowledge: 'given'    # 'given' = the layout's object graph and positions; 'explore' = sensors only, C_O and map learned online
+    view_radius: 0        # knowledge explore: cells in line of sight within this radius are seen (0 = touch and own cell)
     executor: 'events'    # rclpy executor of each node: 'events' (C++ EventsExecutor) or 'single' (SingleThreadedExecutor)

@@ -339,6 +339,55 @@ topics:
       current gating, or the query names no known object); the executive fails the run
       with this reason on status.
 
+  # ---- knowledge: explore ------------------------------------------------------------
+
+  - name: observation
+    type: std_msgs/msg/String
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    values: json
+    seq: json
+    fields:
+      seq: seq of the move this reading follows (0 at start and after a respawn)
+      moves: maze_sim's count of accepted moves
+      cell: "[row, col] of the robot"
+      touch: "[E, S, N, W] touch sensors (1 = open, 0 = blocked)"
+      here: the object on the robot's cell, or null
+      seen: "the cells in view (view_radius, line of sight): [[row, col, free (0/1), object or null], ...]"
+    publisher: maze_sim
+    subscribers: [executive]
+    meaning: >-
+      With knowledge:=explore, the agent's only input from the world (core/belief.py
+      Sensors): touch, the object on its cell and the cells in view, at start and after
+      every move; latched, so a respawned executive reads where the robot is. (layout is
+      still published, for the launcher's view and users; the agent's nodes do not read
+      the maze from it.)
+
+  - name: discoveries
+    type: std_msgs/msg/String
+    qos: {durability: transient_local, reliability: reliable, depth: 2000}
+    values: json
+    seq: json
+    fields:
+      seq: number of the discovery, from 1 (each one changes the learned C_O)
+      kind: "node (an object or landmark found) | edge (a traversal trained an edge by the delta rule, or measured a known one shorter)"
+      name: "optional, node: its name (objects by letter, landmarks lm<row>_<col>)"
+      cell: "optional, node: [row, col]"
+      replaces: "optional, node: the landmark on that cell that the object found there now names"
+      a: "optional, edge: the node the traversal started at"
+      b: "optional, edge: the node it ended at"
+      moves: "optional, edge: the moves the traversal took"
+      weight: "optional, edge: the edge's length now (the shortest traversal measured)"
+      nodes: number of nodes of the learned C_O after it
+      edges: number of edges after it
+    publisher: executive
+    subscribers: [object_planner, user]
+    meaning: >-
+      With knowledge:=explore, every change of the learned C_O in the order made
+      (core/explore_log.py): object_planner replays them (same calls, same delta-rule
+      actions) and saves them, so its C_O is the executive's. Latched with a deep history,
+      and republished in full by a respawned executive, so a respawned object_planner
+      catches up; `cml-maze echo discoveries` shows the graph growing.
+
   # ---- standard message types (RViz2, Foxglove, rosbag2) --------------------------
   # Published unless the parameter standard_topics is false.
 

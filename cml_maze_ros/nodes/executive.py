@@ -17,11 +17,13 @@ from rclpy.node import Node
 
 from .. import ros_io
 from ..core.cml import PlanningError
+from ..core.explore import check_knowledge
 from ..core.grid import shared_grid
 from ..core.hierarchy import (PolicyEncoder, build_executive, build_map, build_symbols,
                               parse_policy_names)
 from ..core.world import object_long_name
 from .common import StateFile, agent_config, declare_parameters, spin
+from .explore_executive import ExploreExecutive
 
 LISTENER_GRACE = 0.5   # s after a status subscriber appears before the first move
 
@@ -37,6 +39,10 @@ class ExecutiveNode(Node):
         self.config = agent_config(self.params)
         self.grid = shared_grid(int(self.params['rows']), int(self.params['cols']),
                                 self.config.d, self.config.seed)
+        self.explorer = None
+        if check_knowledge(str(self.params['knowledge'])) == 'explore':
+            self.explorer = ExploreExecutive(self)     # sensors only, C_O learned online
+            return
         self.ex = None
         self.cell = None
         self.moves = 0
@@ -73,6 +79,10 @@ class ExecutiveNode(Node):
         ros_io.make_subscription(self, 'open_door', self.on_door_edit)
         ros_io.make_subscription(self, 'move_object', self.on_move_object)
         self.status('started', message='executive up, waiting for the layout')
+
+    def before_shutdown(self):
+        if self.explorer is not None:
+            self.explorer.close()
 
     # --- status -----------------------------------------------------------------------
     def status(self, state, **extra):

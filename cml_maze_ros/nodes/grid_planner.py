@@ -8,7 +8,8 @@ trip of the moves (retry.RetryTimer: 50 ms until the first answer, then smoothed
 deviations, 5 ms to 0.1 s, doubled after the second re-send of one move).
 
 With ``standard_topics`` each leg's first move also publishes ``planned_path``: the route
-C_P imagines to the target (GridCML.imagine) with the touch sensors of the layout's maze.
+C_P imagines to the target (GridCML.imagine) with the touch sensors of the layout's maze
+(not with ``knowledge:=explore``: there each target is one step away and the maze unknown).
 """
 from __future__ import annotations
 
@@ -34,6 +35,8 @@ class GridPlanner(Node):
         self.grid = shared_grid(int(self.params['rows']), int(self.params['cols']),
                                 self.config.d, self.config.seed)
         self.tracker = not self.config.paper
+        # knowledge explore: the agent does not know the maze, so no imagined planned_path
+        self.explore = str(self.params['knowledge']) == 'explore'
         self.session = uuid.uuid4().hex[:8]   # lets maze_sim tell a re-send from a new move
         self.seq = 0
         self.target = None                    # (target seq, p*)
@@ -111,7 +114,7 @@ class GridPlanner(Node):
             self.layout_seq = seq
             if self.heading is None:               # then every move_result carries it
                 self.heading = layout.get('heading')
-            if self.plan_pub is not None:
+            if self.plan_pub is not None and not self.explore:
                 try:
                     self.world = ros_io.layout_world(layout)[0]
                 except ValueError as err:

@@ -14,6 +14,11 @@ With ``world: minigrid:<ENV_ID>`` the world is a Minigrid env (worlds/minigrid_s
 the layout is its grid as a maze (plus the env's object graph, ``edges``, and the episode's
 ``minigrid`` summary), and each move runs on the env as turns + forward, with pickup /
 toggle when the move enters a key / closed door. World edits are refused there.
+
+With ``knowledge:=explore`` the agent's nodes get only what its sensors read
+(core/belief.py Sensors, ``view_radius``): one ``observation`` at start and after every
+move (touch, the object on the robot's cell, the cells in view). The layout is still
+published, for the launcher's view and users, but without C_O's graph.
 """
 from __future__ import annotations
 
@@ -22,6 +27,8 @@ import time
 from rclpy.node import Node
 
 from .. import ros_io
+from ..core.belief import Sensors, check_view_radius
+from ..core.explore import check_knowledge
 from ..core.grid import shared_grid
 from ..core.hierarchy import parse_policy_names, world_graph
 from ..core.world import MazeError
@@ -45,6 +52,11 @@ class MazeSim(Node):
             self.maze = load_world(self.params)
             self.robot = self.maze.objects['h']
         self._initial = self.maze.to_text()       # the trial's world, before any edit
+        self.explore = check_knowledge(str(self.params['knowledge'])) == 'explore'
+        self.view_radius = check_view_radius(self.params['view_radius'])
+        if self.explore and self.sim is not None:
+            raise ValueError('knowledge explore is for maze worlds, not a Minigrid world')
+        self.sensors = None            # knowledge explore: what the agent may read
         self.moves = 0
         self.layout_seq = 0
         self.ledger = MoveLedger()     # (session, seq) of the last executed move
@@ -61,6 +73,7 @@ class MazeSim(Node):
         self.pose_pub = ros_io.make_publisher(self, 'pose')
         self.touch_pub = ros_io.make_publisher(self, 'touch')
         self.result_pub = ros_io.make_publisher(self, 'move_result')
+        self.observation_pub = ros_io.make_publisher(self, 'observation') if self.explore else None
         ros_io.make_subscription(self, 'move', self.on_move)
         ros_io.make_subscription(self, 'close_door', self.on_close_door)
         ros_io.make_subscription(self, 'open_door', self.on_open_door)
@@ -137,15 +150,25 @@ class MazeSim(Node):
             layout['edges'] = self.sim.layout_edges()
             layout['minigrid'] = self.sim.summary()
             layout['heading'] = self.sim.heading
-        else:
+        elif not self.explore:
             layout['graph'] = self.derive_graph().to_json()
         self.layout_pub.publish(ros_io.json_to_msg(layout, 'layout'))
+        if self.explore:
+            self.sensors = Sensors(self.maze, self.view_radius)      # after every world edit
+            self.publish_observation(self.ledger_seq())
         if self.std:
             grid = ros_io.occupancy_to_msg(self.maze, self._stamp(), self.resolution)
             self.occupancy_pub.offer(lambda: grid)       # one per world edit: cheap
             self.publish_path()
         self.publish_pose()
         self._save()
+
+    def publish_observation(self, seq: int):
+        self.observation_pub.publish(ros_io.observation_to_msg(
+            self.sensors.sense(self.robot), seq=seq, moves=self.moves))
+
+    def ledger_seq(self) -> int:
+        return int(self.last_result['seq']) if self.last_result else 0
 
     def derive_graph(self):
         """C_O's object graph for the world as it is now (core world_graph): the landmarks
@@ -242,6 +265,8 @@ class MazeSim(Node):
         if changed:
             self.publish_world()      # a key picked up unlocks its door: layout first
         self._save()
+        if self.explore:              # the agent's reading first: the executive waits on it
+            self.publish_observation(request['seq'])
         self.result_pub.publish(ros_io.json_to_msg(self.last_result, 'move_result'))
         self.publish_pose()
 

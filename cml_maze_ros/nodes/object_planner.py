@@ -2,6 +2,12 @@
 it answers with the next subgoal ô_{t+1} and the edge utilities. It owns the gating G, so
 closing or opening a door is an edit here only; the object graph (objects and landmarks,
 edges and their lengths) comes from maze_sim's layout.
+
+With ``knowledge:=explore`` there is no given graph: C_O is learned online from the
+executive's ``discoveries`` (core/explore_log.py: each node found added, each traversal's
+edge trained by the delta rule with its measured length), in order, and saved in the
+state file after each one, so a respawned object_planner starts from what it learned and
+catches up on the rest from the latched topic. object_query is answered on it.
 """
 from __future__ import annotations
 
@@ -9,8 +15,10 @@ from rclpy.node import Node
 
 from .. import ros_io
 from ..core.cml import PlanningError
+from ..core.explore import check_knowledge
+from ..core.explore_log import DiscoveryLog
 from ..core.hierarchy import ObjectPlanner, build_symbols, parse_policy_names
-from .common import agent_config, declare_parameters, spin
+from .common import StateFile, agent_config, declare_parameters, spin
 
 
 class ObjectPlannerNode(Node):
@@ -25,11 +33,63 @@ class ObjectPlannerNode(Node):
         self.subgoal_pub = ros_io.make_publisher(self, 'subgoal')
         self.edge_pub = ros_io.make_publisher(self, 'edge_action')
         self.error_pub = ros_io.make_publisher(self, 'planner_error')
+        self.last_query = None
+        self.learned = None                   # knowledge explore: the DiscoveryLog
+        if check_knowledge(str(self.params['knowledge'])) == 'explore':
+            self.start_learning()
+            return
         ros_io.make_subscription(self, 'layout', self.on_layout)
         ros_io.make_subscription(self, 'object_query', self.on_query)
         ros_io.make_subscription(self, 'close_door', self.on_close_door)
         ros_io.make_subscription(self, 'open_door', self.on_open_door)
-        self.last_query = None
+
+    # --- knowledge explore ----------------------------------------------------------------
+    def start_learning(self):
+        self.store = StateFile(self.params['state_dir'], 'object_planner')
+        saved = self.store.load() or {}
+        events = saved.get('events', []) if saved.get('knowledge') == 'explore' and \
+            saved.get('config') == self._config_key() else []
+        try:
+            self.learned = DiscoveryLog(self.config, events)
+        except (KeyError, ValueError) as err:
+            self.get_logger().warning(f'saved discoveries not used: {err}')
+            self.learned = DiscoveryLog(self.config)
+        if self.learned.events:
+            self.get_logger().info(f'resumed the learned C_O: {self._size()}')
+        ros_io.make_subscription(self, 'discoveries', self.on_discovery)
+        ros_io.make_subscription(self, 'object_query', self.on_query)
+
+    def _config_key(self) -> list:
+        return [self.config.d, self.config.seed, self.config.theta, self.config.encoding]
+
+    def _size(self) -> str:
+        graph = self.learned.graph
+        return (f'{len(graph.names)} nodes, {len(graph.edges)} edges '
+                f'({len(self.learned.events)} discoveries)')
+
+    def on_discovery(self, msg):
+        try:
+            applied = self.learned.offer(ros_io.msg_to_discovery(msg))
+        except (KeyError, ValueError) as err:
+            self.get_logger().warning(f'rejected discovery: {err}')
+            return
+        if not applied:
+            return                            # seen already, or waiting for an earlier one
+        self.planner = None                   # rebuilt on the next query
+        graph = self.learned.graph
+        self.store.save({'knowledge': 'explore', 'config': self._config_key(),
+                         'events': self.learned.events, 'learned': graph.to_json()})
+        self.get_logger().info(f'learned C_O: {self._size()}')
+
+    def learned_planner(self):
+        """C_O as learned: the learned edges with their lengths and delta-rule actions."""
+        if self.planner is None:
+            graph = self.learned.graph
+            if not graph.edges:
+                raise PlanningError('object planner: no edge learned yet')
+            self.planner = ObjectPlanner(graph.graph(), graph.symbols(), self.config.theta,
+                                         distance_aware=True, closed=(), actions=graph.actions)
+        return self.planner
 
     def on_layout(self, msg):
         try:
@@ -74,12 +134,13 @@ class ObjectPlannerNode(Node):
 
     def on_query(self, msg):
         self.last_query = msg
-        if self.planner is None:
+        if self.planner is None and self.learned is None:
             return
         seq = ros_io.msg_seq(msg)
         try:
             target, current = ros_io.msg_to_object_query(msg, self.config.d)
-            index, subgoal, edge = self.planner.plan(target, current)
+            planner = self.planner if self.learned is None else self.learned_planner()
+            index, subgoal, edge = planner.plan(target, current)
         except (PlanningError, ValueError) as err:
             self.error_pub.publish(ros_io.json_to_msg({'seq': seq, 'error': str(err)}))
             self.answered = seq
@@ -89,8 +150,8 @@ class ObjectPlannerNode(Node):
         # is for watchers, and its utilities are computed after the answer is out.
         self.subgoal_pub.publish(ros_io.hv_to_int8_msg(subgoal, self.config.d, seq=seq,
                                                        name='subgoal'))
-        u = self.planner.cml._U[:, self.planner.cml.recover(target)] - \
-            self.planner.cml._U[:, self.planner.cml.recover(current)]
+        u = planner.cml._U[:, planner.cml.recover(target)] - \
+            planner.cml._U[:, planner.cml.recover(current)]
         self.edge_pub.publish(ros_io.float_to_msg(u, len(u), seq=seq, name='edge utilities',
                                                   label='a', allow_zero=True))
 
