@@ -251,6 +251,20 @@ def _generated_maze_params(args) -> list:
     return params
 
 
+def _knowledge_params(args) -> list:
+    """-p overrides for --knowledge/--view-radius, checked as the nodes check them."""
+    from cml_maze_ros.core.belief import check_view_radius
+    from cml_maze_ros.core.explore import check_knowledge
+    params = []
+    if args.knowledge is not None:
+        params.append(f'knowledge:={_yaml_string(check_knowledge(args.knowledge))}')
+    if args.view_radius is not None:
+        if args.knowledge != 'explore':
+            raise ValueError('--view-radius is for --knowledge explore')
+        params.append(f'view_radius:={check_view_radius(args.view_radius)}')
+    return params
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog='launcher',
@@ -267,6 +281,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--size', metavar='RxC', help='maze size, e.g. 21x41 (= -p maze_size:=RxC)')
     p.add_argument('--density', type=float, metavar='P',
                    help='wall density of --kind field, in [0, 0.6] (= -p maze_density:=P)')
+    p.add_argument('--knowledge', metavar='K',
+                   help='given (default): the layout\'s object graph and positions; explore: the agent '
+                        'gets only its sensors and learns C_O and the map online (= -p knowledge:=K)')
+    p.add_argument('--view-radius', type=int, metavar='R',
+                   help='--knowledge explore: cells in line of sight within R are seen (= -p view_radius:=R)')
     p.add_argument('--view', choices=('auto', 'live', 'plain', 'none'), default='auto',
                    help='live: redraw the maze, robot and path in place; plain: status lines and '
                         'the final maze; auto (default): live on a terminal, plain otherwise')
@@ -323,6 +342,11 @@ def main(argv: Sequence[str] | None = None, *,
     ns = args.namespace or ros_io.namespace()
     if args.policy is not None:
         params.append(f'policy:={_yaml_string(args.policy)}')
+    try:
+        params += _knowledge_params(args)
+    except ValueError as err:
+        print(f'launcher: {err}', file=sys.stderr)
+        return EXIT_USAGE
     if args.maze is not None:
         if not os.path.isfile(args.maze):
             print(f'launcher: maze file {args.maze!r} does not exist', file=sys.stderr)

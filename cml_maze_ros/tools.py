@@ -155,6 +155,11 @@ def echo_main(argv=None) -> int:
         if spec.is_array:
             arr = np.asarray(msg.data, dtype=float)
             print(f'{name} [seq {ros_io.msg_seq(msg)}]: {decode(name, arr)}', flush=True)
+        elif name == 'discoveries':
+            try:
+                print(f'{name}: {ros_io.discovery_text(ros_io.msg_to_discovery(msg))}', flush=True)
+            except ValueError as err:
+                print(f'{name}: malformed ({err}): {msg.data}', flush=True)
         elif spec.type.endswith('Point'):
             print(f'{name}: row {int(msg.y)}, col {int(msg.x)}', flush=True)
         else:

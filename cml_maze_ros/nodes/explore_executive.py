@@ -23,7 +23,7 @@ import threading
 import time
 
 from .. import ros_io
-from ..core.belief import check_view_radius
+from ..core.belief import Belief, check_view_radius
 from ..core.explore import ExploringAgent
 from ..core.explore_log import belief_from_json, belief_to_json, goal_names, replay
 from ..core.world import DELTAS, object_long_name
@@ -201,6 +201,7 @@ class ExploreExecutive:
         # the learned C_O records every change (replayed first when resumed), the belief
         # is the saved one; then the reading where the robot stands now, as the agent senses
         agent.learned = replay(events, self.config)
+        agent.belief = Belief(self.rows, self.cols)
         if resumed:
             agent.belief = belief_from_json(saved['belief'])
             agent.moves, agent.explore_moves = int(saved['agent_moves']), int(saved['explore_moves'])

@@ -1,0 +1,149 @@
+"""knowledge:=explore in the node graph (real processes, rclpy + Fast DDS): maze_sim gives
+the agent only sensor readings, the executive explores and publishes each discovery,
+object_planner learns C_O from them and keeps it across a kill -9."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from cml_maze_ros import ros_io
+from cml_maze_ros.core.explore import explore_policies
+from cml_maze_ros.core.hierarchy import AgentConfig
+from cml_maze_ros.core.world import generate_paper_maze
+
+from test_node_graph import NODES, node_pids
+
+pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
+
+SEED, RADIUS = 3, 2          # the paper-class 10x20 maze of seed 3, view radius 2
+
+
+class ExploreRun:
+    """A launcher with --knowledge explore and an rclpy listener on status and discoveries."""
+
+    def __init__(self, start_node, listener, tmp_path, *params, seed=SEED, radius=RADIUS):
+        self.state = tmp_path / 'state'
+        args = ['--timeout', '150', '--respawn-delay', '0.2',
+                '--knowledge', 'explore', '--view-radius', str(radius), '--seed', str(seed),
+                '--view', 'plain', '-p', f'state_dir:={self.state}', '-p', "policy:=''"]
+        for p in params:
+            args += ['-p', p]
+        self.listener = listener
+        self.status = listener.subscribe('status')
+        self.discoveries = listener.subscribe('discoveries')
+        self.maps = listener.subscribe('map')
+        self.names = listener.publisher('policy_names')
+        self.proc = start_node('-m cml_maze_ros.launcher', *args, name='launcher')
+        self.wait_state('started', timeout=30)
+        listener.spin_until(lambda: self.maps, 30, "the executive's first map (an observation)")
+
+    def events(self):
+        return [ros_io.msg_to_status(m) for m in self.status]
+
+    def wait_state(self, state, timeout=60.0, after=0):
+        def found():
+            return next((e for e in self.events()[after:] if e['state'] == state), None)
+        return self.listener.spin_until(found, timeout, f'status {state!r}; got '
+                                        f'{[e["state"] for e in self.events()][-10:]}')
+
+    def policy(self, text, timeout=90.0):
+        """Publish a policy and wait for its end (complete or failed)."""
+        after = len(self.events())
+        self.listener.wait_for_subscribers(self.names)
+        self.names.publish(ros_io.text_to_msg(text))
+        return self.listener.spin_until(
+            lambda: next((e for e in self.events()[after:]
+                          if e['state'] in ('complete', 'failed')), None), timeout, 'complete/failed')
+
+    def learned(self):
+        """The discoveries received, decoded, one per seq."""
+        return {e['seq']: e for e in map(ros_io.msg_to_discovery, self.discoveries)}
+
+    def planner_state(self):
+        path = self.state / 'object_planner.json'
+        return json.loads(path.read_text()) if path.exists() else {}
+
+
+def test_explore_run_completes_like_in_process_then_a_second_policy_explores_nothing(
+        start_node, listener, tmp_path, ros_env):
+    agent, expected = explore_policies(generate_paper_maze(SEED), ['k t h', 't k h'], RADIUS,
+                                       AgentConfig())
+    assert all(r.success for r in expected)
+    run = ExploreRun(start_node, listener, tmp_path)
+    first = run.policy('k t h')
+    assert first['state'] == 'complete', first
+    assert first['goals_completed'] == ['k', 't', 'h']
+    assert [e['goal'] for e in run.events() if e['state'] == 'goal_reached'] == ['k', 't', 'h']
+    # the same moves as cml-maze solve --knowledge explore on the same maze
+    assert (first['policy_moves'], first['explore_moves']) == (expected[0].moves,
+                                                               expected[0].explore_moves)
+    after_first = first['learned_nodes']
+    # each discovery once, in order, the learned graph growing: C_O as the agent learned it
+    run.listener.spin_until(lambda: len(run.learned()) >= after_first, 10, 'the discoveries')
+    learned = run.learned()
+    assert sorted(learned) == list(range(1, len(learned) + 1))
+    sizes = [(learned[s]['nodes'], learned[s]['edges']) for s in sorted(learned)]
+    assert sizes == sorted(sizes) and sizes[0] == (1, 0) and learned[1]['name'] == 'h'
+    assert any(e['kind'] == 'edge' for e in learned.values())
+
+    second = run.policy('t k h')
+    assert second['state'] == 'complete', second
+    assert second['explore_moves'] == 0                   # planned on the learned maps
+    assert second['policy_moves'] == expected[1].moves
+    assert second['learned_nodes'] == len(agent.learned.names)
+
+    # object_planner learned the same C_O and saved it
+    saved = run.listener.spin_until(
+        lambda: (s := run.planner_state()) and len(s['learned']['nodes']) == len(agent.learned.names)
+        and len(s['events']) == len(run.learned()) and s,
+        10, "object_planner's saved C_O")
+    assert list(saved['learned']['nodes']) == agent.learned.names
+    assert saved['learned']['weights'] == agent.learned.weights
+
+    # cml-maze echo discoveries: the latched history, one line per discovery
+    out = subprocess.run([sys.executable, '-m', 'cml_maze_ros.cli', 'echo', 'discoveries',
+                          '--count', '3', '--timeout', '20'], env=ros_env.env, text=True,
+                         capture_output=True, timeout=40).stdout
+    lines = out.splitlines()
+    assert len(lines) == 3, out
+    assert lines[0].startswith('discoveries: discovery 1: node h at ') and 'learned C_O 1 nodes' in lines[0]
+
+
+@pytest.mark.parametrize('victim', NODES)
+def test_sigkill_mid_exploration_completes_and_keeps_what_was_learned(start_node, listener,
+                                                                      tmp_path, victim):
+    run = ExploreRun(start_node, listener, tmp_path, 'step_period:=0.03')
+    after = len(run.events())
+    run.names.publish(ros_io.text_to_msg('k t h'))
+    run.wait_state('policy_accepted', timeout=30, after=after)
+    run.listener.spin_until(lambda: len(run.learned()) >= 6, 60, 'six discoveries')
+    before = run.planner_state()
+    nodes_before = len(before.get('learned', {}).get('nodes', {}))
+    assert nodes_before >= 2
+    pids = node_pids(int(os.environ['ROS_DOMAIN_ID']), victim)
+    assert pids, f'{victim} is not running'
+    for pid in pids:
+        os.kill(pid, signal.SIGKILL)
+    done = run.listener.spin_until(
+        lambda: next((e for e in run.events()[after:] if e['state'] in ('complete', 'failed')), None),
+        120, 'complete/failed')
+    assert done['state'] == 'complete', done
+    assert done['goals_completed'] == ['k', 't', 'h']
+    assert 'respawn' in run.proc.output
+    goals = [e['goal'] for e in run.events() if e['state'] == 'goal_reached']
+    assert goals == ['k', 't', 'h']                       # none reached twice
+    # nothing learned is lost: the respawned node's C_O holds every node from before
+    final = run.listener.spin_until(
+        lambda: (s := run.planner_state()) and len(s['learned']['nodes']) == done['learned_nodes'] and s,
+        20, "object_planner's C_O to catch up")
+    assert set(before['learned']['nodes']) <= set(final['learned']['nodes'])
+    assert len(final['learned']['nodes']) >= nodes_before
+    # and the executive's own log agrees with object_planner's
+    log = [json.loads(line) for line in (run.state / 'executive_discoveries.jsonl').read_text().splitlines()]
+    assert [e['seq'] for e in log] == list(range(1, len(log) + 1))
+    assert len(log) == len(final['events'])
