@@ -1,5 +1,6 @@
 """Pure conversion tests of cml_maze_ros.ros_io (message types, no ROS graph)."""
 import array
+import json
 import sys
 from pathlib import Path
 
@@ -316,8 +317,10 @@ def test_topics_yaml_names_exactly_the_publishers_and_subscribers_of_each_node()
     table = ros_io.load_topics()
     for name in ('maze_sim', 'grid_planner', 'object_planner', 'executive'):
         src = (nodes / f'{name}.py').read_text()
-        subs = set(re.findall(r"make_subscription\(self, '(\w+)'", src))
-        pubs = set(re.findall(r"make_(?:watched_)?publisher\(self, '(\w+)'", src))
+        if name == 'executive':                 # its knowledge:=explore half
+            src += (nodes / 'explore_executive.py').read_text()
+        subs = set(re.findall(r"make_subscription\((?:self|node), '(\w+)'", src))
+        pubs = set(re.findall(r"make_(?:watched_)?publisher\((?:self|node), '(\w+)'", src))
         assert subs == {t for t in table.topics if name in table[t].subscribers}, name
         assert pubs == {t for t in table.topics if table[t].publisher == name}, name
 
@@ -359,3 +362,45 @@ def test_map_round_trips_as_k_bundles_and_rejects_a_bad_row():
     bad[1, 5] = 0
     with pytest.raises(ValueError, match=r'map\[1\]'):
         ros_io.map_to_msg(bad, 1000)
+
+
+# --- knowledge:=explore: observation and discoveries ---------------------------------------
+
+def test_observation_round_trips_and_rejects_a_malformed_one():
+    from std_msgs.msg import String
+    from cml_maze_ros.core.belief import Sensors
+    from cml_maze_ros.core.world import generate_paper_maze
+    maze = generate_paper_maze(3)
+    obs = Sensors(maze, 2).sense(maze.objects['h'])
+    assert obs.here == 'h' and obs.seen
+    back, meta = ros_io.msg_to_observation(ros_io.observation_to_msg(obs, seq=7, moves=12))
+    assert back == obs and meta == {'seq': 7, 'moves': 12}
+    bad = json.loads(ros_io.observation_to_msg(obs).data)
+    bad['seen'] = [[1, 2]]
+    with pytest.raises(ValueError, match='malformed observation'):
+        ros_io.msg_to_observation(String(data=json.dumps(bad)))
+    del bad['touch']
+    with pytest.raises(ValueError, match='missing'):
+        ros_io.msg_to_observation(String(data=json.dumps(bad)))
+
+
+def test_discoveries_round_trip_as_recorded_and_print_one_line():
+    from std_msgs.msg import String
+    from cml_maze_ros.core.explore_log import RecordingGraph
+    from cml_maze_ros.core.hierarchy import AgentConfig
+    graph = RecordingGraph(AgentConfig(d=256))
+    graph.add('h', (0, 6))
+    graph.learn('h', graph.landmark((0, 2)), 4)
+    node, landmark, edge = graph.events
+    for event in graph.events:
+        assert ros_io.msg_to_discovery(ros_io.discovery_to_msg(event)) == event
+    assert ros_io.discovery_text(node) == 'discovery 1: node h at (0, 6); learned C_O 1 nodes, 0 edges'
+    assert ros_io.discovery_text(edge) == ('discovery 3: edge h -- lm0_2: 4 moves (length 4); '
+                                           'learned C_O 2 nodes, 1 edges')
+    for broken, match in (({**edge, 'kind': 'wall'}, "kind must be 'node' or 'edge'"),
+                          ({k: v for k, v in edge.items() if k != 'moves'}, 'missing'),
+                          ({**node, 'seq': 0}, 'seq must be an integer >= 1')):
+        with pytest.raises(ValueError, match=match):
+            ros_io.msg_to_discovery(String(data=json.dumps(broken)))
+        with pytest.raises(ValueError, match=match):
+            ros_io.discovery_to_msg(broken)
