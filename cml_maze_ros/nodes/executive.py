@@ -382,7 +382,7 @@ class ExecutiveNode(Node):
         self.target_seq = ros_io.next_seq(self.target_seq)
         self.target_pub.publish(ros_io.float_to_msg(self.grid.state(ex.target_cell),
                                                     self.config.d, seq=self.target_seq,
-                                                    name='grid_target'))
+                                                    name='grid_target', allow_zero=True))
 
     def on_subgoal(self, msg):
         if self.ex is None:

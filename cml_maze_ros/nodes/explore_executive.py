@@ -258,7 +258,7 @@ class ExploreExecutive:
         self.target_seq = ros_io.next_seq(self.target_seq)
         self.target_pub.publish(ros_io.float_to_msg(self.grid.state((cell[0] + dr, cell[1] + dc)),
                                                     self.config.d, seq=self.target_seq,
-                                                    name='grid_target'))
+                                                    name='grid_target', allow_zero=True))
         self.check_goals()
         self.save()                           # while the move is on its way
         obs, _meta = self.wait_observation(lambda o, m: m['moves'] > before or o.cell != cell)

@@ -76,7 +76,8 @@ class GridPlanner(Node):
 
     def on_target(self, msg):
         try:
-            p_star = ros_io.msg_to_float(msg, self.config.d, name='grid_target p*')
+            # p* may be all zeros: the lattice's origin, the centre cell of an odd-sized maze
+            p_star = ros_io.msg_to_float(msg, self.config.d, name='grid_target p*', allow_zero=True)
         except ValueError as err:
             self.get_logger().warning(f'rejected grid_target: {err}')
             return
@@ -196,7 +197,8 @@ class GridPlanner(Node):
         self._send(self.seq, step.move, first=True)
         if self.state_pub.get_subscription_count():   # d floats per move: only when watched
             self.state_pub.publish(ros_io.float_to_msg(step.next_state, self.config.d,
-                                                       seq=target_seq, name='grid_state'))
+                                                       seq=target_seq, name='grid_state',
+                                                       allow_zero=True))
 
     def publish_plan(self, target_seq, p_star):
         """planned_path: the leg from here to p*, imagined with the layout's touch sensors

@@ -404,3 +404,13 @@ def test_discoveries_round_trip_as_recorded_and_print_one_line():
             ros_io.msg_to_discovery(String(data=json.dumps(broken)))
         with pytest.raises(ValueError, match=match):
             ros_io.discovery_to_msg(broken)
+
+
+def test_the_lattice_origin_is_a_grid_target_of_zeros():
+    # the centre cell of an odd-sized maze has p = 0 (21x41: (10, 20)); the explorer steps
+    # on it, and a subgoal can be there: grid_target sends and takes it
+    from cml_maze_ros.core.grid import shared_grid
+    p = shared_grid(21, 41, 1000, 0).state((10, 20))
+    assert not np.any(p)
+    msg = ros_io.float_to_msg(p, 1000, seq=3, name='grid_target', allow_zero=True)
+    assert not np.any(ros_io.msg_to_float(msg, 1000, name='grid_target p*', allow_zero=True))
