@@ -472,30 +472,20 @@ def observation_to_msg(obs, seq: int = 0, moves: int = 0):
     """observation: one reading of the sensors (core/belief.py Observation) as JSON:
     {"seq": move seq answered (0: none), "moves", "cell": [r, c], "touch": [E, S, N, W],
     "here": object or null, "seen": [[r, c, free (0/1), object or null], ...]}."""
-    t = np.asarray(obs.touch)
-    _check_touch(t)
-    return json_to_msg({'seq': int(seq), 'moves': int(moves),
-                        'cell': [int(obs.cell[0]), int(obs.cell[1])],
-                        'touch': t.astype(int).tolist(), 'here': obs.here,
-                        'seen': [[int(c[0]), int(c[1]), int(bool(free)), name]
-                                 for c, free, name in obs.seen]}, 'observation')
+    from cml_maze_ros.core.explore_log import observation_to_json
+    _check_touch(np.asarray(obs.touch))
+    return json_to_msg({'seq': int(seq), 'moves': int(moves), **observation_to_json(obs)},
+                       'observation')
 
 
 def msg_to_observation(msg):
     """observation message -> (core Observation, {"seq", "moves"}); MessageError if malformed."""
-    from cml_maze_ros.core.belief import Observation
+    from cml_maze_ros.core.explore_log import observation_from_json
     obj = msg_to_json(msg, 'observation')
     try:
-        cell = (int(obj['cell'][0]), int(obj['cell'][1]))
-        touch = np.asarray(obj['touch'])
-        _check_touch(touch)
-        seen = [((int(r), int(c)), bool(free), None if name is None else str(name))
-                for r, c, free, name in obj['seen']]
-        here = None if obj['here'] is None else str(obj['here'])
-        meta = {'seq': int(obj['seq']), 'moves': int(obj['moves'])}
-    except (TypeError, ValueError, IndexError) as err:
+        return observation_from_json(obj), {'seq': int(obj['seq']), 'moves': int(obj['moves'])}
+    except (TypeError, ValueError, IndexError, KeyError) as err:
         raise MessageError(f'malformed observation: {err}: {msg.data[:200]!r}') from None
-    return Observation(cell, tuple(int(v) for v in touch), here, seen), meta
 
 
 _DISCOVERY_KEYS = {'node': ('name', 'cell'), 'edge': ('a', 'b', 'moves', 'weight')}

@@ -208,7 +208,8 @@ topics:
       The whole world as maze_sim holds it (maze, doors, objects) and the object-level
       graph C_O plans over (objects and landmarks), latched; republished on every change.
       Ground truth for the live view and for the executive's object positions; the agent's
-      own knowledge lives in map.
+      own knowledge lives in map. With knowledge:=explore it carries no graph and the
+      agent's nodes read nothing of the maze from it (they get observation).
 
   - name: touch
     type: std_msgs/msg/Int8MultiArray
@@ -434,7 +435,8 @@ topics:
     meaning: >-
       Where the grid CML means to go on the current leg: its route to the target p*,
       planned in imagination by feeding each predicted state p_{t+1} back (Fig. 3b), with
-      the touch sensors of the layout's maze. Published for every new grid_target.
+      the touch sensors of the layout's maze. Published for every new grid_target (not
+      with knowledge:=explore: the maze is unknown there).
 
   - name: markers
     type: visualization_msgs/msg/MarkerArray

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .belief import Belief
+from .belief import Belief, Observation
 from .explore import LearnedGraph
 from .hierarchy import AgentConfig
 from .mapping import SymbolError
@@ -123,7 +123,25 @@ class DiscoveryLog:
         return applied
 
 
-# --- the belief ------------------------------------------------------------------------
+# --- readings and the belief --------------------------------------------------------------
+
+def observation_to_json(obs: Observation) -> dict:
+    """One sensor reading as JSON: {"cell", "touch", "here", "seen": [[r, c, free, object]]}."""
+    return {'cell': _cell(obs.cell), 'touch': [int(v) for v in obs.touch], 'here': obs.here,
+            'seen': [[int(c[0]), int(c[1]), int(bool(free)), name] for c, free, name in obs.seen]}
+
+
+def observation_from_json(data: dict) -> Observation:
+    """The reading of observation_to_json (TypeError, ValueError, KeyError if malformed)."""
+    seen = [((int(r), int(c)), bool(free), None if name is None else str(name))
+            for r, c, free, name in data['seen']]
+    touch = tuple(int(v) for v in data['touch'])
+    if len(touch) != 4 or any(v not in (0, 1) for v in touch):
+        raise ValueError(f'touch must be 4 values 0/1, got {data["touch"]!r}')
+    return Observation((int(data['cell'][0]), int(data['cell'][1])), touch,
+                       None if data['here'] is None else str(data['here']), seen)
+
+
 
 def belief_to_json(belief: Belief) -> dict:
     """The robot's memory as JSON: ``known`` one string per row ('?' unknown, '.' free,

@@ -11,10 +11,12 @@ after it comes back on ``observation``. So the graph makes exactly the moves of
 
 Each change of the learned C_O is a discovery (core/explore_log.py ``RecordingGraph``):
 appended to ``executive_discoveries.jsonl`` in the state folder and published on
-``discoveries``, from which object_planner learns the same C_O. The belief, the counters
-and the policy in progress are saved after every step, so a respawned executive replays
-its discoveries, reads where the robot is from the latched observation and goes on with
-the goals not yet reached.
+``discoveries``, from which object_planner learns the same C_O. Each step appends the
+reading the agent took before it (and its counters) to ``executive_readings.jsonl``, O(1)
+a step; the policy in progress is in the state file, saved when it starts, at each goal
+and at its end. A respawned executive replays its discoveries (the same C_O) and its
+readings (the same belief), reads where the robot is from the latched observation and
+goes on with the goals not yet reached.
 """
 from __future__ import annotations
 
@@ -25,7 +27,8 @@ import time
 from .. import ros_io
 from ..core.belief import Belief, check_view_radius
 from ..core.explore import ExploringAgent
-from ..core.explore_log import belief_from_json, belief_to_json, goal_names, replay
+from ..core.explore_log import goal_names, observation_from_json, observation_to_json, replay
+from ..core.landmarks import landmark_name
 from ..core.world import DELTAS, object_long_name
 from .common import AppendLog, StateFile
 
@@ -64,6 +67,7 @@ class ExploreExecutive:
             raise ValueError('knowledge explore is for maze worlds, not a Minigrid world')
         self.store = StateFile(self.params['state_dir'], 'executive')
         self.log = AppendLog(self.params['state_dir'], 'executive_discoveries')
+        self.readings = AppendLog(self.params['state_dir'], 'executive_readings')
         self.cond = threading.Condition()
         self.status_lock = threading.Lock()
         self.observation = None
@@ -164,6 +168,7 @@ class ExploreExecutive:
                 self.policy = {'goals': goals, 'reached': [], 'source': source,
                                'moves0': self.meta['moves'],
                                'explore0': self.agent.explore_moves}
+                self.save()
                 self.status('policy_accepted', source=source, goals=goals)
                 self.run_policy()
         except Exception as err:          # noqa: BLE001  (a dying thread must say why)
@@ -186,8 +191,8 @@ class ExploreExecutive:
             time.sleep(0.05)
 
     def start_agent(self) -> bool:
-        """The agent where the robot stands: the saved belief and the replayed discoveries
-        of this run (True), or knowing nothing (False)."""
+        """The agent where the robot stands: the replayed discoveries and readings of this
+        run (True), or knowing nothing (False)."""
         obs = self.observation
         sensors = GraphSensors(self, self.rows, self.cols, self.view_radius)
         agent = ExploringAgent(sensors, obs.cell, self.config, grid=self.grid)
@@ -196,17 +201,28 @@ class ExploreExecutive:
             [saved.get('rows'), saved.get('cols'), saved.get('view_radius')] == \
             [self.rows, self.cols, self.view_radius]
         events = self.log.read() if resumed else []
+        readings = self.readings.read() if resumed else []
         if not resumed:
             self.log.rewrite([])
-        # the learned C_O records every change (replayed first when resumed), the belief
-        # is the saved one; then the reading where the robot stands now, as the agent senses
+            self.readings.rewrite([])
+        # the learned C_O records every change (replayed first when resumed), the belief is
+        # rebuilt from the readings; then the reading where the robot stands now, as the
+        # agent senses
         agent.learned = replay(events, self.config)
         agent.belief = Belief(self.rows, self.cols)
+        for reading in readings:
+            agent.belief.update(observation_from_json(reading['observation']))
+        for name, cell in agent.learned.cells.items():   # seen, then killed before a step
+            if name != landmark_name(cell):
+                agent.belief.objects.setdefault(name, cell)
         if resumed:
-            agent.belief = belief_from_json(saved['belief'])
-            agent.moves, agent.explore_moves = int(saved['agent_moves']), int(saved['explore_moves'])
-            self.status_seq = max(self.status_seq, int(saved['status_seq']))
-            self.target_seq = ros_io.next_seq(int(saved['target_seq']) + 1000)
+            last = readings[-1] if readings else {}
+            agent.moves = int(last.get('agent_moves', saved['agent_moves']))
+            agent.explore_moves = int(last.get('explore_moves', saved['explore_moves']))
+            # (statuses since the last save are few: numbered past them)
+            self.status_seq = max(self.status_seq, int(saved['status_seq']) + 100)
+            self.target_seq = ros_io.next_seq(max(int(saved['target_seq']),
+                                                  int(last.get('target_seq', 0))) + 1000)
             self.policy, self.waiting = saved.get('policy'), saved.get('waiting', [])
         for event in events:                      # a respawned object_planner catches up
             self.discovery_pub.publish(ros_io.discovery_to_msg(event))
@@ -215,6 +231,7 @@ class ExploreExecutive:
             agent.learned.add(name, agent.belief.objects[name])
         agent.touch = obs.touch
         self.agent = agent
+        self.save()
         self.publish_map()
         return resumed
 
@@ -228,9 +245,11 @@ class ExploreExecutive:
                                                    seq=len(self.agent.learned.events) + 1))
 
     def save(self):
+        """The run's state file: when a policy starts, at each goal and at its end (each
+        step only appends its reading, see step)."""
         agent = self.agent
         self.store.save({'knowledge': 'explore', 'rows': self.rows, 'cols': self.cols,
-                         'view_radius': self.view_radius, 'belief': belief_to_json(agent.belief),
+                         'view_radius': self.view_radius,
                          'agent_moves': agent.moves, 'explore_moves': agent.explore_moves,
                          'status_seq': self.status_seq, 'target_seq': self.target_seq,
                          'policy': self.policy, 'waiting': list(self.queue.queue),
@@ -245,6 +264,7 @@ class ExploreExecutive:
             if agent.belief.objects.get(goal) != agent.pos:
                 return
             policy['reached'].append(goal)
+            self.save()
             rest = policy['goals'][len(policy['reached']):]
             self.status('goal_reached', goal=goal, next_goal=rest[0] if rest else None,
                         goals_completed=list(policy['reached']),
@@ -259,8 +279,12 @@ class ExploreExecutive:
         self.target_pub.publish(ros_io.float_to_msg(self.grid.state((cell[0] + dr, cell[1] + dc)),
                                                     self.config.d, seq=self.target_seq,
                                                     name='grid_target', allow_zero=True))
+        # the reading the agent took here, for a respawn (its belief is all the readings)
+        agent = self.agent
+        self.readings.append({'agent_moves': agent.moves, 'explore_moves': agent.explore_moves,
+                              'target_seq': self.target_seq,
+                              'observation': observation_to_json(self.observation)})
         self.check_goals()
-        self.save()                           # while the move is on its way
         obs, _meta = self.wait_observation(lambda o, m: m['moves'] > before or o.cell != cell)
         if self.closing:
             raise SystemExit(0)
