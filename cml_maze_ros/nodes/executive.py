@@ -7,6 +7,9 @@ position, and drives the object planner (object_query -> subgoal) and the grid p
 every event and every rejected input is one JSON line on status. Its run state is saved
 after each change, so a respawned executive continues the same run. With
 ``standard_topics`` it draws C_O's nodes, goal and subgoal as ``markers``.
+
+With ``knowledge:=explore`` none of this runs: the node hosts ExploreExecutive
+(explore_executive.py), the exploring agent behind maze_sim's sensor readings.
 """
 from __future__ import annotations
 
