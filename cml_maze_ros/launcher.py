@@ -251,10 +251,19 @@ def _generated_maze_params(args) -> list:
     return params
 
 
-def _knowledge_params(args) -> list:
-    """-p overrides for --knowledge/--view-radius, checked as the nodes check them."""
+def _knowledge_params(args, overrides: Sequence[str] = ()) -> list:
+    """-p overrides for --knowledge/--view-radius, checked as the nodes check them (and so
+    are ``-p knowledge:=`` / ``-p view_radius:=`` among ``overrides``)."""
+    import yaml
+
     from cml_maze_ros.core.belief import check_view_radius
     from cml_maze_ros.core.explore import check_knowledge
+    for item in overrides:
+        name, _, text = item.partition(':=')
+        if name.strip() == 'knowledge':
+            check_knowledge(yaml.safe_load(text))
+        elif name.strip() == 'view_radius':
+            check_view_radius(yaml.safe_load(text))
     params = []
     if args.knowledge is not None:
         params.append(f'knowledge:={_yaml_string(check_knowledge(args.knowledge))}')
@@ -343,7 +352,7 @@ def main(argv: Sequence[str] | None = None, *,
     if args.policy is not None:
         params.append(f'policy:={_yaml_string(args.policy)}')
     try:
-        params += _knowledge_params(args)
+        params += _knowledge_params(args, params)
     except ValueError as err:
         print(f'launcher: {err}', file=sys.stderr)
         return EXIT_USAGE

@@ -9,11 +9,12 @@ import signal
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from cml_maze_ros import ros_io
 from cml_maze_ros.core.explore import explore_policies
-from cml_maze_ros.core.hierarchy import AgentConfig
+from cml_maze_ros.core.hierarchy import AgentConfig, build_symbols
 from cml_maze_ros.core.world import generate_paper_maze
 
 from test_node_graph import NODES, node_pids
@@ -105,6 +106,21 @@ def test_explore_run_completes_like_in_process_then_a_second_policy_explores_not
     assert list(saved['learned']['nodes']) == agent.learned.names
     assert saved['learned']['weights'] == agent.learned.weights
 
+    # object_planner plans on the C_O it learned: object_query (t from h) -> a learned
+    # neighbour of h on the way
+    subgoals = run.listener.subscribe('subgoal')
+    query = run.listener.publisher('object_query')
+    names = agent.learned.names
+    symbols = build_symbols(names, AgentConfig())
+    run.listener.wait_for_subscribers(query)
+    query.publish(ros_io.object_query_to_msg(symbols[names.index('t')], symbols[names.index('h')],
+                                             1000, seq=1))
+    answer = ros_io.int8_msg_to_hv(run.listener.wait_for('subgoal', 1, timeout=10)[0], 1000,
+                                   name='subgoal')
+    nxt = names[int(np.argmax(symbols.astype(float) @ answer))]
+    assert {'h', nxt} in [set(e) for e in agent.learned.edges], (nxt, agent.learned.edges)
+    assert ros_io.msg_seq(subgoals[0]) == 1
+
     # cml-maze echo discoveries: the latched history, one line per discovery
     out = subprocess.run([sys.executable, '-m', 'cml_maze_ros.cli', 'echo', 'discoveries',
                           '--count', '3', '--timeout', '20'], env=ros_env.env, text=True,
@@ -147,3 +163,15 @@ def test_sigkill_mid_exploration_completes_and_keeps_what_was_learned(start_node
     log = [json.loads(line) for line in (run.state / 'executive_discoveries.jsonl').read_text().splitlines()]
     assert [e['seq'] for e in log] == list(range(1, len(log) + 1))
     assert len(log) == len(final['events'])
+
+
+def test_launch_refuses_a_bad_knowledge_or_view_radius_in_one_line(ros_env):
+    cmd = [sys.executable, '-m', 'cml_maze_ros.cli', 'launch']
+    for args, says in ((['--knowledge', 'guess'], "unknown knowledge 'guess'"),
+                       (['--knowledge', 'explore', '--view-radius', '-1'], 'view radius must be'),
+                       (['--view-radius', '2'], '--view-radius is for --knowledge explore'),
+                       (['-p', 'knowledge:=guess'], "unknown knowledge 'guess'"),
+                       (['-p', 'view_radius:=-2'], 'view radius must be')):
+        run = subprocess.run(cmd + args, env=ros_env.env, capture_output=True, text=True, timeout=30)
+        assert run.returncode == 2 and says in run.stderr, (args, run.stderr)
+        assert run.stderr.count('\n') == 1 and 'starting' not in run.stderr
