@@ -20,9 +20,11 @@ goes on with the goals not yet reached.
 """
 from __future__ import annotations
 
+import os
 import queue
 import threading
 import time
+import traceback
 
 from .. import ros_io
 from ..core.belief import Belief, check_view_radius
@@ -148,6 +150,8 @@ class ExploreExecutive:
         try:
             self.wait_observation(lambda o, m: True)
             resumed = self.start_agent()
+            for goals, source in self.waiting:    # queued before a respawn: still first
+                self.queue.put((goals, source))
             if resumed and self.policy is not None:
                 self.status('resumed', message='continuing the saved run', goals=self.policy['goals'],
                             goals_completed=self.policy['reached'])
@@ -158,8 +162,6 @@ class ExploreExecutive:
                     self.queue.put((goal_names(self.params['policy']), 'policy parameter'))
                 except ValueError as err:
                     self.reject('policy parameter', err)
-            for goals, source in self.waiting:
-                self.queue.put((goals, source))
             while not self.closing:
                 try:
                     goals, source = self.queue.get(timeout=0.5)
@@ -173,9 +175,13 @@ class ExploreExecutive:
                 self.run_policy()
         except Exception as err:          # noqa: BLE001  (a dying thread must say why)
             if not self.closing:
-                self.node.get_logger().fatal(f'explorer thread: {err!r}')
+                # say why, then die as a crashed node does: the launcher respawns it and
+                # the respawn resumes the saved run
+                self.node.get_logger().fatal(f'explorer thread: {err!r}\n'
+                                             + traceback.format_exc())
                 self.status('failed', error=f'explorer thread: {err}')
-                raise
+                time.sleep(0.5)
+                os._exit(1)
 
     def wait_for_listeners(self):
         """As the given-mode executive: the first move waits for ``wait_for_listeners``

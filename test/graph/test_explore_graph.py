@@ -154,15 +154,16 @@ def test_sigkill_mid_exploration_completes_and_keeps_what_was_learned(start_node
     goals = [e['goal'] for e in run.events() if e['state'] == 'goal_reached']
     assert goals == ['k', 't', 'h']                       # none reached twice
     # nothing learned is lost: the respawned node's C_O holds every node from before
-    final = run.listener.spin_until(
-        lambda: (s := run.planner_state()) and len(s['learned']['nodes']) == done['learned_nodes'] and s,
-        20, "object_planner's C_O to catch up")
-    assert set(before['learned']['nodes']) <= set(final['learned']['nodes'])
-    assert len(final['learned']['nodes']) >= nodes_before
-    # and the executive's own log agrees with object_planner's
+    # (the executive's own log: every discovery once, in order)
     log = [json.loads(line) for line in (run.state / 'executive_discoveries.jsonl').read_text().splitlines()]
     assert [e['seq'] for e in log] == list(range(1, len(log) + 1))
-    assert len(log) == len(final['events'])
+    assert log[-1]['nodes'] == done['learned_nodes']
+    final = run.listener.spin_until(
+        lambda: (s := run.planner_state()) and len(s['events']) == len(log) and s,
+        20, "object_planner's C_O to catch up")
+    assert set(before['learned']['nodes']) <= set(final['learned']['nodes'])
+    assert len(final['learned']['nodes']) == done['learned_nodes'] >= nodes_before
+    assert final['events'] == log
 
 
 def test_launch_refuses_a_bad_knowledge_or_view_radius_in_one_line(ros_env):
