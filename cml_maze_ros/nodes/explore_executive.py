@@ -72,6 +72,7 @@ class ExploreExecutive:
         self.readings = AppendLog(self.params['state_dir'], 'executive_readings')
         self.cond = threading.Condition()
         self.status_lock = threading.Lock()
+        self.save_lock = threading.Lock()
         self.observation = None
         self.meta = None                      # {'seq', 'moves'} of the latest observation
         self.status_seq = 0
@@ -133,6 +134,8 @@ class ExploreExecutive:
         except ValueError as err:
             return self.reject('policy_names', err)
         self.queue.put((goals, f'policy_names {text!r}'))
+        if self.agent is not None:
+            self.save()                       # a queued policy survives a respawn
 
     def on_policy(self, msg):
         self.reject('policy', 'knowledge explore takes a policy by names (policy_names): the '
@@ -254,6 +257,10 @@ class ExploreExecutive:
         """The run's state file: when a policy starts, at each goal and at its end (each
         step only appends its reading, see step)."""
         agent = self.agent
+        with self.save_lock:                  # the worker and the executor thread
+            self._save(agent)
+
+    def _save(self, agent):
         self.store.save({'knowledge': 'explore', 'rows': self.rows, 'cols': self.cols,
                          'view_radius': self.view_radius,
                          'agent_moves': agent.moves, 'explore_moves': agent.explore_moves,
