@@ -7,6 +7,9 @@ position, and drives the object planner (object_query -> subgoal) and the grid p
 every event and every rejected input is one JSON line on status. Its run state is saved
 after each change, so a respawned executive continues the same run. With
 ``standard_topics`` it draws C_O's nodes, goal and subgoal as ``markers``.
+
+With ``knowledge:=explore`` none of this runs: the node hosts ExploreExecutive
+(explore_executive.py), the exploring agent behind maze_sim's sensor readings.
 """
 from __future__ import annotations
 
@@ -17,11 +20,13 @@ from rclpy.node import Node
 
 from .. import ros_io
 from ..core.cml import PlanningError
+from ..core.explore import check_knowledge
 from ..core.grid import shared_grid
 from ..core.hierarchy import (PolicyEncoder, build_executive, build_map, build_symbols,
                               parse_policy_names)
 from ..core.world import object_long_name
 from .common import StateFile, agent_config, declare_parameters, spin
+from .explore_executive import ExploreExecutive
 
 LISTENER_GRACE = 0.5   # s after a status subscriber appears before the first move
 
@@ -37,6 +42,10 @@ class ExecutiveNode(Node):
         self.config = agent_config(self.params)
         self.grid = shared_grid(int(self.params['rows']), int(self.params['cols']),
                                 self.config.d, self.config.seed)
+        self.explorer = None
+        if check_knowledge(str(self.params['knowledge'])) == 'explore':
+            self.explorer = ExploreExecutive(self)     # sensors only, C_O learned online
+            return
         self.ex = None
         self.cell = None
         self.moves = 0
@@ -73,6 +82,10 @@ class ExecutiveNode(Node):
         ros_io.make_subscription(self, 'open_door', self.on_door_edit)
         ros_io.make_subscription(self, 'move_object', self.on_move_object)
         self.status('started', message='executive up, waiting for the layout')
+
+    def before_shutdown(self):
+        if self.explorer is not None:
+            self.explorer.close()
 
     # --- status -----------------------------------------------------------------------
     def status(self, state, **extra):
@@ -372,7 +385,7 @@ class ExecutiveNode(Node):
         self.target_seq = ros_io.next_seq(self.target_seq)
         self.target_pub.publish(ros_io.float_to_msg(self.grid.state(ex.target_cell),
                                                     self.config.d, seq=self.target_seq,
-                                                    name='grid_target'))
+                                                    name='grid_target', allow_zero=True))
 
     def on_subgoal(self, msg):
         if self.ex is None:
