@@ -118,15 +118,21 @@ def draw_run(maze, path, landmarks) -> str:
 
 
 def _reproduce(args) -> int:
-    from .core.experiments import reproduce
-    rows = reproduce(trials=args.trials, seed=args.seed)
+    check_knowledge(args.knowledge)
+    check_view_radius(args.view_radius)
+    if args.knowledge == 'explore':      # the full system, with nothing known of the maze
+        from .bench.explore import paper_explore_rows
+        rows = paper_explore_rows(max(10, min(100, args.trials // 20)), args.seed, args.view_radius)
+    else:
+        from .core.experiments import reproduce
+        rows = reproduce(trials=args.trials, seed=args.seed)
     width = max(len(r.result) for r in rows)
     print(f'{"result":<{width}} | {"encoding":<8} | paper | measured | condition')
     for r in rows:
         print(f'{r.result:<{width}} | {r.encoding:<8} | {r.paper} | {r.measured} | {r.condition}')
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as fh:
-            json.dump({'trials': args.trials, 'seed': args.seed,
+            json.dump({'trials': args.trials, 'seed': args.seed, 'knowledge': args.knowledge,
                        'rows': [r.to_json() for r in rows]}, fh, indent=2)
         print(f'wrote {args.json}')
     return 0
@@ -192,6 +198,11 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument('--trials', type=int, default=2000)
     rep.add_argument('--seed', type=int, default=0)
     rep.add_argument('--json', metavar='FILE')
+    rep.add_argument('--knowledge', default='given', metavar='K',
+                     help='given (every result of the paper: default) or explore (the full system '
+                          'on mazes it does not know, against frontier+BFS)')
+    rep.add_argument('--view-radius', type=int, default=3, metavar='R',
+                     help='--knowledge explore: the view radius (default 3)')
     rep.set_defaults(func=_reproduce)
 
     for name, (module, func, text) in DELEGATED.items():

@@ -156,3 +156,31 @@ def explore_targets(X: dict) -> list:
         ['explore: second policy / its optimum, mean (max)', f'<= {TARGETS["second"]}',
          f'{fmt(o["second"], ".3f")} ({fmt(o["second_max"], ".2f")})',
          mark(o['second'] is not None and o['second'] <= TARGETS['second'])]]
+
+
+def paper_explore_rows(mazes: int = 100, seed: int = 0, radius: int = VIEW_RADIUS) -> list:
+    """The paper's full system (h -> k -> t -> h, Fig. 1a mazes) in ``knowledge: explore``:
+    ``mazes`` paper mazes (the ones `reproduce` draws for row 4), the exploring agent and the
+    frontier+BFS baseline from home with view ``radius``, then the second policy; rows as
+    `reproduce` prints them (experiments.Row)."""
+    from ..core.experiments import Row, mean_sd
+    from ..core.world import generate_paper_maze
+    ours, base, second, ok = [], [], [], 0
+    for i in progress(range(mazes), 'reproduce explore'):
+        maze = generate_paper_maze(seed * 7919 + i)
+        _, (first, again) = explore_policies(maze, [POLICY, SECOND], radius)
+        _, (b, _b2) = frontier_policies(maze, [POLICY, SECOND], radius)
+        ok += first.success and again.success
+        if first.success and b.success:
+            ours.append(first.moves / first.optimal_moves)
+            base.append(b.moves / b.optimal_moves)
+            second.append(again.moves / again.optimal_moves)
+    cond = f'{mazes} paper mazes, view radius {radius}, start at home, nothing known'
+    return [Row('(4) full system h -> k -> t -> h, knowledge explore: success', '-',
+                f'{ok / max(1, mazes):.3f}', cond, 'ours', value=ok / max(1, mazes)),
+            Row('(4) explore: moves / full-knowledge optimum', '-', mean_sd(ours),
+                f'{cond}; frontier+BFS: {mean_sd(base)}', 'ours',
+                value=float(np.mean(ours)) if ours else None),
+            Row(f'(4) explore: second policy "{SECOND}" / its optimum', '-', mean_sd(second),
+                'the same agent, next, on what it learned', 'ours',
+                value=float(np.mean(second)) if second else None)]

@@ -165,3 +165,20 @@ def test_a_negative_bench_view_radius_is_one_line_and_exit_2(capsys):
     assert bench.main(['--quick', '--sections', 'explore', '--view-radius', '-1']) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and 'view radius' in err[0]
+
+
+def test_reproduce_in_explore_mode_measures_the_full_system_against_the_baseline(tmp_path, capsys):
+    out = tmp_path / 'r.json'
+    assert cli.main(['reproduce', '--knowledge', 'explore', '--trials', '200', '--view-radius', '2',
+                     '--json', str(out)]) == 0
+    rows = json.loads(out.read_text())
+    assert rows['knowledge'] == 'explore'
+    success, ratio, second = rows['rows']
+    assert success['value'] == 1.0 and 'frontier+BFS' in ratio['condition']
+    assert ratio['value'] >= 1.0 and 1.0 <= second['value'] <= 1.10
+    for bad, message in ((['--knowledge', 'later'], 'unknown knowledge'),
+                         (['--knowledge', 'explore', '--view-radius', '-1'], 'view radius')):
+        capsys.readouterr()
+        assert cli.main(['reproduce', *bad]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0]
