@@ -1,0 +1,546 @@
+"""Minigrid under partial observability: the agent sees only its 7×7 egocentric view.
+
+``cml-maze minigrid ENV --view partial``. Each step the env's own observation
+(``obs['image']``, Minigrid's occlusion rules) is the agent's only input about the world;
+with its pose (it knows where it stands and faces, as BabyAIBot does) every visible cell
+of the view becomes a world cell of a belief grid: unknown / free / wall / door (state,
+colour) / object (type, colour). The belief is a Minigrid grid whose unknown cells are
+walls (:class:`Unknown`), so the whole CML chain of the full view (grid conversion,
+goal sequence, C_O, the map, C_P with its lookahead, the actions) runs unchanged on what
+is known:
+
+* **pursue**: as soon as the belief holds an object for every clause of the mission, the
+  chain plans on the belief and acts (:func:`run_chain`);
+* **explore**: otherwise the next pose to look from is the nearest (in Minigrid steps:
+  turns and moves) from which the view would show an unknown cell (:func:`next_lookout`,
+  the same occlusion rules on the belief, unknown cells see-through); the chain walks there
+  by CML steps with a goal square put on that cell in its copy of the belief, then the
+  agent turns to look (and opens the closed door it faces);
+* **replan**: a leg stops when the view reveals an object the mission may need (a door,
+  a key, an object fitting a clause) or shows what the lookout was for; a plan that fails
+  (a door turns out locked, an object moved) is made again on the new belief. When there
+  is nothing left to look at, a locked door whose key is known is opened (the sub-mission
+  "open the X door", served by the same chain).
+"""
+from __future__ import annotations
+
+import heapq
+
+import numpy as np
+
+from ..core.episode import Episode
+from ..core.grid import shared_grid
+from ..core.hierarchy import Agent, AgentConfig
+from .minigrid_actions import Driver, EpisodeOutcome, MinigridEpisodeWorld
+from .minigrid_env import (ACT_DONE, ACT_FORWARD, ACT_LEFT, ACT_RIGHT, ACT_TOGGLE,
+                           MinigridError)
+from .minigrid_grid import MinigridWorld, capacity_dim
+from .minigrid_mission import parse_mission
+from .minigrid_policy import derive_policy
+
+VIEWS = ('full', 'partial')
+
+
+def check_view(view: str) -> str:
+    if view not in VIEWS:
+        raise ValueError(f'unknown --view {view!r}: expected full or partial')
+    return view
+
+
+# --- the view as world cells --------------------------------------------------------------
+
+def _vectors(heading: int):
+    """Minigrid's dir_vec and right_vec (x, y) of a heading."""
+    from minigrid.core.constants import DIR_TO_VEC
+    dx, dy = (int(v) for v in DIR_TO_VEC[heading])
+    return (dx, dy), (-dy, dx)
+
+
+def view_to_world(pos, heading: int, vx: int, vy: int, size: int = 7):
+    """The world cell (x, y) of view cell (vx, vy): the agent stands at (size // 2,
+    size - 1) of its view and looks toward vy = 0; the inverse of Minigrid's
+    ``get_view_coords``."""
+    (dx, dy), (rx, ry) = _vectors(heading)
+    ahead, right = size - 1 - vy, vx - size // 2
+    return (int(pos[0]) + dx * ahead + rx * right, int(pos[1]) + dy * ahead + ry * right)
+
+
+def view_cells(image, pos, heading: int, width: int, height: int):
+    """(x, y, (type, colour, state)) of every cell the view shows inside the grid: not
+    Minigrid's 'unseen' cells, not the agent's own cell (the view puts what it carries
+    there)."""
+    size = image.shape[0]
+    for vx in range(size):
+        for vy in range(size):
+            if (vx, vy) == (size // 2, size - 1) or int(image[vx, vy, 0]) == 0:
+                continue
+            x, y = view_to_world(pos, heading, vx, vy, size)
+            if 0 <= x < width and 0 <= y < height:
+                yield x, y, tuple(int(v) for v in image[vx, vy])
+
+
+# --- the belief ---------------------------------------------------------------------------
+
+def _unknown_class():
+    from minigrid.core.world_object import Wall
+
+    class Unknown(Wall):
+        """A cell never seen: a wall to the chain's grid conversion (no route through
+        it), see-through to the search for lookouts."""
+
+    return Unknown
+
+
+Unknown = _unknown_class()
+
+
+class Belief:
+    """What the agent has seen: a Minigrid grid (``grid``; unknown cells are
+    :class:`Unknown`) and ``known[y, x]``. ``version`` counts changes of anything but
+    walls and free floor (an object seen, moved, a door's state)."""
+
+    def __init__(self, width: int, height: int):
+        from minigrid.core.grid import Grid
+        self.width, self.height = width, height
+        self.grid = Grid(width, height)
+        for x in range(width):
+            for y in range(height):
+                self.grid.set(x, y, Unknown())
+        self.known = np.zeros((height, width), dtype=bool)
+        self.version = 0
+        self.changed: list = []          # objects seen or changed by the last update
+
+    def update(self, image, pos, heading: int) -> int:
+        """Write one view into the belief; returns how many cells became known."""
+        from minigrid.core.world_object import WorldObj
+        new, self.changed = 0, []
+        for x, y, code in view_cells(image, pos, heading, self.width, self.height):
+            old = self.grid.get(x, y)
+            old_code = old.encode() if old is not None else (1, 0, 0)
+            if self.known[y, x] and tuple(int(v) for v in old_code) == code:
+                continue
+            new += int(not self.known[y, x])
+            self.known[y, x] = True
+            if old is not None and old.type == 'door' and tuple(old_code[:2]) == code[:2]:
+                obj = old                     # the same door, in its new state
+                obj.is_open, obj.is_locked = code[2] == 0, code[2] == 2
+            else:
+                obj = WorldObj.decode(*code)
+                self.grid.set(x, y, obj)
+            if obj is not None and obj.type not in ('wall', 'floor') or (
+                    old is not None and old.type not in ('wall', 'floor')):
+                self.changed.append((x, y, obj))
+        if self.changed:
+            self.version += 1
+        return new
+
+    def objects(self):
+        """(x, y, obj) of every known object that is not a wall or floor."""
+        for x in range(self.width):
+            for y in range(self.height):
+                obj = self.grid.get(x, y)
+                if obj is not None and obj.type not in ('wall', 'floor', 'lava'):
+                    yield x, y, obj
+
+
+class PartialView:
+    """The env as the agent knows it, for the chain: ``grid`` is the belief, the pose,
+    what it carries, the step count and the mission are the agent's own; every step goes
+    to the env and its observation into the belief. ``start`` is the pose at reset (BabyAI
+    locations, "the ball in front of you", are said from there)."""
+
+    def __init__(self, env):
+        self.env, self.real = env, env.unwrapped
+        self.belief = Belief(self.real.width, self.real.height)
+        self.start = (tuple(int(v) for v in self.real.agent_pos), int(self.real.agent_dir))
+        self.mission = str(getattr(self.real, 'mission', '') or '')
+        self.see(self.real.gen_obs())
+
+    unwrapped = property(lambda self: self)
+    grid = property(lambda self: self.belief.grid)
+    agent_pos = property(lambda self: self.real.agent_pos)
+    agent_dir = property(lambda self: self.real.agent_dir)
+    carrying = property(lambda self: self.real.carrying)
+    step_count = property(lambda self: self.real.step_count)
+    max_steps = property(lambda self: self.real.max_steps)
+    front_pos = property(lambda self: self.real.front_pos)
+
+    def see(self, obs) -> int:
+        """One observation into the belief; the agent's own cell, which its view does
+        not show, is floor it stands on when it was never seen."""
+        x, y = (int(v) for v in self.real.agent_pos)
+        if not self.belief.known[y, x]:
+            self.belief.known[y, x] = True
+            self.belief.grid.set(x, y, None)
+        return self.belief.update(obs['image'], (x, y), int(self.real.agent_dir))
+
+    reward, terminated, truncated, fallback_steps = 0.0, False, False, 0
+
+    @property
+    def done(self) -> bool:
+        return self.terminated or self.truncated
+
+    def step(self, action):
+        """One env step (none once the episode is over) and its view into the belief."""
+        if self.done:
+            return None, 0.0, self.terminated, self.truncated, {}
+        obs, reward, term, trunc, info = self.env.step(action)
+        self.reward += float(reward)
+        self.terminated, self.truncated = bool(term), bool(trunc)
+        self.see(obs)
+        return obs, reward, term, trunc, info
+
+    def snapshot(self, mission: str | None = None, goal_at=None) -> 'Snapshot':
+        """A still copy of the belief for the chain's grid conversion; ``goal_at`` (x, y)
+        puts a goal square there (and removes the others): where to walk to look. Locked
+        doors of the key it carries are closed doors in the copy."""
+        from minigrid.core.world_object import Door, Goal
+        grid = self.belief.grid.copy()
+        held = self.real.carrying
+        for x, y, obj in list(self.belief.objects()):   # the key it carries opens them
+            if (obj.type == 'door' and obj.is_locked and held is not None
+                    and held.type == 'key' and held.color == obj.color):
+                grid.set(x, y, Door(obj.color, is_open=False, is_locked=False))
+        if goal_at is not None:
+            for x, y, obj in list(self.belief.objects()):
+                if obj.type == 'goal':
+                    grid.set(x, y, None)
+            grid.set(*goal_at, Goal())
+        room = getattr(self.real, 'room_from_pos', None)
+        return Snapshot(grid, self.real.agent_pos, int(self.real.agent_dir),
+                        self.mission if mission is None else mission, self.real.carrying,
+                        self.start, room)
+
+
+class Snapshot:
+    """The belief as a reset env for MinigridWorld.from_env (see PartialView.snapshot)."""
+
+    def __init__(self, grid, agent_pos, agent_dir, mission, carrying, start, room_from_pos=None):
+        self.grid, self.agent_pos, self.agent_dir = grid, agent_pos, agent_dir
+        self.mission, self.carrying, self.start = mission, carrying, start
+        if room_from_pos is not None:       # BabyAI's rooms; from_env asks hasattr
+            self.room_from_pos = room_from_pos
+
+
+class PartialWorld(MinigridWorld):
+    """MinigridWorld on a belief: locations are said from the pose at reset."""
+
+    @staticmethod
+    def _match(u, items, clause, start, start_dir):
+        (x, y), d = u.start
+        return MinigridWorld._match(u, items, clause, (y, x), d)
+
+
+# --- where to look from -------------------------------------------------------------------
+
+def visible(opaque: np.ndarray) -> np.ndarray:
+    """Minigrid's ``Grid.process_vis`` on a view's see-behind flags (``opaque[vx, vy]``
+    True where a cell hides what is behind it): which view cells the agent sees."""
+    size = opaque.shape[0]
+    mask = np.zeros_like(opaque, dtype=bool)
+    mask[size // 2, size - 1] = True
+    for j in reversed(range(size)):
+        for i in range(size - 1):
+            if mask[i, j] and not opaque[i, j]:
+                mask[i + 1, j] = True
+                if j > 0:
+                    mask[i + 1, j - 1] = mask[i, j - 1] = True
+        for i in reversed(range(1, size)):
+            if mask[i, j] and not opaque[i, j]:
+                mask[i - 1, j] = True
+                if j > 0:
+                    mask[i - 1, j - 1] = mask[i, j - 1] = True
+    return mask
+
+
+_V = np.arange(7)
+_VX, _VY = np.meshgrid(_V, _V, indexing='ij')        # [vx, vy]
+
+
+class Lookouts:
+    """The belief as the search for a pose to look from sees it: ``hides[y, x]`` (a
+    known cell one cannot see past), ``unknown[y, x]``, and the closed doors the agent
+    could open (``openable``: not locked, or it carries their key)."""
+
+    def __init__(self, view: PartialView):
+        b = view.belief
+        self.b, self.H, self.W = b, b.height, b.width
+        self.unknown = ~b.known
+        self.hides = np.zeros((self.H, self.W), dtype=bool)
+        self.openable = np.zeros((self.H, self.W), dtype=bool)
+        held = view.carrying
+        for x, y, obj in b.objects():
+            if obj.type == 'door' and not obj.is_open:
+                self.hides[y, x] = True
+                self.openable[y, x] = not obj.is_locked or (
+                    held is not None and held.type == 'key' and held.color == obj.color)
+        for x in range(self.W):
+            for y in range(self.H):
+                obj = b.grid.get(x, y)
+                if b.known[y, x] and obj is not None and obj.type == 'wall':
+                    self.hides[y, x] = True
+
+    def gain(self, x: int, y: int, heading: int) -> int:
+        """Unknown cells the view from (x, y, heading) would show, unknown cells counted
+        see-through and the closed door ahead as opened."""
+        (dx, dy), (rx, ry) = _vectors(heading)
+        X = x + dx * (6 - _VY) + rx * (_VX - 3)
+        Y = y + dy * (6 - _VY) + ry * (_VX - 3)
+        inside = (X >= 0) & (X < self.W) & (Y >= 0) & (Y < self.H)
+        Xc, Yc = np.clip(X, 0, self.W - 1), np.clip(Y, 0, self.H - 1)
+        unknown = inside & self.unknown[Yc, Xc]
+        if not unknown.any():
+            return 0
+        opaque = ~inside | self.hides[Yc, Xc]
+        fx, fy = x + dx, y + dy
+        if 0 <= fx < self.W and 0 <= fy < self.H and self.openable[fy, fx]:
+            opaque[3, 5] = False
+        return int((visible(opaque) & unknown).sum())
+
+    def enter_cost(self, x: int, y: int) -> int | None:
+        """Steps to enter a cell from its neighbour (1, 2 through a closed door one can
+        open), None when it cannot be entered."""
+        if not (0 <= x < self.W and 0 <= y < self.H) or not self.b.known[y, x]:
+            return None
+        obj = self.b.grid.get(x, y)
+        if obj is None or (obj.can_overlap() and obj.type != 'lava'):
+            return 1
+        return 2 if obj.type == 'door' and self.openable[y, x] else None
+
+
+def next_lookout(view: PartialView, skip=frozenset()):
+    """The pose (x, y, heading) nearest in Minigrid steps (turns, moves, door toggles)
+    from which the view shows an unknown cell, not on a door, not in ``skip``, and the
+    Minigrid actions that get there; None when there is none."""
+    look = Lookouts(view)
+    x0, y0 = (int(v) for v in view.agent_pos)
+    start = (x0, y0, int(view.agent_dir))
+    dist, back, heap = {start: 0}, {start: None}, [(0, start)]
+    while heap:
+        cost, (x, y, d) = heapq.heappop(heap)
+        if cost > dist[(x, y, d)]:
+            continue
+        obj = view.belief.grid.get(x, y)
+        on_door = obj is not None and obj.type == 'door'
+        if not on_door and (x, y, d) not in skip and look.gain(x, y, d) > 0:
+            return (x, y, d), _actions(back, (x, y, d))
+        (dx, dy), _ = _vectors(d)
+        step = look.enter_cost(x + dx, y + dy)
+        nexts = [((x, y, (d + 1) % 4), 1, (ACT_RIGHT,)), ((x, y, (d - 1) % 4), 1, (ACT_LEFT,))]
+        if step is not None:
+            nexts.append(((x + dx, y + dy, d), step, (ACT_TOGGLE,) * (step - 1) + (ACT_FORWARD,)))
+        for state, c, acts in nexts:
+            if cost + c < dist.get(state, 1 << 30):
+                dist[state], back[state] = cost + c, ((x, y, d), acts)
+                heapq.heappush(heap, (cost + c, state))
+    return None
+
+
+def _actions(back, state) -> list:
+    out = []
+    while back[state] is not None:
+        state, acts = back[state]
+        out[:0] = acts
+    return out
+
+
+# --- the chain on the belief --------------------------------------------------------------
+
+class Replan(Exception):
+    """The view showed what makes the current leg moot: plan again on the new belief."""
+
+
+def _fits(obj, desc) -> bool:
+    return ((desc.type is None or obj.type == desc.type)
+            and (desc.color is None or obj.color == desc.color))
+
+
+def mission_clauses(mission: str):
+    """The mission's clauses, or None (then the task is the goal square)."""
+    try:
+        return parse_mission(mission)
+    except MinigridError:
+        return None
+
+
+def mission_seen(view: PartialView) -> bool:
+    """Does the belief hold an object for every clause of the mission?"""
+    objs = [o for _, _, o in view.belief.objects()]
+    clauses = mission_clauses(view.mission)
+    if clauses is None:
+        return any(o.type == 'goal' for o in objs)
+    held = view.carrying
+    return all(any(_fits(o, cl.desc) for o in objs) or (held is not None and _fits(held, cl.desc))
+               for cl in clauses)
+
+
+def sightings(view: PartialView) -> set:
+    """What the mission may need, as seen: objects fitting a clause, keys, boxes."""
+    clauses = mission_clauses(view.mission) or []
+    out = set()
+    for x, y, o in view.belief.objects():
+        if o.type in ('key', 'box', 'goal') or any(_fits(o, cl.desc) for cl in clauses):
+            out.add((x, y, o.type, o.color))
+    return out
+
+
+def build_chain(snap: Snapshot):
+    """The full view's agent on a snapshot of the belief: world, agent, goal sequence.
+    Keys, balls and boxes the sequence does not use are read again as obstacles (as the
+    full view does). MinigridError when the belief holds no plan yet."""
+    world = PartialWorld.from_env(snap)
+    config = AgentConfig(d=capacity_dim(len(world.info)))
+    grid = shared_grid(world.maze.rows, world.maze.cols, config.d, config.seed)
+    agent = Agent(world.maze, config, grid=grid, landmarks=False)
+    plan = derive_policy(world, agent.planner)
+    used = {s.letter for s in plan}
+    idle = frozenset(i.cell for n, i in world.info.items()
+                     if i.kind in ('key', 'ball', 'box') and n not in used)
+    if idle:
+        try:
+            again = PartialWorld.from_env(snap, idle=idle)
+            other = Agent(again.maze, config, grid=grid, landmarks=False)
+            return again, other, derive_policy(again, other.planner)
+        except MinigridError:
+            pass
+    return world, agent, plan
+
+
+def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = False):
+    """The core episode loop (C_O, the map, C_P with lookahead, Minigrid's actions) on
+    the belief, acting in the env. ``stop()`` is asked after each move; True raises
+    :class:`Replan`. ``declare``: say done when the goal sequence is complete (the
+    missions that ask for it). Returns (executive state, reason)."""
+    world, agent, plan = build_chain(snap)
+    drv = Driver(view)
+
+    def on_move(_agent, _cell):
+        if stop is not None and stop():
+            raise Replan()
+
+    episode = Episode(agent, MinigridEpisodeWorld(drv, world, agent, plan), tracker='pockets',
+                      lookahead=True, on_move=on_move)
+    letters = [s.letter for s in plan]
+    budget = agent.executive.leg_budget * (len(letters) + 1) * 4
+    episode.run(letters, drv.pos, max_moves=max(budget, int(view.max_steps)))
+    ex = agent.executive
+    if ex.state == 'complete' and declare and not view.done:
+        drv.act(ACT_DONE)
+    return ex.state, ex.reason
+
+
+# --- one episode --------------------------------------------------------------------------
+
+MAX_ROUNDS = 400          # plans made in one episode (the env's step limit comes first)
+
+
+def look_from(view: PartialView, pose, route) -> bool:
+    """Go to a lookout pose by CML steps (the chain toward a goal square put on its cell;
+    Minigrid's own ``route`` when the chain has no plan there), face its heading, open the
+    closed door ahead. Stops early (Replan) once the pose has nothing left to show or the
+    mission's objects are seen anew. True when the view showed something new."""
+    x, y, d = pose
+    known, seen = int(view.belief.known.sum()), sightings(view)
+
+    def stop():
+        return (Lookouts(view).gain(x, y, d) == 0
+                or (mission_seen(view) and not sightings(view) <= seen))
+
+    if (x, y) != tuple(int(v) for v in view.agent_pos):
+        try:
+            run_chain(view, view.snapshot(mission='', goal_at=(x, y)), stop)
+        except Replan:
+            return True
+        except MinigridError:
+            view.fallback_steps += _walk(view, route, stop)
+    if (x, y) == tuple(int(v) for v in view.agent_pos) and not view.done:
+        drv = Driver(view)
+        drv.face(d)
+        ahead = drv.front()
+        if ahead is not None and ahead.type == 'door' and not ahead.is_open:
+            drv.act(ACT_TOGGLE)
+    return int(view.belief.known.sum()) > known or not sightings(view) <= seen
+
+
+def _walk(view: PartialView, route, stop) -> int:
+    """Minigrid's actions of a route, until ``stop()``; returns the steps made."""
+    n = 0
+    for action in route:
+        if view.done or stop():
+            break
+        view.step(action)
+        n += 1
+    return n
+
+
+def open_locked(view: PartialView, tried: set) -> bool:
+    """Nothing left to look at: open a locked door whose key is seen or carried (the
+    sub-mission "open the X door", by the chain). False when there is none to try."""
+    held = view.carrying
+    keys = {o.color for _, _, o in view.belief.objects() if o.type == 'key'}
+    if held is not None and held.type == 'key':
+        keys.add(held.color)
+    for x, y, obj in list(view.belief.objects()):
+        if obj.type == 'door' and obj.is_locked and obj.color in keys and (x, y) not in tried:
+            tried.add((x, y))
+            snap = view.snapshot(mission=f'open the {obj.color} door')
+            for ox, oy, other in list(view.belief.objects()):   # this door, no other
+                if other.type == 'door' and (ox, oy) != (x, y) and other.color == obj.color:
+                    snap.grid.set(ox, oy, _recoloured(other))
+            try:
+                run_chain(view, snap)
+            except MinigridError:
+                continue
+            return True
+    return False
+
+
+def _recoloured(door):
+    """A copy of a door in another colour (the sub-mission's door is the only one of
+    its colour); a locked one stays locked."""
+    from minigrid.core.world_object import Door
+    from .minigrid_env import COLOR_NAMES
+    colour = next(c for c in COLOR_NAMES if c != door.color)
+    return Door(colour, is_open=door.is_open, is_locked=door.is_locked)
+
+
+def run_partial_episode(env) -> EpisodeOutcome:
+    """One episode on a reset env with the 7×7 view as the only input (module doc):
+    pursue the mission by the chain as soon as the belief holds its objects, else look
+    from the nearest lookout; plan again whenever the view changes the picture."""
+    view = PartialView(env)
+    skip, doors, tried, reason = set(), set(), None, ''
+    for _ in range(MAX_ROUNDS):
+        if view.done:
+            break
+        if mission_seen(view) and tried != view.belief.version:
+            tried = view.belief.version
+            try:
+                state, why = run_chain(view, view.snapshot(), declare=True)
+                if view.done or state == 'complete':
+                    break
+                reason = why
+                continue
+            except MinigridError as err:
+                reason = str(err)
+        found = next_lookout(view, skip)
+        if found is None:
+            if open_locked(view, doors):
+                continue
+            reason = f'nothing left to see; {reason or "the mission is not in sight"}'
+            break
+        if not look_from(view, *found):
+            skip.add(found[0])
+    return _outcome(view, reason)
+
+
+def _outcome(view: PartialView, reason: str) -> EpisodeOutcome:
+    success = view.terminated and view.reward > 0
+    if success:
+        return EpisodeOutcome(True, int(view.step_count), view.reward)
+    if view.truncated:
+        reason = f'time limit: {view.step_count} steps ({reason})' if reason else 'time limit'
+    elif view.terminated:
+        reason = 'episode ended without reward'
+    return EpisodeOutcome(bool(success), int(view.step_count), view.reward,
+                          reason or 'mission not accomplished')
