@@ -175,6 +175,7 @@ class PartialView:
         return self.belief.update(obs['image'], (x, y), int(self.real.agent_dir))
 
     reward, terminated, truncated, fallback_steps = 0.0, False, False, 0
+    spare = True              # lookouts leave the doors the mission opens closed
 
     @property
     def done(self) -> bool:
@@ -192,9 +193,10 @@ class PartialView:
 
     def snapshot(self, mission: str | None = None, goal_at=None) -> 'Snapshot':
         """A still copy of the belief for the chain's grid conversion; ``goal_at`` (x, y)
-        puts a goal square there (and removes the others): where to walk to look. Locked
-        doors of the key it carries are closed doors in the copy."""
-        from minigrid.core.world_object import Door, Goal
+        puts a goal square there (and removes the others): where to walk to look; the
+        doors the mission asks to open are walls on such a walk. Locked doors of the key
+        it carries are closed doors in the copy."""
+        from minigrid.core.world_object import Door, Goal, Wall
         grid = self.belief.grid.copy()
         held = self.real.carrying
         for x, y, obj in list(self.belief.objects()):   # the key it carries opens them
@@ -202,6 +204,8 @@ class PartialView:
                     and held.type == 'key' and held.color == obj.color):
                 grid.set(x, y, Door(obj.color, is_open=False, is_locked=False))
         if goal_at is not None:
+            for x, y in spared_doors(self):
+                grid.set(x, y, Wall())
             for x, y, obj in list(self.belief.objects()):
                 if obj.type == 'goal':
                     grid.set(x, y, None)
@@ -260,10 +264,11 @@ _VX, _VY = np.meshgrid(_V, _V, indexing='ij')        # [vx, vy]
 class Lookouts:
     """The belief as the search for a pose to look from sees it: ``hides[y, x]`` (a
     known cell one cannot see past), ``unknown[y, x]``, and the closed doors the agent
-    could open (``openable``: not locked, or it carries their key)."""
+    could open (``openable``: not locked, or it carries their key; not a door the
+    mission asks to open, :func:`spared_doors`)."""
 
     def __init__(self, view: PartialView):
-        b = view.belief
+        b, spare = view.belief, spared_doors(view)
         self.b, self.H, self.W = b, b.height, b.width
         self.unknown = ~b.known
         self.hides = np.zeros((self.H, self.W), dtype=bool)
@@ -272,8 +277,8 @@ class Lookouts:
         for x, y, obj in b.objects():
             if obj.type == 'door' and not obj.is_open:
                 self.hides[y, x] = True
-                self.openable[y, x] = not obj.is_locked or (
-                    held is not None and held.type == 'key' and held.color == obj.color)
+                self.openable[y, x] = (x, y) not in spare and (not obj.is_locked or (
+                    held is not None and held.type == 'key' and held.color == obj.color))
         for x in range(self.W):
             for y in range(self.H):
                 obj = b.grid.get(x, y)
@@ -308,32 +313,49 @@ class Lookouts:
         return 2 if obj.type == 'door' and self.openable[y, x] else None
 
 
+HORIZON = 8        # steps beyond the nearest lookout where a better one is looked for
+OVERHEAD = 3       # steps a lookout costs besides the way there (the stop, the turn to look)
+
+
 def next_lookout(view: PartialView, skip=frozenset()):
-    """The pose (x, y, heading) nearest in Minigrid steps (turns, moves, door toggles)
-    from which the view shows an unknown cell, not on a door, not in ``skip``, and the
-    Minigrid actions that get there; None when there is none."""
+    """The pose (x, y, heading) to look from next, and the Minigrid actions that get
+    there: of the poses within HORIZON steps (turns, moves, door toggles) of the nearest
+    one from which the view shows unknown cells (not on a door, not in ``skip``), the one
+    that shows the most per step. None when there is none."""
     look = Lookouts(view)
     x0, y0 = (int(v) for v in view.agent_pos)
     start = (x0, y0, int(view.agent_dir))
     dist, back, heap = {start: 0}, {start: None}, [(0, start)]
+    best, first = None, None
     while heap:
         cost, (x, y, d) = heapq.heappop(heap)
         if cost > dist[(x, y, d)]:
             continue
+        if first is not None and cost > first + HORIZON:
+            break
         obj = view.belief.grid.get(x, y)
-        on_door = obj is not None and obj.type == 'door'
-        if not on_door and (x, y, d) not in skip and look.gain(x, y, d) > 0:
-            return (x, y, d), _actions(back, (x, y, d))
-        (dx, dy), _ = _vectors(d)
-        step = look.enter_cost(x + dx, y + dy)
-        nexts = [((x, y, (d + 1) % 4), 1, (ACT_RIGHT,)), ((x, y, (d - 1) % 4), 1, (ACT_LEFT,))]
-        if step is not None:
-            nexts.append(((x + dx, y + dy, d), step, (ACT_TOGGLE,) * (step - 1) + (ACT_FORWARD,)))
-        for state, c, acts in nexts:
+        gain = 0 if (obj is not None and obj.type == 'door') or (x, y, d) in skip \
+            else look.gain(x, y, d)
+        if gain:
+            first = cost if first is None else first
+            score = gain / (cost + OVERHEAD)
+            if best is None or score > best[0]:
+                best = (score, (x, y, d))
+        for state, c, acts in _moves(look, x, y, d):
             if cost + c < dist.get(state, 1 << 30):
                 dist[state], back[state] = cost + c, ((x, y, d), acts)
                 heapq.heappush(heap, (cost + c, state))
-    return None
+    return None if best is None else (best[1], _actions(back, best[1]))
+
+
+def _moves(look: Lookouts, x: int, y: int, d: int):
+    """(next pose, steps, Minigrid actions) of the moves from a pose."""
+    (dx, dy), _ = _vectors(d)
+    out = [((x, y, (d + 1) % 4), 1, (ACT_RIGHT,)), ((x, y, (d - 1) % 4), 1, (ACT_LEFT,))]
+    step = look.enter_cost(x + dx, y + dy)
+    if step is not None:
+        out.append(((x + dx, y + dy, d), step, (ACT_TOGGLE,) * (step - 1) + (ACT_FORWARD,)))
+    return out
 
 
 def _actions(back, state) -> list:
@@ -384,6 +406,17 @@ def sightings(view: PartialView) -> set:
     return out
 
 
+def spared_doors(view) -> set:
+    """Closed doors the mission asks to open, left closed while looking around (BabyAI
+    counts an "open" only when the agent's toggle opens the door), until nothing else is
+    left to look at (``view.spare`` False)."""
+    if not view.spare:
+        return set()
+    clauses = [cl for cl in mission_clauses(view.mission) or [] if cl.verb == 'open']
+    return {(x, y) for x, y, o in view.belief.objects()
+            if o.type == 'door' and not o.is_open and any(_fits(o, cl.desc) for cl in clauses)}
+
+
 def build_chain(snap: Snapshot):
     """The full view's agent on a snapshot of the belief: world, agent, goal sequence.
     Keys, balls and boxes the sequence does not use are read again as obstacles (as the
@@ -406,6 +439,20 @@ def build_chain(snap: Snapshot):
     return world, agent, plan
 
 
+class BeliefEpisodeWorld(MinigridEpisodeWorld):
+    """The Minigrid world of the episode loop, acting on the belief. An "open" goal
+    whose door stands open already (opened while looking around, or passed on the way)
+    is closed and opened again: BabyAI counts the toggle that opens it."""
+
+    def open_door_ahead(self, letter) -> bool:
+        if self.mode() == 'open':
+            self.drv.face_cell(self.world.info[letter].cell)
+            door = self.drv.front()
+            if door is not None and door.type == 'door' and door.is_open:
+                self.drv.act(ACT_TOGGLE)
+        return super().open_door_ahead(letter)
+
+
 def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = False):
     """The core episode loop (C_O, the map, C_P with lookahead, Minigrid's actions) on
     the belief, acting in the env. ``stop()`` is asked after each move; True raises
@@ -418,7 +465,7 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
         if stop is not None and stop():
             raise Replan()
 
-    episode = Episode(agent, MinigridEpisodeWorld(drv, world, agent, plan), tracker='pockets',
+    episode = Episode(agent, BeliefEpisodeWorld(drv, world, agent, plan), tracker='pockets',
                       lookahead=True, on_move=on_move)
     letters = [s.letter for s in plan]
     budget = agent.executive.leg_budget * (len(letters) + 1) * 4
@@ -526,6 +573,9 @@ def run_partial_episode(env) -> EpisodeOutcome:
         found = next_lookout(view, skip)
         if found is None:
             if open_locked(view, doors):
+                continue
+            if view.spare and spared_doors(view):
+                view.spare = False
                 continue
             reason = f'nothing left to see; {reason or "the mission is not in sight"}'
             break
