@@ -1,0 +1,170 @@
+"""Minigrid under partial observability: the 7×7 view as the agent's only input."""
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+pytest.importorskip('minigrid')
+
+from minigrid.core.grid import Grid  # noqa: E402
+from minigrid.core.mission import MissionSpace  # noqa: E402
+from minigrid.core.world_object import Goal, Wall  # noqa: E402
+from minigrid.minigrid_env import MiniGridEnv  # noqa: E402
+
+from cml_maze_ros.worlds.minigrid_env import make_env, reset_env  # noqa: E402
+from cml_maze_ros.worlds.minigrid_partial import (  # noqa: E402
+    PartialView, check_view, mission_seen, next_lookout, run_partial_episode, view_to_world,
+    visible)
+
+
+@pytest.fixture(scope='module')
+def empty_env():
+    env = make_env('MiniGrid-Empty-16x16-v0')
+    reset_env(env, 0)
+    yield env
+    env.close()
+
+
+@settings(max_examples=60, deadline=None)
+@given(x=st.integers(1, 14), y=st.integers(1, 14), heading=st.integers(0, 3))
+def test_view_cells_are_minigrids_own(empty_env, x, y, heading):
+    """Every view cell maps to the world cell Minigrid's relative_coords sends back to
+    it, and the view covers exactly Minigrid's get_view_exts."""
+    u = empty_env.unwrapped
+    u.agent_pos, u.agent_dir = np.array([x, y]), heading
+    cells = set()
+    for vx in range(7):
+        for vy in range(7):
+            wx, wy = view_to_world((x, y), heading, vx, vy)
+            assert tuple(u.get_view_coords(wx, wy)) == (vx, vy)
+            if 0 <= wx < u.width and 0 <= wy < u.height:
+                assert u.relative_coords(wx, wy) == (vx, vy)
+            cells.add((wx, wy))
+    top_x, top_y, bot_x, bot_y = u.get_view_exts()
+    assert cells == {(i, j) for i in range(top_x, bot_x) for j in range(top_y, bot_y)}
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.booleans(), min_size=49, max_size=49))
+def test_visibility_is_minigrids_process_vis(flags):
+    """The lookout search sees with Minigrid's own occlusion rules."""
+    opaque = np.array(flags, dtype=bool).reshape(7, 7)
+    grid = Grid(7, 7)
+    for i in range(7):
+        for j in range(7):
+            if opaque[i, j]:
+                grid.set(i, j, Wall())
+    assert np.array_equal(visible(opaque), grid.process_vis(agent_pos=(3, 6)))
+
+
+def _known_cells_agree(view, env):
+    u = env.unwrapped
+    for y in range(u.height):
+        for x in range(u.width):
+            if view.belief.known[y, x] and (x, y) != tuple(int(v) for v in u.agent_pos):
+                real, mine = u.grid.get(x, y), view.belief.grid.get(x, y)
+                assert (real.encode() if real else (1, 0, 0)) == (mine.encode() if mine else (1, 0, 0))
+
+
+@pytest.mark.parametrize('env_id', ['BabyAI-GoTo-v0', 'BabyAI-KeyCorridorS3R3-v0'])
+def test_belief_is_what_the_view_showed(env_id):
+    """After reset and random steps the known cells are the true ones, and only the cells
+    Minigrid's view showed (and the agent's own cell) are known."""
+    env = make_env(env_id)
+    reset_env(env, 3)
+    view = PartialView(env)
+    u = env.unwrapped
+    _, vis = u.gen_obs_grid()
+    assert view.belief.known.sum() <= vis.sum() + 1
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        view.step(int(rng.choice([0, 1, 2, 2, 5])))
+        _known_cells_agree(view, env)
+    env.close()
+
+
+class HiddenGoalEnv(MiniGridEnv):
+    """9×9: a wall between the agent and the goal square, a way round at the bottom."""
+
+    def __init__(self, **kw):
+        super().__init__(mission_space=MissionSpace(lambda: 'get to the green goal square'),
+                         grid_size=9, max_steps=200, **kw)
+
+    def _gen_grid(self, width, height):
+        self.grid = Grid(width, height)
+        self.grid.wall_rect(0, 0, width, height)
+        for y in range(1, 7):
+            self.grid.set(4, y, Wall())
+        self.put_obj(Goal(), 6, 2)
+        self.agent_pos, self.agent_dir = np.array([2, 2]), 0
+        self.mission = 'get to the green goal square'
+
+
+def test_hidden_object_is_not_in_the_belief_until_seen():
+    env = HiddenGoalEnv()
+    env.reset(seed=0)
+    view = PartialView(env)
+    assert not view.belief.known[2, 6]
+    assert all(o.type != 'goal' for _, _, o in view.belief.objects())
+    assert not mission_seen(view)
+    assert next_lookout(view) is not None
+    env.close()
+
+
+def test_hidden_goal_is_found_and_reached():
+    env = HiddenGoalEnv()
+    env.reset(seed=0)
+    out = run_partial_episode(env)
+    assert out.success, out.reason
+    env.close()
+
+
+@pytest.mark.parametrize('env_id,seed', [('BabyAI-GoToLocal-v0', 2),
+                                         ('BabyAI-KeyCorridorS3R3-v0', 1),
+                                         ('BabyAI-UnlockLocal-v0', 0)])
+def test_small_levels_complete_with_partial_view(env_id, seed):
+    env = make_env(env_id)
+    reset_env(env, seed)
+    out = run_partial_episode(env)
+    assert out.success, out.reason
+    assert out.steps <= env.unwrapped.max_steps
+    env.close()
+
+
+def test_unknown_view_is_refused():
+    assert check_view('partial') == 'partial'
+    with pytest.raises(ValueError, match='full or partial'):
+        check_view('half')
+
+
+def _actions_until_seen(env, cell):
+    """The actions of a partial-view episode until ``cell`` (x, y) is first in view."""
+    actions, step = [], env.step
+    seen = []
+
+    def recording(action):
+        out = step(action)
+        if not seen:
+            actions.append(action)
+            _, vis = env.gen_obs_grid()
+            rel = env.relative_coords(*cell)
+            if rel is not None and vis[rel]:
+                seen.append(len(actions))
+        return out
+
+    env.step = recording
+    run_partial_episode(env)
+    return actions[:seen[0]] if seen else actions
+
+
+def test_hidden_cells_do_not_change_what_the_agent_does():
+    """A ball put behind the wall after reset changes nothing until the view shows it."""
+    from minigrid.core.world_object import Ball
+    plain = HiddenGoalEnv()
+    plain.reset(seed=0)
+    other = HiddenGoalEnv()
+    other.reset(seed=0)
+    other.grid.set(7, 5, Ball('red'))
+    before = _actions_until_seen(other, (7, 5))
+    assert len(before) > 3
+    assert _actions_until_seen(plain, (7, 5))[:len(before)] == before
