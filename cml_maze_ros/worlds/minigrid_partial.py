@@ -594,3 +594,62 @@ def _outcome(view: PartialView, reason: str) -> EpisodeOutcome:
         reason = 'episode ended without reward'
     return EpisodeOutcome(bool(success), int(view.step_count), view.reward,
                           reason or 'mission not accomplished')
+
+
+# --- the suite's partial-view column ------------------------------------------------------
+
+def partial_seed(env, seed: int, tally):
+    """One seed of ``cml-maze minigrid --all --view partial``: a freshly reset episode with
+    the 7×7 view only, into ``tally`` (success, steps); a refused mission is a failure."""
+    from .minigrid_env import reset_env
+    reset_env(env, seed)
+    try:
+        out = run_partial_episode(env)
+        tally.add(out.success, out.steps)
+    except MinigridError:
+        tally.add(False, env.unwrapped.step_count)
+
+
+def partial_summary(rows) -> dict:
+    """Ours with the 7×7 view against BabyAIBot (the same view), over the BabyAI levels
+    both ran: levels where ours is at least the bot's success, and mean steps summed over
+    the levels (all of them, and those both solve). Empty without a partial column."""
+    both = [r for r in rows if r.partial_success is not None and r.bot_success is not None]
+    if not both:
+        return {}
+    solved = [r for r in both if r.partial_success >= 0.99 and r.bot_success >= 0.99]
+    return {'partial_levels': len(both),
+            'partial_at_least_bot': sum(r.partial_success >= r.bot_success - 1e-9 for r in both),
+            'partial_below_bot': [r.env_id for r in both if r.partial_success < r.bot_success - 1e-9],
+            'partial_steps_total': float(sum(r.partial_steps for r in both)),
+            'bot_steps_total': float(sum(r.bot_steps for r in both)),
+            'partial_both_solved': len(solved),
+            'partial_steps_both': float(sum(r.partial_steps for r in solved)),
+            'bot_steps_partial_both': float(sum(r.bot_steps for r in solved))}
+
+
+def partial_table(rows) -> list:
+    """The markdown section of the partial-view column (no lines without one)."""
+    ran = [r for r in rows if r.partial_success is not None]
+    if not ran:
+        return []
+    s = partial_summary(rows)
+    out = ['', '## Partial view: ours and BabyAIBot, both with the 7×7 view', '',
+           "`--view partial`: our agent's only input is the env's 7×7 egocentric observation "
+           '(`worlds/minigrid_partial.py`); the bot explores under the same view.', '']
+    if s:
+        out += [f"On {s['partial_levels']} BabyAI levels ours is at least the bot's success on "
+                f"{s['partial_at_least_bot']}; mean steps summed over the levels: ours "
+                f"{s['partial_steps_total']:.1f}, bot {s['bot_steps_total']:.1f} (on the "
+                f"{s['partial_both_solved']} both solve: {s['partial_steps_both']:.1f} vs "
+                f"{s['bot_steps_partial_both']:.1f}).", '']
+    out += ['| env | ours partial success | ours partial steps | bot success | bot steps '
+            '| ours full-view steps |', '|---|---|---|---|---|---|']
+
+    def f(x, fmt='.2f'):
+        return '–' if x is None else format(x, fmt)
+
+    for r in ran:
+        out.append(f'| {r.env_id} | {f(r.partial_success)} | {f(r.partial_steps, ".1f")} '
+                   f'| {f(r.bot_success)} | {f(r.bot_steps, ".1f")} | {f(r.ours_steps, ".1f")} |')
+    return out
