@@ -32,8 +32,8 @@ from ..core.episode import Episode
 from ..core.grid import shared_grid
 from ..core.hierarchy import Agent, AgentConfig
 from .minigrid_actions import Driver, EpisodeOutcome, MinigridEpisodeWorld
-from .minigrid_env import (ACT_DONE, ACT_FORWARD, ACT_LEFT, ACT_RIGHT, ACT_TOGGLE,
-                           MinigridError)
+from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
+                           ACT_TOGGLE, MinigridError)
 from .minigrid_grid import MinigridWorld, capacity_dim
 from .minigrid_mission import parse_mission
 from .minigrid_policy import derive_policy
@@ -267,8 +267,9 @@ class Lookouts:
     could open (``openable``: not locked, or it carries their key; not a door the
     mission asks to open, :func:`spared_doors`)."""
 
-    def __init__(self, view: PartialView):
+    def __init__(self, view: PartialView, clear: bool = False):
         b, spare = view.belief, spared_doors(view)
+        self.clear = clear and view.carrying is None
         self.b, self.H, self.W = b, b.height, b.width
         self.unknown = ~b.known
         self.hides = np.zeros((self.H, self.W), dtype=bool)
@@ -303,26 +304,30 @@ class Lookouts:
         return int((visible(opaque) & unknown).sum())
 
     def enter_cost(self, x: int, y: int) -> int | None:
-        """Steps to enter a cell from its neighbour (1, 2 through a closed door one can
-        open), None when it cannot be entered."""
+        """Steps to enter a cell from its neighbour (1; 2 through a closed door one can
+        open, or, with ``clear``, onto a ball, box or key picked up on the way), None when
+        it cannot be entered."""
         if not (0 <= x < self.W and 0 <= y < self.H) or not self.b.known[y, x]:
             return None
         obj = self.b.grid.get(x, y)
         if obj is None or (obj.can_overlap() and obj.type != 'lava'):
             return 1
-        return 2 if obj.type == 'door' and self.openable[y, x] else None
+        if obj.type == 'door' and self.openable[y, x]:
+            return 2
+        return 2 if self.clear and obj.type in ('ball', 'box', 'key') else None
 
 
 HORIZON = 8        # steps beyond the nearest lookout where a better one is looked for
 OVERHEAD = 3       # steps a lookout costs besides the way there (the stop, the turn to look)
 
 
-def next_lookout(view: PartialView, skip=frozenset()):
+def next_lookout(view: PartialView, skip=frozenset(), clear: bool = False):
     """The pose (x, y, heading) to look from next, and the Minigrid actions that get
     there: of the poses within HORIZON steps (turns, moves, door toggles) of the nearest
     one from which the view shows unknown cells (not on a door, not in ``skip``), the one
-    that shows the most per step. None when there is none."""
-    look = Lookouts(view)
+    that shows the most per step. ``clear``: a ball, box or key in the way is picked
+    up. None when there is none."""
+    look = Lookouts(view, clear)
     x0, y0 = (int(v) for v in view.agent_pos)
     start = (x0, y0, int(view.agent_dir))
     dist, back, heap = {start: 0}, {start: None}, [(0, start)]
@@ -354,7 +359,9 @@ def _moves(look: Lookouts, x: int, y: int, d: int):
     out = [((x, y, (d + 1) % 4), 1, (ACT_RIGHT,)), ((x, y, (d - 1) % 4), 1, (ACT_LEFT,))]
     step = look.enter_cost(x + dx, y + dy)
     if step is not None:
-        out.append(((x + dx, y + dy, d), step, (ACT_TOGGLE,) * (step - 1) + (ACT_FORWARD,)))
+        obj = look.b.grid.get(x + dx, y + dy)
+        first = ACT_TOGGLE if obj is not None and obj.type == 'door' else ACT_PICKUP
+        out.append(((x + dx, y + dy, d), step, (first,) * (step - 1) + (ACT_FORWARD,)))
     return out
 
 
@@ -417,6 +424,14 @@ def spared_doors(view) -> set:
             if o.type == 'door' and not o.is_open and any(_fits(o, cl.desc) for cl in clauses)}
 
 
+def merge_repeats(plan) -> list:
+    """A "go to" followed by another step at the same object is that step alone: the
+    executive counts a goal it stands at as reached at once, so the second step's action
+    would never be done, and acting at an object faces it, which is the "go to"."""
+    return [s for i, s in enumerate(plan)
+            if not (s.verb == 'goto' and i + 1 < len(plan) and plan[i + 1].letter == s.letter)]
+
+
 def build_chain(snap: Snapshot):
     """The full view's agent on a snapshot of the belief: world, agent, goal sequence.
     Keys, balls and boxes the sequence does not use are read again as obstacles (as the
@@ -425,7 +440,7 @@ def build_chain(snap: Snapshot):
     config = AgentConfig(d=capacity_dim(len(world.info)))
     grid = shared_grid(world.maze.rows, world.maze.cols, config.d, config.seed)
     agent = Agent(world.maze, config, grid=grid, landmarks=False)
-    plan = derive_policy(world, agent.planner)
+    plan = merge_repeats(derive_policy(world, agent.planner))
     used = {s.letter for s in plan}
     idle = frozenset(i.cell for n, i in world.info.items()
                      if i.kind in ('key', 'ball', 'box') and n not in used)
@@ -433,7 +448,7 @@ def build_chain(snap: Snapshot):
         try:
             again = PartialWorld.from_env(snap, idle=idle)
             other = Agent(again.maze, config, grid=grid, landmarks=False)
-            return again, other, derive_policy(again, other.planner)
+            return again, other, merge_repeats(derive_policy(again, other.planner))
         except MinigridError:
             pass
     return world, agent, plan
@@ -453,16 +468,33 @@ class BeliefEpisodeWorld(MinigridEpisodeWorld):
         return super().open_door_ahead(letter)
 
 
+def moved(view: PartialView, world, steps) -> bool:
+    """Has an object that later ``steps`` of the goal sequence go to left the cell the
+    plan knows it at (a blocker put down elsewhere, an object moved), not into the
+    agent's hands? The plan is then made again on the belief."""
+    held = view.carrying
+    for step in steps:
+        inf = world.info[step.letter]
+        if inf.kind not in ('key', 'ball', 'box'):
+            continue
+        obj = view.belief.grid.get(inf.cell[1], inf.cell[0])
+        here = obj is not None and (obj.type, obj.color) == (inf.kind, inf.color)
+        if not here and not (held is not None and (held.type, held.color) == (inf.kind, inf.color)):
+            return True
+    return False
+
+
 def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = False):
     """The core episode loop (C_O, the map, C_P with lookahead, Minigrid's actions) on
-    the belief, acting in the env. ``stop()`` is asked after each move; True raises
-    :class:`Replan`. ``declare``: say done when the goal sequence is complete (the
+    the belief, acting in the env. ``stop()`` is asked after each move, and whether an
+    object later goals go to has moved (:func:`moved`); either raises :class:`Replan`. ``declare``: say done when the goal sequence is complete (the
     missions that ask for it). Returns (executive state, reason)."""
     world, agent, plan = build_chain(snap)
     drv = Driver(view)
 
     def on_move(_agent, _cell):
-        if stop is not None and stop():
+        later = plan[len(agent.executive.goals_reached) + 1:]
+        if (stop is not None and stop()) or moved(view, world, later):
             raise Replan()
 
     episode = Episode(agent, BeliefEpisodeWorld(drv, world, agent, plan), tracker='pockets',
@@ -481,11 +513,12 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
 MAX_ROUNDS = 400          # plans made in one episode (the env's step limit comes first)
 
 
-def look_from(view: PartialView, pose, route) -> bool:
+def look_from(view: PartialView, pose, route, walk: bool = False) -> bool:
     """Go to a lookout pose by CML steps (the chain toward a goal square put on its cell;
     Minigrid's own ``route`` when the chain has no plan there), face its heading, open the
     closed door ahead. Stops early (Replan) once the pose has nothing left to show or the
-    mission's objects are seen anew. True when the view showed something new."""
+    mission's objects are seen anew. ``walk``: the route itself (it picks up what is in
+    the way). True when the view showed something new."""
     x, y, d = pose
     known, seen = int(view.belief.known.sum()), sightings(view)
 
@@ -493,7 +526,10 @@ def look_from(view: PartialView, pose, route) -> bool:
         return (Lookouts(view).gain(x, y, d) == 0
                 or (mission_seen(view) and not sightings(view) <= seen))
 
-    if (x, y) != tuple(int(v) for v in view.agent_pos):
+    if walk:
+        view.fallback_steps += _walk(view, route, stop)
+        _put_down(view)
+    elif (x, y) != tuple(int(v) for v in view.agent_pos):
         try:
             run_chain(view, view.snapshot(mission='', goal_at=(x, y)), stop)
         except Replan:
@@ -507,6 +543,24 @@ def look_from(view: PartialView, pose, route) -> bool:
         if ahead is not None and ahead.type == 'door' and not ahead.is_open:
             drv.act(ACT_TOGGLE)
     return int(view.belief.known.sum()) > known or not sightings(view) <= seen
+
+
+def _put_down(view: PartialView):
+    """Put down what was picked up on the way, on a free neighbour (sides first) that is
+    next to no door."""
+    doors = {(x, y) for x, y, o in view.belief.objects() if o.type == 'door'}
+    x, y = (int(v) for v in view.agent_pos)
+    for turn in (1, -1, 0, 2):
+        d = (int(view.agent_dir) + turn) % 4
+        (dx, dy), _ = _vectors(d)
+        f = (x + dx, y + dy)
+        if (view.carrying is None or not view.belief.known[f[1], f[0]]
+                or view.belief.grid.get(*f) is not None
+                or any(abs(f[0] - a) + abs(f[1] - b) == 1 for a, b in doors)):
+            continue
+        Driver(view).face(d)
+        view.step(ACT_DROP)
+        return
 
 
 def _walk(view: PartialView, route, stop) -> int:
@@ -538,6 +592,8 @@ def open_locked(view: PartialView, tried: set) -> bool:
                 run_chain(view, snap)
             except MinigridError:
                 continue
+            except Replan:
+                pass
             return True
     return False
 
@@ -568,6 +624,8 @@ def run_partial_episode(env) -> EpisodeOutcome:
                     break
                 reason = why
                 continue
+            except Replan:
+                continue
             except MinigridError as err:
                 reason = str(err)
         found = next_lookout(view, skip)
@@ -576,6 +634,11 @@ def run_partial_episode(env) -> EpisodeOutcome:
                 continue
             if view.spare and spared_doors(view):
                 view.spare = False
+                continue
+            found = next_lookout(view, skip, clear=True)
+            if found is not None:            # the way on is blocked: carry it along
+                if not look_from(view, *found, walk=True):
+                    skip.add(found[0])
                 continue
             reason = f'nothing left to see; {reason or "the mission is not in sight"}'
             break
