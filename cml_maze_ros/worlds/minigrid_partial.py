@@ -317,8 +317,8 @@ class Lookouts:
         return 2 if self.clear and obj.type in ('ball', 'box', 'key') else None
 
 
-HORIZON = 8        # steps beyond the nearest lookout where a better one is looked for
-OVERHEAD = 3       # steps a lookout costs besides the way there (the stop, the turn to look)
+HORIZON = 16       # steps beyond the nearest lookout where a better one is looked for
+OVERHEAD = 6       # steps a lookout costs besides the way there (the stop, the turn to look)
 
 
 def next_lookout(view: PartialView, skip=frozenset(), clear: bool = False):
