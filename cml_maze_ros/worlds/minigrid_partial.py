@@ -81,22 +81,26 @@ def view_cells(image, pos, heading: int, width: int, height: int):
 
 # --- the belief ---------------------------------------------------------------------------
 
-def _unknown_class():
-    from minigrid.core.world_object import Wall
-
-    class Unknown(Wall):
-        """A cell never seen: a wall to the chain's grid conversion (no route through
-        it), see-through to the search for lookouts."""
-
-    return Unknown
+_UNKNOWN = []
 
 
-Unknown = _unknown_class()
+def unknown():
+    """A cell never seen (an :class:`Unknown`, made on first use so that this module
+    imports without minigrid)."""
+    if not _UNKNOWN:
+        from minigrid.core.world_object import Wall
+
+        class Unknown(Wall):
+            """A cell never seen: a wall to the chain's grid conversion (no route
+            through it), see-through to the search for lookouts."""
+
+        _UNKNOWN.append(Unknown)
+    return _UNKNOWN[0]()
 
 
 class Belief:
     """What the agent has seen: a Minigrid grid (``grid``; unknown cells are
-    :class:`Unknown`) and ``known[y, x]``. ``version`` counts changes of anything but
+    :func:`unknown` walls) and ``known[y, x]``. ``version`` counts changes of anything but
     walls and free floor (an object seen, moved, a door's state)."""
 
     def __init__(self, width: int, height: int):
@@ -105,7 +109,7 @@ class Belief:
         self.grid = Grid(width, height)
         for x in range(width):
             for y in range(height):
-                self.grid.set(x, y, Unknown())
+                self.grid.set(x, y, unknown())
         self.known = np.zeros((height, width), dtype=bool)
         self.version = 0
         self.changed: list = []          # objects seen or changed by the last update
@@ -127,7 +131,7 @@ class Belief:
             else:
                 obj = WorldObj.decode(*code)
                 self.grid.set(x, y, obj)
-            if obj is not None and obj.type not in ('wall', 'floor') or (
+            if (obj is not None and obj.type not in ('wall', 'floor')) or (
                     old is not None and old.type not in ('wall', 'floor')):
                 self.changed.append((x, y, obj))
         if self.changed:
