@@ -28,7 +28,7 @@ import heapq
 
 import numpy as np
 
-from ..core.episode import Episode
+from ..core.episode import ActionFailed, Episode, adjacent
 from ..core.grid import shared_grid
 from ..core.hierarchy import Agent, AgentConfig
 from .minigrid_actions import Driver, EpisodeOutcome, MinigridEpisodeWorld
@@ -463,6 +463,35 @@ class BeliefEpisodeWorld(MinigridEpisodeWorld):
     whose door stands open already (opened while looking around, or passed on the way)
     is closed and opened again: BabyAI counts the toggle that opens it."""
 
+    def arrive(self, cell, target):
+        """The arrival's action, then those of the goals right after it at the same object
+        (the executive counts those reached at once): open the door one put a ball
+        next to, pick up what one went to."""
+        out = super().arrive(cell, target)
+        ex = self.agent.executive
+        if out is None or ex.subgoal != ex.goal:
+            return out
+        k = len(ex.goals_reached)
+        for step in self.plan[k + 1:]:
+            if step.letter != self.plan[k].letter or not adjacent(self.drv.pos, target):
+                break
+            if step.verb == 'open':
+                self.reopen(step.letter)
+            elif step.verb == 'pickup':
+                self.take(step.letter, target)
+            elif step.verb != 'goto':
+                break
+        return out
+
+    def reopen(self, letter):
+        """Open a door (closing it first if it stands open)."""
+        self.drv.face_cell(self.world.info[letter].cell)
+        door = self.drv.front()
+        if door is not None and door.type == 'door' and door.is_open:
+            self.drv.act(ACT_TOGGLE)
+        if not super().open_door_ahead(letter):
+            raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
+
     def open_door_ahead(self, letter) -> bool:
         if self.mode() == 'open':
             self.drv.face_cell(self.world.info[letter].cell)
@@ -472,14 +501,15 @@ class BeliefEpisodeWorld(MinigridEpisodeWorld):
         return super().open_door_ahead(letter)
 
 
-def moved(view: PartialView, world, steps) -> bool:
-    """Has an object that later ``steps`` of the goal sequence go to left the cell the
-    plan knows it at (a blocker put down elsewhere, an object moved), not into the
-    agent's hands? The plan is then made again on the belief."""
+def moved(view: PartialView, world, steps, cleared) -> bool:
+    """Has an object that later ``steps`` of the goal sequence go to, one the sequence
+    clears out of the way first (``cleared``), left the cell the plan knows it at, not
+    into the agent's hands? The plan is then made again on the belief, which knows where
+    it was put down."""
     held = view.carrying
     for step in steps:
         inf = world.info[step.letter]
-        if inf.kind not in ('key', 'ball', 'box'):
+        if inf.kind not in ('key', 'ball', 'box') or step.letter not in cleared:
             continue
         obj = view.belief.grid.get(inf.cell[1], inf.cell[0])
         here = obj is not None and (obj.type, obj.color) == (inf.kind, inf.color)
@@ -495,10 +525,11 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
     missions that ask for it). Returns (executive state, reason)."""
     world, agent, plan = build_chain(snap)
     drv = Driver(view)
+    cleared = {s.letter for s in plan if s.verb == 'clear'}
 
     def on_move(_agent, _cell):
         later = plan[len(agent.executive.goals_reached) + 1:]
-        if (stop is not None and stop()) or moved(view, world, later):
+        if (stop is not None and stop()) or moved(view, world, later, cleared):
             raise Replan()
 
     episode = Episode(agent, BeliefEpisodeWorld(drv, world, agent, plan), tracker='pockets',
@@ -520,9 +551,9 @@ MAX_ROUNDS = 400          # plans made in one episode (the env's step limit come
 def look_from(view: PartialView, pose, route, walk: bool = False) -> bool:
     """Go to a lookout pose by CML steps (the chain toward a goal square put on its cell;
     Minigrid's own ``route`` when the chain has no plan there), face its heading, open the
-    closed door ahead. Stops early (Replan) once the pose has nothing left to show or the
-    mission's objects are seen anew. ``walk``: the route itself (it picks up what is in
-    the way). True when the view showed something new."""
+    closed door ahead if it may (Lookouts.openable). Stops early (Replan) once the pose
+    has nothing left to show or the mission's objects are seen anew. ``walk``: the route
+    itself (it picks up what is in the way). True when the view showed something new."""
     x, y, d = pose
     known, seen = int(view.belief.known.sum()), sightings(view)
 
@@ -543,8 +574,9 @@ def look_from(view: PartialView, pose, route, walk: bool = False) -> bool:
     if (x, y) == tuple(int(v) for v in view.agent_pos) and not view.done:
         drv = Driver(view)
         drv.face(d)
-        ahead = drv.front()
-        if ahead is not None and ahead.type == 'door' and not ahead.is_open:
+        fx, fy = (int(v) for v in view.front_pos)
+        if 0 <= fx < view.belief.width and 0 <= fy < view.belief.height and Lookouts(
+                view).openable[fy, fx]:
             drv.act(ACT_TOGGLE)
     return int(view.belief.known.sum()) > known or not sightings(view) <= seen
 
