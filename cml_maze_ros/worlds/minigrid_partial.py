@@ -418,14 +418,13 @@ def sightings(view: PartialView) -> set:
 
 
 def spared_doors(view) -> set:
-    """Closed doors the mission asks to open, left closed while looking around (BabyAI
-    counts an "open" only when the agent's toggle opens the door), until nothing else is
-    left to look at (``view.spare`` False)."""
-    if not view.spare:
+    """With a mission that asks to open a door, every closed door is left closed while
+    looking around (BabyAI counts an "open" only when the agent's toggle opens the door,
+    and its strict levels fail on opening another), until nothing else is left to look
+    at (``view.spare`` False)."""
+    if not view.spare or not any(cl.verb == 'open' for cl in mission_clauses(view.mission) or []):
         return set()
-    clauses = [cl for cl in mission_clauses(view.mission) or [] if cl.verb == 'open']
-    return {(x, y) for x, y, o in view.belief.objects()
-            if o.type == 'door' and not o.is_open and any(_fits(o, cl.desc) for cl in clauses)}
+    return {(x, y) for x, y, o in view.belief.objects() if o.type == 'door' and not o.is_open}
 
 
 def merge_repeats(plan) -> list:
