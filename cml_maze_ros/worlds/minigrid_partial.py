@@ -520,8 +520,9 @@ def moved(view: PartialView, world, steps, cleared) -> bool:
 def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = False):
     """The core episode loop (C_O, the map, C_P with lookahead, Minigrid's actions) on
     the belief, acting in the env. ``stop()`` is asked after each move, and whether an
-    object later goals go to has moved (:func:`moved`); either raises :class:`Replan`. ``declare``: say done when the goal sequence is complete (the
-    missions that ask for it). Returns (executive state, reason)."""
+    object later goals go to has moved (:func:`moved`); either raises :class:`Replan`.
+    ``declare``: say done when the goal sequence is complete (the missions that ask for
+    it). Returns (executive state, reason)."""
     world, agent, plan = build_chain(snap)
     drv = Driver(view)
     cleared = {s.letter for s in plan if s.verb == 'clear'}
@@ -718,7 +719,8 @@ def partial_summary(rows) -> dict:
     solved = [r for r in both if r.partial_success >= 0.99 and r.bot_success >= 0.99]
     return {'partial_levels': len(both),
             'partial_at_least_bot': sum(r.partial_success >= r.bot_success - 1e-9 for r in both),
-            'partial_below_bot': [r.env_id for r in both if r.partial_success < r.bot_success - 1e-9],
+            'partial_below_bot': [r.env_id for r in both
+                                  if r.partial_success < r.bot_success - 1e-9],
             'partial_steps_total': float(sum(r.partial_steps for r in both)),
             'bot_steps_total': float(sum(r.bot_steps for r in both)),
             'partial_both_solved': len(solved),

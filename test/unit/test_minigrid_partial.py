@@ -63,7 +63,8 @@ def _known_cells_agree(view, env):
         for x in range(u.width):
             if view.belief.known[y, x] and (x, y) != tuple(int(v) for v in u.agent_pos):
                 real, mine = u.grid.get(x, y), view.belief.grid.get(x, y)
-                assert (real.encode() if real else (1, 0, 0)) == (mine.encode() if mine else (1, 0, 0))
+                assert ((real.encode() if real else (1, 0, 0))
+                        == (mine.encode() if mine else (1, 0, 0)))
 
 
 @pytest.mark.parametrize('env_id', ['BabyAI-GoTo-v0', 'BabyAI-KeyCorridorS3R3-v0'])
