@@ -42,6 +42,9 @@ def _solve_maze(args):
 
 
 def _solve(args) -> int:
+    if args.view != 'full':
+        raise ValueError(f'--view {args.view}: the egocentric view is a Minigrid world\'s '
+                         '(cml-maze minigrid ENV --view partial); solve sees its maze in full')
     check_knowledge(args.knowledge)
     check_view_radius(args.view_radius)
     policies = args.policy or ['k t h']
@@ -179,6 +182,9 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument('--view-radius', type=int, default=0, metavar='R',
                        help='--knowledge explore: cells in line of sight within R are seen (default 0: '
                             'touch and the own cell only)')
+    solve.add_argument('--view', default='full', metavar='V',
+                       help='full (default); partial is for Minigrid worlds (cml-maze minigrid ENV '
+                            '--view partial)')
     solve.add_argument('--close-door', action='append', metavar='DOOR',
                        help='close this door before the run (repeatable)')
     solve.add_argument('--encoding', choices=ENCODINGS, default='ours')

@@ -24,6 +24,7 @@ import numpy as np
 from .minigrid_adapter import (MinigridError, MinigridWorld, capacity_dim, make_env,
                                render_episode, reset_env, run_cml_episode,
                                run_oracle_episode)
+from .minigrid_partial import check_view
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -72,6 +73,9 @@ def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument('--graph-chain', action='store_true',
                         help="run the node graph's chain instead (maze_sim's Minigrid world + the "
                              'core planners as the nodes use them, in process; see minigrid_sim)')
+    parser.add_argument('--view', default='full', metavar='V',
+                        help='full (default: the agent reads the whole grid) or partial (its only '
+                             "input is the env's 7x7 egocentric view; see minigrid_partial)")
     parser.add_argument('--episodes', action='store_true',
                         help='with --json: include every episode')
     return parser
@@ -103,12 +107,12 @@ def graph_chain_episode(env_id: str, seed: int, config=None):
 
 
 def evaluate(env_id: str, seeds, d: int = 0, lookahead: bool = True, render: str | None = None,
-             graph_chain: bool = False):
+             graph_chain: bool = False, view: str = 'full'):
     """Run planner and oracle on every seed; returns the result dict (see run)."""
     from ..core.hierarchy import AgentConfig
     env = make_env(env_id)
     t0 = time.time()
-    ours, oracle, episodes = [], [], []
+    ours, oracle, episodes, bot = [], [], [], []
     try:
         for seed in seeds:
             reset_env(env, seed)
@@ -119,11 +123,20 @@ def evaluate(env_id: str, seeds, d: int = 0, lookahead: bool = True, render: str
             if graph_chain:
                 config = AgentConfig(d=d or 1000)   # the nodes' params.yaml default
                 o = graph_chain_episode(env_id, seed, config)
+            elif view == 'partial':
+                from .minigrid_partial import run_partial_episode
+                config = AgentConfig(d=d or capacity_dim(len(world.info)))
+                reset_env(env, seed)
+                o = run_partial_episode(env)
             else:
                 config = AgentConfig(d=d or capacity_dim(len(world.info)))
                 o = run_cml_episode(env, world, config, lookahead=lookahead)
             reset_env(env, seed)
             q = run_oracle_episode(env)
+            if view == 'partial' and env_id.startswith('BabyAI-'):   # the bot: the same view
+                from .minigrid_suite import bot_episode
+                reset_env(env, seed)
+                bot.append(bot_episode(env)[:2])
             ours.append(o)
             oracle.append(q)
             episodes.append({'seed': seed, 'mission': world.mission, 'objects': len(world.info),
@@ -154,11 +167,15 @@ def evaluate(env_id: str, seeds, d: int = 0, lookahead: bool = True, render: str
         'steps_ratio_both_succeeded': (float(np.mean([a for a, _ in both]) / np.mean([b for _, b in both]))
                                        if both else None),
         'lookahead': lookahead,
+        'view': view,
         'failures': [{'seed': e['seed'], 'reason': e['reason']} for e in episodes if not e['success']],
         'seconds': round(time.time() - t0, 2),
     }
     if render:
         result['render'] = render
+    if bot:
+        result['bot_success_rate'] = float(np.mean([b[0] for b in bot]))
+        result['bot_mean_steps'] = float(np.mean([b[1] for b in bot]))
     return result, episodes
 
 
@@ -166,9 +183,12 @@ def _print_table(r):
     print(f"{r['env_id']}  seeds {r['seeds']} ({r['n_episodes']} episodes)")
     print(f"{'':12s} {'success':>8s} {'mean steps':>11s} {'mean reward':>12s}")
     label = 'CML-HDC' if r['planner'] == 'cml-hdc' else 'graph chain'
+    label = 'CML partial' if r.get('view') == 'partial' else label
     print(f"{label:12s} {r['success_rate']:8.3f} {r['mean_steps']:11.2f} {r['mean_reward']:12.4f}")
     print(f"{'BFS oracle':12s} {r['oracle_success_rate']:8.3f} {r['oracle_mean_steps']:11.2f} "
           f"{r['oracle_mean_reward']:12.4f}")
+    if 'bot_success_rate' in r:
+        print(f"{'BabyAIBot':12s} {r['bot_success_rate']:8.3f} {r['bot_mean_steps']:11.2f}  (7x7 view)")
     if r['steps_ratio'] is not None:
         print(f"steps ratio (CML-HDC / oracle): {r['steps_ratio']:.3f}")
     for f in r['failures'][:10]:
@@ -188,11 +208,15 @@ def run(args) -> int:
         return 2
     try:
         seeds = parse_seeds(args.seeds)
+        view = check_view(args.view)
+        if view == 'partial' and (args.graph_chain or args.render):
+            raise ValueError('--view partial runs in process and renders nothing: drop '
+                             '--graph-chain / --render')
         if args.d and args.d < 64:
             raise ValueError(f'--d {args.d} is too short: need d >= 64')
         result, episodes = evaluate(args.env_id, seeds, d=args.d,
                                     lookahead=not args.no_lookahead, render=args.render,
-                                    graph_chain=getattr(args, 'graph_chain', False))
+                                    graph_chain=getattr(args, 'graph_chain', False), view=view)
     except (ValueError, OSError) as err:
         print(f'error: {err}', file=sys.stderr)
         return 2
@@ -224,6 +248,7 @@ def run_all(args) -> int:
         seeds = parse_seeds(args.seeds)
         if args.env_id:
             raise ValueError(f'--all runs every env: drop {args.env_id!r} (or use --envs REGEX)')
+        check_view(args.view)
         if args.time_limit < 0 or args.jobs < 1:
             raise ValueError('--time-limit must be >= 0 and --jobs >= 1')
         pattern = re.compile(args.envs) if args.envs else None
@@ -235,12 +260,12 @@ def run_all(args) -> int:
         print(f'error: --envs {args.envs!r} matches no registered env', file=sys.stderr)
         return 2
     t0 = time.time()
-    rows = run_suite(envs, seeds, args.time_limit, args.jobs)
+    rows = run_suite(envs, seeds, args.time_limit, args.jobs, view=args.view)
     meta = {'command': 'cml-maze minigrid ' + ' '.join(getattr(args, 'argv', []) or
                                                       ['--all', '--seeds', args.seeds]),
             'when': time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime()),
             'seconds': time.time() - t0, 'jobs': args.jobs, 'time_limit': args.time_limit,
-            'seeds': args.seeds}
+            'seeds': args.seeds, 'view': args.view}
     try:
         if args.out:
             Path(args.out).parent.mkdir(parents=True, exist_ok=True)

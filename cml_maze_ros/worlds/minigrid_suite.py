@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from .minigrid_env import MinigridError, make_env, reset_env
+from .minigrid_partial import partial_summary, partial_table
 
 PREFIXES = ('MiniGrid-', 'BabyAI-')
 
@@ -75,6 +76,8 @@ class EnvRow:
     oracle_steps: float | None = None
     bot_success: float | None = None
     bot_steps: float | None = None
+    partial_success: float | None = None   # ours with the 7×7 view only (--view partial)
+    partial_steps: float | None = None
     ratio: float | None = None      # our steps / oracle steps, over the seeds both solved
     failures: list = field(default_factory=list)
     seconds: float = 0.0
@@ -143,12 +146,13 @@ def _one_seed(env, seed, row: EnvRow, agents, both: list, has_bot: bool):
         bot.add(ok, steps)
 
 
-def run_env(env_id: str, seeds, time_limit: float = 60.0) -> EnvRow:
-    """One env over ``seeds`` within ``time_limit`` seconds (0: none)."""
+def run_env(env_id: str, seeds, time_limit: float = 60.0, view: str = 'full') -> EnvRow:
+    """One env over ``seeds`` within ``time_limit`` seconds (0: none); ``view`` partial
+    adds ours with the 7×7 view (minigrid_partial)."""
     import gymnasium as gym
     gym.logger.min_level = gym.logger.ERROR       # "out of date" notes would break the bar
     row = EnvRow(env_id, family(env_id), seeds=len(seeds))
-    agents, both = (Agents(), Agents(), Agents()), []
+    agents, both = (Agents(), Agents(), Agents(), Agents()), []
     t0 = time.time()
     old = signal.signal(signal.SIGALRM, _alarm) if time_limit else None
     if time_limit:
@@ -158,7 +162,10 @@ def run_env(env_id: str, seeds, time_limit: float = 60.0) -> EnvRow:
         env = make_env(env_id)
         has_bot = hasattr(env.unwrapped, 'instrs') or env_id.startswith('BabyAI-')
         for seed in seeds:
-            _one_seed(env, seed, row, agents, both, has_bot)
+            _one_seed(env, seed, row, agents[:3], both, has_bot)
+            if view == 'partial':
+                from .minigrid_partial import partial_seed
+                partial_seed(env, seed, agents[3])
             row.done += 1
     except EnvTimeout:
         row.status = 'timed out'
@@ -178,8 +185,9 @@ def run_env(env_id: str, seeds, time_limit: float = 60.0) -> EnvRow:
 
 
 def _finish(row: EnvRow, agents, both: list, t0: float):
-    ours, oracle, bot = agents
+    ours, oracle, bot, partial = agents
     row.ours_success, row.ours_steps = ours.rate(), ours.mean_steps()
+    row.partial_success, row.partial_steps = partial.rate(), partial.mean_steps()
     row.oracle_success, row.oracle_steps = oracle.rate(), oracle.mean_steps()
     row.bot_success, row.bot_steps = bot.rate(), bot.mean_steps()
     if both:
@@ -195,16 +203,17 @@ def _finish(row: EnvRow, agents, both: list, t0: float):
 
 
 def _work(job):
-    env_id, seeds, time_limit = job
-    return run_env(env_id, seeds, time_limit)
+    env_id, seeds, time_limit, *view = job
+    return run_env(env_id, seeds, time_limit, *view)
 
 
-def run_suite(env_ids, seeds, time_limit: float = 60.0, jobs: int = 0, progress=True):
+def run_suite(env_ids, seeds, time_limit: float = 60.0, jobs: int = 0, progress=True,
+              view: str = 'full'):
     """Every env of ``env_ids`` over ``seeds``, in ``jobs`` worker processes (0: one per
     CPU), with a tqdm progress bar. Returns the rows in the order of ``env_ids``."""
     from tqdm import tqdm
     jobs = jobs or mp.cpu_count()
-    work = [(e, list(seeds), time_limit) for e in env_ids]
+    work = [(e, list(seeds), time_limit, view) for e in env_ids]
     rows = {}
     bar = tqdm(total=len(work), unit='env', disable=not progress, dynamic_ncols=True)
     try:
@@ -272,6 +281,7 @@ def summarize(rows) -> dict:
         'both_solved': len(both),
         'ours_steps_both': float(sum(r.ours_steps for r in both)),
         'bot_steps_both': float(sum(r.bot_steps for r in both)),
+        **partial_summary(rows),
     }
 
 
@@ -323,4 +333,5 @@ def markdown(rows, meta: dict) -> str:
         out.append(f'| {r.env_id} | {verdict(r)} | {_f(r.ours_success)} | {_f(r.ours_steps, ".1f")} '
                    f'| {_f(r.oracle_steps, ".1f")} | {_f(r.ratio, ".3f")} | {_f(r.bot_success)} '
                    f'| {_f(r.bot_steps, ".1f")} | {r.seconds:.1f} | {why} |')
+    out += partial_table(rows)
     return '\n'.join(out) + '\n'

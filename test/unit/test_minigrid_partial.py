@@ -169,3 +169,21 @@ def test_hidden_cells_do_not_change_what_the_agent_does():
     before = _actions_until_seen(other, (7, 5))
     assert len(before) > 3
     assert _actions_until_seen(plain, (7, 5))[:len(before)] == before
+
+
+def test_view_option_bad_input_exits_2(capsys):
+    from cml_maze_ros.cli import main
+    assert main(['solve', '--view', 'partial']) == 2
+    assert 'Minigrid' in capsys.readouterr().err
+    assert main(['minigrid', 'BabyAI-GoToLocal-v0', '--view', 'half']) == 2
+    assert main(['minigrid', '--all', '--view', 'half']) == 2
+
+
+def test_suite_has_a_partial_column():
+    from cml_maze_ros.worlds.minigrid_suite import markdown, run_env, summarize
+    row = run_env('BabyAI-GoToLocal-v0', [2], time_limit=0, view='partial')
+    assert row.partial_success == 1.0 and row.partial_steps > 0 and row.bot_success is not None
+    assert summarize([row])['partial_levels'] == 1
+    meta = {'command': 'x', 'when': 'now', 'seconds': 1, 'jobs': 1, 'time_limit': 0, 'seeds': '2'}
+    assert '## Partial view' in markdown([row], meta)
+    assert run_env('BabyAI-GoToLocal-v0', [2], time_limit=0).partial_success is None
