@@ -189,15 +189,20 @@ class Episode:
     (no move back into a cell of this leg) or 'pockets' (path_tracker: also backs out of
     dead ends); ``lookahead``: choose each move by imagining C_P's route on
     (:func:`lookahead_step`). ``on_move(agent, cell)`` is called after every move (world
-    edits mid-run go through it).
+    edits mid-run go through it). ``leg_slack``: when set, a leg's move budget is that
+    many times its imagination limit (:func:`imagination_limit`, from the grid distance
+    at the leg's start) instead of the executive's fixed one, so a leg that cannot arrive
+    (the way was closed meanwhile) fails after a few times its length, not after twice
+    the grid's cells.
     """
 
     def __init__(self, agent, world: World, tracker: str | None = 'visited',
-                 lookahead: bool = False, on_move=None):
+                 lookahead: bool = False, on_move=None, leg_slack: float | None = None):
         if tracker not in (None, 'visited', 'pockets'):
             raise ValueError(f'unknown tracker {tracker!r}')
         self.agent, self.world = agent, world
         self.tracker, self.lookahead, self.on_move = tracker, lookahead, on_move
+        self.leg_slack = leg_slack
 
     def run(self, goals, start, max_moves: int | None = None) -> Trajectory:
         """Run the policy ``goals`` (object names, in order) from ``start`` until the
@@ -210,6 +215,7 @@ class Episode:
         out = Trajectory([pos])
         self.max_moves = max_moves or ex.leg_budget * (len(goals) + 1) * 4
         self._leg, self._dead, self._p_t = None, set(), agent.grid.state(pos)
+        self._budget = ex.leg_budget
         try:
             while ex.state == 'running' and not world.done:
                 pos = self._cycle(pos, out)
@@ -218,6 +224,8 @@ class Episode:
         except ActionFailed as err:
             if ex.state == 'running':
                 ex.fail(str(err))
+        finally:
+            ex.leg_budget = self._budget
         return out
 
     def _plan(self, pos, out):
@@ -266,8 +274,12 @@ class Episode:
         if target != self._leg:
             self._leg, self._dead, self._p_t = target, set(), agent.grid.state(pos)
             self._p_star = np.ascontiguousarray(agent.grid.state(target))
-            if self.lookahead:
-                self._limit = imagination_limit(world.maze, pos, target, ex.leg_budget)
+            if self.lookahead or self.leg_slack:
+                self._limit = imagination_limit(world.maze, pos, target, self._budget)
+            if self.leg_slack:
+                if self._limit >= self._budget:     # no way there now: the half perimeter
+                    self._limit = min(self._budget, world.maze.rows + world.maze.cols)
+                ex.leg_budget = min(self._budget, int(self.leg_slack * self._limit))
         step = self._choose(pos, target)
         if step is None:
             if world.wait():

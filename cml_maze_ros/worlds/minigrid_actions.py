@@ -413,7 +413,7 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
     world, agent, plan = _without_idle(env, world, agent, plan, config, grid)
     drv = Driver(env)
     mworld = MinigridEpisodeWorld(drv, world, agent, plan)
-    episode = Episode(agent, mworld, tracker='pockets', lookahead=lookahead)
+    episode = Episode(agent, mworld, tracker='pockets', lookahead=lookahead, leg_slack=2)
     letters = [s.letter for s in plan]
     budget = agent.executive.leg_budget * (len(letters) + 1) * 4
     walk = episode.run(letters, drv.pos, max_moves=max(budget, int(drv.u.max_steps)))
