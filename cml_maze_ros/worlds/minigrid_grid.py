@@ -190,6 +190,39 @@ def _fits(obj, desc) -> bool:
             and (desc.color is None or obj.color == desc.color))
 
 
+def _in_hallway(u, cell) -> bool:
+    """A cell of a one-wide corridor: walls on two opposite sides."""
+    r, c = cell
+
+    def wall(y, x):
+        if not (0 <= y < u.grid.height and 0 <= x < u.grid.width):
+            return True
+        obj = u.grid.get(x, y)
+        return obj is not None and obj.type == 'wall'
+
+    return (wall(r - 1, c) and wall(r + 1, c)) or (wall(r, c - 1) and wall(r, c + 1))
+
+
+def _matching(u, items, desc) -> list:
+    """"The matching object": the movable objects that share type and colour with another
+    reachable object, the cue (observe the cue, then choose the one it names); with
+    ``loc`` 'hallway', those of them in a one-wide corridor, the cue being elsewhere."""
+    movable_cells = [c for c, o in sorted(items.items())
+                     if o.type in ('ball', 'box', 'key') and _fits(o, desc)]
+    out = []
+    for cell in movable_cells:
+        obj = items[cell]
+        cues = [c for c in movable_cells if c != cell and items[c].type == obj.type
+                and items[c].color == obj.color]
+        if desc.loc == 'hallway':
+            cues = [c for c in cues if not _in_hallway(u, c)]
+            if not _in_hallway(u, cell):
+                continue
+        if cues:
+            out.append(cell)
+    return out
+
+
 MAX_OBJECTS = 26          # the core names objects by single lowercase letters
 
 
@@ -389,6 +422,8 @@ class MinigridWorld:
     def _match(u, items, clause, start, start_dir):
         """Cells of the reachable objects matching a clause's description."""
         desc = clause.desc
+        if desc.matching:
+            return _matching(u, items, desc)
         room = None
         if desc.loc and hasattr(u, 'room_from_pos'):
             room = u.room_from_pos(start[1], start[0])

@@ -8,13 +8,18 @@ from .minigrid_env import COLOR_NAMES, LOCATIONS, MinigridError
 
 @dataclass(frozen=True)
 class ObjDesc:
-    """A BabyAI object description: type (None = any object), colour, location."""
+    """A BabyAI object description: type (None = any object), colour, location.
+    ``matching``: the object is named by another one, the cue, of its type and colour
+    ("the matching object": observe the cue, then choose); ``loc`` 'hallway' then says
+    it is the one in a one-wide corridor ("at the end of the hallway")."""
     type: str | None
     color: str | None = None
     loc: str | None = None
+    matching: bool = False
 
     def __str__(self):
-        words = [w for w in (self.color, self.type or 'object') if w]
+        words = [w for w in ('matching' if self.matching else None, self.color,
+                             self.type or 'object') if w]
         return ' '.join(words) + (f' ({self.loc})' if self.loc else '')
 
 
@@ -34,6 +39,10 @@ _DESC = (r'(?:the|a) (?:(' + '|'.join(COLOR_NAMES) + r') )?(ball|box|key|door|ob
 _CLAUSE = re.compile(rf'^(go to|pick up|open) {_DESC}$')
 _PUT = re.compile(rf'^put {_DESC} (?:next to|near) {_DESC}$')
 _VERBS = {'go to': 'goto', 'pick up': 'pickup', 'open': 'open'}
+# "go to the matching object at the end of the hallway" (Memory): the object that matches
+# a cue object seen elsewhere, in type and colour.
+_MATCHING = re.compile(r'^(go to|pick up) the matching (ball|box|key|object)'
+                       r'( at the end of the hallway)?$')
 # Minigrid's own mission strings in BabyAI words (Fetch: "go fetch a blue key", "you must
 # fetch a ...", "get a ..."; RedBlueDoors: "open the red door then the blue door").
 _REWRITES = ((re.compile(rf'^(?:you must fetch|go fetch|go get|fetch|get) (?={_DESC}$)'), 'pick up '),
@@ -52,6 +61,12 @@ def _clauses_of(piece: str, verb_before: str | None, mission: str) -> list[Claus
     if m is not None:
         move, fixed = _desc(*m.groups()[:3]), _desc(*m.groups()[3:])
         return [Clause('pickup', move, piece, carried=True), Clause('dropnext', fixed, piece)]
+    m = _MATCHING.match(piece)
+    if m is not None:
+        verb, typ, hall = m.groups()
+        return [Clause(_VERBS[verb], ObjDesc(None if typ == 'object' else typ,
+                                             loc='hallway' if hall else None, matching=True),
+                       piece)]
     if verb_before and re.match(r'^(the|a) ', piece):
         piece = f'{verb_before} {piece}'
     m = _CLAUSE.match(piece)
