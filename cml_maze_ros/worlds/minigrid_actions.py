@@ -88,6 +88,20 @@ class Driver:
             self.act(ACT_TOGGLE)
         return door is None or door.type != 'door' or door.is_open
 
+    def drop(self):
+        """Put down what is carried. As the episode's first action a drop is preceded by
+        a turn there and back: BabyAI's verifier learns what is carried from the action
+        before the drop, so a drop with no action before it counts for nothing."""
+        if self.steps == 0:
+            self.act(ACT_LEFT)
+            self.act(ACT_RIGHT)
+        self.act(ACT_DROP)
+
+    def drop_turns(self, d: int) -> int:
+        """What putting something down toward heading ``d`` costs before the drop."""
+        turns = turns_between(self.dir, d)
+        return 2 if (turns == 0 and self.steps == 0) else turns
+
     def drop_aside(self, avoid):
         """Put down what is carried on an empty neighbouring cell (the fewest turns away,
         not ``avoid``); returns that cell or None."""
@@ -99,13 +113,13 @@ class Driver:
                                             and 0 <= cell[1] < self.u.grid.width):
                 continue
             if self.u.grid.get(cell[1], cell[0]) is None:
-                key = (turns_between(self.dir, d), d)
+                key = (self.drop_turns(d), d)
                 if best is None or key < best[0]:
                     best = (key, cell)
         if best is None:
             return None
         self.face_cell(best[1])
-        self.act(ACT_DROP)
+        self.drop()
         return best[1] if self.u.carrying is None else None
 
     def pickup(self, cell):
@@ -298,7 +312,7 @@ class MinigridEpisodeWorld(World):
         if mode in ('pickup', 'clear', 'openbox'):
             self.take(letter, target)
         elif mode == 'dropat':
-            self.drv.act(ACT_DROP)
+            self.drv.drop()
             if self.drv.u.carrying is not None and not self.drv.done:
                 raise ActionFailed(f'could not put the {self.drv.u.carrying.type} down at {target}')
             self.used_spots.add(letter)
@@ -320,10 +334,10 @@ class MinigridEpisodeWorld(World):
         if self.drv.u.carrying is None:
             raise ActionFailed('nothing is carried to put down next to the target')
         cells = self.drop_cells(cell, target)
-        f = min(cells, key=lambda f: turns_between(self.drv.dir, DIR_DELTA.index(
+        f = min(cells, key=lambda f: self.drv.drop_turns(DIR_DELTA.index(
             (f[0] - cell[0], f[1] - cell[1]))))
         self.drv.face_cell(f)
-        self.drv.act(ACT_DROP)
+        self.drv.drop()
         if self.drv.u.carrying is not None and not self.drv.done:
             raise ActionFailed(f'could not put the {self.drv.u.carrying.type} down at {f}')
         self.maze.obstacles[f] = True            # it is in the way now

@@ -6,7 +6,7 @@ import heapq
 import numpy as np
 
 from .minigrid_actions import Driver, EpisodeOutcome
-from .minigrid_env import ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_RIGHT, ACT_TOGGLE, DIR_DELTA
+from .minigrid_env import ACT_DONE, ACT_FORWARD, ACT_LEFT, ACT_RIGHT, ACT_TOGGLE, DIR_DELTA
 from .minigrid_grid import MinigridWorld
 
 def oracle_tasks(world: MinigridWorld):
@@ -145,7 +145,7 @@ def run_oracle_episode(env, world: MinigridWorld | None = None) -> EpisodeOutcom
         elif verb == 'open':
             drv.open_ahead(hit)
         elif verb == 'dropnext':
-            drv.act(ACT_DROP)
+            drv.drop()
     if not drv.done and not out.reason:
         drv.act(ACT_DONE)
     out.steps, out.reward = drv.steps, drv.reward

@@ -48,3 +48,12 @@ def test_observe_then_choose_names_the_object_that_matches_the_cue(seed, size):
         assert tuple(u.agent_pos) == tuple(u.success_pos)
     finally:
         env.close()
+
+
+@pytest.mark.parametrize('seed', [103, 104, 114])
+def test_a_drop_as_the_first_action_is_preceded_by_a_look(seed):
+    """PutNext*Carrying: the verifier learns what is carried from the action before a
+    drop, so the robot that starts facing its drop cell turns there and back first."""
+    u, world, out = play('BabyAI-PutNextS5N2Carrying-v0', seed)
+    assert out.success, out.reason
+    assert u.carrying is None and out.steps >= 2
