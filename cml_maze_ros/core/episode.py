@@ -204,23 +204,37 @@ class Episode:
         self.tracker, self.lookahead, self.on_move = tracker, lookahead, on_move
         self.leg_slack = leg_slack
 
-    def run(self, goals, start, max_moves: int | None = None) -> Trajectory:
+    def run(self, goals, start, max_moves: int | None = None,
+            chunk: int | None = None) -> Trajectory:
         """Run the policy ``goals`` (object names, in order) from ``start`` until the
-        executive completes or fails it, the world is done or ``max_moves`` are made."""
+        executive completes or fails it, the world is done or ``max_moves`` are made.
+        ``chunk``: the most goals one policy hypervector holds (its capacity at this d);
+        a longer sequence is handed over as consecutive policies, the next one when the
+        executive completes the last (goals_reached runs on over all of them)."""
         agent, world = self.agent, self.world
         ex = agent.executive
         pos = tuple(start)
+        goals = list(goals)
+        chunk = chunk or max(len(goals), 1)
+        parts = [goals[i:i + chunk] for i in range(0, len(goals), chunk)] or [[]]
         ex.observe(pos)
-        ex.set_policy(agent.encode_policy(list(goals)))
+        ex.set_policy(agent.encode_policy(parts.pop(0)))
         out = Trajectory([pos])
         self.max_moves = max_moves or ex.leg_budget * (len(goals) + 1) * 4
         self._leg, self._dead, self._p_t = None, set(), agent.grid.state(pos)
         self._budget = ex.leg_budget
         try:
-            while ex.state == 'running' and not world.done:
-                pos = self._cycle(pos, out)
-                if pos is None:
+            while not world.done:
+                if ex.state == 'complete' and parts:
+                    done = list(ex.goals_reached)
+                    ex.set_policy(agent.encode_policy(parts.pop(0)))
+                    ex.goals_reached[:0] = done
+                if ex.state != 'running':
                     break
+                new = self._cycle(pos, out)
+                if new is None and not (ex.state == 'complete' and parts):
+                    break
+                pos = tuple(ex.cell) if new is None else new
         except ActionFailed as err:
             if ex.state == 'running':
                 ex.fail(str(err))

@@ -20,7 +20,7 @@ from ..core.grid import heading_gating, shared_grid, turns_between
 from ..core.hierarchy import Agent, AgentConfig
 from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
                            ACT_TOGGLE, DIR_DELTA, MOVE_TO_DIR, MinigridError)
-from .minigrid_grid import MinigridWorld, capacity_dim
+from .minigrid_grid import MinigridWorld, capacity_dim, policy_capacity
 from .minigrid_policy import derive_policy
 
 
@@ -388,8 +388,8 @@ class MinigridEpisodeWorld(World):
         if goal in planner.closed and self.goal_verb() == 'goto':
             planner.open(goal)
             self.reclose = goal
-        elif goal in planner.closed and self.goal_verb() == 'dropat':
-            planner.open(goal)                 # the spot, closed again once used
+        elif goal in planner.closed and self.world.info[goal].kind == 'spot':
+            planner.open(goal)                 # the spot, closed again once left
 
     def begin_leg(self, agent, cell):
         """Leaving a door the robot only faced, toward its far side: go through it."""
@@ -430,7 +430,8 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
     episode = Episode(agent, mworld, tracker='pockets', lookahead=lookahead, leg_slack=2)
     letters = [s.letter for s in plan]
     budget = agent.executive.leg_budget * (len(letters) + 1) * 4
-    walk = episode.run(letters, drv.pos, max_moves=max(budget, int(drv.u.max_steps)))
+    walk = episode.run(letters, drv.pos, max_moves=max(budget, int(drv.u.max_steps)),
+                       chunk=policy_capacity(config.d))
     return _outcome(agent, world, drv, plan, walk.path)
 
 

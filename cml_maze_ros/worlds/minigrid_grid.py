@@ -541,3 +541,15 @@ def capacity_dim(n_objects: int, theta: float = 0.1, z: float = 5.0) -> int:
         return DIMS[-1]
     need = (z / (mean - theta)) ** 2
     return next((d for d in DIMS if d >= need), DIMS[-1])
+
+
+def policy_capacity(d: int, theta: float = 0.1, z: float = 5.0) -> int:
+    """The most goals one policy hypervector of length ``d`` holds (with its end symbol)
+    by the bound of :func:`capacity_dim`: longer goal sequences go as several policies."""
+    n = 1
+    while n < 1000:
+        mean = float(np.sqrt(2.0 / (np.pi * (n + 2))))
+        if mean <= theta or (z / (mean - theta)) ** 2 > d:
+            return n
+        n += 1
+    return n

@@ -70,6 +70,48 @@ def cut_doors(world: MinigridWorld, adj, a: str, b: str) -> list[str]:
     return sorted(cuts, key=lambda d: hops.get(d, 0))
 
 
+# Facing an object is part of picking it up or opening it: "go to X" then "open X" is one
+# goal, open X (a goal the robot already stands at would be done without its action).
+_SUBSUMES = {('goto', 'open'): 'open', ('goto', 'pickup'): 'pickup', ('open', 'goto'): 'open',
+             ('pass', 'open'): 'open', ('pass', 'goto'): 'goto'}
+
+
+def merge_same_object(steps: list) -> None:
+    """Two goals in a row on one object become the one whose action does both."""
+    while len(steps) > 1 and steps[-1].letter == steps[-2].letter:
+        verb = _SUBSUMES.get((steps[-2].verb, steps[-1].verb))
+        if verb is None:
+            return
+        last = steps.pop()
+        steps[-1] = PolicyStep(last.letter, verb, last.why)
+
+
+def hands_free(steps: list, held: int) -> None:
+    """Minigrid carries one object: what needs the hands between picking up ``steps[held]``
+    and putting it down next to its target (clearing a blocker away, fetching a key and
+    opening its door) is done before that pickup, so the object is not put down on the way."""
+    end = next((k for k in range(held + 1, len(steps)) if steps[k].verb == 'dropnext'),
+               len(steps))
+    first, rest, i = [], [], held + 1
+    while i < end:
+        s = steps[i]
+        if s.verb == 'clear' and i + 1 < end and steps[i + 1].verb == 'dropat':
+            first += steps[i:i + 2]
+            i += 2
+            continue
+        if s.verb in ('pickup', 'openbox') and s.why.startswith('key for door '):
+            door = s.why.split()[-1]
+            j = next((k for k in range(i + 1, end) if steps[k].letter == door), None)
+            if j is not None:
+                first += steps[i:j + 1]
+                i = j + 1
+                continue
+        rest.append(s)
+        i += 1
+    if first:
+        steps[held:end] = first + [steps[held]] + rest
+
+
 def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
     """The goal sequence, by generic rules:
 
@@ -82,13 +124,15 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
        rules 2-5), so DoorKey becomes key -> door -> goal; a key in a box is had by
        opening the box (``openbox``);
     5. what is in the way of a goal (MinigridWorld.blockers) is first picked up
-       (``clear``) and put down on its spot (``dropat``).
+       (``clear``) and put down on its spot (``dropat``); a later goal on it is then
+       a goal on that spot.
 
     Raises MinigridError when a goal cannot be reached even through every door.
     """
     adj = _graph(world.maze)
     closed_now = set(planner.closed)
     steps, anchor, unlocked, cleared = [], 'h', set(), set()
+    moved = {}                      # a cleared object -> the spot it was put down on
 
     def choose(cands, why):
         costs = [imagined_cost(planner, anchor, c) for c in cands]
@@ -107,6 +151,7 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
 
     def expand(target, verb, why, depth=0):
         nonlocal anchor
+        target = moved.get(target, target)      # an object cleared away lies on its spot
         if depth > len(world.info):
             raise MinigridError('no reachable goal: keys and locked doors depend on each other')
         for d in cut_doors(world, adj, anchor, target):
@@ -133,6 +178,7 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
                 cleared.add(b)
                 expand(b, 'clear', f'in the way of {world.info[target].label}', depth + 1)
                 expand(world.spot_of[b], 'dropat', 'out of the way', depth + 1)
+                moved[b] = world.spot_of[b]
 
     def unlock(d, depth):
         """Rule 4: a locked door to open needs a key of its colour first."""
@@ -151,12 +197,19 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
         unlocked.add(d)
         planner.open(d)
 
+    held = None                      # index of the pickup whose object is carried on
     try:
         for clause, cands in zip(world.clauses, world.candidates):
             if clause.verb == 'dropnext' and steps and steps[-1].verb == 'pickup':
                 cands = [c for c in cands if c != steps[-1].letter] or cands   # not next to itself
+            carried_off = {s.letter for s in steps if s.verb == 'pickup'}
+            cands = [c for c in cands if c not in carried_off] or cands   # not where it was
             target = choose(cands, f'"{clause.text}"')
             expand(target, clause.verb, clause.text)
+            merge_same_object(steps)
+            if clause.verb == 'dropnext' and held is not None:
+                hands_free(steps, held)
+            held = len(steps) - 1 if clause.carried else None
     finally:
         changed = set(planner.closed) ^ closed_now
         if changed:

@@ -57,3 +57,56 @@ def test_a_drop_as_the_first_action_is_preceded_by_a_look(seed):
     u, world, out = play('BabyAI-PutNextS5N2Carrying-v0', seed)
     assert out.success, out.reason
     assert u.carrying is None and out.steps >= 2
+
+
+@settings(max_examples=8, deadline=None)
+@given(n=st.integers(3, 14), chunk=st.integers(1, 4))
+def test_a_goal_sequence_longer_than_one_policy_holds_runs_as_consecutive_policies(n, chunk):
+    """The episode loop hands a long sequence over in policies of ``chunk`` goals; every
+    goal is reached, in order, as with one policy."""
+    from cml_maze_ros.core.episode import Episode, World
+    from cml_maze_ros.core.hierarchy import Agent
+    from cml_maze_ros.core.world import parse_maze
+    room = parse_maze('\n'.join(['#########', '#h......#', '#...k...#', '#......t#',
+                                 '#########']))
+    goals = (['t', 'k', 'h'] * 5)[:n]
+    agent = Agent(room)
+    Episode(agent, World(room), tracker='pockets').run(goals, room.objects['h'], chunk=chunk)
+    assert agent.executive.state == 'complete'
+    want = [g for i, g in enumerate(goals) if i or g != 'h']
+    assert agent.executive.goals_reached == want
+
+
+def test_policy_capacity_grows_with_the_dimension():
+    from cml_maze_ros.worlds.minigrid_grid import policy_capacity
+    caps = [policy_capacity(d) for d in (1000, 2000, 4000, 8000, 16000)]
+    assert caps == sorted(caps) and caps[0] >= 4
+
+
+def test_a_long_mission_runs_to_its_end():
+    """BossLevel seed 105: 28 goals, more than one policy at d = 4000 holds (the policy
+    used to end after the 23rd); the ball cleared out of the way is cleared before the
+    green ball is picked up (Minigrid carries one object), not with it in hand."""
+    u, world, out = play('BabyAI-BossLevel-v0', 105)
+    assert out.success, out.reason
+    assert len(out.policy) > 18
+    verbs = [p.split(':', 1)[1].split()[0] for p in out.policy]
+    assert verbs.index('clear') < verbs.index('pickup')
+
+
+def test_an_object_cleared_away_is_then_sought_on_its_spot():
+    """BossLevel seed 103: the yellow key in front of the red door is cleared to a spot;
+    "put a blue key next to the yellow key" then puts it next to that spot."""
+    u, world, out = play('BabyAI-BossLevel-v0', 103)
+    assert out.success, out.reason
+    assert any(p.endswith('dropnext spot') for p in out.policy)
+
+
+@pytest.mark.parametrize('mission,want', [
+    ('go to the yellow door, then open a door', ['open']),
+])
+def test_go_to_then_open_the_same_door_is_one_goal(mission, want):
+    from cml_maze_ros.worlds.minigrid_policy import PolicyStep, merge_same_object
+    steps = [PolicyStep('c', 'goto', 'go to the yellow door'), PolicyStep('c', 'open', 'open a door')]
+    merge_same_object(steps)
+    assert [s.verb for s in steps] == want
