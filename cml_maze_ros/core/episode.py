@@ -18,7 +18,9 @@ Everything a world adds is behind :class:`World`:
 * ``arrived(cell, target)`` / ``arrival_cost(cell, heading, target)``: the same arrival
   in imagination (the lookahead);
 * ``before_plan(agent)`` / ``begin_leg(agent, cell)``: edits of C_O's gating before it
-  plans, and a move to make when a leg starts (leaving a door the robot only faced).
+  plans, and a move to make when a leg starts (leaving a door the robot only faced);
+* ``reroute(agent, cell, target)``: at a leg's start, a subgoal the world finds cut off
+  (C_O's gating edited; the loop asks C_O again).
 
 The paper maze (:class:`MazeWorld`) implements the defaults; the Minigrid world
 (``worlds/minigrid_actions.py``) the turns, pickups and toggles. The node graph runs the
@@ -87,6 +89,11 @@ class World:
 
     def before_plan(self, agent):
         pass
+
+    def reroute(self, agent, cell, target) -> bool:
+        """At a leg's start: the world finds the subgoal cannot be walked to now and has
+        edited C_O's gating (or the goal) so that C_O plans again. Default never."""
+        return False
 
     def begin_leg(self, agent, cell):
         return cell
@@ -286,6 +293,9 @@ class Episode:
             self._leg = None
             return pos
         if target != self._leg:
+            if world.reroute(agent, pos, target):  # the way there was shut: plan again
+                self._leg = None
+                return pos
             self._leg, self._dead, self._p_t = target, set(), agent.grid.state(pos)
             self._p_star = np.ascontiguousarray(agent.grid.state(target))
             if self.lookahead or self.leg_slack:

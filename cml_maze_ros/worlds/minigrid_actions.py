@@ -302,8 +302,7 @@ class MinigridEpisodeWorld(World):
             self.step_in(letter)
             return self.drv.pos, self.drv.pos
         if mode == 'dropnext':
-            self.drop_next(cell, target)
-            return cell, target
+            return self.drop_next(cell, target), target
         self.drv.face_cell(target)
         if mode == 'openbox':
             self.drv.act(ACT_TOGGLE)               # the box gives way to what it holds
@@ -330,17 +329,88 @@ class MinigridEpisodeWorld(World):
         self.key_picked(letter)
 
     def drop_next(self, cell, target):
-        """Put what is carried down on the drop cell the fewest turns away."""
+        """Put what is carried down on the drop cell the fewest turns away; returns the
+        robot's cell. Next to a door, the object put down shuts that side of it: when the
+        next goal lies through the door, the robot steps onto the drop cell and into the
+        door, and puts the object down behind it."""
         if self.drv.u.carrying is None:
             raise ActionFailed('nothing is carried to put down next to the target')
         cells = self.drop_cells(cell, target)
         f = min(cells, key=lambda f: self.drv.drop_turns(DIR_DELTA.index(
             (f[0] - cell[0], f[1] - cell[1]))))
+        if not self.next_goal_reachable(cell, f) and self.into_door(cell, f, target):
+            cell = self.drv.pos
         self.drv.face_cell(f)
         self.drv.drop()
         if self.drv.u.carrying is not None and not self.drv.done:
             raise ActionFailed(f'could not put the {self.drv.u.carrying.type} down at {f}')
         self.maze.obstacles[f] = True            # it is in the way now
+        return cell
+
+    def next_goal_reachable(self, cell, shut) -> bool:
+        """With the cell ``shut`` taken, is the goal after this one still in reach of the
+        robot at ``cell`` within its room (no door passed), or else the door it stands
+        at? A room the object put down cuts off from that door holds the robot in."""
+        k = len(self.agent.executive.goals_reached) + 1
+        if k >= len(self.plan):
+            return True
+        goal = self.world.info[self.plan[k].letter].cell
+        door = self.agent.executive.target_cell
+        return (self.in_room_reach(cell, goal, shut)
+                or (door is not None and self.in_room_reach(cell, door, shut)))
+
+    def in_room_reach(self, cell, target, shut=None) -> bool:
+        """Can the robot at ``cell`` get onto or next to ``target`` over free floor, no
+        closed door or object passed (``shut``: a cell taken as well)?"""
+        maze, seen, queue = self.maze, {tuple(cell)}, [tuple(cell)]
+        target = tuple(target)
+        while queue:
+            c = queue.pop()
+            if c == target or adjacent(c, target):
+                return True
+            for n in maze.neighbours(c):
+                if (n not in seen and n != shut and maze.in_bounds(*n) and not maze.walls[n]
+                        and not maze.obstacles[n] and n not in maze.blocked):
+                    seen.add(n)
+                    queue.append(n)
+        return False
+
+    def reroute(self, agent, cell, target) -> bool:
+        """A leg toward a door the robot cannot get to in its room: the side it stands on
+        was shut (an object put down next to the door). The door is closed in C_O's
+        gating, so C_O plans another way; a door that was a goal only to pass it on the
+        way is passed over. True when C_O is to plan again."""
+        ex = agent.executive
+        letter = agent.names[ex.subgoal]
+        inf = self.world.info.get(letter)
+        if inf is None or inf.kind not in ('door', 'doorway') or self.in_room_reach(cell, target):
+            return False
+        if letter == agent.names[ex.goal]:
+            if self.goal_verb() != 'pass':
+                return False
+            ex.goals_reached.append(letter)
+            ex.subgoal = ex.target_cell = None
+            ex._advance_goal()
+        agent.planner.close(letter)
+        ex.subgoal = ex.target_cell = None
+        return True
+
+    def into_door(self, cell, f, target) -> bool:
+        """From ``cell`` step onto the drop cell ``f`` and into the door ``target`` next to
+        it (opening it), facing back; False (and no move) unless the door opens."""
+        inf = self.world.info.get(self.agent.names[self.agent.executive.subgoal])
+        if inf is None or inf.kind not in ('door', 'doorway') or tuple(target) != inf.cell:
+            return False
+        door = self.drv.u.grid.get(target[1], target[0])
+        if door is not None and door.type == 'door' and door.is_locked:
+            return False
+        if tuple(cell) != tuple(f):
+            self.drv.face_cell(f)
+            self.drv.act(ACT_FORWARD)
+            if self.drv.pos != tuple(f):
+                raise ActionFailed(f'could not step onto {f} next to {inf.label}')
+        self.step_in(inf.letter)
+        return True
 
     def key_picked(self, letter):
         """A picked-up object leaves its cell; a carried key opens its doors in C_O."""
@@ -403,18 +473,56 @@ class MinigridEpisodeWorld(World):
         return cell
 
 
+# How often an episode reads the world again and derives the rest of the goal sequence
+# after a leg failed (the way shut by what was put down, an object no longer where it was).
+REPLANS = 2
+
+
 def run_cml_episode(env, world: MinigridWorld | None = None,
                     config: AgentConfig | None = None, max_leg_moves: int = 0,
-                    lookahead: bool = True, grid=None) -> EpisodeOutcome:
+                    lookahead: bool = True, grid=None, replans: int = REPLANS) -> EpisodeOutcome:
     """One episode of the CML-HDC hierarchy on a reset Minigrid env: the core episode loop
     (core.episode.Episode) in a :class:`MinigridEpisodeWorld`, with the pocket-aware path
     tracker and, by default, the lookahead. ``grid`` is the grid CML to use (default: the
     learned one, shared_grid; GridCML(..., trained=False) gives its computed fixed point
-    without the training time)."""
+    without the training time). When the executive fails a goal before the env ends, the
+    world is read again from where the robot stands and the mission's clauses not yet done
+    get a new goal sequence (``replans`` times at most)."""
     world = world or MinigridWorld.from_env(env)
+    drv, path, skip = Driver(env), [], 0
+    agent, world, plan, d = _setup(env, world, config or AgentConfig(
+        d=capacity_dim(len(world.info))), max_leg_moves, grid, 0)
+    for attempt in range(replans + 1):
+        mworld = MinigridEpisodeWorld(drv, world, agent, plan)
+        episode = Episode(agent, mworld, tracker='pockets', lookahead=lookahead, leg_slack=2)
+        letters = [s.letter for s in plan]
+        budget = agent.executive.leg_budget * (len(letters) + 1) * 4
+        walk = episode.run(letters, drv.pos, max_moves=max(budget, int(drv.u.max_steps)),
+                           chunk=policy_capacity(d))
+        path += walk.path[1:] if path else walk.path
+        if agent.executive.state != 'failed' or drv.done or attempt == replans:
+            break
+        skip = clauses_done(plan, agent.executive.goals_reached, skip)
+        try:
+            again = MinigridWorld.from_env(env, skip=skip)
+            cfg = config or AgentConfig(d=capacity_dim(len(again.info)))
+            if config is not None and grid is None:
+                cfg = replace(config, d=max(config.d, capacity_dim(len(again.info))))
+            agent, world, plan, d = _setup(env, again, cfg, max_leg_moves, grid, skip)
+        except MinigridError:
+            break
+    return _outcome(agent, world, drv, plan, path)
+
+
+def clauses_done(plan, reached, before: int = 0) -> int:
+    """How many of the mission's clauses the goals reached so far have done."""
+    places = [s.clause for s in plan[:len(reached)] if s.clause >= 0]
+    return max(places) + 1 if places else before
+
+
+def _setup(env, world, config, max_leg_moves, grid, skip):
+    """The agent for a world and its goal sequence: (agent, world, plan, d)."""
     maze = world.maze
-    if config is None:
-        config = AgentConfig(d=capacity_dim(len(world.info)))
     if max_leg_moves:
         config = replace(config, max_leg_moves=max_leg_moves)
     if grid is None:
@@ -424,18 +532,11 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
                             f'needs {maze.rows}x{maze.cols} with d={config.d}')
     agent = Agent(maze, config, grid=grid, landmarks=False)   # the env's own rooms and doors
     plan = derive_policy(world, agent.planner)
-    world, agent, plan = _without_idle(env, world, agent, plan, config, grid)
-    drv = Driver(env)
-    mworld = MinigridEpisodeWorld(drv, world, agent, plan)
-    episode = Episode(agent, mworld, tracker='pockets', lookahead=lookahead, leg_slack=2)
-    letters = [s.letter for s in plan]
-    budget = agent.executive.leg_budget * (len(letters) + 1) * 4
-    walk = episode.run(letters, drv.pos, max_moves=max(budget, int(drv.u.max_steps)),
-                       chunk=policy_capacity(config.d))
-    return _outcome(agent, world, drv, plan, walk.path)
+    world, agent, plan = _without_idle(env, world, agent, plan, config, grid, skip)
+    return agent, world, plan, config.d
 
 
-def _without_idle(env, world, agent, plan, config, grid):
+def _without_idle(env, world, agent, plan, config, grid, skip=0):
     """Keys, balls and boxes the goal sequence does not use are obstacles like any
     distractor, not maze objects: C_O then plans no route past one (a key on the inner
     doorstep of a door makes that door a dead end). The world is read again without them
@@ -446,7 +547,7 @@ def _without_idle(env, world, agent, plan, config, grid):
     if not idle:
         return world, agent, plan
     try:
-        again = MinigridWorld.from_env(env, idle=idle)
+        again = MinigridWorld.from_env(env, idle=idle, skip=skip)
         other = Agent(again.maze, config, grid=grid, landmarks=False)
         return again, other, derive_policy(again, other.planner)
     except MinigridError:

@@ -240,6 +240,7 @@ class MinigridWorld:
     pruned: int = 0                # candidates dropped for want of letters
     blockers: dict = field(default_factory=dict)   # letter -> letters in the way to it
     spot_of: dict = field(default_factory=dict)    # blocker letter -> where to put it down
+    order: list = field(default_factory=list)      # per clause: its place in the mission
 
     @property
     def letters(self):
@@ -257,10 +258,11 @@ class MinigridWorld:
 
     # -- construction ------------------------------------------------------------------
     @classmethod
-    def from_env(cls, env, idle=frozenset()) -> 'MinigridWorld':
-        """Read the current (reset) state of a Minigrid env into a maze and a task.
+    def from_env(cls, env, idle=frozenset(), skip: int = 0) -> 'MinigridWorld':
+        """Read the current state of a Minigrid env into a maze and a task.
         ``idle``: cells of keys / boxes the goal sequence does not use; they are obstacles,
-        never maze objects (C_O then plans no route past them)."""
+        never maze objects (C_O then plans no route past them). ``skip``: the mission's
+        first clauses already done (a task read again mid-episode)."""
         u = getattr(env, 'unwrapped', env)
         grid = getattr(u, 'grid', None)
         if grid is None or getattr(u, 'agent_pos', None) is None:
@@ -286,7 +288,7 @@ class MinigridWorld:
 
         # The task: BabyAI clauses, else the goal square(s).
         mission = str(getattr(u, 'mission', '') or '')
-        clauses, cand_cells = cls._task(u, items, mission, start, start_dir)
+        clauses, cand_cells, order = cls._task(u, items, mission, start, start_dir, skip)
         cand_cells = [[c for c in cells if c not in idle] or cells for cells in cand_cells]
 
         # Which objects become maze objects: doors, doorways, the start, keys of locked
@@ -345,6 +347,7 @@ class MinigridWorld:
                         or (i.kind == 'door' and i.closed)}
         candidates = [[letter_of[c] for c in cells] for cells in cand_cells]
         world = cls(maze, info, start, start_dir, clauses, candidates, mission, pruned)
+        world.order = order
         world.blockers = {letter_of[t]: [letter_of[b] for b in bs] for t, bs in blockers.items()}
         world.spot_of = {letter_of[b]: letter_of[sp] for b, sp in spots.items()}
         return world
@@ -399,7 +402,7 @@ class MinigridWorld:
         return {t: [b for b in bs if b in spots] for t, bs in blockers.items()}, spots
 
     @classmethod
-    def _task(cls, u, items, mission, start, start_dir):
+    def _task(cls, u, items, mission, start, start_dir, skip=0):
         """The mission's clauses (BabyAI language, else "reach the goal square") and the
         cells of the reachable objects each may name. A pickup that what the agent holds
         already satisfies (the first half of "put X next to Y" when X is carried) is done."""
@@ -410,13 +413,15 @@ class MinigridWorld:
                                     'language and the grid has no goal square the agent can reach')
             clauses = [Clause('reach', ObjDesc('goal'), 'reach the goal')]
         held = u.carrying
-        clauses = [cl for cl in clauses if not (cl.carried and held is not None and _fits(held, cl.desc))]
+        order = [i for i, cl in enumerate(clauses) if i >= skip
+                 and not (cl.carried and held is not None and _fits(held, cl.desc))]
+        clauses = [clauses[i] for i in order]
         cand_cells = [cls._match(u, items, cl, start, start_dir) for cl in clauses]
         for cl, cells in zip(clauses, cand_cells):
             if not cells:
                 raise MinigridError(f'no reachable goal: nothing the agent can reach matches '
                                     f'"{cl.text}" in mission {mission!r}')
-        return clauses, cand_cells
+        return clauses, cand_cells, order
 
     @staticmethod
     def _match(u, items, clause, start, start_dir):

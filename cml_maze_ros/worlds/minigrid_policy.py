@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -14,6 +14,7 @@ class PolicyStep:
     letter: str
     verb: str        # reach, goto, pickup, open, pass
     why: str         # the clause, or 'key for door x', 'door on the way'
+    clause: int = -1  # the mission clause (its place in the mission) this goal does
 
 
 def imagined_cost(planner, a: str, b: str) -> float:
@@ -83,7 +84,7 @@ def merge_same_object(steps: list) -> None:
         if verb is None:
             return
         last = steps.pop()
-        steps[-1] = PolicyStep(last.letter, verb, last.why)
+        steps[-1] = PolicyStep(last.letter, verb, last.why, max(last.clause, steps[-1].clause))
 
 
 def hands_free(steps: list, held: int) -> None:
@@ -199,13 +200,15 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
 
     held = None                      # index of the pickup whose object is carried on
     try:
-        for clause, cands in zip(world.clauses, world.candidates):
+        order = world.order or list(range(len(world.clauses)))
+        for place, clause, cands in zip(order, world.clauses, world.candidates):
             if clause.verb == 'dropnext' and steps and steps[-1].verb == 'pickup':
                 cands = [c for c in cands if c != steps[-1].letter] or cands   # not next to itself
             carried_off = {s.letter for s in steps if s.verb == 'pickup'}
             cands = [c for c in cands if c not in carried_off] or cands   # not where it was
             target = choose(cands, f'"{clause.text}"')
             expand(target, clause.verb, clause.text)
+            steps[-1] = replace(steps[-1], clause=place)
             merge_same_object(steps)
             if clause.verb == 'dropnext' and held is not None:
                 hands_free(steps, held)

@@ -110,3 +110,31 @@ def test_go_to_then_open_the_same_door_is_one_goal(mission, want):
     steps = [PolicyStep('c', 'goto', 'go to the yellow door'), PolicyStep('c', 'open', 'open a door')]
     merge_same_object(steps)
     assert [s.verb for s in steps] == want
+
+
+def test_a_goal_cut_off_by_what_was_put_down_is_planned_again_from_where_the_robot_is():
+    """BossLevelNoUnlock seed 101: the yellow box put next to the green door shuts the
+    door's east side, through which the first goal sequence meant to fetch the purple box.
+    The world is read again where the robot stands and the clause not yet done gets a new
+    sequence (clear the box away, then through the door)."""
+    u, world, out = play('BabyAI-BossLevelNoUnlock-v0', 101)
+    assert out.success, out.reason
+    assert out.policy[-1].endswith('pickup purple box')
+
+
+def test_clauses_done_counts_the_clauses_of_the_goals_reached():
+    from cml_maze_ros.worlds.minigrid_actions import clauses_done
+    from cml_maze_ros.worlds.minigrid_policy import PolicyStep
+    plan = [PolicyStep('a', 'pass', 'door on the way'), PolicyStep('b', 'open', 'x', 0),
+            PolicyStep('c', 'pickup', 'key for door d'), PolicyStep('d', 'goto', 'y', 2)]
+    assert clauses_done(plan, []) == 0
+    assert clauses_done(plan, ['a']) == 0
+    assert clauses_done(plan, ['a', 'b', 'c']) == 1
+    assert clauses_done(plan, ['a', 'b', 'c', 'd']) == 3
+
+
+def test_a_door_goal_put_next_to_is_entered_when_the_next_goal_lies_through_it():
+    """BossLevel seed 108: the grey key goes next to the yellow door, the purple key lies
+    through that door: the key is put down from inside the door, behind the robot."""
+    u, world, out = play('BabyAI-BossLevel-v0', 108)
+    assert out.success, out.reason
