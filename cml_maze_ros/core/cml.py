@@ -132,6 +132,7 @@ class CML:
         # A⁺ and U = A⁺ S are computed from A on first use (ObjectPlanner installs its own
         # weighted A⁺ right away, so the plain one is often never needed).
         self._A_pinv = self._U_cache = None
+        self._pinv_factory = None
         self._next = np.array([j for _, j in self.edges])
         self._codebook = hdc.Codebook(self.S.T)
 
@@ -164,6 +165,14 @@ class CML:
         u = A⁺(s_j − s_i) = U[:, j] − U[:, i] (Eq. 5 by linearity) costs e subtractions."""
         self._A_pinv = A_pinv
         self._U_cache = A_pinv @ self.S
+        self._pinv_factory = None
+
+    def set_utilities(self, U: np.ndarray, pinv_factory):
+        """Install U = A⁺ S as computed elsewhere (without A⁺: for A = S B, U follows from
+        the small Gram matrix SᵀS), with A⁺ itself made by ``pinv_factory()`` on first use."""
+        self._U_cache = U
+        self._A_pinv = None
+        self._pinv_factory = pinv_factory
 
     def _default_pseudo_inverse(self):
         """The plain A⁺ of A (and U = A⁺ S) for whichever of the two is not installed yet."""
@@ -175,7 +184,9 @@ class CML:
 
     @property
     def A_pinv(self) -> np.ndarray:
-        if self._A_pinv is None:
+        if self._A_pinv is None and self._pinv_factory is not None:
+            self._A_pinv = self._pinv_factory()
+        elif self._A_pinv is None:
             self._default_pseudo_inverse()
         return self._A_pinv
 

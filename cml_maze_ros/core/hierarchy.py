@@ -138,8 +138,18 @@ class ObjectPlanner:
         else:
             self.weights = np.ones(len(self.edges))
         S = self.symbols.T.astype(float)
+        self._incidence = self._gram = None
         if actions is None:
             self.cml = CML.computed(S, self.edges, None, self.theta)
+            # A = S B (Eq. 4, B the node-edge incidence): A⁺ and U = A⁺ S follow from SᵀS
+            self._incidence = np.zeros((S.shape[1], len(self.edges)))
+            for k, (i, j) in enumerate(self.edges):
+                self._incidence[j, k] += 1.0
+                self._incidence[i, k] -= 1.0
+            try:                                    # S = Q R, R from SᵀS = RᵀR
+                self._gram = np.linalg.cholesky(S.T @ S).T
+            except np.linalg.LinAlgError:           # dependent symbols: the direct way
+                self._incidence = None
         else:
             self.cml = CML(S, actions, gating_matrix(self.edges, S.shape[1]), self.edges, self.theta)
         for name in self.closed:
@@ -163,11 +173,37 @@ class ObjectPlanner:
             return
         open_ = self.cml.G.sum(axis=1) > 0
         root = np.sqrt(self.weights[open_])
+        if self._incidence is not None and open_.any():
+            self._weigh_by_gram(open_, root)
+            return
         A_pinv = np.zeros((len(self.edges), self.cml.A.shape[0]))
         if open_.any():
             A_pinv[open_] = (CML.pseudo_inverse(self.cml.A[:, open_] / root,
                                                 self.cml.rcond).T / root).T
         self.cml.set_pseudo_inverse(A_pinv)
+
+    def _weigh_by_gram(self, open_, root):
+        """The same weighted A⁺ for A = S B (B the incidence), in the n-dimensional space
+        of the states: with S = Q R, A_w = Q C for C = R B_w (B_w = B / √w over the open
+        edges), so A_w⁺ = Cᵀ (C Cᵀ)⁺ Qᵀ (same singular values, the same rcond cut) and
+        U = A⁺ S = Cᵀ (C Cᵀ)⁺ R: an n x n eigensolve and no product of length d. A⁺ itself
+        is made only when asked for."""
+        cml, S, R = self.cml, self.cml.S, self._gram
+        C = R @ (self._incidence[:, open_] / root)
+        lam, W = np.linalg.eigh(C @ C.T)
+        sv = np.sqrt(np.clip(lam, 0.0, None))
+        keep = sv > cml.rcond * sv.max() if sv.max() > 0 else np.zeros(len(sv), dtype=bool)
+        core = (C.T @ ((W[:, keep] / lam[keep]) @ W[:, keep].T)) / root[:, None]
+        U = np.zeros((len(self.edges), S.shape[1]))
+        U[open_] = core @ R
+        n_edges, d = len(self.edges), S.shape[0]
+
+        def pinv():
+            A_pinv = np.zeros((n_edges, d))
+            A_pinv[open_] = core @ np.linalg.solve(R.T, S.T)     # core Qᵀ
+            return A_pinv
+
+        cml.set_utilities(U, pinv)
 
     def index(self, name: str) -> int:
         if name not in self.names:

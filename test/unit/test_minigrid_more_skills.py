@@ -138,3 +138,23 @@ def test_a_door_goal_put_next_to_is_entered_when_the_next_goal_lies_through_it()
     through that door: the key is put down from inside the door, behind the robot."""
     u, world, out = play('BabyAI-BossLevel-v0', 108)
     assert out.success, out.reason
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10 ** 6), shut=st.integers(0, 3))
+def test_weighted_pseudo_inverse_from_the_gram_matrix_equals_the_direct_one(seed, shut):
+    """C_O's resistance-weighted A⁺ and U = A⁺S computed in the edge space from SᵀS
+    (the planner's fast path, used on every door opened or closed) equal the direct
+    pseudo-inverse of the d x e action matrix, with doors closed or not."""
+    import numpy as np
+    from cml_maze_ros.core.hierarchy import Agent
+    from cml_maze_ros.core.world import generate_paper_maze
+    agent = Agent(generate_paper_maze(seed % 50))
+    p = agent.planner
+    doors = [n for n in p.names if n in agent.maze.objects][:shut]
+    p.close_all(doors)
+    fast_U, fast_P = p.cml._U.copy(), p.cml.A_pinv.copy()
+    p._incidence = None                       # the direct path
+    p._weigh_utilities()
+    assert np.allclose(fast_U, p.cml._U, atol=1e-10)
+    assert np.allclose(fast_P, p.cml.A_pinv, atol=1e-12)
