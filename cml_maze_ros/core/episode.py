@@ -125,23 +125,35 @@ def path_tracker(cell, touch, visited: set, dead: set) -> list[bool]:
 
 
 def imagined_leg(grid, world: World, p_star, p, cell, heading, visited, dead, target,
-                 limit: int) -> float:
+                 limit: int, memo: dict | None = None) -> float:
     """The cost of C_P's own route to ``target`` in imagination (Fig. 3b): feed
     p̂_{t+1} = p_t + a back, read the touch sensors of the imagined cell from the world,
     keep the path tracker; every move costs what the world says, as does the arrival.
-    inf when it does not arrive within ``limit`` moves."""
+    inf when it does not arrive within ``limit`` moves. p_t stays a cell's lattice state
+    (p* that of ``target``), so each step is GridCML.lattice_step; ``memo`` keeps what the
+    world said of a cell for the other routes imagined from the same state."""
+    memo = {} if memo is None else memo
     visited, dead, cost = set(visited), set(dead), 0
+    tr, tc = target
     for _ in range(limit):
-        if world.arrived(cell, target):
-            return float(cost + world.arrival_cost(cell, heading, target))
-        touch = world.touch(cell)
-        step = grid.step(p_star, p, world.gating(touch, heading),
-                         path_tracker(cell, touch, visited, dead), bounded=True)
-        if step is None:
+        key = ('arrived', cell, heading)
+        if key not in memo:
+            memo[key] = (world.arrival_cost(cell, heading, target)
+                         if world.arrived(cell, target) else None)
+        if memo[key] is not None:
+            return float(cost + memo[key])
+        key = ('touch', cell, heading)
+        if key not in memo:
+            touch = world.touch(cell)
+            memo[key] = (touch, world.gating(touch, heading))
+        touch, gating = memo[key]
+        move = grid.lattice_step(tr - cell[0], tc - cell[1], gating,
+                                 path_tracker(cell, touch, visited, dead))
+        if move is None:
             return float('inf')
-        c, heading = world.move_cost(heading, MOVES[step.move])
+        c, heading = world.move_cost(heading, MOVES[move])
         cost += c
-        cell, p = next_cell(cell, MOVES[step.move]), step.next_state
+        cell = next_cell(cell, MOVES[move])
         visited.add(cell)
     return float('inf')
 
@@ -163,12 +175,12 @@ def lookahead_step(grid, world: World, p_star, p_t, pos, heading, visited, dead,
         return greedy
     score = {m: greedy.gating[m] * greedy.utilities[m] for m in legal}
     order = [greedy.move] + sorted((m for m in legal if m != greedy.move), key=lambda m: -score[m])
-    best, best_cost = greedy.move, float('inf')
+    best, best_cost, memo = greedy.move, float('inf'), {}
     for m in order:
         nxt = next_cell(pos, MOVES[m])
         c, h = world.move_cost(heading, MOVES[m])
-        cost = c + imagined_leg(grid, world, p_star, p_t + grid.A[:, m], nxt, h,
-                                set(visited) | {nxt}, dead, target, limit)
+        cost = c + imagined_leg(grid, world, p_star, None, nxt, h,
+                                set(visited) | {nxt}, dead, target, limit, memo)
         if cost < best_cost - 1e-9:
             best, best_cost = m, cost
     if best == greedy.move:

@@ -157,6 +157,25 @@ class GridCML:
         s = dr * self._unit2 + min(max(dc * x, -half), half)
         return [e, s, -s, -e]
 
+    def lattice_step(self, dr: int, dc: int, gating, inhibit=None) -> int | None:
+        """The move of ``step(..., bounded=True)`` for a state on the lattice with the
+        target ``dr`` rows and ``dc`` columns away, from lattice_utilities on Python
+        floats (C_P's route in imagination, where p_t is always a cell's state): the same
+        gating, inhibition and tie rule. None when no move is open."""
+        g = [float(x) for x in gating]
+        if inhibit is not None:
+            g2 = [0.0 if i else x for x, i in zip(g, inhibit)]
+            if any(x != 0 for x in g2):
+                g = g2
+        legal = [k for k, x in enumerate(g) if x > 0]
+        if not legal:
+            return None
+        ul = self.lattice_utilities(dr, dc)
+        scores = [g[k] * ul[k] for k in legal]
+        top = max(scores)
+        floor = top - 1e-6 * max(abs(top), 1e-12)
+        return legal[next(i for i, x in enumerate(scores) if x >= floor)]
+
     def arrived(self, p_target: np.ndarray, p_current: np.ndarray) -> bool:
         """p_t is the target node. Cosine (the paper's φ_G test) cannot tell collinear
         lattice states apart (p and 3p have δ = 1), so the distance is compared with |a|."""

@@ -227,12 +227,10 @@ class MinigridEpisodeWorld(World):
         objects that move by themselves (Dynamic-Obstacles) are where they are now, and
         ``moving`` says that some did."""
         u, maze = self.drv.u, self.maze
-        now = np.zeros(maze.shape, dtype=bool)
-        for y in range(u.grid.height):
-            for x in range(u.grid.width):
-                obj = u.grid.get(x, y)
-                if obj is not None and obj.type not in ('wall', 'lava', 'floor'):
-                    now[y, x] = True
+        grid = u.grid                           # grid.grid: the cells, row by row
+        now = np.fromiter((o is not None and o.type not in ('wall', 'lava', 'floor')
+                           for o in grid.grid), dtype=bool,
+                          count=grid.width * grid.height).reshape(grid.height, grid.width)
         now &= ~self.fixed_cells & ~maze.walls
         old = maze.obstacles & ~self.fixed_cells
         if not np.array_equal(now, old):

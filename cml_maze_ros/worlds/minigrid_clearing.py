@@ -102,3 +102,22 @@ def drop_spot(walls, items, near, avoid: set, taken: set):
                 seen.add(n)
                 queue.append(n)
     return None
+
+
+def cramped(walls, items, start, target) -> bool:
+    """No free floor cell next to ``target`` can be reached from ``start`` without moving
+    an object (doors open): nothing can be put down next to it where it stands (a ball
+    just behind a door, seen from the door's other side)."""
+    target, start = tuple(target), tuple(start)
+    seen, queue = {start}, deque([start])
+    while queue:
+        cell = queue.popleft()
+        if items.get(cell) is None and abs(cell[0] - target[0]) + abs(cell[1] - target[1]) == 1:
+            return False
+        for n in _neighbours(cell, walls.shape):
+            obj = items.get(n)
+            if (n not in seen and n != target and not walls[n]
+                    and (obj is None or obj.type == 'door')):
+                seen.add(n)
+                queue.append(n)
+    return True

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..core.episode import adjacent as _adjacent
 from ..core.world import DELTAS, Maze, MazeError
-from .minigrid_clearing import blocker_route, drop_spot, key_boxes, movable
+from .minigrid_clearing import blocker_route, cramped, drop_spot, key_boxes, movable
 from .minigrid_env import DIR_DELTA, MinigridError
 from .minigrid_mission import Clause, ObjDesc, parse_mission
 
@@ -302,7 +302,10 @@ class MinigridWorld:
         fixed = doors | keys | boxes | doorways | {start}
         cand_cells, pruned = cls._prune(cand_cells, fixed, MAX_OBJECTS - len(fixed), walls, start)
         needed = {c for cells in cand_cells for c in cells}
+        drop_targets = {c for cl, cells in zip(clauses, cand_cells) if cl.verb == 'dropnext'
+                        for c in cells}
         blockers, spots = cls._clearing(walls, items, start, cand_cells, keys | boxes | doors,
+                                        drop_targets,
                                         fixed | needed)
         chosen = sorted(fixed | needed | set(spots) | set(spots.values()))
         if len(chosen) > MAX_OBJECTS:
@@ -374,7 +377,7 @@ class MinigridWorld:
         return reach
 
     @staticmethod
-    def _clearing(walls, items, start, cand_cells, key_cells, letters):
+    def _clearing(walls, items, start, cand_cells, key_cells, drop_targets, letters):
         """Blockers (minigrid_clearing): for each object the task must reach (``cand_cells``
         per clause, each of ``key_cells``: keys, boxes holding keys, doors), the movable
         objects its cheapest route passes, unless another candidate of the same clause is
@@ -389,6 +392,9 @@ class MinigridWorld:
             if found and not any(not r[0] for r in found.values()):
                 routes.update(found)
         blockers = {t: r[0] for t, r in routes.items() if r[0]}
+        for t in sorted(drop_targets):     # no floor next to it in reach: it is moved first
+            if movable(items.get(t)) and cramped(walls, items, start, t):
+                blockers[t] = blockers.get(t, []) + [t]
         avoid = {c for r in routes.values() for c in r[1]}
         spots, taken = {}, set(letters)
         for bs in blockers.values():

@@ -162,6 +162,7 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
                 steps.append(PolicyStep(d, 'pass', 'door on the way'))
             anchor = d
         clear_way(target, depth)
+        target = moved.get(target, target)      # the target itself was cleared away
         if verb in ('open', 'pass'):
             unlock(target, depth)
         steps.append(PolicyStep(target, verb, why))

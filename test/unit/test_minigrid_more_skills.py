@@ -158,3 +158,26 @@ def test_weighted_pseudo_inverse_from_the_gram_matrix_equals_the_direct_one(seed
     p._weigh_utilities()
     assert np.allclose(fast_U, p.cml._U, atol=1e-10)
     assert np.allclose(fast_P, p.cml.A_pinv, atol=1e-12)
+
+
+def test_cramped_finds_an_object_with_no_floor_in_reach_next_to_it():
+    import numpy as np
+    from types import SimpleNamespace as O
+    from cml_maze_ros.worlds.minigrid_clearing import cramped
+    walls = np.zeros((3, 5), dtype=bool)
+    walls[:, 2] = True                       # a wall with a door at (1, 2)
+    walls[1, 2] = False
+    door, ball = O(type='door'), O(type='ball')
+    items = {(1, 2): door, (1, 3): ball}     # the ball just behind the door
+    assert cramped(walls, items, (1, 0), (1, 3))
+    assert not cramped(walls, items, (0, 4), (1, 3))   # from its own side there is floor
+    items = {(1, 2): door, (0, 3): ball}
+    assert not cramped(walls, items, (1, 0), (0, 3))
+
+
+def test_put_next_to_an_object_that_shuts_a_door_moves_it_first():
+    """SynthLoc seed 105: the yellow ball stands just behind a door, with no floor next to
+    it on the robot's side: it is cleared to a spot first, then the key put next to it."""
+    u, world, out = play('BabyAI-SynthLoc-v0', 105)
+    assert out.success, out.reason
+    assert any(p.endswith('dropnext spot') for p in out.policy)
