@@ -316,6 +316,8 @@ class Episode:
                 if self._limit >= self._budget:     # no way there now: the half perimeter
                     self._limit = min(self._budget, world.maze.rows + world.maze.cols)
                 ex.leg_budget = min(self._budget, int(self.leg_slack * self._limit))
+        if getattr(world, 'moving', False):    # obstacles that move: plan afresh each step
+            ex.leg_cells, self._dead = {pos}, set()
         step = self._choose(pos, target)
         if step is None:
             if world.wait():

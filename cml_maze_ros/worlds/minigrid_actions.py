@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..core.episode import ActionFailed, Episode, World, adjacent, next_cell
+from ..core.world import MOVES
 from ..core.grid import heading_gating, shared_grid, turns_between
 from ..core.hierarchy import Agent, AgentConfig
 from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
@@ -205,7 +206,8 @@ class MinigridEpisodeWorld(World):
         ahead = self.drv.front()
         if self.drv.done or (ahead is not None and not ahead.can_overlap()):
             if self.drv.steps == steps and not self.drv.done:   # nothing moved meanwhile
-                raise ActionFailed(f'move {move} from {cell} runs into a {ahead.type}')
+                if not (self.moving and self.wait()):
+                    raise ActionFailed(f'move {move} from {cell} runs into a {ahead.type}')
             return cell                        # the way is taken now: plan again from here
         self.drv.act(ACT_FORWARD)
         self.refresh()
@@ -214,13 +216,28 @@ class MinigridEpisodeWorld(World):
         return self.drv.pos
 
     def wait(self) -> bool:
-        """Boxed in by objects that move (Dynamic-Obstacles): turn on the spot, which lets
-        them move, rather than give up."""
+        """Objects that move (Dynamic-Obstacles) in the way: wait a step, which lets them
+        move, rather than give up -- a toggle facing a ball or empty floor (it changes
+        nothing), else a turn on the spot."""
         if not self.moving or self.drv.done:
             return False
-        self.drv.act(ACT_LEFT)
+        ahead = self.drv.front()
+        self.drv.act(ACT_TOGGLE if ahead is None or ahead.type in ('ball', 'wall') else ACT_LEFT)
         self.refresh()
         return True
+
+    def touch(self, cell):
+        """The touch sensors; where objects move by themselves, a cell one of them stands
+        on now counts as open (it will likely have moved on when the robot gets there;
+        the move itself looks again before it steps)."""
+        if not self.moving:
+            return self.maze.touch(cell)
+        maze, out = self.maze, []
+        for m in MOVES:
+            n = next_cell(cell, m)
+            out.append(int(maze.in_bounds(*n) and not maze.walls[n] and n not in maze.blocked
+                           and not (maze.obstacles[n] and self.fixed_cells[n])))
+        return np.array(out, dtype=np.int8)
 
     def refresh(self):
         """Read the grid's objects that are not maze objects again into the obstacles:

@@ -181,3 +181,15 @@ def test_put_next_to_an_object_that_shuts_a_door_moves_it_first():
     u, world, out = play('BabyAI-SynthLoc-v0', 105)
     assert out.success, out.reason
     assert any(p.endswith('dropnext spot') for p in out.policy)
+
+
+def test_moving_obstacles_are_waited_for_not_walked_around():
+    """Dynamic-Obstacles 5x5: a ball in the way will move on, so C_P plans through the
+    cells the balls stand on now, and the robot waits a step when one is ahead (never
+    bumps): each episode succeeds in a few more steps than the free path (4 moves)."""
+    steps = []
+    for seed in range(100, 110):
+        u, world, out = play('MiniGrid-Dynamic-Obstacles-5x5-v0', seed)
+        assert out.success, (seed, out.reason)
+        steps.append(out.steps)
+    assert sum(steps) / len(steps) < 12, steps      # it was 27 with detours and turns
