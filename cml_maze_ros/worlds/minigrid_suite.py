@@ -92,6 +92,30 @@ def _alarm(_signum, _frame):
     raise EnvTimeout()
 
 
+class BotStuck(RuntimeError):
+    """BabyAIBot's replanning went round its subgoal stack without suggesting an action."""
+
+
+# Breadth-first searches one replan of BabyAIBot may make (at most 10 seen in a normal
+# replan over BossLevel, SynthSeq, KeyCorridor, GoToSeq): its subgoal stack can cycle
+# forever in one replan (GoToImpUnlock, UnlockToUnlock), a search per turn of the cycle.
+BOT_SEARCHES_PER_STEP = 200
+
+
+def _bounded_bot(bot):
+    """Make the bot's replanning raise BotStuck past BOT_SEARCHES_PER_STEP searches."""
+    search, count = bot._breadth_first_search, [0]
+
+    def bounded(*args, **kwargs):
+        count[0] += 1
+        if count[0] > BOT_SEARCHES_PER_STEP:
+            raise BotStuck(f'no action after {BOT_SEARCHES_PER_STEP} searches in one replan')
+        return search(*args, **kwargs)
+
+    bot._breadth_first_search = bounded
+    return count
+
+
 def bot_episode(env, max_steps: int | None = None):
     """BabyAIBot on a reset BabyAI env: (success, steps, reason)."""
     from minigrid.utils.baby_ai_bot import BabyAIBot
@@ -100,8 +124,10 @@ def bot_episode(env, max_steps: int | None = None):
         bot = BabyAIBot(env)
     except Exception as err:        # the bot's own parser refuses the instruction
         return False, 0, f'bot: {type(err).__name__}: {err}'
+    searches = _bounded_bot(bot)
     reward, done = 0.0, False
     while not done:
+        searches[0] = 0
         try:
             action = bot.replan()
         except Exception as err:    # the bot's plan breaks (e.g. a box opened on the way)
