@@ -336,12 +336,44 @@ class MinigridEpisodeWorld(World):
 
     def take(self, letter, target):
         """Pick up the object ahead (putting down what is carried first)."""
+        self.hands_free_in_door(target)
         ok, dropped = self.drv.pickup(target)
         if dropped is not None:
             self.maze.obstacles[dropped] = True     # what was put down is in the way
         if not ok:
             raise ActionFailed(f'pickup of {self.world.info[letter].label} failed')
         self.key_picked(letter)
+
+    def hands_free_in_door(self, target):
+        """Standing in a door with something in hand, to pick up an object on its far
+        doorstep: put what is carried down off the near doorstep, not on it (it would shut
+        the door behind the robot): step back out, put it down on a cell next to no door,
+        step back in. Not for the last goal: nothing needs that door again."""
+        drv, u = self.drv, self.drv.u
+        doors = {i.cell for i in self.world.info.values() if i.kind in ('door', 'doorway')}
+        here = drv.pos
+        last = len(self.agent.executive.goals_reached) + 1 >= len(self.plan)
+        if u.carrying is None or here not in doors or last:
+            return
+        back = (2 * here[0] - target[0], 2 * here[1] - target[1])
+        if not (self.maze.in_bounds(*back) and u.grid.get(back[1], back[0]) is None
+                and not self.maze.walls[back]):
+            return
+        spots = [f for f in self.maze.neighbours(back) if f != here and self.maze.in_bounds(*f)
+                 and not self.maze.walls[f] and u.grid.get(f[1], f[0]) is None
+                 and not any(n in doors for n in self.maze.neighbours(f))]
+        if not spots:
+            return
+        drv.face_cell(back)
+        drv.act(ACT_FORWARD)
+        if drv.pos != back:
+            return
+        drv.face_cell(spots[0])
+        drv.drop()
+        if u.carrying is None:
+            self.maze.obstacles[spots[0]] = True
+        drv.face_cell(here)
+        drv.act(ACT_FORWARD)
 
     def drop_next(self, cell, target):
         """Put what is carried down on the drop cell the fewest turns away; returns the

@@ -193,3 +193,23 @@ def test_moving_obstacles_are_waited_for_not_walked_around():
         assert out.success, (seed, out.reason)
         steps.append(out.steps)
     assert sum(steps) / len(steps) < 16, steps      # it was 24 with detours and turns
+
+
+@pytest.mark.parametrize('seed', [110, 115])
+def test_in_a_door_what_is_carried_goes_down_off_the_doorstep(seed):
+    """UnlockToUnlock: the purple key lies on the far doorstep of the grey door; the robot
+    holding the grey key in the doorway puts it down off the near doorstep (where it would
+    shut the way back to the purple door) before it picks the purple key up."""
+    u, world, out = play('BabyAI-UnlockToUnlock-v0', seed)
+    assert out.success, out.reason
+
+
+def test_a_bot_that_replans_forever_is_a_failed_episode_not_a_hang():
+    from cml_maze_ros.worlds.minigrid_suite import bot_episode
+    env = make_env('BabyAI-UnlockToUnlock-v0')
+    try:
+        reset_env(env, 102)
+        ok, steps, why = bot_episode(env)
+    finally:
+        env.close()
+    assert not ok and 'BotStuck' in why
