@@ -81,10 +81,14 @@ class Driver:
         self.face(MOVE_TO_DIR[move])
         self.act(ACT_FORWARD)
 
-    def open_ahead(self, cell) -> bool:
-        """Face a door and toggle it unless it is open; True when it is open then."""
+    def open_ahead(self, cell, anew: bool = False) -> bool:
+        """Face a door and toggle it unless it is open; True when it is open then.
+        ``anew``: a door already open is closed and opened again (a mission that asks to
+        open it asks for the act)."""
         self.face_cell(cell)
         door = self.front()
+        if anew and door is not None and door.type == 'door' and door.is_open:
+            self.act(ACT_TOGGLE)
         if door is not None and door.type == 'door' and not door.is_open:
             self.act(ACT_TOGGLE)
         return door is None or door.type != 'door' or door.is_open
@@ -330,7 +334,7 @@ class MinigridEpisodeWorld(World):
             if self.drv.u.carrying is not None and not self.drv.done:
                 raise ActionFailed(f'could not put the {self.drv.u.carrying.type} down at {target}')
             self.used_spots.add(letter)
-        elif mode == 'open' and not self.open_door_ahead(letter):
+        elif mode == 'open' and not self.open_door_ahead(letter, anew=True):
             raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
         return cell, target
 
@@ -469,10 +473,11 @@ class MinigridEpisodeWorld(World):
                 self.maze.closed_doors.discard(d)
                 self.agent.planner.open(d)
 
-    def open_door_ahead(self, letter) -> bool:
-        """Face a door and open it (toggle) unless it is open; True when it is open."""
+    def open_door_ahead(self, letter, anew: bool = False) -> bool:
+        """Face a door and open it (toggle) unless it is open (``anew``: open it again);
+        True when it is open."""
         cell = self.world.info[letter].cell
-        if self.drv.open_ahead(cell):
+        if self.drv.open_ahead(cell, anew):
             self.maze.blocked.discard(cell)
             return True
         return False

@@ -402,6 +402,10 @@ class MinigridWorld:
                 if b in spots:
                     continue
                 spot = drop_spot(walls, items, b, avoid | {b}, taken)
+                if spot is None:            # boxed in: behind it, on the way already walked
+                    behind = {c for r in routes.values() if b in r[1]
+                              for c in r[1][:r[1].index(b)]}
+                    spot = drop_spot(walls, items, b, (avoid - behind) | {b}, taken)
                 if spot is not None:
                     spots[b] = spot
                     taken.add(spot)

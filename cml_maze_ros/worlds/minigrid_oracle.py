@@ -143,7 +143,7 @@ def run_oracle_episode(env, world: MinigridWorld | None = None) -> EpisodeOutcom
         if verb == 'pickup':
             drv.pickup(hit)
         elif verb == 'open':
-            drv.open_ahead(hit)
+            drv.open_ahead(hit, anew=True)
         elif verb == 'dropnext':
             drv.drop()
     if not drv.done and not out.reason:
