@@ -175,6 +175,8 @@ class MinigridEpisodeWorld(World):
         self.reclose = None             # a locked door opened in C_O for a "go to" it
         self.used_spots = set()         # spots with an object put down on them
         self.moving = False             # objects move by themselves (refresh)
+        self._letter_cells = {i.cell for i in world.info.values()}
+        self._drop_memo = {}
         # cells whose obstacle flag refresh leaves alone: the maze objects' own cells, but
         # the start's and doorways' (empty floor, where a moving object may stand)
         self.fixed_cells = np.zeros(world.maze.shape, dtype=bool)
@@ -297,14 +299,39 @@ class MinigridEpisodeWorld(World):
         """Empty floor cells next to both the robot's ``cell`` and ``target``: where what is
         carried can be put down next to the target (no maze object's cell, so no door,
         doorway or start is ever blocked by it)."""
+        out = self._floor_next_to(cell, target)
+        if out and self._some_drop_keeps_the_way(target):
+            out = [f for f in out if self.next_goal_reachable(cell, f)]
+        return out
+
+    def _floor_next_to(self, cell, target) -> list:
         u, out = self.drv.u, []
-        letters = {i.cell for i in self.world.info.values()}
+        letters = self._letter_cells
         for dr, dc in DIR_DELTA:
             f = (cell[0] + dr, cell[1] + dc)
             if (adjacent(f, target) and self.maze.is_free(*f) and f not in letters
                     and u.grid.get(f[1], f[0]) is None):
                 out.append(f)
         return out
+
+    def _some_drop_keeps_the_way(self, target) -> bool:
+        """Is there a cell next to ``target`` to put the object down on, and one to stand
+        on beside it, that leave the next goal in reach? Then only such cells are taken
+        (the object put down shuts no way the robot needs next)."""
+        key = (tuple(target), len(self.agent.executive.goals_reached))
+        if key not in self._drop_memo:
+            found = False
+            for f in self.maze.neighbours(target):
+                for r in self.maze.neighbours(f):
+                    if (self.maze.in_bounds(*r) and self.maze.is_free(*r) and r != tuple(target)
+                            and f in self._floor_next_to(r, target)
+                            and self.next_goal_reachable(r, f)):
+                        found = True
+                        break
+                if found:
+                    break
+            self._drop_memo[key] = found
+        return self._drop_memo[key]
 
     def arrive(self, cell, target):
         """Next to a subgoal one cannot (or need not) stand on: step into a door, or face
@@ -493,8 +520,8 @@ class MinigridEpisodeWorld(World):
 
     # -- C_O's gating and the start of a leg -------------------------------------------------
     def before_plan(self, agent):
-        """"Go to" a locked door: its face is reachable, so it is open in C_O's gating
-        until the goal changes (then closed again if it is still locked)."""
+        """"Go to" (or put next to) a locked door: its face is reachable, so it is open in
+        C_O's gating until the goal changes (then closed again if it is still locked)."""
         ex, planner, names = agent.executive, agent.planner, agent.names
         if self.reclose is not None and names[ex.goal] != self.reclose:
             if self.reclose in self.maze.closed_doors:
@@ -507,7 +534,7 @@ class MinigridEpisodeWorld(World):
             elif not here and spot not in planner.closed:
                 planner.close(spot)
         goal = names[ex.goal]
-        if goal in planner.closed and self.goal_verb() == 'goto':
+        if goal in planner.closed and self.goal_verb() in ('goto', 'dropnext'):
             planner.open(goal)
             self.reclose = goal
         elif goal in planner.closed and self.world.info[goal].kind == 'spot':
