@@ -73,7 +73,7 @@ def key_boxes(items, colors) -> set:
             and o.contains.type == 'key' and o.contains.color in colors}
 
 
-def drop_spot(walls, items, near, avoid: set, taken: set):
+def drop_spot(walls, items, near, avoid: set, taken: set, through_objects: bool = False):
     """The free cell nearest to ``near`` (over free floor) where an object blocks nothing:
     not on a route (``avoid``), not a spot already ``taken``, no door next to it, and not
     a gap between two walls (a corridor or doorway cell). None when there is none."""
@@ -98,7 +98,7 @@ def drop_spot(walls, items, near, avoid: set, taken: set):
                 and not doors_next and not gap):
             return cell
         for n in _neighbours(cell, shape):
-            if n not in seen and free(n):
+            if n not in seen and (free(n) or (through_objects and movable(items.get(n)))):
                 seen.add(n)
                 queue.append(n)
     return None

@@ -406,6 +406,8 @@ class MinigridWorld:
                     behind = {c for r in routes.values() if b in r[1]
                               for c in r[1][:r[1].index(b)]}
                     spot = drop_spot(walls, items, b, (avoid - behind) | {b}, taken)
+                if spot is None:            # walled in by other objects: past them
+                    spot = drop_spot(walls, items, b, avoid | {b}, taken, through_objects=True)
                 if spot is not None:
                     spots[b] = spot
                     taken.add(spot)

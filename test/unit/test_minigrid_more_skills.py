@@ -229,3 +229,11 @@ def test_open_a_door_already_open_closes_and_opens_it():
     verifier wants the toggle that opens it, so it is closed and opened again."""
     u, world, out = play('BabyAI-MiniBossLevel-v0', 107)
     assert out.success, out.reason
+
+
+def test_an_object_walled_in_by_others_is_cleared_after_them():
+    """ActionObjDoor seed 106: the blue key on the yellow doors' doorstep is walled in by
+    a red key and a green ball: its spot is found past them, and both keys are cleared."""
+    u, world, out = play('BabyAI-ActionObjDoor-v0', 106)
+    assert out.success, out.reason
+    assert sum(p.split(':')[1].startswith('clear') for p in out.policy) >= 2
