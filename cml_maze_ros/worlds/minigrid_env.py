@@ -68,4 +68,5 @@ def reset_env(env, seed: int | None):
             return env.reset(seed=seed)
         except FileNotFoundError as err:
             raise MinigridError('the installed minigrid lacks a file this env needs: '
-                                f'{err.filename}') from None
+                                f'{err.filename} (minigrid 3.2.0 ships its WFC pattern '
+                                'images neither in the wheel nor in the sdist)') from None
