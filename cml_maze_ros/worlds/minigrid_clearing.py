@@ -121,3 +121,8 @@ def cramped(walls, items, start, target) -> bool:
                 seen.add(n)
                 queue.append(n)
     return True
+
+
+def walled_in(walls, items, cell) -> bool:
+    """No free floor next to ``cell``: walls, doors and other objects all round it."""
+    return not any(not walls[n] and items.get(n) is None for n in _neighbours(cell, walls.shape))

@@ -24,7 +24,8 @@ import numpy as np
 
 from ..core.episode import adjacent as _adjacent
 from ..core.world import DELTAS, Maze, MazeError
-from .minigrid_clearing import blocker_route, cramped, drop_spot, key_boxes, movable
+from .minigrid_clearing import (blocker_route, cramped, drop_spot, key_boxes, movable,
+                                walled_in)
 from .minigrid_env import DIR_DELTA, MinigridError
 from .minigrid_mission import Clause, ObjDesc, parse_mission
 
@@ -385,17 +386,18 @@ class MinigridWorld:
         stands off every route. Returns
         ({target: [blockers]}, {blocker: spot})."""
         groups = [list(cells) for cells in cand_cells] + [[k] for k in sorted(key_cells)]
-        routes = {}
+        routes, clear_ways = {}, set()
         for cells in groups:
             found = {t: blocker_route(walls, items, start, t) for t in cells}
             found = {t: r for t, r in found.items() if r is not None}
             if found and not any(not r[0] for r in found.values()):
                 routes.update(found)
+            clear_ways |= {c for r in found.values() if not r[0] for c in r[1]}
         blockers = {t: r[0] for t, r in routes.items() if r[0]}
         for t in sorted(drop_targets):     # no floor next to it in reach: it is moved first
             if movable(items.get(t)) and cramped(walls, items, start, t):
                 blockers[t] = blockers.get(t, []) + [t]
-        avoid = {c for r in routes.values() for c in r[1]}
+        avoid = {c for r in routes.values() for c in r[1]} | clear_ways   # no spot on a way
         spots, taken = {}, set(letters)
         for bs in blockers.values():
             for b in bs:
@@ -405,8 +407,9 @@ class MinigridWorld:
                 if spot is None:            # boxed in: behind it, on the way already walked
                     behind = {c for r in routes.values() if b in r[1]
                               for c in r[1][:r[1].index(b)]}
-                    spot = drop_spot(walls, items, b, (avoid - behind) | {b}, taken)
-                if spot is None:            # walled in by other objects: past them
+                    other = {c for r in routes.values() if b not in r[1] for c in r[1]}
+                    spot = drop_spot(walls, items, b, (avoid - behind) | other | {b}, taken)
+                if spot is None and walled_in(walls, items, b):   # by objects: past them
                     spot = drop_spot(walls, items, b, avoid | {b}, taken, through_objects=True)
                 if spot is not None:
                     spots[b] = spot
