@@ -313,7 +313,10 @@ class Episode:
             if self.lookahead or self.leg_slack:
                 self._limit = imagination_limit(world.maze, pos, target, self._budget)
             if self.leg_slack:
-                if self._limit >= self._budget:     # no way there now: the half perimeter
+                if self._limit >= self._budget:     # no way there now
+                    if not getattr(world, 'moving', False):
+                        ex.fail(f'no way from {pos} to {target} now')
+                        return None
                     self._limit = min(self._budget, world.maze.rows + world.maze.cols)
                 ex.leg_budget = min(self._budget, int(self.leg_slack * self._limit))
         if getattr(world, 'moving', False):    # obstacles that move: plan afresh each step

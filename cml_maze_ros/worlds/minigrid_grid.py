@@ -404,11 +404,6 @@ class MinigridWorld:
                 if b in spots:
                     continue
                 spot = drop_spot(walls, items, b, avoid | {b}, taken)
-                if spot is None:            # boxed in: behind it, on the way already walked
-                    behind = {c for r in routes.values() if b in r[1]
-                              for c in r[1][:r[1].index(b)]}
-                    other = {c for r in routes.values() if b not in r[1] for c in r[1]}
-                    spot = drop_spot(walls, items, b, (avoid - behind) | other | {b}, taken)
                 if spot is None and walled_in(walls, items, b):   # by objects: past them
                     spot = drop_spot(walls, items, b, avoid | {b}, taken, through_objects=True)
                 if spot is not None:

@@ -215,15 +215,6 @@ def test_a_bot_that_replans_forever_is_a_failed_episode_not_a_hang():
     assert not ok and 'BotStuck' in why
 
 
-def test_a_robot_boxed_in_by_objects_clears_one_to_a_spot_behind_it():
-    """MiniBossLevel seed 100: the robot starts walled in by a box, a key and two balls;
-    there is no free cell off every route, so the ball cleared away goes down on the way
-    already walked."""
-    u, world, out = play('BabyAI-MiniBossLevel-v0', 100)
-    assert out.success, out.reason
-    assert world.blockers and world.spot_of
-
-
 def test_open_a_door_already_open_closes_and_opens_it():
     """MiniBossLevel seed 107: "..., then open the blue door" after passing it open: the
     verifier wants the toggle that opens it, so it is closed and opened again."""
