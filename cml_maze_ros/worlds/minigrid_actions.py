@@ -176,6 +176,7 @@ class MinigridEpisodeWorld(World):
         self.used_spots = set()         # spots with an object put down on them
         self.moving = False             # objects move by themselves (refresh)
         self._letter_cells = {i.cell for i in world.info.values()}
+        self._door_cells = {i.cell for i in world.info.values() if i.kind in ('door', 'doorway')}
         self._drop_memo = {}
         # cells whose obstacle flag refresh leaves alone: the maze objects' own cells, but
         # the start's and doorways' (empty floor, where a moving object may stand)
@@ -300,9 +301,9 @@ class MinigridEpisodeWorld(World):
         carried can be put down next to the target (no maze object's cell, so no door,
         doorway or start is ever blocked by it)."""
         out = self._floor_next_to(cell, target)
-        if out and self._some_drop_keeps_the_way(target):
+        if out and tuple(target) not in self._door_cells and self._some_drop_keeps_the_way(target):
             out = [f for f in out if self.next_goal_reachable(cell, f)]
-        return out
+        return out       # next to a door, drop_next puts it down from inside the door
 
     def _floor_next_to(self, cell, target) -> list:
         u, out = self.drv.u, []

@@ -228,3 +228,11 @@ def test_an_object_walled_in_by_others_is_cleared_after_them():
     u, world, out = play('BabyAI-ActionObjDoor-v0', 106)
     assert out.success, out.reason
     assert sum(p.split(':')[1].startswith('clear') for p in out.policy) >= 2
+
+
+def test_put_next_to_a_door_the_robot_must_pass_again():
+    """SynthSeq seed 108: the grey key, picked up on the far side of the yellow door, goes
+    next to that door, and the next goal lies back through it: the key is put down from
+    inside the door (not taken as done by standing in the door)."""
+    u, world, out = play('BabyAI-SynthSeq-v0', 108)
+    assert out.success, out.reason
