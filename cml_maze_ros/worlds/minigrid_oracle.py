@@ -79,6 +79,11 @@ def _shortest(u, start, d0, verb, targets, carrying):
     return None
 
 
+def _movers(u):
+    """Where the balls are (objects that may move by themselves)."""
+    return tuple(i for i, o in enumerate(u.grid.grid) if o is not None and o.type == 'ball')
+
+
 def run_oracle_episode(env, world: MinigridWorld | None = None) -> EpisodeOutcome:
     """The BFS oracle: shortest plans on the full grid (Dijkstra over cell x heading, so
     N/E/S/W moves cost their turns + forward as in Minigrid, plus toggle/pickup), for each
@@ -88,12 +93,25 @@ def run_oracle_episode(env, world: MinigridWorld | None = None) -> EpisodeOutcom
     drv = Driver(env)
     out = EpisodeOutcome(False, 0, 0.0, path=[drv.pos])
 
-    def run(acts):
-        for a in acts:
-            drv.act(a)
+    def run(acts, verb=None, cells=None):
+        """Take the actions; where objects move by themselves (the grid changed under a
+        move or turn), plan again from where the agent is after each one."""
+        while acts:
+            before = _movers(drv.u)
+            drv.act(acts[0])
             out.path.append(drv.pos)
             if drv.done:
-                return
+                return acts[1:]
+            acts = acts[1:]
+            if verb is not None and _movers(drv.u) != before:
+                found = _shortest(drv.u, drv.pos, drv.dir, verb, cells, drv.u.carrying)
+                if found is None:
+                    return acts
+                acts = found[0]
+                hits[0] = found[1]
+        return acts
+
+    hits = [None]
 
     def fetch_key(colors):
         def at(cell):
@@ -136,8 +154,9 @@ def run_oracle_episode(env, world: MinigridWorld | None = None) -> EpisodeOutcom
         if found is None:
             out.reason = f'oracle: no route to {verb} {cells}'
             break
-        acts, hit = found
-        run(acts)
+        acts, hits[0] = found
+        run(acts, verb, cells)
+        hit = hits[0]
         if drv.done:
             break
         if verb == 'pickup':

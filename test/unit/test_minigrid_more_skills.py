@@ -236,3 +236,19 @@ def test_put_next_to_a_door_the_robot_must_pass_again():
     inside the door (not taken as done by standing in the door)."""
     u, world, out = play('BabyAI-SynthSeq-v0', 108)
     assert out.success, out.reason
+
+
+def test_the_oracle_plans_again_when_the_balls_move():
+    """The BFS oracle takes one action at a time where objects move by themselves, and
+    plans again from where it is: on Dynamic-Obstacles-8x8 it no longer runs into a ball on
+    most seeds (it succeeded on 2 of 10 seeds 100-109 with one plan per clause)."""
+    from cml_maze_ros.worlds.minigrid_oracle import run_oracle_episode
+    env = make_env('MiniGrid-Dynamic-Obstacles-8x8-v0')
+    try:
+        wins = 0
+        for seed in range(100, 110):
+            reset_env(env, seed)
+            wins += run_oracle_episode(env).success
+    finally:
+        env.close()
+    assert wins >= 7
