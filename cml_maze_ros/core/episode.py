@@ -211,8 +211,9 @@ class Episode:
     edits mid-run go through it). ``leg_slack``: when set, a leg's move budget is that
     many times its imagination limit (:func:`imagination_limit`, from the grid distance
     at the leg's start) instead of the executive's fixed one, so a leg that cannot arrive
-    (the way was closed meanwhile) fails after a few times its length, not after twice
-    the grid's cells.
+    fails after a few times its length, not after twice the grid's cells; a leg with no
+    way to its target at its start fails there (unless the world's objects move by
+    themselves, ``world.moving``).
     """
 
     def __init__(self, agent, world: World, tracker: str | None = 'visited',
