@@ -138,7 +138,7 @@ class ObjectPlanner:
         else:
             self.weights = np.ones(len(self.edges))
         S = self.symbols.T.astype(float)
-        self._incidence = self._gram = None
+        self._incidence = self._chol = None
         if actions is None:
             self.cml = CML.computed(S, self.edges, None, self.theta)
             # A = S B (Eq. 4, B the node-edge incidence): A⁺ and U = A⁺ S follow from SᵀS
@@ -147,7 +147,7 @@ class ObjectPlanner:
                 self._incidence[j, k] += 1.0
                 self._incidence[i, k] -= 1.0
             try:                                    # S = Q R, R from SᵀS = RᵀR
-                self._gram = np.linalg.cholesky(S.T @ S).T
+                self._chol = np.linalg.cholesky(S.T @ S).T
             except np.linalg.LinAlgError:           # dependent symbols: the direct way
                 self._incidence = None
         else:
@@ -188,7 +188,7 @@ class ObjectPlanner:
         edges), so A_w⁺ = Cᵀ (C Cᵀ)⁺ Qᵀ (same singular values, the same rcond cut) and
         U = A⁺ S = Cᵀ (C Cᵀ)⁺ R: an n x n eigensolve and no product of length d. A⁺ itself
         is made only when asked for."""
-        cml, S, R = self.cml, self.cml.S, self._gram
+        cml, S, R = self.cml, self.cml.S, self._chol
         C = R @ (self._incidence[:, open_] / root)
         lam, W = np.linalg.eigh(C @ C.T)
         sv = np.sqrt(np.clip(lam, 0.0, None))
