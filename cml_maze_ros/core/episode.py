@@ -18,7 +18,9 @@ Everything a world adds is behind :class:`World`:
 * ``arrived(cell, target)`` / ``arrival_cost(cell, heading, target)``: the same arrival
   in imagination (the lookahead);
 * ``before_plan(agent)`` / ``begin_leg(agent, cell)``: edits of C_O's gating before it
-  plans, and a move to make when a leg starts (leaving a door the robot only faced).
+  plans, and a move to make when a leg starts (leaving a door the robot only faced);
+* ``reroute(agent, cell, target)``: at a leg's start, a subgoal the world finds cut off
+  (C_O's gating edited; the loop asks C_O again).
 
 The paper maze (:class:`MazeWorld`) implements the defaults; the Minigrid world
 (``worlds/minigrid_actions.py``) the turns, pickups and toggles. The node graph runs the
@@ -88,6 +90,11 @@ class World:
     def before_plan(self, agent):
         pass
 
+    def reroute(self, agent, cell, target) -> bool:
+        """At a leg's start: the world finds the subgoal cannot be walked to now and has
+        edited C_O's gating (or the goal) so that C_O plans again. Default never."""
+        return False
+
     def begin_leg(self, agent, cell):
         return cell
 
@@ -118,23 +125,35 @@ def path_tracker(cell, touch, visited: set, dead: set) -> list[bool]:
 
 
 def imagined_leg(grid, world: World, p_star, p, cell, heading, visited, dead, target,
-                 limit: int) -> float:
+                 limit: int, memo: dict | None = None) -> float:
     """The cost of C_P's own route to ``target`` in imagination (Fig. 3b): feed
     p̂_{t+1} = p_t + a back, read the touch sensors of the imagined cell from the world,
     keep the path tracker; every move costs what the world says, as does the arrival.
-    inf when it does not arrive within ``limit`` moves."""
+    inf when it does not arrive within ``limit`` moves. p_t stays a cell's lattice state
+    (p* that of ``target``), so each step is GridCML.lattice_step; ``memo`` keeps what the
+    world said of a cell for the other routes imagined from the same state."""
+    memo = {} if memo is None else memo
     visited, dead, cost = set(visited), set(dead), 0
+    tr, tc = target
     for _ in range(limit):
-        if world.arrived(cell, target):
-            return float(cost + world.arrival_cost(cell, heading, target))
-        touch = world.touch(cell)
-        step = grid.step(p_star, p, world.gating(touch, heading),
-                         path_tracker(cell, touch, visited, dead), bounded=True)
-        if step is None:
+        key = ('arrived', cell, heading)
+        if key not in memo:
+            memo[key] = (world.arrival_cost(cell, heading, target)
+                         if world.arrived(cell, target) else None)
+        if memo[key] is not None:
+            return float(cost + memo[key])
+        key = ('touch', cell, heading)
+        if key not in memo:
+            touch = world.touch(cell)
+            memo[key] = (touch, world.gating(touch, heading))
+        touch, gating = memo[key]
+        move = grid.lattice_step(tr - cell[0], tc - cell[1], gating,
+                                 path_tracker(cell, touch, visited, dead))
+        if move is None:
             return float('inf')
-        c, heading = world.move_cost(heading, MOVES[step.move])
+        c, heading = world.move_cost(heading, MOVES[move])
         cost += c
-        cell, p = next_cell(cell, MOVES[step.move]), step.next_state
+        cell = next_cell(cell, MOVES[move])
         visited.add(cell)
     return float('inf')
 
@@ -156,12 +175,12 @@ def lookahead_step(grid, world: World, p_star, p_t, pos, heading, visited, dead,
         return greedy
     score = {m: greedy.gating[m] * greedy.utilities[m] for m in legal}
     order = [greedy.move] + sorted((m for m in legal if m != greedy.move), key=lambda m: -score[m])
-    best, best_cost = greedy.move, float('inf')
+    best, best_cost, memo = greedy.move, float('inf'), {}
     for m in order:
         nxt = next_cell(pos, MOVES[m])
         c, h = world.move_cost(heading, MOVES[m])
-        cost = c + imagined_leg(grid, world, p_star, p_t + grid.A[:, m], nxt, h,
-                                set(visited) | {nxt}, dead, target, limit)
+        cost = c + imagined_leg(grid, world, p_star, None, nxt, h,
+                                set(visited) | {nxt}, dead, target, limit, memo)
         if cost < best_cost - 1e-9:
             best, best_cost = m, cost
     if best == greedy.move:
@@ -189,35 +208,58 @@ class Episode:
     (no move back into a cell of this leg) or 'pockets' (path_tracker: also backs out of
     dead ends); ``lookahead``: choose each move by imagining C_P's route on
     (:func:`lookahead_step`). ``on_move(agent, cell)`` is called after every move (world
-    edits mid-run go through it).
+    edits mid-run go through it). ``leg_slack``: when set, a leg's move budget is that
+    many times its imagination limit (:func:`imagination_limit`, from the grid distance
+    at the leg's start) instead of the executive's fixed one, so a leg that cannot arrive
+    fails after a few times its length, not after twice the grid's cells; a leg with no
+    way to its target at its start fails there (unless the world's objects move by
+    themselves, ``world.moving``).
     """
 
     def __init__(self, agent, world: World, tracker: str | None = 'visited',
-                 lookahead: bool = False, on_move=None):
+                 lookahead: bool = False, on_move=None, leg_slack: float | None = None):
         if tracker not in (None, 'visited', 'pockets'):
             raise ValueError(f'unknown tracker {tracker!r}')
         self.agent, self.world = agent, world
         self.tracker, self.lookahead, self.on_move = tracker, lookahead, on_move
+        self.leg_slack = leg_slack
 
-    def run(self, goals, start, max_moves: int | None = None) -> Trajectory:
+    def run(self, goals, start, max_moves: int | None = None,
+            chunk: int | None = None) -> Trajectory:
         """Run the policy ``goals`` (object names, in order) from ``start`` until the
-        executive completes or fails it, the world is done or ``max_moves`` are made."""
+        executive completes or fails it, the world is done or ``max_moves`` are made.
+        ``chunk``: the most goals one policy hypervector holds (its capacity at this d);
+        a longer sequence is handed over as consecutive policies, the next one when the
+        executive completes the last (goals_reached runs on over all of them)."""
         agent, world = self.agent, self.world
         ex = agent.executive
         pos = tuple(start)
+        goals = list(goals)
+        chunk = chunk or max(len(goals), 1)
+        parts = [goals[i:i + chunk] for i in range(0, len(goals), chunk)] or [[]]
         ex.observe(pos)
-        ex.set_policy(agent.encode_policy(list(goals)))
+        ex.set_policy(agent.encode_policy(parts.pop(0)))
         out = Trajectory([pos])
         self.max_moves = max_moves or ex.leg_budget * (len(goals) + 1) * 4
         self._leg, self._dead, self._p_t = None, set(), agent.grid.state(pos)
+        self._budget = ex.leg_budget
         try:
-            while ex.state == 'running' and not world.done:
-                pos = self._cycle(pos, out)
-                if pos is None:
+            while not world.done:
+                if ex.state == 'complete' and parts:
+                    done = list(ex.goals_reached)
+                    ex.set_policy(agent.encode_policy(parts.pop(0)))
+                    ex.goals_reached[:0] = done
+                if ex.state != 'running':
                     break
+                new = self._cycle(pos, out)
+                if new is None and not (ex.state == 'complete' and parts):
+                    break
+                pos = tuple(ex.cell) if new is None else new
         except ActionFailed as err:
             if ex.state == 'running':
                 ex.fail(str(err))
+        finally:
+            ex.leg_budget = self._budget
         return out
 
     def _plan(self, pos, out):
@@ -264,10 +306,22 @@ class Episode:
             self._leg = None
             return pos
         if target != self._leg:
+            if world.reroute(agent, pos, target):  # the way there was shut: plan again
+                self._leg = None
+                return pos
             self._leg, self._dead, self._p_t = target, set(), agent.grid.state(pos)
             self._p_star = np.ascontiguousarray(agent.grid.state(target))
-            if self.lookahead:
-                self._limit = imagination_limit(world.maze, pos, target, ex.leg_budget)
+            if self.lookahead or self.leg_slack:
+                self._limit = imagination_limit(world.maze, pos, target, self._budget)
+            if self.leg_slack:
+                if self._limit >= self._budget:     # no way there now
+                    if not getattr(world, 'moving', False):
+                        ex.fail(f'no way from {pos} to {target} now')
+                        return None
+                    self._limit = min(self._budget, world.maze.rows + world.maze.cols)
+                ex.leg_budget = min(self._budget, int(self.leg_slack * self._limit))
+        if getattr(world, 'moving', False):    # obstacles that move: plan afresh each step
+            ex.leg_cells, self._dead = {pos}, set()
         step = self._choose(pos, target)
         if step is None:
             if world.wait():
