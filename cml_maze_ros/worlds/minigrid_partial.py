@@ -483,21 +483,9 @@ class BeliefEpisodeWorld(MinigridEpisodeWorld):
         return out
 
     def reopen(self, letter):
-        """Open a door (closing it first if it stands open)."""
-        self.drv.face_cell(self.world.info[letter].cell)
-        door = self.drv.front()
-        if door is not None and door.type == 'door' and door.is_open:
-            self.drv.act(ACT_TOGGLE)
-        if not super().open_door_ahead(letter):
+        """Open a door (closing it first if it stands open: the mission asks for the act)."""
+        if not self.open_door_ahead(letter, anew=True):
             raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
-
-    def open_door_ahead(self, letter) -> bool:
-        if self.mode() == 'open':
-            self.drv.face_cell(self.world.info[letter].cell)
-            door = self.drv.front()
-            if door is not None and door.type == 'door' and door.is_open:
-                self.drv.act(ACT_TOGGLE)
-        return super().open_door_ahead(letter)
 
 
 def moved(view: PartialView, world, steps, cleared) -> bool:
