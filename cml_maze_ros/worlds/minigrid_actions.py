@@ -16,11 +16,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..core.episode import ActionFailed, Episode, World, adjacent, next_cell
+from ..core.world import MOVES
 from ..core.grid import heading_gating, shared_grid, turns_between
 from ..core.hierarchy import Agent, AgentConfig
 from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
                            ACT_TOGGLE, DIR_DELTA, MOVE_TO_DIR, MinigridError)
-from .minigrid_grid import MinigridWorld, capacity_dim
+from .minigrid_grid import MinigridWorld, capacity_dim, policy_capacity
 from .minigrid_policy import derive_policy
 
 
@@ -80,13 +81,31 @@ class Driver:
         self.face(MOVE_TO_DIR[move])
         self.act(ACT_FORWARD)
 
-    def open_ahead(self, cell) -> bool:
-        """Face a door and toggle it unless it is open; True when it is open then."""
+    def open_ahead(self, cell, anew: bool = False) -> bool:
+        """Face a door and toggle it unless it is open; True when it is open then.
+        ``anew``: a door already open is closed and opened again (a mission that asks to
+        open it asks for the act)."""
         self.face_cell(cell)
         door = self.front()
+        if anew and door is not None and door.type == 'door' and door.is_open:
+            self.act(ACT_TOGGLE)
         if door is not None and door.type == 'door' and not door.is_open:
             self.act(ACT_TOGGLE)
         return door is None or door.type != 'door' or door.is_open
+
+    def drop(self):
+        """Put down what is carried. As the episode's first action a drop is preceded by
+        a turn there and back: BabyAI's verifier learns what is carried from the action
+        before the drop, so a drop with no action before it counts for nothing."""
+        if self.steps == 0:
+            self.act(ACT_LEFT)
+            self.act(ACT_RIGHT)
+        self.act(ACT_DROP)
+
+    def drop_turns(self, d: int) -> int:
+        """What putting something down toward heading ``d`` costs before the drop."""
+        turns = turns_between(self.dir, d)
+        return 2 if (turns == 0 and self.steps == 0) else turns
 
     def drop_aside(self, avoid):
         """Put down what is carried on an empty neighbouring cell (the fewest turns away,
@@ -99,13 +118,13 @@ class Driver:
                                             and 0 <= cell[1] < self.u.grid.width):
                 continue
             if self.u.grid.get(cell[1], cell[0]) is None:
-                key = (turns_between(self.dir, d), d)
+                key = (self.drop_turns(d), d)
                 if best is None or key < best[0]:
                     best = (key, cell)
         if best is None:
             return None
         self.face_cell(best[1])
-        self.act(ACT_DROP)
+        self.drop()
         return best[1] if self.u.carrying is None else None
 
     def pickup(self, cell):
@@ -156,6 +175,8 @@ class MinigridEpisodeWorld(World):
         self.reclose = None             # a locked door opened in C_O for a "go to" it
         self.used_spots = set()         # spots with an object put down on them
         self.moving = False             # objects move by themselves (refresh)
+        self._letter_cells = {i.cell for i in world.info.values()}
+        self._drop_memo = {}
         # cells whose obstacle flag refresh leaves alone: the maze objects' own cells, but
         # the start's and doorways' (empty floor, where a moving object may stand)
         self.fixed_cells = np.zeros(world.maze.shape, dtype=bool)
@@ -191,7 +212,8 @@ class MinigridEpisodeWorld(World):
         ahead = self.drv.front()
         if self.drv.done or (ahead is not None and not ahead.can_overlap()):
             if self.drv.steps == steps and not self.drv.done:   # nothing moved meanwhile
-                raise ActionFailed(f'move {move} from {cell} runs into a {ahead.type}')
+                if not (self.moving and self.wait()):
+                    raise ActionFailed(f'move {move} from {cell} runs into a {ahead.type}')
             return cell                        # the way is taken now: plan again from here
         self.drv.act(ACT_FORWARD)
         self.refresh()
@@ -200,25 +222,38 @@ class MinigridEpisodeWorld(World):
         return self.drv.pos
 
     def wait(self) -> bool:
-        """Boxed in by objects that move (Dynamic-Obstacles): turn on the spot, which lets
-        them move, rather than give up."""
+        """Objects that move (Dynamic-Obstacles) in the way: wait a step, which lets them
+        move, rather than give up -- a toggle facing a ball or empty floor (it changes
+        nothing), else a turn on the spot."""
         if not self.moving or self.drv.done:
             return False
-        self.drv.act(ACT_LEFT)
+        ahead = self.drv.front()
+        self.drv.act(ACT_TOGGLE if ahead is None or ahead.type in ('ball', 'wall') else ACT_LEFT)
         self.refresh()
         return True
+
+    def touch(self, cell):
+        """The touch sensors; where objects move by themselves, a cell one of them stands
+        on now counts as open (it will likely have moved on when the robot gets there;
+        the move itself looks again before it steps)."""
+        if not self.moving:
+            return self.maze.touch(cell)
+        maze, out = self.maze, []
+        for m in MOVES:
+            n = next_cell(cell, m)
+            out.append(int(maze.in_bounds(*n) and not maze.walls[n] and n not in maze.blocked
+                           and not (maze.obstacles[n] and self.fixed_cells[n])))
+        return np.array(out, dtype=np.int8)
 
     def refresh(self):
         """Read the grid's objects that are not maze objects again into the obstacles:
         objects that move by themselves (Dynamic-Obstacles) are where they are now, and
         ``moving`` says that some did."""
         u, maze = self.drv.u, self.maze
-        now = np.zeros(maze.shape, dtype=bool)
-        for y in range(u.grid.height):
-            for x in range(u.grid.width):
-                obj = u.grid.get(x, y)
-                if obj is not None and obj.type not in ('wall', 'lava', 'floor'):
-                    now[y, x] = True
+        grid = u.grid                           # grid.grid: the cells, row by row
+        now = np.fromiter((o is not None and o.type not in ('wall', 'lava', 'floor')
+                           for o in grid.grid), dtype=bool,
+                          count=grid.width * grid.height).reshape(grid.height, grid.width)
         now &= ~self.fixed_cells & ~maze.walls
         old = maze.obstacles & ~self.fixed_cells
         if not np.array_equal(now, old):
@@ -264,14 +299,39 @@ class MinigridEpisodeWorld(World):
         """Empty floor cells next to both the robot's ``cell`` and ``target``: where what is
         carried can be put down next to the target (no maze object's cell, so no door,
         doorway or start is ever blocked by it)."""
+        out = self._floor_next_to(cell, target)
+        if out and self._some_drop_keeps_the_way(target):
+            out = [f for f in out if self.next_goal_reachable(cell, f)]
+        return out
+
+    def _floor_next_to(self, cell, target) -> list:
         u, out = self.drv.u, []
-        letters = {i.cell for i in self.world.info.values()}
+        letters = self._letter_cells
         for dr, dc in DIR_DELTA:
             f = (cell[0] + dr, cell[1] + dc)
             if (adjacent(f, target) and self.maze.is_free(*f) and f not in letters
                     and u.grid.get(f[1], f[0]) is None):
                 out.append(f)
         return out
+
+    def _some_drop_keeps_the_way(self, target) -> bool:
+        """Is there a cell next to ``target`` to put the object down on, and one to stand
+        on beside it, that leave the next goal in reach? Then only such cells are taken
+        (the object put down shuts no way the robot needs next)."""
+        key = (tuple(target), len(self.agent.executive.goals_reached))
+        if key not in self._drop_memo:
+            found = False
+            for f in self.maze.neighbours(target):
+                for r in self.maze.neighbours(f):
+                    if (self.maze.in_bounds(*r) and self.maze.is_free(*r) and r != tuple(target)
+                            and f in self._floor_next_to(r, target)
+                            and self.next_goal_reachable(r, f)):
+                        found = True
+                        break
+                if found:
+                    break
+            self._drop_memo[key] = found
+        return self._drop_memo[key]
 
     def arrive(self, cell, target):
         """Next to a subgoal one cannot (or need not) stand on: step into a door, or face
@@ -288,8 +348,7 @@ class MinigridEpisodeWorld(World):
             self.step_in(letter)
             return self.drv.pos, self.drv.pos
         if mode == 'dropnext':
-            self.drop_next(cell, target)
-            return cell, target
+            return self.drop_next(cell, target), target
         self.drv.face_cell(target)
         if mode == 'openbox':
             self.drv.act(ACT_TOGGLE)               # the box gives way to what it holds
@@ -298,16 +357,17 @@ class MinigridEpisodeWorld(World):
         if mode in ('pickup', 'clear', 'openbox'):
             self.take(letter, target)
         elif mode == 'dropat':
-            self.drv.act(ACT_DROP)
+            self.drv.drop()
             if self.drv.u.carrying is not None and not self.drv.done:
                 raise ActionFailed(f'could not put the {self.drv.u.carrying.type} down at {target}')
             self.used_spots.add(letter)
-        elif mode == 'open' and not self.open_door_ahead(letter):
+        elif mode == 'open' and not self.open_door_ahead(letter, anew=True):
             raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
         return cell, target
 
     def take(self, letter, target):
         """Pick up the object ahead (putting down what is carried first)."""
+        self.hands_free_in_door(target)
         ok, dropped = self.drv.pickup(target)
         if dropped is not None:
             self.maze.obstacles[dropped] = True     # what was put down is in the way
@@ -315,18 +375,120 @@ class MinigridEpisodeWorld(World):
             raise ActionFailed(f'pickup of {self.world.info[letter].label} failed')
         self.key_picked(letter)
 
+    def hands_free_in_door(self, target):
+        """Standing in a door with something in hand, to pick up an object on its far
+        doorstep: put what is carried down off the near doorstep, not on it (it would shut
+        the door behind the robot): step back out, put it down on a cell next to no door,
+        step back in. Not for the last goal: nothing needs that door again."""
+        drv, u = self.drv, self.drv.u
+        doors = {i.cell for i in self.world.info.values() if i.kind in ('door', 'doorway')}
+        here = drv.pos
+        last = len(self.agent.executive.goals_reached) + 1 >= len(self.plan)
+        if u.carrying is None or here not in doors or last:
+            return
+        back = (2 * here[0] - target[0], 2 * here[1] - target[1])
+        if not (self.maze.in_bounds(*back) and u.grid.get(back[1], back[0]) is None
+                and not self.maze.walls[back]):
+            return
+        spots = [f for f in self.maze.neighbours(back) if f != here and self.maze.in_bounds(*f)
+                 and not self.maze.walls[f] and u.grid.get(f[1], f[0]) is None
+                 and not any(n in doors for n in self.maze.neighbours(f))]
+        if not spots:
+            return
+        drv.face_cell(back)
+        drv.act(ACT_FORWARD)
+        if drv.pos != back:
+            return
+        drv.face_cell(spots[0])
+        drv.drop()
+        if u.carrying is None:
+            self.maze.obstacles[spots[0]] = True
+        drv.face_cell(here)
+        drv.act(ACT_FORWARD)
+
     def drop_next(self, cell, target):
-        """Put what is carried down on the drop cell the fewest turns away."""
+        """Put what is carried down on the drop cell the fewest turns away; returns the
+        robot's cell. Next to a door, the object put down shuts that side of it: when the
+        next goal lies through the door, the robot steps onto the drop cell and into the
+        door, and puts the object down behind it."""
         if self.drv.u.carrying is None:
             raise ActionFailed('nothing is carried to put down next to the target')
         cells = self.drop_cells(cell, target)
-        f = min(cells, key=lambda f: turns_between(self.drv.dir, DIR_DELTA.index(
+        f = min(cells, key=lambda f: self.drv.drop_turns(DIR_DELTA.index(
             (f[0] - cell[0], f[1] - cell[1]))))
+        if not self.next_goal_reachable(cell, f) and self.into_door(cell, f, target):
+            cell = self.drv.pos
         self.drv.face_cell(f)
-        self.drv.act(ACT_DROP)
+        self.drv.drop()
         if self.drv.u.carrying is not None and not self.drv.done:
             raise ActionFailed(f'could not put the {self.drv.u.carrying.type} down at {f}')
         self.maze.obstacles[f] = True            # it is in the way now
+        return cell
+
+    def next_goal_reachable(self, cell, shut) -> bool:
+        """With the cell ``shut`` taken, is the goal after this one still in reach of the
+        robot at ``cell`` within its room (no door passed), or else the door it stands
+        at? A room the object put down cuts off from that door holds the robot in."""
+        k = len(self.agent.executive.goals_reached) + 1
+        if k >= len(self.plan):
+            return True
+        goal = self.world.info[self.plan[k].letter].cell
+        door = self.agent.executive.target_cell
+        return (self.in_room_reach(cell, goal, shut)
+                or (door is not None and self.in_room_reach(cell, door, shut)))
+
+    def in_room_reach(self, cell, target, shut=None) -> bool:
+        """Can the robot at ``cell`` get onto or next to ``target`` over free floor, no
+        closed door or object passed (``shut``: a cell taken as well)?"""
+        maze, seen, queue = self.maze, {tuple(cell)}, [tuple(cell)]
+        target = tuple(target)
+        while queue:
+            c = queue.pop()
+            if c == target or adjacent(c, target):
+                return True
+            for n in maze.neighbours(c):
+                if (n not in seen and n != shut and maze.in_bounds(*n) and not maze.walls[n]
+                        and not maze.obstacles[n] and n not in maze.blocked):
+                    seen.add(n)
+                    queue.append(n)
+        return False
+
+    def reroute(self, agent, cell, target) -> bool:
+        """A leg toward a door the robot cannot get to in its room: the side it stands on
+        was shut (an object put down next to the door). The door is closed in C_O's
+        gating, so C_O plans another way; a door that was a goal only to pass it on the
+        way is passed over. True when C_O is to plan again."""
+        ex = agent.executive
+        letter = agent.names[ex.subgoal]
+        inf = self.world.info.get(letter)
+        if inf is None or inf.kind not in ('door', 'doorway') or self.in_room_reach(cell, target):
+            return False
+        if letter == agent.names[ex.goal]:
+            if self.goal_verb() != 'pass':
+                return False
+            ex.goals_reached.append(letter)
+            ex.subgoal = ex.target_cell = None
+            ex._advance_goal()
+        agent.planner.close(letter)
+        ex.subgoal = ex.target_cell = None
+        return True
+
+    def into_door(self, cell, f, target) -> bool:
+        """From ``cell`` step onto the drop cell ``f`` and into the door ``target`` next to
+        it (opening it), facing back; False (and no move) unless the door opens."""
+        inf = self.world.info.get(self.agent.names[self.agent.executive.subgoal])
+        if inf is None or inf.kind not in ('door', 'doorway') or tuple(target) != inf.cell:
+            return False
+        door = self.drv.u.grid.get(target[1], target[0])
+        if door is not None and door.type == 'door' and door.is_locked:
+            return False
+        if tuple(cell) != tuple(f):
+            self.drv.face_cell(f)
+            self.drv.act(ACT_FORWARD)
+            if self.drv.pos != tuple(f):
+                raise ActionFailed(f'could not step onto {f} next to {inf.label}')
+        self.step_in(inf.letter)
+        return True
 
     def key_picked(self, letter):
         """A picked-up object leaves its cell; a carried key opens its doors in C_O."""
@@ -338,10 +500,11 @@ class MinigridEpisodeWorld(World):
                 self.maze.closed_doors.discard(d)
                 self.agent.planner.open(d)
 
-    def open_door_ahead(self, letter) -> bool:
-        """Face a door and open it (toggle) unless it is open; True when it is open."""
+    def open_door_ahead(self, letter, anew: bool = False) -> bool:
+        """Face a door and open it (toggle) unless it is open (``anew``: open it again);
+        True when it is open."""
         cell = self.world.info[letter].cell
-        if self.drv.open_ahead(cell):
+        if self.drv.open_ahead(cell, anew):
             self.maze.blocked.discard(cell)
             return True
         return False
@@ -357,8 +520,8 @@ class MinigridEpisodeWorld(World):
 
     # -- C_O's gating and the start of a leg -------------------------------------------------
     def before_plan(self, agent):
-        """"Go to" a locked door: its face is reachable, so it is open in C_O's gating
-        until the goal changes (then closed again if it is still locked)."""
+        """"Go to" (or put next to) a locked door: its face is reachable, so it is open in
+        C_O's gating until the goal changes (then closed again if it is still locked)."""
         ex, planner, names = agent.executive, agent.planner, agent.names
         if self.reclose is not None and names[ex.goal] != self.reclose:
             if self.reclose in self.maze.closed_doors:
@@ -371,11 +534,11 @@ class MinigridEpisodeWorld(World):
             elif not here and spot not in planner.closed:
                 planner.close(spot)
         goal = names[ex.goal]
-        if goal in planner.closed and self.goal_verb() == 'goto':
+        if goal in planner.closed and self.goal_verb() in ('goto', 'dropnext'):
             planner.open(goal)
             self.reclose = goal
-        elif goal in planner.closed and self.goal_verb() == 'dropat':
-            planner.open(goal)                 # the spot, closed again once used
+        elif goal in planner.closed and self.world.info[goal].kind == 'spot':
+            planner.open(goal)                 # the spot, closed again once left
 
     def begin_leg(self, agent, cell):
         """Leaving a door the robot only faced, toward its far side: go through it."""
@@ -389,18 +552,56 @@ class MinigridEpisodeWorld(World):
         return cell
 
 
+# How often an episode reads the world again and derives the rest of the goal sequence
+# after a leg failed (the way shut by what was put down, an object no longer where it was).
+REPLANS = 2
+
+
 def run_cml_episode(env, world: MinigridWorld | None = None,
                     config: AgentConfig | None = None, max_leg_moves: int = 0,
-                    lookahead: bool = True, grid=None) -> EpisodeOutcome:
+                    lookahead: bool = True, grid=None, replans: int = REPLANS) -> EpisodeOutcome:
     """One episode of the CML-HDC hierarchy on a reset Minigrid env: the core episode loop
     (core.episode.Episode) in a :class:`MinigridEpisodeWorld`, with the pocket-aware path
     tracker and, by default, the lookahead. ``grid`` is the grid CML to use (default: the
     learned one, shared_grid; GridCML(..., trained=False) gives its computed fixed point
-    without the training time)."""
+    without the training time). When the executive fails a goal before the env ends, the
+    world is read again from where the robot stands and the mission's clauses not yet done
+    get a new goal sequence (``replans`` times at most)."""
     world = world or MinigridWorld.from_env(env)
+    drv, path, skip = Driver(env), [], 0
+    agent, world, plan, d = _setup(env, world, config or AgentConfig(
+        d=capacity_dim(len(world.info))), max_leg_moves, grid, 0)
+    for attempt in range(replans + 1):
+        mworld = MinigridEpisodeWorld(drv, world, agent, plan)
+        episode = Episode(agent, mworld, tracker='pockets', lookahead=lookahead, leg_slack=2)
+        letters = [s.letter for s in plan]
+        budget = agent.executive.leg_budget * (len(letters) + 1) * 4
+        walk = episode.run(letters, drv.pos, max_moves=max(budget, int(drv.u.max_steps)),
+                           chunk=policy_capacity(d))
+        path += walk.path[1:] if path else walk.path
+        if agent.executive.state != 'failed' or drv.done or attempt == replans:
+            break
+        skip = clauses_done(plan, agent.executive.goals_reached, skip)
+        try:
+            again = MinigridWorld.from_env(env, skip=skip)
+            cfg = config or AgentConfig(d=capacity_dim(len(again.info)))
+            if config is not None and grid is None:
+                cfg = replace(config, d=max(config.d, capacity_dim(len(again.info))))
+            agent, world, plan, d = _setup(env, again, cfg, max_leg_moves, grid, skip)
+        except MinigridError:
+            break
+    return _outcome(agent, world, drv, plan, path)
+
+
+def clauses_done(plan, reached, before: int = 0) -> int:
+    """How many of the mission's clauses the goals reached so far have done."""
+    places = [s.clause for s in plan[:len(reached)] if s.clause >= 0]
+    return max(places) + 1 if places else before
+
+
+def _setup(env, world, config, max_leg_moves, grid, skip):
+    """The agent for a world and its goal sequence: (agent, world, plan, d)."""
     maze = world.maze
-    if config is None:
-        config = AgentConfig(d=capacity_dim(len(world.info)))
     if max_leg_moves:
         config = replace(config, max_leg_moves=max_leg_moves)
     if grid is None:
@@ -410,17 +611,11 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
                             f'needs {maze.rows}x{maze.cols} with d={config.d}')
     agent = Agent(maze, config, grid=grid, landmarks=False)   # the env's own rooms and doors
     plan = derive_policy(world, agent.planner)
-    world, agent, plan = _without_idle(env, world, agent, plan, config, grid)
-    drv = Driver(env)
-    mworld = MinigridEpisodeWorld(drv, world, agent, plan)
-    episode = Episode(agent, mworld, tracker='pockets', lookahead=lookahead)
-    letters = [s.letter for s in plan]
-    budget = agent.executive.leg_budget * (len(letters) + 1) * 4
-    walk = episode.run(letters, drv.pos, max_moves=max(budget, int(drv.u.max_steps)))
-    return _outcome(agent, world, drv, plan, walk.path)
+    world, agent, plan = _without_idle(env, world, agent, plan, config, grid, skip)
+    return agent, world, plan, config.d
 
 
-def _without_idle(env, world, agent, plan, config, grid):
+def _without_idle(env, world, agent, plan, config, grid, skip=0):
     """Keys, balls and boxes the goal sequence does not use are obstacles like any
     distractor, not maze objects: C_O then plans no route past one (a key on the inner
     doorstep of a door makes that door a dead end). The world is read again without them
@@ -431,7 +626,7 @@ def _without_idle(env, world, agent, plan, config, grid):
     if not idle:
         return world, agent, plan
     try:
-        again = MinigridWorld.from_env(env, idle=idle)
+        again = MinigridWorld.from_env(env, idle=idle, skip=skip)
         other = Agent(again.maze, config, grid=grid, landmarks=False)
         return again, other, derive_policy(again, other.planner)
     except MinigridError:

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..core.episode import adjacent as _adjacent
 from ..core.world import DELTAS, Maze, MazeError
-from .minigrid_clearing import blocker_route, drop_spot, key_boxes, movable
+from .minigrid_clearing import blocker_route, cramped, drop_spot, key_boxes, movable
 from .minigrid_env import DIR_DELTA, MinigridError
 from .minigrid_mission import Clause, ObjDesc, parse_mission
 
@@ -190,6 +190,39 @@ def _fits(obj, desc) -> bool:
             and (desc.color is None or obj.color == desc.color))
 
 
+def _in_hallway(u, cell) -> bool:
+    """A cell of a one-wide corridor: walls on two opposite sides."""
+    r, c = cell
+
+    def wall(y, x):
+        if not (0 <= y < u.grid.height and 0 <= x < u.grid.width):
+            return True
+        obj = u.grid.get(x, y)
+        return obj is not None and obj.type == 'wall'
+
+    return (wall(r - 1, c) and wall(r + 1, c)) or (wall(r, c - 1) and wall(r, c + 1))
+
+
+def _matching(u, items, desc) -> list:
+    """"The matching object": the movable objects that share type and colour with another
+    reachable object, the cue (observe the cue, then choose the one it names); with
+    ``loc`` 'hallway', those of them in a one-wide corridor, the cue being elsewhere."""
+    movable_cells = [c for c, o in sorted(items.items())
+                     if o.type in ('ball', 'box', 'key') and _fits(o, desc)]
+    out = []
+    for cell in movable_cells:
+        obj = items[cell]
+        cues = [c for c in movable_cells if c != cell and items[c].type == obj.type
+                and items[c].color == obj.color]
+        if desc.loc == 'hallway':
+            cues = [c for c in cues if not _in_hallway(u, c)]
+            if not _in_hallway(u, cell):
+                continue
+        if cues:
+            out.append(cell)
+    return out
+
+
 MAX_OBJECTS = 26          # the core names objects by single lowercase letters
 
 
@@ -207,6 +240,7 @@ class MinigridWorld:
     pruned: int = 0                # candidates dropped for want of letters
     blockers: dict = field(default_factory=dict)   # letter -> letters in the way to it
     spot_of: dict = field(default_factory=dict)    # blocker letter -> where to put it down
+    order: list = field(default_factory=list)      # per clause: its place in the mission
 
     @property
     def letters(self):
@@ -224,10 +258,11 @@ class MinigridWorld:
 
     # -- construction ------------------------------------------------------------------
     @classmethod
-    def from_env(cls, env, idle=frozenset()) -> 'MinigridWorld':
-        """Read the current (reset) state of a Minigrid env into a maze and a task.
+    def from_env(cls, env, idle=frozenset(), skip: int = 0) -> 'MinigridWorld':
+        """Read the current state of a Minigrid env into a maze and a task.
         ``idle``: cells of keys / boxes the goal sequence does not use; they are obstacles,
-        never maze objects (C_O then plans no route past them)."""
+        never maze objects (C_O then plans no route past them). ``skip``: the mission's
+        first clauses already done (a task read again mid-episode)."""
         u = getattr(env, 'unwrapped', env)
         grid = getattr(u, 'grid', None)
         if grid is None or getattr(u, 'agent_pos', None) is None:
@@ -253,7 +288,7 @@ class MinigridWorld:
 
         # The task: BabyAI clauses, else the goal square(s).
         mission = str(getattr(u, 'mission', '') or '')
-        clauses, cand_cells = cls._task(u, items, mission, start, start_dir)
+        clauses, cand_cells, order = cls._task(u, items, mission, start, start_dir, skip)
         cand_cells = [[c for c in cells if c not in idle] or cells for cells in cand_cells]
 
         # Which objects become maze objects: doors, doorways, the start, keys of locked
@@ -267,7 +302,10 @@ class MinigridWorld:
         fixed = doors | keys | boxes | doorways | {start}
         cand_cells, pruned = cls._prune(cand_cells, fixed, MAX_OBJECTS - len(fixed), walls, start)
         needed = {c for cells in cand_cells for c in cells}
+        drop_targets = {c for cl, cells in zip(clauses, cand_cells) if cl.verb == 'dropnext'
+                        for c in cells}
         blockers, spots = cls._clearing(walls, items, start, cand_cells, keys | boxes | doors,
+                                        drop_targets,
                                         fixed | needed)
         chosen = sorted(fixed | needed | set(spots) | set(spots.values()))
         if len(chosen) > MAX_OBJECTS:
@@ -312,6 +350,7 @@ class MinigridWorld:
                         or (i.kind == 'door' and i.closed)}
         candidates = [[letter_of[c] for c in cells] for cells in cand_cells]
         world = cls(maze, info, start, start_dir, clauses, candidates, mission, pruned)
+        world.order = order
         world.blockers = {letter_of[t]: [letter_of[b] for b in bs] for t, bs in blockers.items()}
         world.spot_of = {letter_of[b]: letter_of[sp] for b, sp in spots.items()}
         return world
@@ -338,7 +377,7 @@ class MinigridWorld:
         return reach
 
     @staticmethod
-    def _clearing(walls, items, start, cand_cells, key_cells, letters):
+    def _clearing(walls, items, start, cand_cells, key_cells, drop_targets, letters):
         """Blockers (minigrid_clearing): for each object the task must reach (``cand_cells``
         per clause, each of ``key_cells``: keys, boxes holding keys, doors), the movable
         objects its cheapest route passes, unless another candidate of the same clause is
@@ -353,6 +392,9 @@ class MinigridWorld:
             if found and not any(not r[0] for r in found.values()):
                 routes.update(found)
         blockers = {t: r[0] for t, r in routes.items() if r[0]}
+        for t in sorted(drop_targets):     # no floor next to it in reach: it is moved first
+            if movable(items.get(t)) and cramped(walls, items, start, t):
+                blockers[t] = blockers.get(t, []) + [t]
         avoid = {c for r in routes.values() for c in r[1]}
         spots, taken = {}, set(letters)
         for bs in blockers.values():
@@ -360,13 +402,17 @@ class MinigridWorld:
                 if b in spots:
                     continue
                 spot = drop_spot(walls, items, b, avoid | {b}, taken)
+                if spot is None:            # boxed in: behind it, on the way already walked
+                    behind = {c for r in routes.values() if b in r[1]
+                              for c in r[1][:r[1].index(b)]}
+                    spot = drop_spot(walls, items, b, (avoid - behind) | {b}, taken)
                 if spot is not None:
                     spots[b] = spot
                     taken.add(spot)
         return {t: [b for b in bs if b in spots] for t, bs in blockers.items()}, spots
 
     @classmethod
-    def _task(cls, u, items, mission, start, start_dir):
+    def _task(cls, u, items, mission, start, start_dir, skip=0):
         """The mission's clauses (BabyAI language, else "reach the goal square") and the
         cells of the reachable objects each may name. A pickup that what the agent holds
         already satisfies (the first half of "put X next to Y" when X is carried) is done."""
@@ -377,18 +423,22 @@ class MinigridWorld:
                                     'language and the grid has no goal square the agent can reach')
             clauses = [Clause('reach', ObjDesc('goal'), 'reach the goal')]
         held = u.carrying
-        clauses = [cl for cl in clauses if not (cl.carried and held is not None and _fits(held, cl.desc))]
+        order = [i for i, cl in enumerate(clauses) if i >= skip
+                 and not (cl.carried and held is not None and _fits(held, cl.desc))]
+        clauses = [clauses[i] for i in order]
         cand_cells = [cls._match(u, items, cl, start, start_dir) for cl in clauses]
         for cl, cells in zip(clauses, cand_cells):
             if not cells:
                 raise MinigridError(f'no reachable goal: nothing the agent can reach matches '
                                     f'"{cl.text}" in mission {mission!r}')
-        return clauses, cand_cells
+        return clauses, cand_cells, order
 
     @staticmethod
     def _match(u, items, clause, start, start_dir):
         """Cells of the reachable objects matching a clause's description."""
         desc = clause.desc
+        if desc.matching:
+            return _matching(u, items, desc)
         room = None
         if desc.loc and hasattr(u, 'room_from_pos'):
             room = u.room_from_pos(start[1], start[0])
@@ -506,3 +556,15 @@ def capacity_dim(n_objects: int, theta: float = 0.1, z: float = 5.0) -> int:
         return DIMS[-1]
     need = (z / (mean - theta)) ** 2
     return next((d for d in DIMS if d >= need), DIMS[-1])
+
+
+def policy_capacity(d: int, theta: float = 0.1, z: float = 5.0) -> int:
+    """The most goals one policy hypervector of length ``d`` holds (with its end symbol)
+    by the bound of :func:`capacity_dim`: longer goal sequences go as several policies."""
+    n = 1
+    while n < 1000:
+        mean = float(np.sqrt(2.0 / (np.pi * (n + 2))))
+        if mean <= theta or (z / (mean - theta)) ** 2 > d:
+            return n
+        n += 1
+    return n

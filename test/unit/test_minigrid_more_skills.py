@@ -1,0 +1,231 @@
+"""More skills as goals of the chain: observe then choose (the matching object), strict
+missions that fail on a wrong toggle, replanning when the world changed under the plan.
+Each on real envs and on the pieces that derive them."""
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from cml_maze_ros.worlds.minigrid_adapter import (MinigridWorld, make_env, reset_env,
+                                                  run_cml_episode)
+from cml_maze_ros.worlds.minigrid_mission import parse_mission
+
+
+def play(env_id, seed):
+    env = make_env(env_id)
+    try:
+        reset_env(env, seed)
+        world = MinigridWorld.from_env(env)
+        out = run_cml_episode(env, world)
+        return env.unwrapped, world, out
+    finally:
+        env.close()
+
+
+def test_parse_the_matching_object():
+    (clause,) = parse_mission('go to the matching object at the end of the hallway')
+    assert clause.verb == 'goto'
+    assert clause.desc.matching and clause.desc.loc == 'hallway' and clause.desc.type is None
+
+
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 10 ** 6), size=st.sampled_from(['S7', 'S13Random', 'S17Random']))
+def test_observe_then_choose_names_the_object_that_matches_the_cue(seed, size):
+    """Whatever the seed, the one candidate is the hallway object of the cue's type, and
+    the episode ends on minigrid's success cell."""
+    env = make_env(f'MiniGrid-Memory{size}-v0')
+    try:
+        reset_env(env, seed)
+        u = env.unwrapped
+        world = MinigridWorld.from_env(env)
+        (cands,) = world.candidates
+        (letter,) = cands
+        cell = world.info[letter].cell
+        cue = u.grid.get(1, u.height // 2 - 1)
+        assert world.info[letter].kind == cue.type
+        sx, sy = u.success_pos
+        assert abs(cell[0] - sy) + abs(cell[1] - sx) == 1
+        out = run_cml_episode(env, world)
+        assert out.success, out.reason
+        assert tuple(u.agent_pos) == tuple(u.success_pos)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize('seed', [103, 104, 114])
+def test_a_drop_as_the_first_action_is_preceded_by_a_look(seed):
+    """PutNext*Carrying: the verifier learns what is carried from the action before a
+    drop, so the robot that starts facing its drop cell turns there and back first."""
+    u, world, out = play('BabyAI-PutNextS5N2Carrying-v0', seed)
+    assert out.success, out.reason
+    assert u.carrying is None and out.steps >= 2
+
+
+@settings(max_examples=8, deadline=None)
+@given(n=st.integers(3, 14), chunk=st.integers(1, 4))
+def test_a_goal_sequence_longer_than_one_policy_holds_runs_as_consecutive_policies(n, chunk):
+    """The episode loop hands a long sequence over in policies of ``chunk`` goals; every
+    goal is reached, in order, as with one policy."""
+    from cml_maze_ros.core.episode import Episode, World
+    from cml_maze_ros.core.hierarchy import Agent
+    from cml_maze_ros.core.world import parse_maze
+    room = parse_maze('\n'.join(['#########', '#h......#', '#...k...#', '#......t#',
+                                 '#########']))
+    goals = (['t', 'k', 'h'] * 5)[:n]
+    agent = Agent(room)
+    Episode(agent, World(room), tracker='pockets').run(goals, room.objects['h'], chunk=chunk)
+    assert agent.executive.state == 'complete'
+    want = [g for i, g in enumerate(goals) if i or g != 'h']
+    assert agent.executive.goals_reached == want
+
+
+def test_policy_capacity_grows_with_the_dimension():
+    from cml_maze_ros.worlds.minigrid_grid import policy_capacity
+    caps = [policy_capacity(d) for d in (1000, 2000, 4000, 8000, 16000)]
+    assert caps == sorted(caps) and caps[0] >= 4
+
+
+def test_a_long_mission_runs_to_its_end():
+    """BossLevel seed 105: 28 goals, more than one policy at d = 4000 holds (the policy
+    used to end after the 23rd); the ball cleared out of the way is cleared before the
+    green ball is picked up (Minigrid carries one object), not with it in hand."""
+    u, world, out = play('BabyAI-BossLevel-v0', 105)
+    assert out.success, out.reason
+    assert len(out.policy) > 18
+    verbs = [p.split(':', 1)[1].split()[0] for p in out.policy]
+    assert verbs.index('clear') < verbs.index('pickup')
+
+
+def test_an_object_cleared_away_is_then_sought_on_its_spot():
+    """BossLevel seed 103: the yellow key in front of the red door is cleared to a spot;
+    "put a blue key next to the yellow key" then puts it next to that spot."""
+    u, world, out = play('BabyAI-BossLevel-v0', 103)
+    assert out.success, out.reason
+    assert any(p.endswith('dropnext spot') for p in out.policy)
+
+
+@pytest.mark.parametrize('mission,want', [
+    ('go to the yellow door, then open a door', ['open']),
+])
+def test_go_to_then_open_the_same_door_is_one_goal(mission, want):
+    from cml_maze_ros.worlds.minigrid_policy import PolicyStep, merge_same_object
+    steps = [PolicyStep('c', 'goto', 'go to the yellow door'), PolicyStep('c', 'open', 'open a door')]
+    merge_same_object(steps)
+    assert [s.verb for s in steps] == want
+
+
+def test_a_goal_cut_off_by_what_was_put_down_is_planned_again_from_where_the_robot_is():
+    """BossLevelNoUnlock seed 101: the yellow box put next to the green door shuts the
+    door's east side, through which the first goal sequence meant to fetch the purple box.
+    The world is read again where the robot stands and the clause not yet done gets a new
+    sequence (clear the box away, then through the door)."""
+    u, world, out = play('BabyAI-BossLevelNoUnlock-v0', 101)
+    assert out.success, out.reason
+    assert out.policy[-1].endswith('pickup purple box')
+
+
+def test_clauses_done_counts_the_clauses_of_the_goals_reached():
+    from cml_maze_ros.worlds.minigrid_actions import clauses_done
+    from cml_maze_ros.worlds.minigrid_policy import PolicyStep
+    plan = [PolicyStep('a', 'pass', 'door on the way'), PolicyStep('b', 'open', 'x', 0),
+            PolicyStep('c', 'pickup', 'key for door d'), PolicyStep('d', 'goto', 'y', 2)]
+    assert clauses_done(plan, []) == 0
+    assert clauses_done(plan, ['a']) == 0
+    assert clauses_done(plan, ['a', 'b', 'c']) == 1
+    assert clauses_done(plan, ['a', 'b', 'c', 'd']) == 3
+
+
+def test_a_door_goal_put_next_to_is_entered_when_the_next_goal_lies_through_it():
+    """BossLevel seed 108: the grey key goes next to the yellow door, the purple key lies
+    through that door: the key is put down from inside the door, behind the robot."""
+    u, world, out = play('BabyAI-BossLevel-v0', 108)
+    assert out.success, out.reason
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 10 ** 6), shut=st.integers(0, 3))
+def test_weighted_pseudo_inverse_from_the_gram_matrix_equals_the_direct_one(seed, shut):
+    """C_O's resistance-weighted A⁺ and U = A⁺S computed in the edge space from SᵀS
+    (the planner's fast path, used on every door opened or closed) equal the direct
+    pseudo-inverse of the d x e action matrix, with doors closed or not."""
+    import numpy as np
+    from cml_maze_ros.core.hierarchy import Agent
+    from cml_maze_ros.core.world import generate_paper_maze
+    agent = Agent(generate_paper_maze(seed % 50))
+    p = agent.planner
+    doors = [n for n in p.names if n in agent.maze.objects][:shut]
+    p.close_all(doors)
+    fast_U, fast_P = p.cml._U.copy(), p.cml.A_pinv.copy()
+    p._incidence = None                       # the direct path
+    p._weigh_utilities()
+    assert np.allclose(fast_U, p.cml._U, atol=1e-10)
+    assert np.allclose(fast_P, p.cml.A_pinv, atol=1e-12)
+
+
+def test_cramped_finds_an_object_with_no_floor_in_reach_next_to_it():
+    import numpy as np
+    from types import SimpleNamespace as O
+    from cml_maze_ros.worlds.minigrid_clearing import cramped
+    walls = np.zeros((3, 5), dtype=bool)
+    walls[:, 2] = True                       # a wall with a door at (1, 2)
+    walls[1, 2] = False
+    door, ball = O(type='door'), O(type='ball')
+    items = {(1, 2): door, (1, 3): ball}     # the ball just behind the door
+    assert cramped(walls, items, (1, 0), (1, 3))
+    assert not cramped(walls, items, (0, 4), (1, 3))   # from its own side there is floor
+    items = {(1, 2): door, (0, 3): ball}
+    assert not cramped(walls, items, (1, 0), (0, 3))
+
+
+def test_put_next_to_an_object_that_shuts_a_door_moves_it_first():
+    """SynthLoc seed 105: the yellow ball stands just behind a door, with no floor next to
+    it on the robot's side: it is cleared to a spot first, then the key put next to it."""
+    u, world, out = play('BabyAI-SynthLoc-v0', 105)
+    assert out.success, out.reason
+    assert any(p.endswith('dropnext spot') for p in out.policy)
+
+
+def test_moving_obstacles_are_waited_for_not_walked_around():
+    """Dynamic-Obstacles 5x5: a ball in the way will move on, so C_P plans through the
+    cells the balls stand on now, and the robot waits a step when one is ahead (never
+    bumps): each episode succeeds in a few more steps than the free path (4 moves)."""
+    steps = []
+    for seed in range(100, 110):
+        u, world, out = play('MiniGrid-Dynamic-Obstacles-5x5-v0', seed)
+        assert out.success, (seed, out.reason)
+        steps.append(out.steps)
+    assert sum(steps) / len(steps) < 16, steps      # it was 24 with detours and turns
+
+
+@pytest.mark.parametrize('seed', [110, 115])
+def test_in_a_door_what_is_carried_goes_down_off_the_doorstep(seed):
+    """UnlockToUnlock: the purple key lies on the far doorstep of the grey door; the robot
+    holding the grey key in the doorway puts it down off the near doorstep (where it would
+    shut the way back to the purple door) before it picks the purple key up."""
+    u, world, out = play('BabyAI-UnlockToUnlock-v0', seed)
+    assert out.success, out.reason
+
+
+def test_a_bot_that_replans_forever_is_a_failed_episode_not_a_hang():
+    from cml_maze_ros.worlds.minigrid_suite import bot_episode
+    env = make_env('BabyAI-UnlockToUnlock-v0')
+    try:
+        reset_env(env, 102)
+        ok, steps, why = bot_episode(env)
+    finally:
+        env.close()
+    assert not ok and 'BotStuck' in why
+
+
+def test_a_robot_boxed_in_by_objects_clears_one_to_a_spot_behind_it():
+    """MiniBossLevel seed 100: the robot starts walled in by a box, a key and two balls;
+    there is no free cell off every route, so the ball cleared away goes down on the way
+    already walked."""
+    u, world, out = play('BabyAI-MiniBossLevel-v0', 100)
+    assert out.success, out.reason
+    assert world.blockers and world.spot_of
+
+
+def test_open_a_door_already_open_closes_and_opens_it():
+    """MiniBossLevel seed 107: "..., then open the blue door" after passing it open: the
+    verifier wants the toggle that opens it, so it is closed and opened again."""
+    u, world, out = play('BabyAI-MiniBossLevel-v0', 107)
+    assert out.success, out.reason
