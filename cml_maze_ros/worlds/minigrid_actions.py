@@ -620,9 +620,7 @@ def _without_idle(env, world, agent, plan, config, grid, skip=0):
     distractor, not maze objects: C_O then plans no route past one (a key on the inner
     doorstep of a door makes that door a dead end). The world is read again without them
     and the sequence derived again; if that fails, the first reading stays."""
-    used = {s.letter for s in plan}
-    idle = frozenset(i.cell for n, i in world.info.items()
-                     if i.kind in ('key', 'ball', 'box') and n not in used)
+    idle = idle_cells(world, plan)
     if not idle:
         return world, agent, plan
     try:
@@ -631,6 +629,13 @@ def _without_idle(env, world, agent, plan, config, grid, skip=0):
         return again, other, derive_policy(again, other.planner)
     except MinigridError:
         return world, agent, plan
+
+
+def idle_cells(world, plan) -> frozenset:
+    """Cells of the keys, balls and boxes the goal sequence ``plan`` does not use."""
+    used = {s.letter for s in plan}
+    return frozenset(i.cell for n, i in world.info.items()
+                     if i.kind in ('key', 'ball', 'box') and n not in used)
 
 
 def _outcome(agent, world, drv, plan, path) -> EpisodeOutcome:

@@ -1,42 +1,46 @@
 """A Minigrid env as the world of the ROS node graph (``world: minigrid:<ENV_ID>``).
 
 maze_sim holds a :class:`MinigridSim`: the env's grid turned into our maze by the adapter
-(:class:`~cml_maze_ros.worlds.minigrid_adapter.MinigridWorld`), published as the usual
-layout, and each N/E/S/W move the grid planner asks for executed on the env itself:
+(:class:`~cml_maze_ros.worlds.minigrid_grid.MinigridWorld`, keys, balls and boxes the goal
+sequence does not use read as obstacles, as in-process), published as the usual layout.
+The world side of the in-process episode (:class:`~cml_maze_ros.worlds.minigrid_actions.
+MinigridEpisodeWorld`) runs here on the env, over a :class:`LegView` of the executive's
+leg (its subgoal, goal and the goals reached, sent on ``leg``):
 
-* the turns to face the move (turn-left / turn-right, counted by Minigrid as steps), then
-  ``forward``;
-* a move into a key: ``pickup`` first (putting down what is carried on a free neighbour,
-  which then reads as blocked), so the robot stands on the key's cell holding the key;
-* a move into a closed door: ``toggle`` first (a locked one opens only with its key);
-* a move onto the goal square ends the episode with Minigrid's reward.
+* each N/E/S/W move the grid planner asks for: the turns to face it, a look ahead
+  (objects that move: wait a step rather than bump), then ``forward``;
+* the action at an arrival: before and after each move, when the robot is where the leg's
+  subgoal is reached without standing on it (next to a key, ball, box or closed door, a
+  "go to" goal, a cell to put the carried object down next to the target), the same
+  action as in-process -- face it and pick up / toggle / drop next to / open the box, or
+  step into the door. The answer names the robot's cell and the cell of the map query
+  (``seen``), and the grid planner stops: the leg is done;
+* the touch sensors (objects that move read as where they are now) and the heading;
+* the mission declared done (Minigrid's ``done``) once the last goal is reached.
 
 Locked doors are the layout's closed doors until the robot carries their key; then they
 leave ``closed_doors`` (maze_sim republishes the layout and the object planner reopens
-them in its gating). Lava, walls, distractor objects and balls/boxes read as blocked on
-the touch sensors. The planners and the executive are the ordinary nodes: they see a maze
-with letters, as for a maze file.
+them in its gating).
 
 The run state is the list of Minigrid actions taken: a respawned maze_sim resets the env
 with the same seed and replays them (Minigrid is deterministic given the seed).
 
-No rclpy here, so the same logic runs in-process (:func:`run_graph_semantics`).
+No rclpy here, so the same steps run in-process (:func:`run_graph_semantics`).
 """
 from __future__ import annotations
 
-import numpy as np
+from types import SimpleNamespace
 
-from ..core.episode import World
+from ..core.episode import ActionFailed, World
 from ..core.grid import heading_gating
 from ..core.hierarchy import Agent, AgentConfig, ObjectPlanner, build_symbols
-from ..core.world import DELTAS, MOVES, MazeError, parse_maze
-from .minigrid_adapter import (ACT_FORWARD, ACT_PICKUP, ACT_TOGGLE, MOVE_TO_DIR, Driver,
-                               MinigridError, MinigridWorld, derive_policy, make_env,
-                               reset_env)
+from ..core.world import DELTAS, MOVES, parse_maze
+from .minigrid_actions import Driver, MinigridEpisodeWorld, idle_cells
+from .minigrid_env import ACT_DONE, MinigridError, make_env, reset_env
+from .minigrid_grid import MinigridWorld
+from .minigrid_policy import derive_policy
 
 WORLD_PREFIX = 'minigrid:'
-# Objects the graph can make a goal: the robot ends a leg standing on the object's cell.
-GOAL_KINDS = ('start', 'door', 'doorway', 'key', 'goal')
 
 
 def minigrid_env_id(world: str) -> str | None:
@@ -63,11 +67,82 @@ class _RecordingDriver(Driver):
         super().act(action)
 
 
-class MinigridSim:
-    """One Minigrid episode as maze_sim's world: maze, robot cell, moves, touch."""
+class _Gating:
+    """What the world side edits of C_O's gating (the object planner owns the real one:
+    it learns the doors a carried key opens from the layout's closed doors)."""
 
-    def __init__(self, env_id: str, seed: int = 0):
+    def __init__(self):
+        self.closed = set()
+
+    def open(self, name):
+        self.closed.discard(name)
+
+    def close(self, name):
+        self.closed.add(name)
+
+    def close_all(self, names):
+        self.closed.update(names)
+
+
+class LegView:
+    """The executive's leg as the world side reads it (the ``agent`` of
+    MinigridEpisodeWorld): object names, and an executive with the subgoal, the goal, the
+    goals reached and the target cell of the leg last sent on ``leg``."""
+
+    def __init__(self, names):
+        self.names = list(names)
+        self.planner = _Gating()
+        self.executive = SimpleNamespace(goals_reached=[], subgoal=None, goal=None,
+                                         target_cell=None, current=None)
+        self.seq = 0
+
+    def set(self, leg: dict):
+        """Take a leg {seq, subgoal, goal, reached, row, col} (letters of the layout)."""
+        ex, names = self.executive, self.names
+        for key in ('subgoal', 'goal'):
+            if leg.get(key) is not None and leg[key] not in names:
+                raise ValueError(f'leg names an unknown object {leg[key]!r}')
+        ex.subgoal = None if leg.get('subgoal') is None else names.index(leg['subgoal'])
+        ex.goal = None if leg.get('goal') is None else names.index(leg['goal'])
+        ex.goals_reached = [str(n) for n in leg.get('reached', [])]
+        ex.target_cell = (None if leg.get('row') is None
+                          else (int(leg['row']), int(leg['col'])))
+        self.seq = int(leg.get('seq', 0))
+
+    @property
+    def target(self):
+        ex = self.executive
+        return None if ex.subgoal is None or ex.target_cell is None else ex.target_cell
+
+
+def episode_world(env, config: AgentConfig):
+    """The env read as our world and its goal sequence, as the in-process episode reads it:
+    (MinigridWorld, plan); keys, balls and boxes the sequence does not use are obstacles
+    (run_cml_episode's first reading)."""
+    world = MinigridWorld.from_env(env)
+
+    def derive(w):
+        maze = w.maze         # (no copy: it would find the start walled in by obstacles)
+        planner = ObjectPlanner(maze, build_symbols(maze.object_names, config), config.theta,
+                                distance_aware=not config.paper)
+        return derive_policy(w, planner)
+    plan = derive(world)
+    idle = idle_cells(world, plan)
+    if idle:
+        try:
+            again = MinigridWorld.from_env(env, idle=idle)
+            return again, derive(again)
+        except MinigridError:
+            pass
+    return world, plan
+
+
+class MinigridSim:
+    """One Minigrid episode as maze_sim's world: maze, robot cell, moves, arrivals, touch."""
+
+    def __init__(self, env_id: str, seed: int = 0, config: AgentConfig | None = None):
         self.env_id, self.seed = str(env_id), int(seed)
+        self.config = config or AgentConfig()
         self.env = make_env(self.env_id)
         try:
             self._reset()
@@ -77,11 +152,12 @@ class MinigridSim:
 
     def _reset(self):
         reset_env(self.env, self.seed)
-        self.world = MinigridWorld.from_env(self.env)
+        self.world, self.plan = episode_world(self.env, self.config)
         self.maze = self.world.maze
         self.actions: list[int] = []
         self.drv = _RecordingDriver(self.env, self.actions)
-        self.sync()
+        self.leg = LegView(self.maze.object_names)
+        self.side = MinigridEpisodeWorld(self.drv, self.world, self.leg, self.plan)
 
     def close(self):
         self.env.close()
@@ -112,44 +188,33 @@ class MinigridSim:
                 'mission': self.world.mission}
 
     def replay(self, actions):
-        """Reset with the same seed and send ``actions`` again (a respawned maze_sim)."""
+        """Reset with the same seed and send ``actions`` again (a respawned maze_sim), then
+        read the grid back into the maze (what was picked up, opened, put down)."""
         self._reset()
         for a in actions:
             self.drv.act(int(a))
-        self.sync()
+        self.resync()
 
-    def sync(self) -> bool:
-        """Read the env's grid back into the maze: locked doors without their key carried
-        are closed, other Minigrid objects that are not maze objects (or a put-down key)
-        are obstacles, balls and boxes that are maze objects are blocked. Returns True
-        when the closed doors changed (the layout must be republished)."""
-        u = self.env.unwrapped
-        grid, carrying = u.grid, u.carrying
-        cells = {i.cell: n for n, i in self.world.info.items()}
-        closed, blocked = set(), set()
-        obstacles = np.zeros(self.maze.shape, dtype=bool)
-        for y in range(grid.height):
-            for x in range(grid.width):
-                obj = grid.get(x, y)
-                cell = (y, x)
-                if obj is None or obj.type in ('wall', 'lava', 'floor') or self.maze.walls[cell]:
-                    continue
-                letter = cells.get(cell)
-                if letter is None:
-                    obstacles[cell] = True
-                elif obj.type == 'door':
-                    if obj.is_locked and not (carrying is not None and carrying.type == 'key'
-                                              and carrying.color == obj.color):
-                        closed.add(letter)
-                elif obj.type in ('ball', 'box') or (obj.type == 'key'
-                                                      and self.world.info[letter].kind != 'key'):
-                    blocked.add(cell)         # a ball / box, or a key put down on a letter
-        changed = closed != set(self.maze.closed_doors)
-        self.maze.closed_doors, self.maze.blocked, self.maze.obstacles = closed, blocked, obstacles
-        return changed
+    def resync(self):
+        """The maze from the env's grid as it is now: objects no longer on their cells are
+        not in the way, locked doors whose key is carried are open, what was put down or
+        moves is an obstacle (MinigridEpisodeWorld.refresh)."""
+        u, maze = self.env.unwrapped, self.maze
+        for inf in self.world.info.values():
+            obj = u.grid.get(inf.cell[1], inf.cell[0])
+            if inf.kind in ('key', 'ball', 'box') and (obj is None or obj.type != inf.kind):
+                maze.blocked.discard(inf.cell)
+            if inf.kind == 'door' and obj is not None and obj.is_open:
+                maze.blocked.discard(inf.cell)
+        carrying = u.carrying
+        for d in self.world.doors(locked=True):
+            if (carrying is not None and carrying.type == 'key'
+                    and carrying.color == self.world.info[d].color):
+                maze.closed_doors.discard(d)
+        self.side.refresh()
 
-    def touch(self, cell=None) -> np.ndarray:
-        return self.maze.touch(self.robot if cell is None else cell)
+    def touch(self, cell=None):
+        return self.side.touch(self.robot if cell is None else tuple(cell))
 
     def layout_edges(self) -> list[list[str]]:
         """The object graph for the layout ('edges'): the adapter's graph, which adds to the
@@ -158,63 +223,102 @@ class MinigridSim:
         miss those."""
         return [[a, b] for a, b in self.maze.edges]
 
-    # --- moves ---------------------------------------------------------------------------
-    def move(self, move: str) -> tuple[bool, str | None, bool]:
-        """Execute one N/E/S/W move on the env. Returns (accepted, error, changed): changed
-        when the closed doors changed or the episode ended (republish the layout)."""
+    # --- the leg, moves and arrivals ------------------------------------------------------
+    def set_leg(self, leg: dict):
+        """The executive's current leg (the ``leg`` topic): what an arrival does."""
+        self.leg.set(leg)
+
+    def step(self, move: str | None) -> dict:
+        """One request of the grid planner: the action at an arrival if the robot is
+        already there, else ``move`` and then the arrival if it got there. Returns
+        {accepted, moved, error, changed, seen, failed}: ``seen`` the cell of the map query when
+        an arrival was made (the leg is done), ``failed`` when an action did not do what
+        it should (the run fails), ``changed`` when the layout must be republished."""
+        before, out = (set(self.maze.closed_doors), self.done), {
+            'accepted': True, 'moved': False, 'error': None, 'seen': None, 'failed': False}
+        try:
+            out['seen'] = self.arrive()
+            if out['seen'] is None and move is not None:
+                out['accepted'], out['error'] = self.move(move)
+                out['moved'] = out['accepted']
+                if out['accepted']:
+                    out['seen'] = self.arrive()
+        except ActionFailed as err:
+            out.update(accepted=False, error=str(err), failed=True)
+        self._declare_done(out['seen'])
+        out['changed'] = (set(self.maze.closed_doors), self.done) != before
+        return out
+
+    def move(self, move: str) -> tuple[bool, str | None]:
+        """Execute one N/E/S/W move on the env (MinigridEpisodeWorld.move: turn, look,
+        forward). Returns (moved, why not); ActionFailed when it runs into something."""
         if move not in DELTAS:
-            return False, f'unknown move {move!r}: expected one of {MOVES}', False
+            return False, f'unknown move {move!r}: expected one of {MOVES}'
         if self.done:
             return False, ('the Minigrid episode is over '
-                           f'({"reward " + str(round(self.drv.reward, 4)) if self.success else "no reward"})'), False
+                           f'({"reward " + str(round(self.drv.reward, 4)) if self.success else "no reward"})')
         r, c = self.robot
         target = (r + DELTAS[move][0], c + DELTAS[move][1])
-        if not self.maze.is_free(*target):
-            return False, f'blocked: move {move} from {(r, c)} runs into a wall', False
-        u = self.env.unwrapped
-        obj = u.grid.get(target[1], target[0])
-        self.drv.face(MOVE_TO_DIR[move])
-        if obj is not None and obj.type == 'key' and not self.done:
-            if u.carrying is not None and self.drv.drop_aside(target) is None:
-                return False, f'cannot put down the {u.carrying.type} to pick up the key', self.sync()
-            self.drv.act(ACT_PICKUP)
-        elif obj is not None and obj.type == 'door' and not obj.is_open and not self.done:
-            self.drv.act(ACT_TOGGLE)
-            if not obj.is_open:
-                return False, f'the {obj.color} door at {target} does not open', self.sync()
-        if not self.done:
-            self.drv.act(ACT_FORWARD)
-        changed = self.sync() or self.done        # the episode's end is news for the layout
-        if self.robot != target:
-            if self.drv.truncated:
-                return False, f'the Minigrid episode hit its time limit ({self.drv.steps} steps)', changed
-            return False, f'move {move} from {(r, c)} was blocked in Minigrid', changed
-        return True, None, changed
+        if not self.maze.in_bounds(*target) or self.maze.walls[target]:
+            return False, f'blocked: move {move} from {(r, c)} runs into a wall'
+        new = tuple(self.side.move((r, c), move))
+        if new == target:
+            return True, None
+        if self.drv.truncated:
+            return False, f'the Minigrid episode hit its time limit ({self.drv.steps} steps)'
+        return False, f'move {move} from {(r, c)}: the way is taken, waited a step'
+
+    def arrive(self):
+        """The action at an arrival when the robot is where the leg's subgoal is reached
+        without standing on it (MinigridEpisodeWorld.arrived / arrive); returns the cell
+        of the map query, or None when there is nothing to do here."""
+        target, cell = self.leg.target, self.robot
+        if target is None or self.done or cell == tuple(target):
+            return None
+        if not self.side.arrived(cell, target):
+            return None
+        done = self.side.arrive(cell, target)
+        return None if done is None else tuple(done[1])
+
+    def _declare_done(self, seen):
+        """The last goal reached: declare the mission done (missions that ask for it)."""
+        ex = self.leg.executive
+        if self.done or ex.subgoal is None or ex.subgoal != ex.goal:
+            return
+        if len(ex.goals_reached) + 1 < len(self.plan):
+            return
+        if seen is not None or self.robot == self.leg.target:
+            self.drv.act(ACT_DONE)
 
     # --- the task ------------------------------------------------------------------------
     def policy_letters(self, config: AgentConfig | None = None) -> list[str]:
-        """The goal sequence the mission asks for (minigrid_adapter.derive_policy), as the
-        letters of the layout. MinigridError for goals the graph cannot do (a "go to" a
-        ball or box: the robot cannot stand on it)."""
-        config = config or AgentConfig()
-        maze = self.maze.copy()
-        planner = ObjectPlanner(maze, build_symbols(maze.object_names, config), config.theta,
-                                distance_aware=not config.paper)
-        plan = derive_policy(self.world, planner)
-        bad = [s for s in plan if self.world.info[s.letter].kind not in GOAL_KINDS]
-        if bad:
-            labels = ', '.join(self.world.info[s.letter].label for s in bad)
-            raise MinigridError(f'{self.env_id}: the node graph reaches goals by standing on '
-                                f'them, which {labels} does not allow; use cml-maze minigrid')
-        return [s.letter for s in plan]
+        """The goal sequence the mission asks for (minigrid_policy.derive_policy), as the
+        letters of the layout. MinigridError for a mission no skill serves."""
+        if config is not None and config != self.config:
+            self.config = config
+            self._reset()
+        return [s.letter for s in self.plan]
+
+
+def leg_of(agent) -> dict:
+    """The leg message of an executive (core Executive of ``agent``): what the world side
+    needs to act at the arrival."""
+    ex, names = agent.executive, agent.names
+    leg = {'subgoal': None if ex.subgoal is None else names[ex.subgoal],
+           'goal': None if ex.goal is None else names[ex.goal],
+           'reached': list(ex.goals_reached)}
+    if ex.target_cell is not None:
+        leg['row'], leg['col'] = (int(v) for v in ex.target_cell)
+    return leg
 
 
 def run_graph_semantics(sim: MinigridSim, config: AgentConfig | None = None,
                         max_moves: int = 0):
     """The node graph's chain in one process: the planners see the layout text (as the
     executive and object_planner parse it), the grid CML is gated by maze_sim's touch
-    sensors, moves are executed by the sim, a layout change reopens doors in C_O's gating.
-    Returns the core EpisodeResult; ``sim`` holds the Minigrid outcome."""
+    sensors and heading, each C_P move and each arrival is the sim's step on the leg the
+    executive would send, a layout change reopens doors in C_O's gating. Returns the core
+    EpisodeResult; ``sim`` holds the Minigrid outcome."""
     config = config or AgentConfig()
     letters = sim.policy_letters(config)
     maze = parse_maze(sim.maze.to_text().lower(), source='layout')
@@ -225,9 +329,10 @@ def run_graph_semantics(sim: MinigridSim, config: AgentConfig | None = None,
 
 
 class SimWorld(World):
-    """The episode's world backed by the sim: touch from maze_sim, moves on the env, each
-    move gated as grid_planner gates it (by touch and the turns it costs, heading_gating);
-    a layout change (a door unlocked by its key) reopens the door in C_O's gating."""
+    """The episode's world backed by the sim, as the graph's nodes see it: touch and
+    heading from maze_sim, each move gated as grid_planner gates it (heading_gating), a
+    move or an arrival made by the sim's step on the executive's leg; a layout change (a
+    door unlocked by its key) reopens the door in C_O's gating."""
 
     def __init__(self, sim: MinigridSim, agent: Agent):
         super().__init__(agent.maze)
@@ -239,7 +344,8 @@ class SimWorld(World):
 
     @property
     def done(self) -> bool:
-        return self.sim.done
+        """The episode is over (an arrival made with the last move is observed first)."""
+        return self.sim.done and getattr(self, '_seen', None) is None
 
     def touch(self, cell):
         return self.sim.touch(cell)
@@ -247,13 +353,24 @@ class SimWorld(World):
     def gating(self, touch, heading):
         return heading_gating(touch, heading)
 
-    def move(self, cell, move):
-        accepted, error, changed = self.sim.move(move)
-        if not accepted:
-            raise MazeError(error)
-        if changed:
+    def _step(self, move):
+        self.sim.set_leg(leg_of(self.agent))
+        out = self.sim.step(move)
+        if out['failed']:
+            raise ActionFailed(out['error'])
+        if out['changed']:
             maze, planner = self.agent.maze, self.agent.planner
             maze.closed_doors = set(self.sim.maze.closed_doors)
             planner.closed = set(maze.closed_doors)
             planner.rebuild(maze)
+        return out
+
+    def arrive(self, cell, target):
+        seen, self._seen = getattr(self, '_seen', None), None
+        if seen is None:                 # no arrival made with the last move: ask now
+            seen = self._step(None)['seen']
+        return None if seen is None else (self.sim.robot, seen)
+
+    def move(self, cell, move):
+        self._seen = self._step(move)['seen']   # the executive observes it next
         return self.sim.robot

@@ -1,9 +1,11 @@
-"""maze_sim's Minigrid world (worlds/minigrid_sim.py) without ROS: moves on the env, key
-pickup / door toggle on entry, locked doors closed until their key is carried, replay of
-the run state, the world / policy parameters, and the node graph's chain in process."""
+"""maze_sim's Minigrid world (worlds/minigrid_sim.py) without ROS: moves on the env, the
+action at an arrival on the executive's leg (pick up a key next to it, step into the door
+it opens), locked doors closed until their key is carried, replay of the run state, the
+world / policy parameters, and the node graph's chain in process (its in-process twin)."""
 import numpy as np
 import pytest
 
+from cml_maze_ros.core.hierarchy import AgentConfig
 from cml_maze_ros.nodes.common import open_world
 from cml_maze_ros.worlds.minigrid_adapter import MinigridError
 from cml_maze_ros.worlds.minigrid_sim import (MinigridSim, minigrid_env_id,
@@ -15,17 +17,14 @@ from test_minigrid_adapter import HandBuilt, lava_cells, two_rooms
 def hand_built_sim():
     """MinigridSim on the two-room grid of test_minigrid_adapter (locked door, key, lava)."""
     sim = MinigridSim.__new__(MinigridSim)
-    sim.env_id, sim.seed = 'hand-built', 0
+    sim.env_id, sim.seed, sim.config = 'hand-built', 0, AgentConfig()
     sim.env = HandBuilt(two_rooms)
     sim._reset()
     return sim
 
 
 def walk(sim, moves):
-    out = []
-    for m in moves:
-        out.append(sim.move(m))
-    return out
+    return [sim.step(m) for m in moves]
 
 
 def test_world_parameter():
@@ -37,44 +36,57 @@ def test_world_parameter():
         MinigridSim('MiniGrid-NoSuchMaze-v0')
 
 
-def test_key_pickup_unlocks_the_door_in_the_layout():
+def test_arrivals_pick_up_the_key_and_step_into_the_door():
     sim = hand_built_sim()
     maze = sim.maze
+    assert [(p.letter, p.verb) for p in sim.plan] == [('c', 'pickup'), ('a', 'pass'),
+                                                      ('b', 'reach')]
     assert sim.robot == (1, 1) and maze.closed_doors == {'a'}
-    assert maze.is_free(4, 2)                       # the key's cell: entered by pickup
+    assert not maze.is_free(4, 2)                   # the key's cell: one stands next to it
     assert list(sim.touch((2, 3))) == [0, 1, 1, 1]  # the locked door reads as a wall
-    assert sim.move('S')[0] and sim.robot == (2, 1)
-    # (2,1) -> S (3,1) is blocked by the ball: refused, nothing moves
-    accepted, error, _ = sim.move('S')
-    assert not accepted and 'blocked' in error and sim.robot == (2, 1)
-    results = walk(sim, ['E', 'S'])                  # (2,2) (3,2)
-    assert all(a for a, _, _ in results)
-    accepted, error, changed = sim.move('S')         # into the key: pickup, then forward
-    assert accepted and changed and sim.robot == (4, 2)
+    sim.set_leg({'seq': 1, 'subgoal': 'c', 'goal': 'c', 'reached': [], 'row': 4, 'col': 2})
+    out = sim.step('S')
+    assert out['moved'] and out['seen'] is None and sim.robot == (2, 1)
+    out = sim.step('S')                             # into the ball: refused, run fails
+    assert out['failed'] and not out['accepted'] and 'ball' in out['error']
+    assert sim.robot == (2, 1)
+    walk(sim, ['E'])                                # (2,2)
+    out = sim.step('S')                             # (3,2): next to the key, picked up
+    assert out['moved'] and out['seen'] == (4, 2) and out['changed'] and sim.robot == (3, 2)
     assert sim.env.unwrapped.carrying.type == 'key'
-    assert maze.closed_doors == set()                # carried key: the door opens on entry
-    assert sim.maze.to_text().count('A') == 0
-    walk(sim, ['N', 'N'])                            # (3,2) (2,2)
+    assert maze.closed_doors == set() and sim.maze.to_text().count('A') == 0
+    sim.set_leg({'seq': 2, 'subgoal': 'a', 'goal': 'a', 'reached': ['c'], 'row': 2, 'col': 4})
+    walk(sim, ['N'])                                # (2,2)
     steps = sim.drv.steps
-    accepted, _, _ = sim.move('E')                   # (2,3): facing the door now
-    accepted, error, _ = sim.move('E')               # into the door: toggle + forward
-    assert accepted, error
-    assert sim.robot == (2, 4) and sim.env.unwrapped.grid.get(4, 2).is_open
-    assert sim.drv.steps > steps + 2                 # turn, forward, toggle, forward
-    # lava east of (2,5) is a wall for the touch sensors and the move is refused
-    assert sim.move('E')[0] and sim.robot == (2, 5)
-    accepted, error, _ = sim.move('E')
-    assert not accepted and sim.robot == (2, 5) and not (lava_cells(sim.env) & {sim.robot})
-    results = walk(sim, ['S', 'E', 'E', 'E', 'N'])   # round the lava onto the goal
-    assert all(a for a, _, _ in results) and results[-1][2]     # episode end: changed
+    out = sim.step('E')                             # (2,3), then the door: toggle, forward
+    assert out['moved'] and out['seen'] == (2, 4) and sim.robot == (2, 4)
+    assert sim.env.unwrapped.grid.get(4, 2).is_open and sim.drv.steps == steps + 4
+    out = sim.step(None)                            # nothing to do there any more
+    assert out['seen'] is None and not out['moved']
+    sim.set_leg({'seq': 3, 'subgoal': 'b', 'goal': 'b', 'reached': ['c', 'a'],
+                 'row': 2, 'col': 8})
+    assert walk(sim, ['E'])[0]['moved'] and sim.robot == (2, 5)
+    out = sim.step('E')                             # lava east: a wall for the sensors
+    assert not out['accepted'] and sim.robot == (2, 5)
+    results = walk(sim, ['S', 'E', 'E', 'E', 'N'])  # round the lava onto the goal
+    assert all(r['moved'] for r in results) and results[-1]['changed']   # episode end
     assert sim.done and sim.success and sim.summary()['reward'] > 0
-    accepted, error, _ = sim.move('W')
-    assert not accepted and 'episode is over' in error
+    out = sim.step('W')
+    assert not out['accepted'] and 'episode is over' in out['error']
+
+
+def test_leg_view_rejects_unknown_objects():
+    sim = hand_built_sim()
+    with pytest.raises(ValueError, match='unknown object'):
+        sim.set_leg({'subgoal': 'z', 'goal': 'c', 'reached': []})
+    sim.set_leg({'subgoal': 'c', 'goal': 'c', 'reached': []})
+    assert sim.leg.target is None and sim.step(None)['seen'] is None
 
 
 def test_replay_restores_the_episode():
     sim = hand_built_sim()
-    walk(sim, ['E', 'S', 'S', 'S', 'N'])
+    sim.set_leg({'seq': 1, 'subgoal': 'c', 'goal': 'c', 'reached': [], 'row': 4, 'col': 2})
+    walk(sim, ['E', 'S', 'S'])                      # the key picked up from (3,2)
     actions, robot, steps = list(sim.actions), sim.robot, sim.drv.steps
     sim.replay(actions)
     assert sim.robot == robot and sim.drv.steps == steps and sim.actions == actions
@@ -102,18 +114,18 @@ def test_open_world_sets_shape_and_mission_policy():
         'world': '', 'rows': 10, 'cols': 20, 'policy': 'k t h'}
 
 
-def test_goto_a_ball_is_refused_for_the_graph():
-    sim = MinigridSim('BabyAI-GoToSeq-v0', 0)
-    try:
-        with pytest.raises(MinigridError, match='standing on'):
-            sim.policy_letters()
-    finally:
-        sim.close()
+def test_a_mission_no_skill_serves_is_refused():
+    with pytest.raises(MinigridError):
+        MinigridSim('MiniGrid-Playground-v0', 0)
 
 
 @pytest.mark.parametrize('env_id,seeds', [('MiniGrid-DoorKey-8x8-v0', (0, 11)),
                                           ('MiniGrid-DoorKey-5x5-v0', (0, 1)),
-                                          ('MiniGrid-FourRooms-v0', (0,))])
+                                          ('MiniGrid-FourRooms-v0', (0,)),
+                                          ('BabyAI-GoToObj-v0', (100, 101)),
+                                          ('BabyAI-PickupLoc-v0', (100,)),
+                                          ('BabyAI-PutNextLocal-v0', (100, 101)),
+                                          ('MiniGrid-Dynamic-Obstacles-8x8-v0', (100,))])
 def test_graph_chain_in_process_succeeds(env_id, seeds):
     for seed in seeds:
         sim = MinigridSim(env_id, seed)
