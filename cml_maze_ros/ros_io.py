@@ -414,8 +414,42 @@ def move_result_to_msg(seq: int, row: int, col: int, touch, accepted: bool,
 
 
 def msg_to_move_result(msg) -> dict:
+    """move_result message -> dict; an optional ``seen`` becomes a (row, col) tuple."""
     obj = msg_to_json(msg, 'move_result')
     _check_touch(np.asarray(obj['touch']))
+    if obj.get('seen') is not None:
+        obj['seen'] = _cell(obj['seen'], 'move_result seen')
+    return obj
+
+
+def _cell(value, what: str) -> tuple[int, int]:
+    if (not isinstance(value, (list, tuple)) or len(value) != 2
+            or not all(isinstance(v, int) and not isinstance(v, bool) for v in value)):
+        raise MessageError(f'{what} must be [row, col] integers, got {value!r}')
+    return int(value[0]), int(value[1])
+
+
+def leg_to_msg(seq: int, subgoal: str | None, goal: str | None, reached, cell=None):
+    """leg: {"seq", "subgoal", "goal", "reached": [letters], "row", "col"} (a Minigrid
+    world: what maze_sim needs to act at the arrival of grid_target ``seq``)."""
+    obj = {'seq': _check_seq(seq), 'subgoal': subgoal, 'goal': goal,
+           'reached': [str(n) for n in reached]}
+    if cell is not None:
+        obj['row'], obj['col'] = _cell(tuple(int(v) for v in cell), 'leg cell')
+    return json_to_msg(obj, 'leg')
+
+
+def msg_to_leg(msg) -> dict:
+    """leg message -> dict (checked: seq, letters or null, a list of reached letters)."""
+    obj = msg_to_json(msg, 'leg')
+    obj['seq'] = _check_seq(obj['seq'])
+    for key in ('subgoal', 'goal'):
+        if obj[key] is not None and not isinstance(obj[key], str):
+            raise MessageError(f'leg {key} must be a letter or null, got {obj[key]!r}')
+    if not isinstance(obj['reached'], list) or not all(isinstance(n, str) for n in obj['reached']):
+        raise MessageError(f'leg reached must be a list of letters, got {obj["reached"]!r}')
+    if 'row' in obj or 'col' in obj:
+        obj['row'], obj['col'] = _cell([obj.get('row'), obj.get('col')], 'leg cell')
     return obj
 
 

@@ -253,11 +253,36 @@ topics:
       accepted: "true if the agent moved, false if blocked or malformed"
       error: "null, or why the move was refused (e.g. \"blocked\", \"bad direction 'X'\")"
       heading: "optional: the agent's heading after the move, as in layout"
+      target_seq: "optional: the target_seq of the move answered"
+      seen: "optional (a Minigrid world): [row, col] of the map query after the action at an arrival (the leg's subgoal, faced, picked up, opened or put down next to); the leg is done and grid_planner waits for the next grid_target"
+      failed: "optional: true when an action did not do what it should (the executive fails the run with error)"
     publisher: maze_sim
     subscribers: [grid_planner, executive, launcher]
     meaning: >-
       maze_sim's answer to one move, e.g. {"seq": 12, "row": 3, "col": 5,
       "touch": [1, 0, 1, 1], "accepted": true, "error": null}.
+
+  - name: leg
+    type: std_msgs/msg/String
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    values: json
+    seq: json
+    fields:
+      seq: "the seq of the grid_target this leg goes with"
+      subgoal: "the subgoal's letter, or null"
+      goal: "the goal's letter, or null"
+      reached: "the goals reached so far, in order (letters)"
+      row: "optional: row of the subgoal's cell"
+      col: "optional: column of the subgoal's cell"
+    publisher: executive
+    subscribers: [maze_sim]
+    meaning: >-
+      A Minigrid world only: the leg the executive sends C_P on, published before its
+      grid_target, e.g. {"seq": 4, "subgoal": "a", "goal": "c", "reached": ["b"],
+      "row": 3, "col": 4}. maze_sim reads from it what the plan's verb asks at the
+      arrival (pick up, open, put next to, go to) and acts there before and after each
+      move of that target_seq (a move of a newer target_seq waits for its leg). Latched,
+      so a respawned maze_sim knows the leg.
 
   - name: grid_target
     type: std_msgs/msg/Float32MultiArray

@@ -42,7 +42,8 @@ def minigrid_sim(params: dict):
     if not world:
         return None
     from ..worlds.minigrid_sim import MinigridSim, minigrid_env_id
-    return MinigridSim(minigrid_env_id(world), int(params.get('world_seed', 0)))
+    config = agent_config(params) if 'd' in params else None
+    return MinigridSim(minigrid_env_id(world), int(params.get('world_seed', 0)), config)
 
 
 def open_world(values: dict):

@@ -66,6 +66,9 @@ class ExecutiveNode(Node):
         self.map_pub = ros_io.make_publisher(self, 'map')
         self.query_pub = ros_io.make_publisher(self, 'object_query')
         self.target_pub = ros_io.make_publisher(self, 'grid_target')
+        # a Minigrid world: each leg goes to maze_sim too, which acts at its arrival
+        self.leg_pub = (ros_io.make_publisher(self, 'leg')
+                        if str(self.params.get('world', '') or '').strip() else None)
         self.markers_pub = None
         if self.params['standard_topics']:
             self.markers_pub = ros_io.make_watched_publisher(self, 'markers')
@@ -295,7 +298,10 @@ class ExecutiveNode(Node):
         or grid_target, nobody waits on status. ``moved`` is False for a cell reached
         without a move of ours (the start, or resumed after a respawn: the robot may have
         reached the subgoal while this node was down)."""
-        events = self.ex.observe(self.cell, moved=moved)
+        self._report(self.ex.observe(self.cell, moved=moved))
+
+    def _report(self, events):
+        """Drive the planners, then tell ``events`` (and the subgoals taken meanwhile)."""
         self._deferred = []          # a subgoal taken from the prefetch is told after these
         try:
             self.drive()
@@ -312,13 +318,38 @@ class ExecutiveNode(Node):
         except ValueError:
             return
         cell = (int(result['row']), int(result['col']))
+        moved = int(result.get('moves', self.moves)) > self.moves
         self.moves = int(result.get('moves', self.moves))
         if self.ex is not None:
             self._watch_pose(False)                # move_result reaches us: pose not needed
-        if self.ex is None or cell == self.cell:
+        if self.ex is None:
+            return
+        if result.get('failed') and self.ex.state == 'running':
+            self.cell = cell                       # an action that did not do what it should
+            self.ex.fail(str(result.get('error')))
+            self.status('failed', error=self.ex.reason)
+            return
+        if result.get('seen') is not None:
+            self.arrival(cell, tuple(result['seen']), moved)
+            return
+        if cell == self.cell:
             return
         self.cell = cell
         self.observe(moved=True)
+
+    def arrival(self, cell, seen, moved: bool):
+        """maze_sim acted at the arrival (a Minigrid world): the robot stands at ``cell``
+        (reached by a move of the leg when ``moved``), the map is queried at ``seen``, the
+        subgoal's cell, and then where the robot is (Episode's arrival)."""
+        ex, events = self.ex, []
+        if moved and cell != self.cell:
+            events += ex.observe(cell, moved=True)
+        self.cell = cell
+        events += ex.observe(seen)
+        if seen != cell:
+            ex.observe(cell)
+        self.sent_target = None                    # the next leg is sent even to the same cell
+        self._report(events)
 
     def report(self, event):
         kind = event.kind
@@ -383,6 +414,11 @@ class ExecutiveNode(Node):
             return
         self.sent_target = ex.target_cell
         self.target_seq = ros_io.next_seq(self.target_seq)
+        if self.leg_pub is not None:               # before its grid_target: maze_sim waits on it
+            self.leg_pub.publish(ros_io.leg_to_msg(
+                self.target_seq, ex.names[ex.subgoal] if ex.subgoal is not None else None,
+                ex.names[ex.goal] if ex.goal is not None else None, ex.goals_reached,
+                ex.target_cell))
         self.target_pub.publish(ros_io.float_to_msg(self.grid.state(ex.target_cell),
                                                     self.config.d, seq=self.target_seq,
                                                     name='grid_target', allow_zero=True))

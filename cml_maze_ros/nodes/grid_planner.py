@@ -7,6 +7,10 @@ maze_sim answers without moving twice. The re-send timeout follows the measured 
 trip of the moves (retry.RetryTimer: 50 ms until the first answer, then smoothed RTT + 4
 deviations, 5 ms to 0.1 s, doubled after the second re-send of one move).
 
+In a Minigrid world maze_sim acts at the arrival next to a target one cannot (or need
+not) stand on; its move_result then names the cell of the map query (``seen``) and this
+node waits for the next grid_target.
+
 With ``standard_topics`` each leg's first move also publishes ``planned_path``: the route
 C_P imagines to the target (GridCML.imagine) with the touch sensors of the layout's maze
 (not with ``knowledge:=explore``: there each target is one step away and the maze unknown).
@@ -46,6 +50,7 @@ class GridPlanner(Node):
         self.heading = None                   # a world where turning costs steps (Minigrid)
         self.visited: set = set()
         self.pending = None                   # (seq, move index, predicted state, sent at)
+        self.done_target = None               # a target maze_sim arrived at (Minigrid: seen)
         self.move_pub = ros_io.make_publisher(self, 'move')
         self.state_pub = ros_io.make_publisher(self, 'grid_state')
         # pose and touch give the start (latched); from the first answered move on,
@@ -161,6 +166,12 @@ class GridPlanner(Node):
         self.heading = result.get('heading', self.heading)
         self.p_t = predicted if result['accepted'] else self.grid.state(self.cell)
         self.visited.add(self.cell)
+        if (result.get('seen') is not None or result.get('failed')) and \
+                self.target is not None and result.get('target_seq') == self.target[0]:
+            # maze_sim acted at the arrival next to the target (or the run failed): the
+            # leg is done where the robot stands; wait for the next grid_target
+            self.done_target = self.target[0]
+            self.p_t = self.grid.state(self.cell)
         if self.immediate:
             self.maybe_step()
 
@@ -182,7 +193,7 @@ class GridPlanner(Node):
                 or self.cell is None or self.layout_seq is None:
             return                             # (the layout says whether moves cost turns)
         target_seq, p_star = self.target
-        if self.grid.arrived(p_star, self.p_t):
+        if self.grid.arrived(p_star, self.p_t) or target_seq == self.done_target:
             return
         inhibit = tracker_inhibit(self.cell, self.visited) if self.tracker else None
         gating = self.touch if self.heading is None else heading_gating(self.touch, self.heading)

@@ -12,8 +12,10 @@ Path (``path``, at most ten times a second), in the map frame of ros_std.
 
 With ``world: minigrid:<ENV_ID>`` the world is a Minigrid env (worlds/minigrid_sim.py):
 the layout is its grid as a maze (plus the env's object graph, ``edges``, and the episode's
-``minigrid`` summary), and each move runs on the env as turns + forward, with pickup /
-toggle when the move enters a key / closed door. World edits are refused there.
+``minigrid`` summary), each move runs on the env as turns + forward, and the action at an
+arrival (pick up, toggle, put down next to, open a box, step into a door) runs there on
+the executive's ``leg`` before and after each move; its move_result then names the cell
+of the map query (``seen``). World edits are refused there.
 
 With ``knowledge:=explore`` the agent's nodes get only what its sensors read
 (core/belief.py Sensors, ``view_radius``): one ``observation`` at start and after every
@@ -75,6 +77,9 @@ class MazeSim(Node):
         self.result_pub = ros_io.make_publisher(self, 'move_result')
         self.observation_pub = ros_io.make_publisher(self, 'observation') if self.explore else None
         ros_io.make_subscription(self, 'move', self.on_move)
+        self.leg_seq, self.held = 0, None       # a Minigrid world: the executive's leg
+        if self.sim is not None:
+            ros_io.make_subscription(self, 'leg', self.on_leg)
         ros_io.make_subscription(self, 'close_door', self.on_close_door)
         ros_io.make_subscription(self, 'open_door', self.on_open_door)
         ros_io.make_subscription(self, 'move_object', self.on_move_object)
@@ -181,11 +186,16 @@ class MazeSim(Node):
 
     def publish_pose(self):
         self.pose_pub.publish(ros_io.pose_to_msg(*self.robot))
-        self.touch_pub.publish(ros_io.touch_to_msg(self.maze.touch(self.robot)))
+        self.touch_pub.publish(ros_io.touch_to_msg(self.touch()))
         if self.std:
             cell, stamp = self.robot, self._stamp()
             self.pose_stamped_pub.offer(lambda: ros_io.pose_stamped_to_msg(
                 cell, self.maze.rows, stamp, self.resolution))
+
+    def touch(self):
+        """The touch sensors where the robot stands (a Minigrid world: objects that move
+        are read where they are now)."""
+        return self.maze.touch(self.robot) if self.sim is None else self.sim.touch()
 
     def walk_to(self, cell):
         """Record an accepted move: the walked path (and its Path message, while someone
@@ -223,11 +233,28 @@ class MazeSim(Node):
         return self.get_clock().now().to_msg()
 
     # --- callbacks --------------------------------------------------------------------
+    def on_leg(self, msg):
+        """The executive's leg (a Minigrid world): what to do at its arrival. A move held
+        back for it goes now."""
+        try:
+            leg = ros_io.msg_to_leg(msg)
+            self.sim.set_leg(leg)
+        except ValueError as err:
+            self.get_logger().warning(f'rejected leg: {err}')
+            return
+        self.leg_seq = leg['seq']
+        held, self.held = self.held, None
+        if held is not None:
+            self.on_move(held)
+
     def on_move(self, msg):
         try:
             request = ros_io.msg_to_move(msg)
         except ValueError as err:
             self.get_logger().warning(f'rejected move: {err}')
+            return
+        if self.sim is not None and int(request.get('target_seq', 0)) > self.leg_seq:
+            self.held = msg          # a move of a leg whose arrival is not known yet
             return
         session, seq = str(request.get('session', '')), request['seq']
         verdict = self.ledger.classify(session, seq)
@@ -237,13 +264,16 @@ class MazeSim(Node):
             return
         if verdict != EXECUTE:
             return     # stale: older than the last move of its session, or a replaced session
-        accepted, error, changed = True, None, False
+        accepted, error, changed, out, before = True, None, False, None, self.robot
         if self.sim is not None:
-            accepted, error, changed = self.sim.move(request['move'])
+            out = self.sim.step(request['move'])
+            accepted, error, changed = out['accepted'], out['error'], out['changed']
             self.robot = self.sim.robot
-            self.moves += int(accepted)
+            self.moves += int(out['moved'])
             if error:
                 self.get_logger().warning(error)
+            if self.robot != before:
+                self.walk_to(self.robot)
         else:
             try:
                 self.robot = self.maze.move(self.robot, request['move'])
@@ -251,9 +281,9 @@ class MazeSim(Node):
             except MazeError as err:
                 accepted, error = False, f'blocked: {err}'
                 self.get_logger().warning(error)
-        if accepted:
+        if accepted and self.sim is None:
             self.walk_to(self.robot)
-        touch = self.maze.touch(self.robot)
+        touch = self.touch()
         self.ledger.executed(session, seq)
         self.last_result = {'seq': request['seq'], 'row': self.robot[0], 'col': self.robot[1],
                             'touch': touch.astype(int).tolist(), 'accepted': accepted,
@@ -262,6 +292,11 @@ class MazeSim(Node):
         if self.sim is not None:
             self.last_result['minigrid'] = self.sim.summary()
             self.last_result['heading'] = self.sim.heading
+            self.last_result['target_seq'] = int(request.get('target_seq', 0))
+            if out['seen'] is not None:
+                self.last_result['seen'] = list(out['seen'])
+            if out['failed']:
+                self.last_result['failed'] = True
         if changed:
             self.publish_world()      # a key picked up unlocks its door: layout first
         self._save()
