@@ -1,0 +1,202 @@
+#!/usr/bin/env python3
+"""The node graph on Minigrid, one env per family, against the in-process episode.
+
+For each family of the registered envs (minigrid_suite.family; its first env id, or the
+ids given) and each seed: the real launcher (four processes over DDS,
+``python -m cml_maze_ros.launcher --exit-on-complete --view plain -p world:=minigrid:ENV
+-p world_seed:=S -p policy:=mission -p state_dir:=...``), whose Minigrid verdict is read
+from maze_sim's saved run state, and the in-process episode (run_cml_episode, as
+``cml-maze minigrid`` runs it) on the same seed; with ``--twin`` also the graph's steps in
+one process (minigrid_sim.run_graph_semantics). Writes a markdown table (docs/minigrid_graph.md)
+and, with ``--json``, the rows.
+
+    python scripts/minigrid_graph_measure.py --seeds 100-102 --out docs/minigrid_graph.md
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+from cml_maze_ros.worlds.minigrid_suite import family, registered_envs  # noqa: E402
+
+
+def sample(ids=None) -> list[str]:
+    """One env id per family (the first registered), or ``ids``."""
+    if ids:
+        return list(ids)
+    out, seen = [], set()
+    for env_id in registered_envs():
+        fam = family(env_id)
+        if fam not in seen:
+            seen.add(fam)
+            out.append(env_id)
+    return out
+
+
+def config_for(env_id: str, seed: int):
+    """The AgentConfig the in-process episode uses (d from the env's object count)."""
+    from cml_maze_ros.core.hierarchy import AgentConfig
+    from cml_maze_ros.worlds.minigrid_env import make_env, reset_env
+    from cml_maze_ros.worlds.minigrid_grid import MinigridWorld, capacity_dim
+    env = make_env(env_id)
+    try:
+        reset_env(env, seed)
+        return AgentConfig(d=capacity_dim(len(MinigridWorld.from_env(env).info)))
+    finally:
+        env.close()
+
+
+def in_process(env_id: str, seed: int) -> dict:
+    from cml_maze_ros.worlds.minigrid_actions import run_cml_episode
+    from cml_maze_ros.worlds.minigrid_env import MinigridError, make_env, reset_env
+    t0, env = time.monotonic(), make_env(env_id)
+    try:
+        reset_env(env, seed)
+        out = run_cml_episode(env, config=config_for(env_id, seed))
+        return {'success': out.success, 'steps': out.steps, 'reason': out.reason,
+                'seconds': time.monotonic() - t0}
+    except MinigridError as err:
+        return {'success': False, 'steps': 0, 'reason': f'refused: {err}',
+                'seconds': time.monotonic() - t0}
+    finally:
+        env.close()
+
+
+def twin(env_id: str, seed: int) -> dict:
+    from cml_maze_ros.worlds.minigrid_env import MinigridError
+    from cml_maze_ros.worlds.minigrid_sim import MinigridSim, run_graph_semantics
+    t0 = time.monotonic()
+    try:
+        sim = MinigridSim(env_id, seed, config_for(env_id, seed))
+    except MinigridError as err:
+        return {'success': False, 'steps': 0, 'reason': f'refused: {err}', 'seconds': 0.0}
+    try:
+        r = run_graph_semantics(sim, sim.config)
+        return {'success': sim.success, 'steps': sim.drv.steps, 'reason': r.reason,
+                'seconds': time.monotonic() - t0}
+    finally:
+        sim.close()
+
+
+def graph(env_id: str, seed: int, domain: int, timeout: float) -> dict:
+    """One run of the real launcher; the verdict from maze_sim's saved state."""
+    d = config_for(env_id, seed).d
+    with tempfile.TemporaryDirectory(prefix='cml-mg-') as state:
+        cmd = [sys.executable, '-m', 'cml_maze_ros.launcher', '--exit-on-complete',
+               '--timeout', str(int(timeout)), '--view', 'plain',
+               '-p', f'world:=minigrid:{env_id}', '-p', f'world_seed:={seed}',
+               '-p', 'policy:=mission', '-p', f'd:={d}', '-p', f'state_dir:={state}']
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain),
+                   ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', PYTHONUNBUFFERED='1')
+        env['PYTHONPATH'] = os.pathsep.join([ROOT, env.get('PYTHONPATH', '')])
+        t0 = time.monotonic()
+        try:
+            proc = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True,
+                                  timeout=timeout + 30)
+            rc, text = proc.returncode, proc.stdout + proc.stderr
+        except subprocess.TimeoutExpired as err:
+            rc, text = 124, f'timed out: {err}'
+        seconds = time.monotonic() - t0
+        episode = {}
+        try:
+            with open(os.path.join(state, 'maze_sim.json'), encoding='utf-8') as fh:
+                episode = (json.load(fh).get('last_result') or {}).get('minigrid') or {}
+        except (OSError, ValueError):
+            pass
+    lines = [ln for ln in text.splitlines() if 'error' in ln.lower() or 'fail' in ln.lower()]
+    reason = '' if episode.get('success') else (lines[-1][:160] if lines else f'rc {rc}')
+    return {'success': bool(episode.get('success')), 'steps': int(episode.get('env_steps', 0)),
+            'rc': rc, 'reason': reason, 'seconds': seconds}
+
+
+def _rate(runs):
+    return sum(r['success'] for r in runs) / len(runs) if runs else 0.0
+
+
+def _steps(runs):
+    ok = [r['steps'] for r in runs if r['success']]
+    return f'{sum(ok) / len(ok):.1f}' if ok else '-'
+
+
+def markdown(rows, meta) -> str:
+    out = ['# The node graph on Minigrid: one env per family', '',
+           f'Command: `{meta["command"]}`  ', f'Date: {meta["date"]}; seeds {meta["seeds"]}; '
+           'graph = the real launcher (four processes over DDS), in-process = '
+           'run_cml_episode (`cml-maze minigrid`), twin = run_graph_semantics (the '
+           'graph\'s steps in one process). Steps: Minigrid steps, mean over the seeds '
+           'that succeeded.', '',
+           '| family | env | graph | in-process | twin | graph steps | in-process steps | '
+           'graph s | in-process s | why the graph failed (a seed) |',
+           '|---|---|---|---|---|---|---|---|---|---|']
+    for r in rows:
+        why = next((g['reason'] for g in r['graph'] if not g['success']), '')
+        why = why.replace('|', '/')
+        tw = f'{_rate(r["twin"]):.2f}' if r['twin'] else '-'
+        out.append(f'| {r["family"]} | {r["env"]} | {_rate(r["graph"]):.2f} | '
+                   f'{_rate(r["inproc"]):.2f} | {tw} | {_steps(r["graph"])} | '
+                   f'{_steps(r["inproc"])} | '
+                   f'{sum(g["seconds"] for g in r["graph"]) / max(len(r["graph"]), 1):.1f} | '
+                   f'{sum(g["seconds"] for g in r["inproc"]) / max(len(r["inproc"]), 1):.2f} | '
+                   f'{why} |')
+    same = sum(abs(_rate(r['graph']) - _rate(r['inproc'])) < 1e-9 for r in rows)
+    out += ['', f'{len(rows)} families; graph success = in-process success on {same}; '
+            f'graph solves every seed on {sum(_rate(r["graph"]) == 1 for r in rows)}, '
+            f'in-process on {sum(_rate(r["inproc"]) == 1 for r in rows)}.', '']
+    return '\n'.join(out)
+
+
+def parse_seeds(text: str) -> list[int]:
+    a, _, b = text.partition('-')
+    lo, hi = int(a), int(b or a)
+    if hi < lo:
+        raise SystemExit(f'error: seed range {text!r} is empty')
+    return list(range(lo, hi + 1))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('envs', nargs='*', help='env ids (default: one per family)')
+    ap.add_argument('--seeds', default='100-102')
+    ap.add_argument('--timeout', type=float, default=60.0, help='s per graph run')
+    ap.add_argument('--domain', type=int, default=171, help='ROS_DOMAIN_ID for the runs')
+    ap.add_argument('--twin', action='store_true', help='also run_graph_semantics')
+    ap.add_argument('--no-graph', action='store_true', help='skip the launcher runs')
+    ap.add_argument('--out', default='')
+    ap.add_argument('--json', default='')
+    args = ap.parse_args(argv)
+    seeds, rows = parse_seeds(args.seeds), []
+    for env_id in sample(args.envs):
+        row = {'family': family(env_id), 'env': env_id, 'graph': [], 'inproc': [], 'twin': []}
+        for seed in seeds:
+            row['inproc'].append(in_process(env_id, seed))
+            if args.twin:
+                row['twin'].append(twin(env_id, seed))
+            if not args.no_graph:
+                row['graph'].append(graph(env_id, seed, args.domain, args.timeout))
+        rows.append(row)
+        print(f'{env_id:45s} graph {_rate(row["graph"]):.2f} in-process '
+              f'{_rate(row["inproc"]):.2f}' + (f' twin {_rate(row["twin"]):.2f}' if args.twin else ''),
+              flush=True)
+    meta = {'command': ' '.join(['python scripts/minigrid_graph_measure.py'] + (argv or sys.argv[1:])),
+            'date': datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC'),
+            'seeds': args.seeds}
+    if args.out:
+        with open(args.out, 'w', encoding='utf-8') as fh:
+            fh.write(markdown(rows, meta))
+    if args.json:
+        with open(args.json, 'w', encoding='utf-8') as fh:
+            json.dump({'meta': meta, 'rows': rows}, fh, indent=1)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
