@@ -497,9 +497,13 @@ def layout_world(layout: Mapping):
 
 
 def layout_graph(layout: Mapping):
-    """A layout dict -> (C_O's ObjectGraph, the closed doors): see layout_world."""
+    """A layout dict -> (C_O's ObjectGraph, its closed nodes: the closed doors and the
+    layout's ``closed_nodes``): see layout_world."""
     maze, graph = layout_world(layout)
-    return graph, set(maze.closed_doors)
+    nodes = layout.get('closed_nodes') or []
+    if not isinstance(nodes, list) or any(n not in maze.objects for n in nodes):
+        raise MessageError(f'layout closed_nodes must name objects, got {nodes!r}')
+    return graph, set(maze.closed_doors) | {str(n) for n in nodes}
 
 
 def observation_to_msg(obs, seq: int = 0, moves: int = 0):

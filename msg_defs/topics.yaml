@@ -201,6 +201,7 @@ topics:
       robot: "optional: [row, col] of the agent"
       edges: "optional: [[a, b], ...] the world's own object graph (a Minigrid world); object_planner then uses it instead of line of sight"
       minigrid: "optional: the Minigrid episode {env_id, env_seed, env_steps, reward, terminated, truncated, success, mission} (world: minigrid:<ENV_ID>)"
+      closed_nodes: "optional: objects other than doors closed in C_O's gating (a Minigrid world: spots to put a blocker down on, open only while one is the goal)"
       heading: "optional: the agent's heading where turning costs steps (Minigrid agent_dir: 0 E, 1 S, 2 W, 3 N); grid_planner then gates each move by 1 / (1 + its turns)"
     publisher: maze_sim
     subscribers: [executive, object_planner, grid_planner, launcher]

@@ -170,17 +170,33 @@ def main(argv=None) -> int:
     ap.add_argument('--domain', type=int, default=171, help='ROS_DOMAIN_ID for the runs')
     ap.add_argument('--twin', action='store_true', help='also run_graph_semantics')
     ap.add_argument('--no-graph', action='store_true', help='skip the launcher runs')
+    ap.add_argument('--graph-seeds', default='', help='the launcher on these seeds only')
+    ap.add_argument('--part', default='', help='K/N: the K-th of N slices of the envs')
+    ap.add_argument('--merge', nargs='*', default=None, help='JSON files to merge into --out')
     ap.add_argument('--out', default='')
     ap.add_argument('--json', default='')
     args = ap.parse_args(argv)
+    if args.merge is not None:
+        parts = [json.load(open(f, encoding='utf-8')) for f in args.merge]
+        rows = [r for p in parts for r in p['rows']]
+        order = {e: i for i, e in enumerate(sample(args.envs))}
+        rows.sort(key=lambda r: order.get(r['env'], len(order)))
+        with open(args.out, 'w', encoding='utf-8') as fh:
+            fh.write(markdown(rows, parts[0]['meta']))
+        return 0
     seeds, rows = parse_seeds(args.seeds), []
-    for env_id in sample(args.envs):
+    graph_seeds = parse_seeds(args.graph_seeds) if args.graph_seeds else seeds
+    envs = sample(args.envs)
+    if args.part:
+        k, n = (int(v) for v in args.part.split('/'))
+        envs = envs[k - 1::n]
+    for env_id in envs:
         row = {'family': family(env_id), 'env': env_id, 'graph': [], 'inproc': [], 'twin': []}
         for seed in seeds:
             row['inproc'].append(in_process(env_id, seed))
             if args.twin:
                 row['twin'].append(twin(env_id, seed))
-            if not args.no_graph:
+            if not args.no_graph and seed in graph_seeds:
                 row['graph'].append(graph(env_id, seed, args.domain, args.timeout))
         rows.append(row)
         print(f'{env_id:45s} graph {_rate(row["graph"]):.2f} in-process '
@@ -188,7 +204,7 @@ def main(argv=None) -> int:
               flush=True)
     meta = {'command': ' '.join(['python scripts/minigrid_graph_measure.py'] + (argv or sys.argv[1:])),
             'date': datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC'),
-            'seeds': args.seeds}
+            'seeds': args.seeds + (f' (graph: {args.graph_seeds})' if args.graph_seeds else '')}
     if args.out:
         with open(args.out, 'w', encoding='utf-8') as fh:
             fh.write(markdown(rows, meta))

@@ -302,13 +302,13 @@ class ExecutiveNode(Node):
 
     def _report(self, events):
         """Drive the planners, then tell ``events`` (and the subgoals taken meanwhile)."""
-        self._deferred = []          # a subgoal taken from the prefetch is told after these
-        try:
+        outer, self._deferred = self._deferred, []   # a subgoal taken from the prefetch
+        try:                                          # is told after these
             self.drive()
             for event in events:
                 self.report(event)
         finally:
-            deferred, self._deferred = self._deferred, None
+            deferred, self._deferred = self._deferred, outer
         for extra in deferred:
             self.status('subgoal', **extra)
 
@@ -454,6 +454,11 @@ class ExecutiveNode(Node):
             self._deferred.append(extra)
         else:
             self.status('subgoal', **extra)
+        if self.leg_pub is not None and self.cell is not None and \
+                tuple(self.ex.target_cell) == tuple(self.cell):
+            # a Minigrid world: after an arrival next to an object the robot may stand on
+            # the next subgoal already (Episode observes it at once)
+            self._report(self.ex.observe(self.cell))
 
     def on_planner_error(self, msg):
         try:

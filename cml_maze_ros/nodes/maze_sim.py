@@ -149,12 +149,14 @@ class MazeSim(Node):
         layout = {
             'seq': self.layout_seq, 'rows': self.maze.rows, 'cols': self.maze.cols,
             'maze': self.maze.to_text(), 'objects': self.maze.objects,
-            'doors': self.maze.doors, 'closed_doors': sorted(self.maze.closed_doors),
+            'doors': self.maze.doors, 'closed_doors': sorted(
+                self.maze.closed_doors if self.sim is None else self.sim.layout_closed()),
             'robot': self.robot, 'moves': self.moves}
         if self.sim is not None:
             layout['edges'] = self.sim.layout_edges()
             layout['minigrid'] = self.sim.summary()
             layout['heading'] = self.sim.heading
+            layout['closed_nodes'] = sorted(self.sim.closed_nodes())
         elif not self.explore:
             layout['graph'] = self.derive_graph().to_json()
         self.layout_pub.publish(ros_io.json_to_msg(layout, 'layout'))
@@ -238,11 +240,13 @@ class MazeSim(Node):
         back for it goes now."""
         try:
             leg = ros_io.msg_to_leg(msg)
-            self.sim.set_leg(leg)
+            changed = self.sim.set_leg(leg)
         except ValueError as err:
             self.get_logger().warning(f'rejected leg: {err}')
             return
         self.leg_seq = leg['seq']
+        if changed:
+            self.publish_world()      # a door to go to is open in C_O's gating now
         held, self.held = self.held, None
         if held is not None:
             self.on_move(held)

@@ -224,9 +224,35 @@ class MinigridSim:
         return [[a, b] for a, b in self.maze.edges]
 
     # --- the leg, moves and arrivals ------------------------------------------------------
-    def set_leg(self, leg: dict):
-        """The executive's current leg (the ``leg`` topic): what an arrival does."""
+    def set_leg(self, leg: dict) -> bool:
+        """The executive's current leg (the ``leg`` topic): what an arrival does. True when
+        the layout's closed doors changed with it (layout_closed)."""
+        before = self.gating()
         self.leg.set(leg)
+        return self.gating() != before
+
+    def gating(self) -> tuple:
+        """What the layout says of C_O's gating: (closed doors, closed nodes)."""
+        return self.layout_closed(), self.closed_nodes()
+
+    def closed_nodes(self) -> set:
+        """Nodes closed in C_O's gating that are not doors (the layout's 'closed_nodes'):
+        the spots to put a blocker down on are goals, never waypoints -- open while one is
+        the goal reached last, the goal or the goal after it (MinigridEpisodeWorld closes
+        them but while one is the goal, or the robot stands on it)."""
+        k = len(self.leg.executive.goals_reached)
+        near = {p.letter for p in self.plan[max(k - 1, 0):k + 2]}
+        return {n for n, i in self.world.info.items() if i.kind == 'spot' and n not in near}
+
+    def layout_closed(self) -> set:
+        """The closed doors of the layout (C_O's gating in the graph): the maze's, but a
+        locked door to go to or put something next to is open while it is the goal or the
+        goal after it (its face is reachable; MinigridEpisodeWorld.before_plan opens it
+        in-process while it is the goal -- the graph's executive asks C_O for the next goal
+        before maze_sim hears of it)."""
+        k = len(self.leg.executive.goals_reached)
+        faced = {p.letter for p in self.plan[k:k + 2] if p.verb in ('goto', 'dropnext')}
+        return set(self.maze.closed_doors) - faced
 
     def step(self, move: str | None) -> dict:
         """One request of the grid planner: the action at an arrival if the robot is
@@ -234,7 +260,7 @@ class MinigridSim:
         {accepted, moved, error, changed, seen, failed}: ``seen`` the cell of the map query when
         an arrival was made (the leg is done), ``failed`` when an action did not do what
         it should (the run fails), ``changed`` when the layout must be republished."""
-        before, out = (set(self.maze.closed_doors), self.done), {
+        before, out = (self.gating(), self.done), {
             'accepted': True, 'moved': False, 'error': None, 'seen': None, 'failed': False}
         try:
             out['seen'] = self.arrive()
@@ -246,7 +272,7 @@ class MinigridSim:
         except ActionFailed as err:
             out.update(accepted=False, error=str(err), failed=True)
         self._declare_done(out['seen'])
-        out['changed'] = (set(self.maze.closed_doors), self.done) != before
+        out['changed'] = (self.gating(), self.done) != before
         return out
 
     def move(self, move: str) -> tuple[bool, str | None]:
@@ -322,9 +348,11 @@ def run_graph_semantics(sim: MinigridSim, config: AgentConfig | None = None,
     config = config or AgentConfig()
     letters = sim.policy_letters(config)
     maze = parse_maze(sim.maze.to_text().lower(), source='layout')
-    maze.closed_doors = set(sim.maze.closed_doors)
+    maze.closed_doors = sim.layout_closed()
     maze.edges = [tuple(e) for e in sim.layout_edges()]      # the layout's 'edges'
     agent = Agent(maze, config, landmarks=False)             # the env's own object graph
+    agent.planner.closed = set(maze.closed_doors) | sim.closed_nodes()
+    agent.planner.rebuild(maze)
     return agent.run(letters, max_moves=max_moves or None, world=SimWorld(sim, agent))
 
 
@@ -353,16 +381,19 @@ class SimWorld(World):
     def gating(self, touch, heading):
         return heading_gating(touch, heading)
 
+    def _closed(self):
+        maze, planner = self.agent.maze, self.agent.planner
+        maze.closed_doors = self.sim.layout_closed()
+        planner.closed = set(maze.closed_doors) | self.sim.closed_nodes()
+        planner.rebuild(maze)
+
     def _step(self, move):
-        self.sim.set_leg(leg_of(self.agent))
+        changed = self.sim.set_leg(leg_of(self.agent))
         out = self.sim.step(move)
         if out['failed']:
             raise ActionFailed(out['error'])
-        if out['changed']:
-            maze, planner = self.agent.maze, self.agent.planner
-            maze.closed_doors = set(self.sim.maze.closed_doors)
-            planner.closed = set(maze.closed_doors)
-            planner.rebuild(maze)
+        if out['changed'] or changed:
+            self._closed()
         return out
 
     def arrive(self, cell, target):
