@@ -1,5 +1,6 @@
 """The node graph on a Minigrid world: the launcher starts the four nodes as real
-processes with ``world: minigrid:<ENV_ID>``; maze_sim executes the moves on the env."""
+processes with ``world: minigrid:<ENV_ID>``; maze_sim executes the moves and the actions
+at the arrivals on the env, and the run is the in-process twin's move for move."""
 from __future__ import annotations
 
 import json
@@ -49,3 +50,41 @@ def test_launcher_solves_doorkey_on_the_minigrid_env(start_node, tmp_path):
     assert episode['env_id'] == ENV_ID and episode['env_seed'] == SEED
     assert saved['world'] == f'minigrid:{ENV_ID}' and len(saved['env_actions']) == episode['env_steps']
     assert tuple(saved['robot']) == goal_cell
+
+
+def _twin(env_id, seed):
+    """The graph's steps in one process: (letters, verbs, moves, success, env steps)."""
+    sim = MinigridSim(env_id, seed)
+    try:
+        letters = sim.policy_letters()
+        verbs = [p.verb for p in sim.plan]
+        result = run_graph_semantics(sim)
+        return letters, verbs, result.moves, sim.success, sim.drv.steps
+    finally:
+        sim.close()
+
+
+# One run each of the actions at an arrival: pick up (a key, then open the door with it),
+# go to a ball (face it), pick up and put down next to another object.
+ARRIVALS = [('BabyAI-UnlockLocal-v0', 100, ['pickup', 'open']),
+            ('BabyAI-GoToRedBall-v0', 100, ['goto']),
+            ('BabyAI-PutNextLocal-v0', 100, ['pickup', 'dropnext'])]
+
+
+@pytest.mark.parametrize('env_id,seed,verbs', ARRIVALS, ids=[a[0] for a in ARRIVALS])
+def test_launcher_acts_at_arrivals_on_the_minigrid_env(start_node, tmp_path, env_id, seed,
+                                                       verbs):
+    letters, plan_verbs, moves, ok, steps = _twin(env_id, seed)
+    assert plan_verbs == verbs and ok
+    proc = start_node('-m cml_maze_ros.launcher', '--exit-on-complete', '--timeout', '60',
+                      '--view', 'plain', '-p', f'state_dir:={tmp_path / "state"}',
+                      '-p', f'world:=minigrid:{env_id}', '-p', f'world_seed:={seed}',
+                      '-p', 'policy:=mission', name='launcher')
+    assert proc.proc.wait(timeout=90) == 0, proc.output
+    done = [json.loads(line.split(' ', 2)[2]) for line in proc.output.splitlines()
+            if line.startswith('[status] complete ')][-1]
+    assert done['goals_completed'] == letters and done['moves'] == moves
+    saved = json.loads((tmp_path / 'state' / 'maze_sim.json').read_text())
+    episode = saved['last_result']['minigrid']
+    assert episode['success'] and episode['env_steps'] == steps, episode
+    assert saved['last_result']['seen'] is not None       # the run ended at an arrival

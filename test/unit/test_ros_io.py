@@ -279,6 +279,38 @@ def test_json_topics():
         ros_io.json_to_msg({'x': float('nan')})
 
 
+def test_leg_and_arrival_answer():
+    """A Minigrid world: the executive's leg to maze_sim, and move_result's ``seen``."""
+    msg = ros_io.leg_to_msg(np.int64(4), 'a', 'c', ['b'], (np.int32(3), 4))
+    assert ros_io.msg_to_leg(msg) == {'seq': 4, 'subgoal': 'a', 'goal': 'c', 'reached': ['b'],
+                                      'row': 3, 'col': 4}
+    none = ros_io.msg_to_leg(ros_io.leg_to_msg(1, None, None, []))
+    assert none == {'seq': 1, 'subgoal': None, 'goal': None, 'reached': []}
+    for bad, match in [('{"seq": 1, "subgoal": 3, "goal": null, "reached": []}', 'letter'),
+                       ('{"seq": 1, "subgoal": "a", "goal": null, "reached": "ab"}', 'reached'),
+                       ('{"seq": 1, "subgoal": "a", "goal": "a", "reached": [], "row": 2}',
+                        'row, col'),
+                       ('{"seq": -1, "subgoal": "a", "goal": "a", "reached": []}', 'seq'),
+                       ('{"seq": 1, "goal": "a", "reached": []}', 'missing')]:
+        with pytest.raises(ValueError, match=match):
+            ros_io.msg_to_leg(String(data=bad))
+    res = json.dumps({'seq': 2, 'row': 1, 'col': 2, 'touch': [1, 0, 0, 1], 'accepted': True,
+                      'error': None, 'seen': [1, 3], 'target_seq': 4})
+    assert ros_io.msg_to_move_result(String(data=res))['seen'] == (1, 3)
+    with pytest.raises(ValueError, match='seen'):
+        ros_io.msg_to_move_result(String(data=res.replace('[1, 3]', '[1.5, 3]')))
+
+
+def test_layout_closed_nodes_join_the_gating():
+    layout = {'seq': 1, 'rows': 3, 'cols': 4, 'maze': '####\n#hk#\n####',
+              'objects': {'h': [1, 1], 'k': [1, 2]}, 'doors': [], 'closed_doors': [],
+              'closed_nodes': ['k']}
+    _graph, closed = ros_io.layout_graph(layout)
+    assert closed == {'k'}
+    with pytest.raises(ValueError, match='closed_nodes'):
+        ros_io.layout_graph(dict(layout, closed_nodes=['z']))
+
+
 def test_pose_and_move_object():
     msg = ros_io.pose_to_msg(3, 7)
     assert (msg.x, msg.y, msg.z) == (7.0, 3.0, 0.0)
