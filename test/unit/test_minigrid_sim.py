@@ -146,3 +146,19 @@ def test_cli_graph_chain(capsys):
     r = json.loads(capsys.readouterr().out)
     assert r['planner'] == 'cml-hdc node-graph chain'
     assert r['success_rate'] == 1.0 and r['mean_reward'] > 0 and r['failures'] == []
+
+
+def test_layout_gating_opens_a_door_to_go_to_and_closes_spots():
+    sim = MinigridSim('BabyAI-GoToObjDoor-v0', 100)     # go to a locked door
+    try:
+        assert [(p.letter, p.verb) for p in sim.plan] == [('d', 'goto')]
+        assert sim.maze.closed_doors == {'c', 'd'} and sim.layout_closed() == {'c'}
+        assert run_graph_semantics(sim).success and sim.success
+    finally:
+        sim.close()
+    sim = MinigridSim('MiniGrid-UnlockPickup-v0', 100)  # a spot: a goal, never a waypoint
+    try:
+        assert sim.world.info['a'].kind == 'spot' and sim.closed_nodes() == {'a'}
+        assert run_graph_semantics(sim).success and sim.success
+    finally:
+        sim.close()
