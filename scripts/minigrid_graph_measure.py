@@ -190,6 +190,9 @@ def main(argv=None) -> int:
     if args.part:
         k, n = (int(v) for v in args.part.split('/'))
         envs = envs[k - 1::n]
+    meta = {'command': ' '.join(['python scripts/minigrid_graph_measure.py'] + (argv or sys.argv[1:])),
+            'date': datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC'),
+            'seeds': args.seeds + (f' (graph: {args.graph_seeds})' if args.graph_seeds else '')}
     for env_id in envs:
         row = {'family': family(env_id), 'env': env_id, 'graph': [], 'inproc': [], 'twin': []}
         for seed in seeds:
@@ -199,12 +202,12 @@ def main(argv=None) -> int:
             if not args.no_graph and seed in graph_seeds:
                 row['graph'].append(graph(env_id, seed, args.domain, args.timeout))
         rows.append(row)
+        if args.json:                       # after every row: a cut run keeps what it did
+            with open(args.json, 'w', encoding='utf-8') as fh:
+                json.dump({'meta': meta, 'rows': rows}, fh, indent=1)
         print(f'{env_id:45s} graph {_rate(row["graph"]):.2f} in-process '
               f'{_rate(row["inproc"]):.2f}' + (f' twin {_rate(row["twin"]):.2f}' if args.twin else ''),
               flush=True)
-    meta = {'command': ' '.join(['python scripts/minigrid_graph_measure.py'] + (argv or sys.argv[1:])),
-            'date': datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC'),
-            'seeds': args.seeds + (f' (graph: {args.graph_seeds})' if args.graph_seeds else '')}
     if args.out:
         with open(args.out, 'w', encoding='utf-8') as fh:
             fh.write(markdown(rows, meta))
