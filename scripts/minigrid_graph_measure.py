@@ -119,7 +119,11 @@ def graph(env_id: str, seed: int, domain: int, timeout: float) -> dict:
 
 
 def _rate(runs):
-    return sum(r['success'] for r in runs) / len(runs) if runs else 0.0
+    return sum(r['success'] for r in runs) / len(runs) if runs else None
+
+
+def _f(x):
+    return '-' if x is None else f'{x:.2f}'
 
 
 def _steps(runs):
@@ -127,30 +131,48 @@ def _steps(runs):
     return f'{sum(ok) / len(ok):.1f}' if ok else '-'
 
 
+def _mean_s(runs, fmt):
+    return format(sum(r['seconds'] for r in runs) / len(runs), fmt) if runs else '-'
+
+
+def _seed_sets(meta):
+    """(all seeds, graph seeds) from meta['seeds'] ('100-102' or '100-102 (graph: 100)')."""
+    text = meta['seeds']
+    seeds = parse_seeds(text.split()[0])
+    graph_seeds = parse_seeds(text.split('graph: ')[1].rstrip(')')) if 'graph:' in text else seeds
+    return seeds, graph_seeds
+
+
 def markdown(rows, meta) -> str:
+    seeds, graph_seeds = _seed_sets(meta)
+    same = [seeds.index(s) for s in graph_seeds]
+    g = ', '.join(map(str, graph_seeds))
     out = ['# The node graph on Minigrid: one env per family', '',
-           f'Command: `{meta["command"]}`  ', f'Date: {meta["date"]}; seeds {meta["seeds"]}; '
-           'graph = the real launcher (four processes over DDS), in-process = '
-           'run_cml_episode (`cml-maze minigrid`), twin = run_graph_semantics (the '
-           'graph\'s steps in one process). Steps: Minigrid steps, mean over the seeds '
-           'that succeeded.', '',
-           '| family | env | graph | in-process | twin | graph steps | in-process steps | '
-           'graph s | in-process s | why the graph failed (a seed) |',
-           '|---|---|---|---|---|---|---|---|---|---|']
+           f'Command: `{meta["command"]}`  ', f'Date: {meta["date"]}; seeds {meta["seeds"]}. '
+           'Graph = the real launcher (four processes over DDS; its verdict from maze_sim\'s '
+           'saved run state), in-process = run_cml_episode (`cml-maze minigrid`), twin = '
+           'run_graph_semantics (the graph\'s steps in one process). Steps: Minigrid steps, '
+           'mean over the runs that succeeded; s: wall seconds a run (the graph\'s include '
+           'starting four processes).', '',
+           f'| family | env | graph (seed {g}) | in-process (seed {g}) | in-process (all) | '
+           f'twin (all) | graph steps | twin steps (seed {g}) | in-process steps (seed {g}) | '
+           'graph s | in-process s | why the graph failed |',
+           '|---|---|---|---|---|---|---|---|---|---|---|---|']
+    agree = solved = solved_in = 0
     for r in rows:
-        why = next((g['reason'] for g in r['graph'] if not g['success']), '')
-        why = why.replace('|', '/')
-        tw = f'{_rate(r["twin"]):.2f}' if r['twin'] else '-'
-        out.append(f'| {r["family"]} | {r["env"]} | {_rate(r["graph"]):.2f} | '
-                   f'{_rate(r["inproc"]):.2f} | {tw} | {_steps(r["graph"])} | '
-                   f'{_steps(r["inproc"])} | '
-                   f'{sum(g["seconds"] for g in r["graph"]) / max(len(r["graph"]), 1):.1f} | '
-                   f'{sum(g["seconds"] for g in r["inproc"]) / max(len(r["inproc"]), 1):.2f} | '
-                   f'{why} |')
-    same = sum(abs(_rate(r['graph']) - _rate(r['inproc'])) < 1e-9 for r in rows)
-    out += ['', f'{len(rows)} families; graph success = in-process success on {same}; '
-            f'graph solves every seed on {sum(_rate(r["graph"]) == 1 for r in rows)}, '
-            f'in-process on {sum(_rate(r["inproc"]) == 1 for r in rows)}.', '']
+        inproc_same = [r['inproc'][i] for i in same if i < len(r['inproc'])]
+        twin_same = [r['twin'][i] for i in same if i < len(r['twin'])]
+        why = next((x['reason'] for x in r['graph'] if not x['success']), '').replace('|', '/')
+        agree += _rate(r['graph']) == _rate(inproc_same)
+        solved += _rate(r['graph']) == 1
+        solved_in += _rate(inproc_same) == 1
+        out.append(f'| {r["family"]} | {r["env"]} | {_f(_rate(r["graph"]))} | '
+                   f'{_f(_rate(inproc_same))} | {_f(_rate(r["inproc"]))} | '
+                   f'{_f(_rate(r["twin"]))} | {_steps(r["graph"])} | {_steps(twin_same)} | '
+                   f'{_steps(inproc_same)} | '
+                   f'{_mean_s(r["graph"], ".1f")} | {_mean_s(r["inproc"], ".2f")} | {why} |')
+    out += ['', f'{len(rows)} families: the graph solves {solved} (seed {g}), the in-process '
+            f'episode {solved_in}; the same verdict on {agree}.', '']
     return '\n'.join(out)
 
 
