@@ -353,6 +353,7 @@ def main(argv: Sequence[str] | None = None, *,
         params.append(f'policy:={_yaml_string(args.policy)}')
     try:
         params += _knowledge_params(args, params)
+        check_world(params, params_file)
     except ValueError as err:
         print(f'launcher: {err}', file=sys.stderr)
         return EXIT_USAGE
@@ -452,6 +453,21 @@ def file_params(params_file: str) -> dict:
 def _type_name(value) -> str:
     return {bool: 'a bool', int: 'an integer', float: 'a number', str: 'a string'}.get(
         type(value), type(value).__name__)
+
+
+def check_world(items: Sequence[str], params_file: str):
+    """A Minigrid ``world`` (and its ``policy: mission``) opened as maze_sim will open it,
+    before any node starts: an unknown env id or a mission no skill serves is one line
+    (ValueError) here rather than a node dying twice."""
+    import yaml
+    values = dict(file_params(params_file))
+    for item in items:
+        name, _, text = item.partition(':=')
+        values[name.strip()] = yaml.safe_load(text)
+    if not str(values.get('world', '') or '').strip():
+        return
+    from cml_maze_ros.nodes.common import open_world
+    open_world(values).close()
 
 
 def check_param_overrides(items: Sequence[str], params_file: str) -> list[str]:

@@ -162,3 +162,14 @@ def test_layout_gating_opens_a_door_to_go_to_and_closes_spots():
         assert run_graph_semantics(sim).success and sim.success
     finally:
         sim.close()
+
+
+def test_launcher_checks_the_world_before_any_node_starts(capsys):
+    from cml_maze_ros import launcher
+    for world, says in [('minigrid:MiniGrid-Playground-v0', 'no reachable goal'),
+                        ('minigrid:MiniGrid-NoSuchMaze-v0', 'unknown environment id'),
+                        ('gazebo:x', 'unknown world')]:
+        assert launcher.main(['--exit-on-complete', '-p', f'world:={world}',
+                              '-p', 'policy:=mission']) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and says in err[0], err
