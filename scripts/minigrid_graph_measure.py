@@ -42,6 +42,9 @@ def sample(ids=None) -> list[str]:
     return out
 
 
+from cml_maze_ros.worlds.minigrid_env import MinigridError  # noqa: E402
+
+
 def config_for(env_id: str, seed: int):
     """The AgentConfig the in-process episode uses (d from the env's object count)."""
     from cml_maze_ros.core.hierarchy import AgentConfig
@@ -72,7 +75,6 @@ def in_process(env_id: str, seed: int) -> dict:
 
 
 def twin(env_id: str, seed: int) -> dict:
-    from cml_maze_ros.worlds.minigrid_env import MinigridError
     from cml_maze_ros.worlds.minigrid_sim import MinigridSim, run_graph_semantics
     t0 = time.monotonic()
     try:
@@ -89,7 +91,10 @@ def twin(env_id: str, seed: int) -> dict:
 
 def graph(env_id: str, seed: int, domain: int, timeout: float) -> dict:
     """One run of the real launcher; the verdict from maze_sim's saved state."""
-    d = config_for(env_id, seed).d
+    try:
+        d = config_for(env_id, seed).d
+    except MinigridError:
+        d = 1000                    # the launcher refuses the env: one line, exit 2
     with tempfile.TemporaryDirectory(prefix='cml-mg-') as state:
         cmd = [sys.executable, '-m', 'cml_maze_ros.launcher', '--exit-on-complete',
                '--timeout', str(int(timeout)), '--view', 'plain',
