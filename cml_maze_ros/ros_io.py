@@ -395,9 +395,10 @@ def move_to_msg(move: str, seq: int, target_seq: int | None = None):
 
 
 def msg_to_move(msg) -> dict:
-    """move message -> dict with 'move' (checked to be E/S/N/W) and int 'seq'."""
+    """move message -> dict with 'move' (checked to be E/S/N/W, or null: no move, only
+    the action at an arrival) and int 'seq'."""
     obj = msg_to_json(msg, 'move')
-    if obj['move'] not in MOVES:
+    if obj['move'] is not None and obj['move'] not in MOVES:
         raise MessageError(f"move must be one of {MOVES}, got {obj['move']!r}")
     obj['seq'] = _check_seq(obj['seq'])
     return obj

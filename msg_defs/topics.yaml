@@ -232,7 +232,7 @@ topics:
     values: json
     seq: json
     fields:
-      move: "one of E, S, N, W"
+      move: "one of E, S, N, W, or null: no move, only the action at an arrival if the robot is where one is made (a Minigrid world; grid_planner sends it when every move is blocked; maze_sim waits a step for moving obstacles, else the run fails boxed in)"
       seq: move counter of grid_planner, from 1
       target_seq: "optional: seq of the grid_target this move works towards"
     publisher: grid_planner

@@ -164,7 +164,8 @@ class GridPlanner(Node):
         self.cell = (int(result['row']), int(result['col']))
         self.touch = np.asarray(result['touch'], dtype=np.int8)
         self.heading = result.get('heading', self.heading)
-        self.p_t = predicted if result['accepted'] else self.grid.state(self.cell)
+        self.p_t = (predicted if result['accepted'] and predicted is not None
+                    else self.grid.state(self.cell))
         self.visited.add(self.cell)
         if (result.get('seen') is not None or result.get('failed')) and \
                 self.target is not None and result.get('target_seq') == self.target[0]:
@@ -199,6 +200,13 @@ class GridPlanner(Node):
         gating = self.touch if self.heading is None else heading_gating(self.touch, self.heading)
         step = self.grid.step(p_star, self.p_t, gating, inhibit, bounded=self.tracker)
         if step is None:
+            if self.heading is not None:
+                # a Minigrid world: a null move -- maze_sim acts at an arrival next to the
+                # target, waits a step for objects that move, or fails the run boxed in
+                self.seq = ros_io.next_seq(self.seq)
+                self.pending = (self.seq, None, None, self._now())
+                self._send(self.seq, None, first=True)
+                return
             self.get_logger().warning(f'boxed in at {self.cell}: no open move')
             return
         if self.plan_pub is not None and self.planned_for != target_seq:
@@ -227,7 +235,8 @@ class GridPlanner(Node):
         self.plan_pub.offer(build)
 
     def _send(self, seq, move, first: bool):
-        msg = ros_io.json_to_msg({'move': MOVES[move], 'seq': seq, 'target_seq': self.target[0],
+        msg = ros_io.json_to_msg({'move': None if move is None else MOVES[move], 'seq': seq,
+                                  'target_seq': self.target[0],
                                   'session': self.session}, 'move')
         now = self._now()
         self.pending = self.pending[:3] + (now,)

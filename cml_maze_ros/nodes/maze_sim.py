@@ -270,7 +270,7 @@ class MazeSim(Node):
             return     # stale: older than the last move of its session, or a replaced session
         accepted, error, changed, out, before = True, None, False, None, self.robot
         if self.sim is not None:
-            out = self.sim.step(request['move'])
+            out = self.sim.step(request['move'], explicit=request['move'] is None)
             accepted, error, changed = out['accepted'], out['error'], out['changed']
             self.robot = self.sim.robot
             self.moves += int(out['moved'])
@@ -280,6 +280,8 @@ class MazeSim(Node):
                 self.walk_to(self.robot)
         else:
             try:
+                if request['move'] is None:
+                    raise MazeError('a null move is for a Minigrid world')
                 self.robot = self.maze.move(self.robot, request['move'])
                 self.moves += 1
             except MazeError as err:

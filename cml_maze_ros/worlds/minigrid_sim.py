@@ -254,12 +254,14 @@ class MinigridSim:
         faced = {p.letter for p in self.plan[k:k + 2] if p.verb in ('goto', 'dropnext')}
         return set(self.maze.closed_doors) - faced
 
-    def step(self, move: str | None) -> dict:
+    def step(self, move: str | None, explicit: bool = False) -> dict:
         """One request of the grid planner: the action at an arrival if the robot is
         already there, else ``move`` and then the arrival if it got there. Returns
         {accepted, moved, error, changed, seen, failed}: ``seen`` the cell of the map query when
         an arrival was made (the leg is done), ``failed`` when an action did not do what
-        it should (the run fails), ``changed`` when the layout must be republished."""
+        it should (the run fails), ``changed`` when the layout must be republished.
+        ``explicit``: a null move the grid planner sent, every move being blocked -- with
+        no arrival to make, wait a step (objects that move) or the run fails boxed in."""
         before, out = (self.gating(), self.done), {
             'accepted': True, 'moved': False, 'error': None, 'seen': None, 'failed': False}
         try:
@@ -269,6 +271,9 @@ class MinigridSim:
                 out['moved'] = out['accepted']
                 if out['accepted']:
                     out['seen'] = self.arrive()
+            elif out['seen'] is None and explicit and not self.side.wait():
+                raise ActionFailed(f'robot at {self.robot} is boxed in: every touch sensor '
+                                   'reads a wall')
         except ActionFailed as err:
             out.update(accepted=False, error=str(err), failed=True)
         self._declare_done(out['seen'])
@@ -387,10 +392,15 @@ class SimWorld(World):
         planner.closed = set(maze.closed_doors) | self.sim.closed_nodes()
         planner.rebuild(maze)
 
-    def _step(self, move):
+    def wait(self) -> bool:
+        """Every move blocked: grid_planner's null move (wait a step for objects that
+        move, else the run fails boxed in)."""
+        return not self._step(None, explicit=True, fail=False)['failed']
+
+    def _step(self, move, explicit: bool = False, fail: bool = True):
         changed = self.sim.set_leg(leg_of(self.agent))
-        out = self.sim.step(move)
-        if out['failed']:
+        out = self.sim.step(move, explicit)
+        if out['failed'] and fail:
             raise ActionFailed(out['error'])
         if out['changed'] or changed:
             self._closed()
