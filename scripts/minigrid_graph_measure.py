@@ -205,7 +205,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.merge is not None:
         parts = [json.load(open(f, encoding='utf-8')) for f in args.merge]
-        rows = [r for p in parts for r in p['rows']]
+        rows = list({r['env']: r for p in parts for r in p['rows']}.values())  # later wins
         order = {e: i for i, e in enumerate(sample(args.envs))}
         rows.sort(key=lambda r: order.get(r['env'], len(order)))
         with open(args.out, 'w', encoding='utf-8') as fh:
