@@ -211,8 +211,9 @@ class Episode:
     edits mid-run go through it). ``leg_slack``: when set, a leg's move budget is that
     many times its imagination limit (:func:`imagination_limit`, from the grid distance
     at the leg's start) instead of the executive's fixed one, so a leg that cannot arrive
-    (the way was closed meanwhile) fails after a few times its length, not after twice
-    the grid's cells.
+    fails after a few times its length, not after twice the grid's cells; a leg with no
+    way to its target at its start fails there (unless the world's objects move by
+    themselves, ``world.moving``).
     """
 
     def __init__(self, agent, world: World, tracker: str | None = 'visited',
@@ -313,7 +314,10 @@ class Episode:
             if self.lookahead or self.leg_slack:
                 self._limit = imagination_limit(world.maze, pos, target, self._budget)
             if self.leg_slack:
-                if self._limit >= self._budget:     # no way there now: the half perimeter
+                if self._limit >= self._budget:     # no way there now
+                    if not getattr(world, 'moving', False):
+                        ex.fail(f'no way from {pos} to {target} now')
+                        return None
                     self._limit = min(self._budget, world.maze.rows + world.maze.cols)
                 ex.leg_budget = min(self._budget, int(self.leg_slack * self._limit))
         if getattr(world, 'moving', False):    # obstacles that move: plan afresh each step

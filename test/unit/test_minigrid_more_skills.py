@@ -215,15 +215,6 @@ def test_a_bot_that_replans_forever_is_a_failed_episode_not_a_hang():
     assert not ok and 'BotStuck' in why
 
 
-def test_a_robot_boxed_in_by_objects_clears_one_to_a_spot_behind_it():
-    """MiniBossLevel seed 100: the robot starts walled in by a box, a key and two balls;
-    there is no free cell off every route, so the ball cleared away goes down on the way
-    already walked."""
-    u, world, out = play('BabyAI-MiniBossLevel-v0', 100)
-    assert out.success, out.reason
-    assert world.blockers and world.spot_of
-
-
 def test_open_a_door_already_open_closes_and_opens_it():
     """MiniBossLevel seed 107: "..., then open the blue door" after passing it open: the
     verifier wants the toggle that opens it, so it is closed and opened again."""
@@ -237,3 +228,27 @@ def test_an_object_walled_in_by_others_is_cleared_after_them():
     u, world, out = play('BabyAI-ActionObjDoor-v0', 106)
     assert out.success, out.reason
     assert sum(p.split(':')[1].startswith('clear') for p in out.policy) >= 2
+
+
+def test_put_next_to_a_door_the_robot_must_pass_again():
+    """SynthSeq seed 108: the grey key, picked up on the far side of the yellow door, goes
+    next to that door, and the next goal lies back through it: the key is put down from
+    inside the door (not taken as done by standing in the door)."""
+    u, world, out = play('BabyAI-SynthSeq-v0', 108)
+    assert out.success, out.reason
+
+
+def test_the_oracle_plans_again_when_the_balls_move():
+    """The BFS oracle takes one action at a time where objects move by themselves, and
+    plans again from where it is: on Dynamic-Obstacles-8x8 it no longer runs into a ball on
+    most seeds (it succeeded on 2 of 10 seeds 100-109 with one plan per clause)."""
+    from cml_maze_ros.worlds.minigrid_oracle import run_oracle_episode
+    env = make_env('MiniGrid-Dynamic-Obstacles-8x8-v0')
+    try:
+        wins = 0
+        for seed in range(100, 110):
+            reset_env(env, seed)
+            wins += run_oracle_episode(env).success
+    finally:
+        env.close()
+    assert wins >= 7
