@@ -395,9 +395,10 @@ def move_to_msg(move: str, seq: int, target_seq: int | None = None):
 
 
 def msg_to_move(msg) -> dict:
-    """move message -> dict with 'move' (checked to be E/S/N/W) and int 'seq'."""
+    """move message -> dict with 'move' (checked to be E/S/N/W, or null: no move, only
+    the action at an arrival) and int 'seq'."""
     obj = msg_to_json(msg, 'move')
-    if obj['move'] not in MOVES:
+    if obj['move'] is not None and obj['move'] not in MOVES:
         raise MessageError(f"move must be one of {MOVES}, got {obj['move']!r}")
     obj['seq'] = _check_seq(obj['seq'])
     return obj
@@ -414,8 +415,42 @@ def move_result_to_msg(seq: int, row: int, col: int, touch, accepted: bool,
 
 
 def msg_to_move_result(msg) -> dict:
+    """move_result message -> dict; an optional ``seen`` becomes a (row, col) tuple."""
     obj = msg_to_json(msg, 'move_result')
     _check_touch(np.asarray(obj['touch']))
+    if obj.get('seen') is not None:
+        obj['seen'] = _cell(obj['seen'], 'move_result seen')
+    return obj
+
+
+def _cell(value, what: str) -> tuple[int, int]:
+    if (not isinstance(value, (list, tuple)) or len(value) != 2
+            or not all(isinstance(v, int) and not isinstance(v, bool) for v in value)):
+        raise MessageError(f'{what} must be [row, col] integers, got {value!r}')
+    return int(value[0]), int(value[1])
+
+
+def leg_to_msg(seq: int, subgoal: str | None, goal: str | None, reached, cell=None):
+    """leg: {"seq", "subgoal", "goal", "reached": [letters], "row", "col"} (a Minigrid
+    world: what maze_sim needs to act at the arrival of grid_target ``seq``)."""
+    obj = {'seq': _check_seq(seq), 'subgoal': subgoal, 'goal': goal,
+           'reached': [str(n) for n in reached]}
+    if cell is not None:
+        obj['row'], obj['col'] = _cell(tuple(int(v) for v in cell), 'leg cell')
+    return json_to_msg(obj, 'leg')
+
+
+def msg_to_leg(msg) -> dict:
+    """leg message -> dict (checked: seq, letters or null, a list of reached letters)."""
+    obj = msg_to_json(msg, 'leg')
+    obj['seq'] = _check_seq(obj['seq'])
+    for key in ('subgoal', 'goal'):
+        if obj[key] is not None and not isinstance(obj[key], str):
+            raise MessageError(f'leg {key} must be a letter or null, got {obj[key]!r}')
+    if not isinstance(obj['reached'], list) or not all(isinstance(n, str) for n in obj['reached']):
+        raise MessageError(f'leg reached must be a list of letters, got {obj["reached"]!r}')
+    if 'row' in obj or 'col' in obj:
+        obj['row'], obj['col'] = _cell([obj.get('row'), obj.get('col')], 'leg cell')
     return obj
 
 
@@ -463,9 +498,13 @@ def layout_world(layout: Mapping):
 
 
 def layout_graph(layout: Mapping):
-    """A layout dict -> (C_O's ObjectGraph, the closed doors): see layout_world."""
+    """A layout dict -> (C_O's ObjectGraph, its closed nodes: the closed doors and the
+    layout's ``closed_nodes``): see layout_world."""
     maze, graph = layout_world(layout)
-    return graph, set(maze.closed_doors)
+    nodes = layout.get('closed_nodes') or []
+    if not isinstance(nodes, list) or any(n not in maze.objects for n in nodes):
+        raise MessageError(f'layout closed_nodes must name objects, got {nodes!r}')
+    return graph, set(maze.closed_doors) | {str(n) for n in nodes}
 
 
 def observation_to_msg(obs, seq: int = 0, moves: int = 0):

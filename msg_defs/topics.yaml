@@ -201,6 +201,7 @@ topics:
       robot: "optional: [row, col] of the agent"
       edges: "optional: [[a, b], ...] the world's own object graph (a Minigrid world); object_planner then uses it instead of line of sight"
       minigrid: "optional: the Minigrid episode {env_id, env_seed, env_steps, reward, terminated, truncated, success, mission} (world: minigrid:<ENV_ID>)"
+      closed_nodes: "optional: objects other than doors closed in C_O's gating (a Minigrid world: spots to put a blocker down on, open only while one is the goal)"
       heading: "optional: the agent's heading where turning costs steps (Minigrid agent_dir: 0 E, 1 S, 2 W, 3 N); grid_planner then gates each move by 1 / (1 + its turns)"
     publisher: maze_sim
     subscribers: [executive, object_planner, grid_planner, launcher]
@@ -231,7 +232,7 @@ topics:
     values: json
     seq: json
     fields:
-      move: "one of E, S, N, W"
+      move: "one of E, S, N, W, or null: no move, only the action at an arrival if the robot is where one is made (a Minigrid world; grid_planner sends it when every move is blocked; maze_sim waits a step for moving obstacles, else the run fails boxed in)"
       seq: move counter of grid_planner, from 1
       target_seq: "optional: seq of the grid_target this move works towards"
     publisher: grid_planner
@@ -253,11 +254,36 @@ topics:
       accepted: "true if the agent moved, false if blocked or malformed"
       error: "null, or why the move was refused (e.g. \"blocked\", \"bad direction 'X'\")"
       heading: "optional: the agent's heading after the move, as in layout"
+      target_seq: "optional: the target_seq of the move answered"
+      seen: "optional (a Minigrid world): [row, col] of the map query after the action at an arrival (the leg's subgoal, faced, picked up, opened or put down next to); the leg is done and grid_planner waits for the next grid_target"
+      failed: "optional: true when an action did not do what it should (the executive fails the run with error)"
     publisher: maze_sim
     subscribers: [grid_planner, executive, launcher]
     meaning: >-
       maze_sim's answer to one move, e.g. {"seq": 12, "row": 3, "col": 5,
       "touch": [1, 0, 1, 1], "accepted": true, "error": null}.
+
+  - name: leg
+    type: std_msgs/msg/String
+    qos: {durability: transient_local, reliability: reliable, depth: 1}
+    values: json
+    seq: json
+    fields:
+      seq: "the seq of the grid_target this leg goes with"
+      subgoal: "the subgoal's letter, or null"
+      goal: "the goal's letter, or null"
+      reached: "the goals reached so far, in order (letters)"
+      row: "optional: row of the subgoal's cell"
+      col: "optional: column of the subgoal's cell"
+    publisher: executive
+    subscribers: [maze_sim]
+    meaning: >-
+      A Minigrid world only: the leg the executive sends C_P on, published before its
+      grid_target, e.g. {"seq": 4, "subgoal": "a", "goal": "c", "reached": ["b"],
+      "row": 3, "col": 4}. maze_sim reads from it what the plan's verb asks at the
+      arrival (pick up, open, put next to, go to) and acts there before and after each
+      move of that target_seq (a move of a newer target_seq waits for its leg). Latched,
+      so a respawned maze_sim knows the leg.
 
   - name: grid_target
     type: std_msgs/msg/Float32MultiArray
