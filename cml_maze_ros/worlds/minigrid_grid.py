@@ -17,12 +17,14 @@
 """
 from __future__ import annotations
 
+import string
 from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..core.episode import adjacent as _adjacent
+from ..core.kinds import CYRILLIC_LETTERS, GREEK_LETTERS
 from ..core.world import DELTAS, Maze, MazeError
 from .minigrid_clearing import (blocker_route, cramped, drop_spot, key_boxes, movable,
                                 walled_in)
@@ -224,7 +226,10 @@ def _matching(u, items, desc) -> list:
     return out
 
 
-MAX_OBJECTS = 26          # the core names objects by single lowercase letters
+MAX_OBJECTS = 26          # candidates of the mission's clauses are pruned to fit this many
+# Object names: single lowercase letters (h is the start), Latin, then Greek and Cyrillic as
+# the core's generated mazes name their doors, so a grid with many doors and keys fits.
+OBJECT_LETTERS = [ch for ch in string.ascii_lowercase if ch != 'h'] + GREEK_LETTERS + CYRILLIC_LETTERS
 
 
 @dataclass
@@ -309,13 +314,13 @@ class MinigridWorld:
                                         drop_targets,
                                         fixed | needed)
         chosen = sorted(fixed | needed | set(spots) | set(spots.values()))
-        if len(chosen) > MAX_OBJECTS:
+        if len(chosen) > len(OBJECT_LETTERS) + 1:
             raise MinigridError(f'{len(chosen)} objects needed but the core names objects by '
-                                f'one of {MAX_OBJECTS} letters')
+                                f'one of {len(OBJECT_LETTERS) + 1} letters')
 
         # Letters: h is the start (or the door/doorway the agent starts in), the rest in
         # (row, col) order.
-        free_letters = [ch for ch in 'abcdefgijklmnopqrstuvwxyz']
+        free_letters = list(OBJECT_LETTERS)
         letter_of, info = {}, {}
         for cell in chosen:
             letter = 'h' if cell == start else free_letters.pop(0)

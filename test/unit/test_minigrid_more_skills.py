@@ -252,3 +252,13 @@ def test_the_oracle_plans_again_when_the_balls_move():
     finally:
         env.close()
     assert wins >= 7
+
+
+def test_a_grid_with_more_objects_than_latin_letters_is_named_and_solved():
+    """ObstructedMaze-Full needs 31-32 maze objects (doors, keys, boxes, blockers, spots):
+    past the 25 Latin letters besides h they are named with the Greek and Cyrillic letters
+    the core's own generated mazes use, and the episode completes."""
+    env_u, world, out = play('MiniGrid-ObstructedMaze-Full-v1', 0)
+    assert len(world.info) > 26
+    assert any(not name.isascii() for name in world.info)
+    assert out.success, out.reason
