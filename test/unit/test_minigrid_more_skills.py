@@ -6,18 +6,8 @@ from hypothesis import given, settings, strategies as st
 
 from cml_maze_ros.worlds.minigrid_adapter import (MinigridWorld, make_env, reset_env,
                                                   run_cml_episode)
+from minigrid_play import play
 from cml_maze_ros.worlds.minigrid_mission import parse_mission
-
-
-def play(env_id, seed):
-    env = make_env(env_id)
-    try:
-        reset_env(env, seed)
-        world = MinigridWorld.from_env(env)
-        out = run_cml_episode(env, world)
-        return env.unwrapped, world, out
-    finally:
-        env.close()
 
 
 def test_parse_the_matching_object():

@@ -4,20 +4,8 @@ on the pieces that derive them from the grid."""
 import numpy as np
 import pytest
 
-from cml_maze_ros.worlds.minigrid_adapter import (MinigridWorld, make_env, reset_env,
-                                                  run_cml_episode)
 from cml_maze_ros.worlds.minigrid_clearing import blocker_route, drop_spot
-
-
-def play(env_id, seed):
-    env = make_env(env_id)
-    try:
-        reset_env(env, seed)
-        world = MinigridWorld.from_env(env)
-        out = run_cml_episode(env, world)
-        return env.unwrapped, world, out
-    finally:
-        env.close()
+from minigrid_play import play
 
 
 def verbs(out):
