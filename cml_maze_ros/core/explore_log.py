@@ -17,7 +17,7 @@ import numpy as np
 
 from .belief import Belief, Observation
 from .explore import LearnedGraph
-from .hierarchy import AgentConfig
+from .hierarchy import AgentConfig, policy_tokens
 from .mapping import SymbolError
 from .world import OBJECT_NAMES, is_object_name
 
@@ -171,11 +171,8 @@ def goal_names(text) -> list:
     the maze's object list (the explorer has not seen them all): a long name of a letter
     object ('home', 'door_a') is that letter, any other object name is itself."""
     letters = {v: k for k, v in OBJECT_NAMES.items()}
-    tokens = str(text).replace(',', ' ').replace('->', ' ').split()
-    if not tokens:
-        raise SymbolError('policy is empty: name at least one object, e.g. "k t h"')
     out = []
-    for tok in tokens:
+    for tok in policy_tokens(text):
         key = tok.strip().lower()
         if key.startswith('door_') and len(key) == 6:
             key = key[5]

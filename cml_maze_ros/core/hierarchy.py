@@ -70,16 +70,22 @@ def policy_end_symbol(d: int, seed: int) -> np.ndarray:
     return object_symbol(END_OF_POLICY, d, seed)
 
 
+def policy_tokens(text: str) -> list[str]:
+    """The object names of a policy text ('k t h', 'key, treasure -> home'); SymbolError
+    when it names none."""
+    tokens = str(text).replace(',', ' ').replace('->', ' ').split()
+    if not tokens:
+        raise SymbolError('policy is empty: name at least one object, e.g. "k t h"')
+    return tokens
+
+
 def parse_policy_names(text: str, names) -> list[str]:
     """'k t h' or 'key treasure home' or 'door_a' -> object letters; unknown names raise."""
     known = {n: n for n in names}
     known.update({object_long_name(n): n for n in names})
     known.update({f'door {n}': n for n in names})
-    tokens = str(text).replace(',', ' ').replace('->', ' ').split()
-    if not tokens:
-        raise SymbolError('policy is empty: name at least one object, e.g. "k t h"')
     out = []
-    for tok in tokens:
+    for tok in policy_tokens(text):
         key = tok.strip().lower()
         if key not in known:
             raise SymbolError(f'unknown object {tok!r} in policy: known are '
