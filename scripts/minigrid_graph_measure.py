@@ -42,6 +42,7 @@ def sample(ids=None) -> list[str]:
     return out
 
 
+from cml_maze_ros.worlds.minigrid_cli import parse_seeds  # noqa: E402
 from cml_maze_ros.worlds.minigrid_env import MinigridError  # noqa: E402
 
 
@@ -64,7 +65,7 @@ def in_process(env_id: str, seed: int) -> dict:
     t0, env = time.monotonic(), make_env(env_id)
     try:
         reset_env(env, seed)
-        out = run_cml_episode(env, config=config_for(env_id, seed))
+        out = run_cml_episode(env)          # its config is config_for's
         return {'success': out.success, 'steps': out.steps, 'reason': out.reason,
                 'seconds': time.monotonic() - t0}
     except MinigridError as err:
@@ -181,14 +182,6 @@ def markdown(rows, meta) -> str:
     return '\n'.join(out)
 
 
-def parse_seeds(text: str) -> list[int]:
-    a, _, b = text.partition('-')
-    lo, hi = int(a), int(b or a)
-    if hi < lo:
-        raise SystemExit(f'error: seed range {text!r} is empty')
-    return list(range(lo, hi + 1))
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     ap.add_argument('envs', nargs='*', help='env ids (default: one per family)')
@@ -211,8 +204,12 @@ def main(argv=None) -> int:
         with open(args.out, 'w', encoding='utf-8') as fh:
             fh.write(markdown(rows, parts[0]['meta']))
         return 0
-    seeds, rows = parse_seeds(args.seeds), []
-    graph_seeds = parse_seeds(args.graph_seeds) if args.graph_seeds else seeds
+    try:
+        seeds, rows = parse_seeds(args.seeds), []
+        graph_seeds = parse_seeds(args.graph_seeds) if args.graph_seeds else seeds
+    except ValueError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
     envs = sample(args.envs)
     if args.part:
         k, n = (int(v) for v in args.part.split('/'))
@@ -232,15 +229,12 @@ def main(argv=None) -> int:
         if args.json:                       # after every row: a cut run keeps what it did
             with open(args.json, 'w', encoding='utf-8') as fh:
                 json.dump({'meta': meta, 'rows': rows}, fh, indent=1)
-        print(f'{env_id:45s} graph {_rate(row["graph"]):.2f} in-process '
-              f'{_rate(row["inproc"]):.2f}' + (f' twin {_rate(row["twin"]):.2f}' if args.twin else ''),
+        print(f'{env_id:45s} graph {_f(_rate(row["graph"]))} in-process '
+              f'{_f(_rate(row["inproc"]))}' + (f' twin {_f(_rate(row["twin"]))}' if args.twin else ''),
               flush=True)
     if args.out:
         with open(args.out, 'w', encoding='utf-8') as fh:
             fh.write(markdown(rows, meta))
-    if args.json:
-        with open(args.json, 'w', encoding='utf-8') as fh:
-            json.dump({'meta': meta, 'rows': rows}, fh, indent=1)
     return 0
 
 
