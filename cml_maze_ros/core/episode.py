@@ -58,6 +58,7 @@ class World:
 
     heading: int | None = None
     done: bool = False
+    moving: bool = False          # objects move by themselves: plan afresh each step
 
     def __init__(self, maze):
         self.maze = maze
@@ -124,13 +125,13 @@ def path_tracker(cell, touch, visited: set, dead: set) -> list[bool]:
     return [n in dead for n in nexts]
 
 
-def imagined_leg(grid, world: World, p_star, p, cell, heading, visited, dead, target,
+def imagined_leg(grid, world: World, cell, heading, visited, dead, target,
                  limit: int, memo: dict | None = None) -> float:
     """The cost of C_P's own route to ``target`` in imagination (Fig. 3b): feed
     p̂_{t+1} = p_t + a back, read the touch sensors of the imagined cell from the world,
     keep the path tracker; every move costs what the world says, as does the arrival.
     inf when it does not arrive within ``limit`` moves. p_t stays a cell's lattice state
-    (p* that of ``target``), so each step is GridCML.lattice_step; ``memo`` keeps what the
+    and p* is that of ``target``, so each step is GridCML.lattice_step; ``memo`` keeps what the
     world said of a cell for the other routes imagined from the same state."""
     memo = {} if memo is None else memo
     visited, dead, cost = set(visited), set(dead), 0
@@ -179,8 +180,8 @@ def lookahead_step(grid, world: World, p_star, p_t, pos, heading, visited, dead,
     for m in order:
         nxt = next_cell(pos, MOVES[m])
         c, h = world.move_cost(heading, MOVES[m])
-        cost = c + imagined_leg(grid, world, p_star, None, nxt, h,
-                                set(visited) | {nxt}, dead, target, limit, memo)
+        cost = c + imagined_leg(grid, world, nxt, h, set(visited) | {nxt}, dead, target,
+                                limit, memo)
         if cost < best_cost - 1e-9:
             best, best_cost = m, cost
     if best == greedy.move:
@@ -315,12 +316,12 @@ class Episode:
                 self._limit = imagination_limit(world.maze, pos, target, self._budget)
             if self.leg_slack:
                 if self._limit >= self._budget:     # no way there now
-                    if not getattr(world, 'moving', False):
+                    if not world.moving:
                         ex.fail(f'no way from {pos} to {target} now')
                         return None
                     self._limit = min(self._budget, world.maze.rows + world.maze.cols)
                 ex.leg_budget = min(self._budget, int(self.leg_slack * self._limit))
-        if getattr(world, 'moving', False):    # obstacles that move: plan afresh each step
+        if world.moving:    # obstacles that move: plan afresh each step
             ex.leg_cells, self._dead = {pos}, set()
         step = self._choose(pos, target)
         if step is None:

@@ -15,6 +15,9 @@ from ..core.world import load_maze
 from .. import dds_profile, ros_io
 
 
+LISTENER_GRACE = 0.5   # s after a status subscriber appears before the first move
+
+
 def declare_parameters(node) -> dict:
     """Declare every parameter of config/params.yaml on ``node`` (values from --params-file
     or -p override the defaults) and return name -> value."""

@@ -25,10 +25,9 @@ from ..core.grid import shared_grid
 from ..core.hierarchy import (PolicyEncoder, build_executive, build_map, build_symbols,
                               parse_policy_names)
 from ..core.world import object_long_name
-from .common import StateFile, agent_config, declare_parameters, spin
+from .common import LISTENER_GRACE, StateFile, agent_config, declare_parameters, spin
 from .explore_executive import ExploreExecutive
 
-LISTENER_GRACE = 0.5   # s after a status subscriber appears before the first move
 
 SAVED_FIELDS = ('goal', 'current', 'subgoal', 'goals_reached', 'object_path', 'state',
                 'reason', 'leg_moves')

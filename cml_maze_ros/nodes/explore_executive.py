@@ -32,9 +32,8 @@ from ..core.explore import ExploringAgent
 from ..core.explore_log import goal_names, observation_from_json, observation_to_json, replay
 from ..core.landmarks import landmark_name
 from ..core.world import DELTAS, object_long_name
-from .common import AppendLog, StateFile
+from .common import LISTENER_GRACE, AppendLog, StateFile
 
-LISTENER_GRACE = 0.5   # s after a status subscriber appears before the first move
 
 
 class _NoMaze:

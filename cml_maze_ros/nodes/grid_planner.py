@@ -49,7 +49,7 @@ class GridPlanner(Node):
         self.touch = None
         self.heading = None                   # a world where turning costs steps (Minigrid)
         self.visited: set = set()
-        self.pending = None                   # (seq, move index, predicted state, sent at)
+        self.pending = None                   # (seq, move index, predicted state)
         self.done_target = None               # a target maze_sim arrived at (Minigrid: seen)
         self.move_pub = ros_io.make_publisher(self, 'move')
         self.state_pub = ros_io.make_publisher(self, 'grid_state')
@@ -148,7 +148,7 @@ class GridPlanner(Node):
         if self.pending is None or result['seq'] != self.pending[0] or \
                 result.get('session', self.session) != self.session:
             return
-        _seq, _move, predicted, _sent = self.pending
+        _seq, _move, predicted = self.pending
         self.pending = None
         self.resend_timer.cancel()
         self.retry.answered(self._now())
@@ -183,7 +183,7 @@ class GridPlanner(Node):
     def on_resend_timer(self):
         self.resend_timer.cancel()
         if self.pending is not None:
-            seq, move, _pred, _sent = self.pending
+            seq, move, _pred = self.pending
             self.retry.resent()
             self._send(seq, move, first=False)
 
@@ -204,7 +204,7 @@ class GridPlanner(Node):
                 # a Minigrid world: a null move -- maze_sim acts at an arrival next to the
                 # target, waits a step for objects that move, or fails the run boxed in
                 self.seq = ros_io.next_seq(self.seq)
-                self.pending = (self.seq, None, None, self._now())
+                self.pending = (self.seq, None, None)
                 self._send(self.seq, None, first=True)
                 return
             self.get_logger().warning(f'boxed in at {self.cell}: no open move')
@@ -212,7 +212,7 @@ class GridPlanner(Node):
         if self.plan_pub is not None and self.planned_for != target_seq:
             self.publish_plan(target_seq, p_star)
         self.seq = ros_io.next_seq(self.seq)
-        self.pending = (self.seq, step.move, step.next_state, self._now())
+        self.pending = (self.seq, step.move, step.next_state)
         self._send(self.seq, step.move, first=True)
         if self.state_pub.get_subscription_count():   # d floats per move: only when watched
             self.state_pub.publish(ros_io.float_to_msg(step.next_state, self.config.d,
@@ -239,7 +239,6 @@ class GridPlanner(Node):
                                   'target_seq': self.target[0],
                                   'session': self.session}, 'move')
         now = self._now()
-        self.pending = self.pending[:3] + (now,)
         if first:
             self.retry.sent(now)
         self.move_pub.publish(msg)

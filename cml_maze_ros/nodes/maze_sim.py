@@ -164,8 +164,8 @@ class MazeSim(Node):
             self.sensors = Sensors(self.maze, self.view_radius)      # after every world edit
             self.publish_observation(self.ledger_seq())
         if self.std:
-            grid = ros_io.occupancy_to_msg(self.maze, self._stamp(), self.resolution)
-            self.occupancy_pub.offer(lambda: grid)       # one per world edit: cheap
+            self.occupancy_pub.offer(lambda: ros_io.occupancy_to_msg(
+                self.maze, self._stamp(), self.resolution))   # built only while watched
             self.publish_path()
         self.publish_pose()
         self._save()

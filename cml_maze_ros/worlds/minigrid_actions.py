@@ -382,7 +382,7 @@ class MinigridEpisodeWorld(World):
         the door behind the robot): step back out, put it down on a cell next to no door,
         step back in. Not for the last goal: nothing needs that door again."""
         drv, u = self.drv, self.drv.u
-        doors = {i.cell for i in self.world.info.values() if i.kind in ('door', 'doorway')}
+        doors = self._door_cells
         here = drv.pos
         last = len(self.agent.executive.goals_reached) + 1 >= len(self.plan)
         if u.carrying is None or here not in doors or last:

@@ -187,7 +187,7 @@ class MinigridMaze(Maze):
                             set(self.closed_doors), self.obstacles.copy(), set(self.blocked))
 
 
-def _fits(obj, desc) -> bool:
+def fits(obj, desc) -> bool:
     """Does a Minigrid object fit a description's type and colour?"""
     return ((desc.type is None or obj.type == desc.type)
             and (desc.color is None or obj.color == desc.color))
@@ -211,7 +211,7 @@ def _matching(u, items, desc) -> list:
     reachable object, the cue (observe the cue, then choose the one it names); with
     ``loc`` 'hallway', those of them in a one-wide corridor, the cue being elsewhere."""
     movable_cells = [c for c, o in sorted(items.items())
-                     if o.type in ('ball', 'box', 'key') and _fits(o, desc)]
+                     if o.type in ('ball', 'box', 'key') and fits(o, desc)]
     out = []
     for cell in movable_cells:
         obj = items[cell]
@@ -429,7 +429,7 @@ class MinigridWorld:
             clauses = [Clause('reach', ObjDesc('goal'), 'reach the goal')]
         held = u.carrying
         order = [i for i, cl in enumerate(clauses) if i >= skip
-                 and not (cl.carried and held is not None and _fits(held, cl.desc))]
+                 and not (cl.carried and held is not None and fits(held, cl.desc))]
         clauses = [clauses[i] for i in order]
         cand_cells = [cls._match(u, items, cl, start, start_dir) for cl in clauses]
         for cl, cells in zip(clauses, cand_cells):

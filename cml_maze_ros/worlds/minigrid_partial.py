@@ -34,7 +34,7 @@ from ..core.hierarchy import Agent, AgentConfig
 from .minigrid_actions import Driver, EpisodeOutcome, MinigridEpisodeWorld
 from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
                            ACT_TOGGLE, MinigridError)
-from .minigrid_grid import MinigridWorld, capacity_dim
+from .minigrid_grid import MinigridWorld, capacity_dim, fits
 from .minigrid_mission import parse_mission
 from .minigrid_policy import derive_policy
 
@@ -383,11 +383,6 @@ class Replan(Exception):
     """The view showed what makes the current leg moot: plan again on the new belief."""
 
 
-def _fits(obj, desc) -> bool:
-    return ((desc.type is None or obj.type == desc.type)
-            and (desc.color is None or obj.color == desc.color))
-
-
 def mission_clauses(mission: str):
     """The mission's clauses, or None (then the task is the goal square)."""
     try:
@@ -403,7 +398,7 @@ def mission_seen(view: PartialView) -> bool:
     if clauses is None:
         return any(o.type == 'goal' for o in objs)
     held = view.carrying
-    return all(any(_fits(o, cl.desc) for o in objs) or (held is not None and _fits(held, cl.desc))
+    return all(any(fits(o, cl.desc) for o in objs) or (held is not None and fits(held, cl.desc))
                for cl in clauses)
 
 
@@ -412,7 +407,7 @@ def sightings(view: PartialView) -> set:
     clauses = mission_clauses(view.mission) or []
     out = set()
     for x, y, o in view.belief.objects():
-        if o.type in ('key', 'box', 'goal') or any(_fits(o, cl.desc) for cl in clauses):
+        if o.type in ('key', 'box', 'goal') or any(fits(o, cl.desc) for cl in clauses):
             out.add((x, y, o.type, o.color))
     return out
 

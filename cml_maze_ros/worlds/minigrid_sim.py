@@ -94,7 +94,6 @@ class LegView:
         self.planner = _Gating()
         self.executive = SimpleNamespace(goals_reached=[], subgoal=None, goal=None,
                                          target_cell=None, current=None)
-        self.seq = 0
 
     def set(self, leg: dict):
         """Take a leg {seq, subgoal, goal, reached, row, col} (letters of the layout)."""
@@ -107,7 +106,6 @@ class LegView:
         ex.goals_reached = [str(n) for n in leg.get('reached', [])]
         ex.target_cell = (None if leg.get('row') is None
                           else (int(leg['row']), int(leg['col'])))
-        self.seq = int(leg.get('seq', 0))
 
     @property
     def target(self):

@@ -162,8 +162,7 @@ def test_path_tracker_backs_out_of_a_pocket():
 def test_imagined_leg_costs_the_bfs_distance_in_an_open_room():
     grid = shared_grid(ROOM.rows, ROOM.cols, 1000, 0)
     start, goal = ROOM.objects['h'], ROOM.objects['t']
-    cost = imagined_leg(grid, World(ROOM), grid.state(goal), grid.state(start), start, None,
-                        {start}, set(), goal, limit=100)
+    cost = imagined_leg(grid, World(ROOM), start, None, {start}, set(), goal, limit=100)
     assert cost == ROOM.bfs_distances(start)[goal]
     step = lookahead_step(grid, World(ROOM), grid.state(goal), grid.state(start), start, None,
                           {start}, set(), goal, limit=100)
