@@ -92,14 +92,12 @@ def test_an_object_cleared_away_is_then_sought_on_its_spot():
     assert any(p.endswith('dropnext spot') for p in out.policy)
 
 
-@pytest.mark.parametrize('mission,want', [
-    ('go to the yellow door, then open a door', ['open']),
-])
-def test_go_to_then_open_the_same_door_is_one_goal(mission, want):
+def test_go_to_then_open_the_same_door_is_one_goal():
+    """'go to the yellow door, then open a door' at one door: the open alone is left."""
     from cml_maze_ros.worlds.minigrid_policy import PolicyStep, merge_same_object
     steps = [PolicyStep('c', 'goto', 'go to the yellow door'), PolicyStep('c', 'open', 'open a door')]
     merge_same_object(steps)
-    assert [s.verb for s in steps] == want
+    assert [s.verb for s in steps] == ['open']
 
 
 def test_a_goal_cut_off_by_what_was_put_down_is_planned_again_from_where_the_robot_is():
