@@ -229,7 +229,7 @@ def inprocess_step_path(n: int = 2000) -> dict:
             a = time.perf_counter()
             gp.maybe_step()
             b = time.perf_counter()
-            seq, move, _pred, _sent = gp.pending
+            seq, move, _pred = gp.pending
             req = ros_io.json_to_msg({'move': MOVES[move], 'seq': seq, 'target_seq': 1,
                                       'session': gp.session}, 'move')
             c = time.perf_counter()

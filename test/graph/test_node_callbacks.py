@@ -28,7 +28,7 @@ def nodes(ros_env):
 
 
 def _answer(gp, ms):
-    seq, move, _pred, _sent = gp.pending
+    seq, move, _pred = gp.pending
     ms.on_move(ros_io.json_to_msg({'move': MOVES[move], 'seq': seq, 'target_seq': gp.target[0],
                                    'session': gp.session}, 'move'))
     return ros_io.json_to_msg(ms.last_result, 'move_result')
