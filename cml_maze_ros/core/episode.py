@@ -291,11 +291,11 @@ class Episode:
             if pos is None:
                 return None
         target = tuple(ex.target_cell)
-        if pos == target:                      # already standing on it
+        seen = world.arrive(pos, target)
+        if seen is None and pos == target:     # already standing on it
             out.events += ex.observe(pos)
             self._leg = None
             return pos
-        seen = world.arrive(pos, target)
         if seen is not None:                   # the world's action at the object
             cell, seen = seen
             if tuple(cell) != pos:

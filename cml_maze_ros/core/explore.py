@@ -278,8 +278,10 @@ class ExploringAgent:
             before = self.moves
             if not self._leg(path[j], j - i, stop):
                 return False                        # an interrupted stretch learns nothing
-            self.learned.learn(self.learned.landmark(path[i]), self.learned.landmark(path[j]),
-                               self.moves - before)
+            # Its cells are all sensed now: is it an edge C_P walks both ways in the world?
+            if Follower(self.belief, self.grid).follows(path, i, j):
+                self.learned.learn(self.learned.landmark(path[i]),
+                                   self.learned.landmark(path[j]), self.moves - before)
         return True
 
     def _follow_co(self, a: str, b: str, stop=None):

@@ -127,6 +127,22 @@ class Driver:
         self.drop()
         return best[1] if self.u.carrying is None else None
 
+    def leave_door(self) -> bool:
+        """Standing in a door, step off it onto empty floor (the fewest turns away): a task
+        read again from there may need to act on that door. True when the robot moved."""
+        r, c = self.pos
+        here = self.u.grid.get(c, r)
+        if here is None or here.type != 'door':
+            return False
+        free = [d for d, (dr, dc) in enumerate(DIR_DELTA)
+                if 0 <= r + dr < self.u.grid.height and 0 <= c + dc < self.u.grid.width
+                and self.u.grid.get(c + dc, r + dr) is None]
+        if not free:
+            return False
+        self.face(min(free, key=lambda d: turns_between(self.dir, d)))
+        self.act(ACT_FORWARD)
+        return self.pos != (r, c)
+
     def pickup(self, cell):
         """Pick up the object at a neighbouring cell, first putting down what is carried
         (Minigrid carries one object). Returns (picked up?, cell dropped on or None)."""
@@ -175,7 +191,10 @@ class MinigridEpisodeWorld(World):
         self.reclose = None             # a locked door opened in C_O for a "go to" it
         self.used_spots = set()         # spots with an object put down on them
         self.moving = False             # objects move by themselves (refresh)
-        self._letter_cells = {i.cell for i in world.info.values()}
+        # cells nothing is put down on: doors, doorways, the start, spots (a key, ball or
+        # box once picked up leaves floor behind, and the grid says when it is gone)
+        self._letter_cells = {i.cell for i in world.info.values()
+                              if i.kind not in ('key', 'ball', 'box')}
         self._door_cells = {i.cell for i in world.info.values() if i.kind in ('door', 'doorway')}
         self._drop_memo = {}
         # cells whose obstacle flag refresh leaves alone: the maze objects' own cells, but
@@ -293,7 +312,8 @@ class MinigridEpisodeWorld(World):
         if mode == 'adjacent' or tuple(cell) == tuple(target):
             return 0.0
         faces = self.drop_cells(cell, target) if mode == 'dropnext' else [target]
-        return float(min(turns_between(heading, DIR_DELTA.index((f[0] - cell[0], f[1] - cell[1])))
+        return float(min(3 if f == tuple(cell) else   # into the door and face back
+                         turns_between(heading, DIR_DELTA.index((f[0] - cell[0], f[1] - cell[1])))
                          for f in faces))
 
     def drop_cells(self, cell, target) -> list:
@@ -303,11 +323,20 @@ class MinigridEpisodeWorld(World):
         out = self._floor_next_to(cell, target)
         if out and tuple(target) not in self._door_cells and self._some_drop_keeps_the_way(target):
             out = [f for f in out if self.next_goal_reachable(cell, f)]
+        if not out and tuple(target) in self._door_cells and adjacent(cell, target):
+            out = [f for f in [tuple(cell)] if f not in self._drop_barred()]
         return out       # next to a door, drop_next puts it down from inside the door
+
+    def _drop_barred(self) -> set:
+        """Maze objects' cells nothing is put down on (the start too, but for the last goal:
+        no way back is needed then)."""
+        if len(self.agent.executive.goals_reached) + 1 >= len(self.plan):
+            return self._letter_cells - {self.world.start}
+        return self._letter_cells
 
     def _floor_next_to(self, cell, target) -> list:
         u, out = self.drv.u, []
-        letters = self._letter_cells
+        letters = self._drop_barred()
         for dr, dc in DIR_DELTA:
             f = (cell[0] + dr, cell[1] + dc)
             if (adjacent(f, target) and self.maze.is_free(*f) and f not in letters
@@ -336,10 +365,19 @@ class MinigridEpisodeWorld(World):
 
     def arrive(self, cell, target):
         """Next to a subgoal one cannot (or need not) stand on: step into a door, or face
-        the object and pick it up / open it. Returns (robot cell, cell of the map query)."""
+        the object and pick it up / open it; standing in a door to open, step off it and
+        open it anew. Returns (robot cell, cell of the map query)."""
         mode = self.mode()
+        if mode == 'open' and tuple(cell) == tuple(target):
+            letter = self.agent.names[self.agent.executive.subgoal]
+            if not self.drv.leave_door() or not self.open_door_ahead(letter, anew=True):
+                raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
+            return self.drv.pos, target
         if mode == 'dropnext':
             if not self.drop_cells(cell, target):
+                if tuple(cell) == tuple(target):     # standing on it is not putting down
+                    raise ActionFailed(f'nowhere to put the carried object down next to '
+                                       f'{target}')
                 return None
         elif mode == 'stand' or not adjacent(cell, target) or (
                 mode == 'pass' and self.maze.is_free(*target)):
@@ -415,10 +453,13 @@ class MinigridEpisodeWorld(World):
         if self.drv.u.carrying is None:
             raise ActionFailed('nothing is carried to put down next to the target')
         cells = self.drop_cells(cell, target)
-        f = min(cells, key=lambda f: self.drv.drop_turns(DIR_DELTA.index(
-            (f[0] - cell[0], f[1] - cell[1]))))
-        if not self.next_goal_reachable(cell, f) and self.into_door(cell, f, target):
-            cell = self.drv.pos
+        f = min(cells, key=lambda f: 9 if f == tuple(cell) else self.drv.drop_turns(
+            DIR_DELTA.index((f[0] - cell[0], f[1] - cell[1]))))
+        if f == tuple(cell) or not self.next_goal_reachable(cell, f):
+            if self.into_door(cell, f, target):           # drop on its own cell: from the door
+                cell = self.drv.pos
+            elif f == tuple(cell):
+                raise ActionFailed(f'could not step into the door at {target} to put down')
         self.drv.face_cell(f)
         self.drv.drop()
         if self.drv.u.carrying is not None and not self.drv.done:
@@ -583,8 +624,10 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
         if agent.executive.state != 'failed' or drv.done or attempt == replans:
             break
         skip = clauses_done(plan, agent.executive.goals_reached, skip)
+        if drv.leave_door():
+            path.append(drv.pos)
         try:
-            again = MinigridWorld.from_env(env, skip=skip)
+            again = MinigridWorld.from_env(env, skip=skip, first=world)
             cfg = config or AgentConfig(d=capacity_dim(len(again.info)))
             if config is not None and grid is None:
                 cfg = replace(config, d=max(config.d, capacity_dim(len(again.info))))
@@ -625,7 +668,7 @@ def _without_idle(env, world, agent, plan, config, grid, skip=0):
     if not idle:
         return world, agent, plan
     try:
-        again = MinigridWorld.from_env(env, idle=idle, skip=skip)
+        again = MinigridWorld.from_env(env, idle=idle, skip=skip, first=world)
         other = Agent(again.maze, config, grid=grid, landmarks=False)
         return again, other, derive_policy(again, other.planner)
     except MinigridError:

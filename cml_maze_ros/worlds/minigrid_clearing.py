@@ -32,11 +32,12 @@ def _neighbours(cell, shape):
             yield n
 
 
-def blocker_route(walls, items, start, target):
+def blocker_route(walls, items, start, target, shut=frozenset()):
     """The movable objects the cheapest route from ``start`` to a cell next to ``target``
     passes, in route order: a 0-1 search where stepping onto a movable object costs 1
     (it must be moved) and onto free floor or a door 0. Other objects at the target
-    itself do not count. Returns (blockers, route cells) or None when no route exists."""
+    itself do not count; ``shut`` cells are not passed. Returns (blockers, route cells)
+    or None when no route exists."""
     target = tuple(target)
     dist, prev = {tuple(start): 0}, {}
     dq = deque([tuple(start)])
@@ -47,7 +48,7 @@ def blocker_route(walls, items, start, target):
             goal = cell
             break
         for n in _neighbours(cell, walls.shape):
-            if walls[n]:
+            if walls[n] or n in shut:
                 continue
             obj = items.get(n)
             if n != target and obj is not None and not (obj.type == 'door' or movable(obj)):
@@ -73,14 +74,25 @@ def key_boxes(items, colors) -> set:
             and o.contains.type == 'key' and o.contains.color in colors}
 
 
-def drop_spot(walls, items, near, avoid: set, taken: set, through_objects: bool = False):
+def drop_spot(walls, items, near, avoid: set, taken: set, through_objects: bool = False,
+              through_doors: bool = False, cleared=()):
     """The free cell nearest to ``near`` (over free floor) where an object blocks nothing:
     not on a route (``avoid``), not a spot already ``taken``, no door next to it, and not
-    a gap between two walls (a corridor or doorway cell). None when there is none."""
+    a gap between two walls (a corridor or doorway cell). None when there is none.
+
+    ``through_doors`` lets the search (the agent carrying the object) pass doors that are
+    not locked, for a room whose every free cell is on a way; ``cleared`` are cells of
+    objects moved away before this one (free floor by then)."""
     shape = walls.shape
+    cleared = {tuple(c) for c in cleared}
 
     def free(c):
-        return not walls[c] and items.get(c) is None
+        return not walls[c] and (items.get(c) is None or c in cleared)
+
+    def passable(c):
+        obj = items.get(c)
+        return free(c) or (through_objects and movable(obj)) or (
+            through_doors and getattr(obj, 'type', None) == 'door' and not obj.is_locked)
 
     def wall_or_edge(c):
         return not (0 <= c[0] < shape[0] and 0 <= c[1] < shape[1]) or walls[c]
@@ -98,10 +110,24 @@ def drop_spot(walls, items, near, avoid: set, taken: set, through_objects: bool 
                 and not doors_next and not gap):
             return cell
         for n in _neighbours(cell, shape):
-            if n not in seen and (free(n) or (through_objects and movable(items.get(n)))):
+            if n not in seen and passable(n):
                 seen.add(n)
                 queue.append(n)
     return None
+
+
+def place_blocker(walls, items, blocker, avoid: set, taken: set, earlier=(), carry=True):
+    """Where to put ``blocker`` down (:func:`drop_spot` in widening searches): over free
+    floor; past other objects when it is walled in by them; else, with ``carry``, carried
+    through doors (``earlier``: the blockers moved before it on the same way). None when
+    nowhere."""
+    spot = drop_spot(walls, items, blocker, avoid, taken)
+    if spot is None and walled_in(walls, items, blocker):
+        spot = drop_spot(walls, items, blocker, avoid, taken, through_objects=True)
+    if spot is None and carry:
+        spot = drop_spot(walls, items, blocker, avoid, taken, through_doors=True,
+                         cleared=earlier)
+    return spot
 
 
 def cramped(walls, items, start, target) -> bool:

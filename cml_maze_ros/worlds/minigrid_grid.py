@@ -26,8 +26,7 @@ import numpy as np
 from ..core.episode import adjacent as _adjacent
 from ..core.kinds import CYRILLIC_LETTERS, GREEK_LETTERS
 from ..core.world import DELTAS, Maze, MazeError
-from .minigrid_clearing import (blocker_route, cramped, drop_spot, key_boxes, movable,
-                                walled_in)
+from .minigrid_clearing import blocker_route, cramped, key_boxes, movable, place_blocker
 from .minigrid_env import DIR_DELTA, MinigridError
 from .minigrid_mission import Clause, ObjDesc, parse_mission
 
@@ -247,6 +246,8 @@ class MinigridWorld:
     blockers: dict = field(default_factory=dict)   # letter -> letters in the way to it
     spot_of: dict = field(default_factory=dict)    # blocker letter -> where to put it down
     order: list = field(default_factory=list)      # per clause: its place in the mission
+    pose: tuple | None = None      # ((row, col), dir) "on your left" is relative to
+    matched: dict = field(default_factory=dict)    # clause -> ids of the objects it named
 
     @property
     def letters(self):
@@ -264,11 +265,15 @@ class MinigridWorld:
 
     # -- construction ------------------------------------------------------------------
     @classmethod
-    def from_env(cls, env, idle=frozenset(), skip: int = 0) -> 'MinigridWorld':
+    def from_env(cls, env, idle=frozenset(), skip: int = 0,
+                 first: 'MinigridWorld | None' = None) -> 'MinigridWorld':
         """Read the current state of a Minigrid env into a maze and a task.
         ``idle``: cells of keys / boxes the goal sequence does not use; they are obstacles,
         never maze objects (C_O then plans no route past them). ``skip``: the mission's
-        first clauses already done (a task read again mid-episode)."""
+        first clauses already done (a task read again mid-episode). ``first``: the world
+        read when the mission was given: a clause with a location ("the key on your left")
+        names the objects it named then, wherever they are now (BabyAI's verifier tracks
+        them so); default: locations as seen from where the agent stands now."""
         u = getattr(env, 'unwrapped', env)
         grid = getattr(u, 'grid', None)
         if grid is None or getattr(u, 'agent_pos', None) is None:
@@ -294,7 +299,9 @@ class MinigridWorld:
 
         # The task: BabyAI clauses, else the goal square(s).
         mission = str(getattr(u, 'mission', '') or '')
-        clauses, cand_cells, order = cls._task(u, items, mission, start, start_dir, skip)
+        pose = first.pose if first else (start, start_dir)
+        tracked = first.matched if first else None
+        clauses, cand_cells, order = cls._task(u, items, mission, pose, skip, tracked)
         cand_cells = [[c for c in cells if c not in idle] or cells for cells in cand_cells]
 
         # Which objects become maze objects: doors, doorways, the start, keys of locked
@@ -356,7 +363,10 @@ class MinigridWorld:
                         or (i.kind == 'door' and i.closed)}
         candidates = [[letter_of[c] for c in cells] for cells in cand_cells]
         world = cls(maze, info, start, start_dir, clauses, candidates, mission, pruned)
-        world.order = order
+        world.order, world.pose = order, pose
+        world.matched = tracked if tracked is not None else {
+            i: frozenset(id(items[c]) for c in cells)
+            for i, cl, cells in zip(order, clauses, cand_cells) if cl.desc.loc}
         world.blockers = {letter_of[t]: [letter_of[b] for b in bs] for t, bs in blockers.items()}
         world.spot_of = {letter_of[b]: letter_of[sp] for b, sp in spots.items()}
         return world
@@ -388,8 +398,8 @@ class MinigridWorld:
         per clause, each of ``key_cells``: keys, boxes holding keys, doors), the movable
         objects its cheapest route passes, unless another candidate of the same clause is
         in the clear; and for each blocker a spot to put it down, the nearest to where it
-        stands off every route. Returns
-        ({target: [blockers]}, {blocker: spot})."""
+        stands off every route (past a door when its room has none and the clause is cut
+        off without it). Returns ({target: [blockers]}, {blocker: spot})."""
         groups = [list(cells) for cells in cand_cells] + [[k] for k in sorted(key_cells)]
         routes, clear_ways = {}, set()
         for cells in groups:
@@ -399,25 +409,38 @@ class MinigridWorld:
                 routes.update(found)
             clear_ways |= {c for r in found.values() if not r[0] for c in r[1]}
         blockers = {t: r[0] for t, r in routes.items() if r[0]}
-        for t in sorted(drop_targets):     # no floor next to it in reach: it is moved first
-            if movable(items.get(t)) and cramped(walls, items, start, t):
-                blockers[t] = blockers.get(t, []) + [t]
+        moved_first = {t for t in drop_targets     # no floor next to it in reach
+                       if movable(items.get(t)) and cramped(walls, items, start, t)}
+        for t in sorted(moved_first):
+            blockers[t] = blockers.get(t, []) + [t]
         avoid = {c for r in routes.values() for c in r[1]} | clear_ways   # no spot on a way
         spots, taken = {}, set(letters)
-        for bs in blockers.values():
-            for b in bs:
-                if b in spots:
-                    continue
-                spot = drop_spot(walls, items, b, avoid | {b}, taken)
-                if spot is None and walled_in(walls, items, b):   # by objects: past them
-                    spot = drop_spot(walls, items, b, avoid | {b}, taken, through_objects=True)
-                if spot is not None:
-                    spots[b] = spot
-                    taken.add(spot)
+        MinigridWorld._spots(walls, items, blockers, avoid, taken, spots, carry=False)
+        # A clause whose every object is cut off by objects with no spot in their room:
+        # carry its blockers off (not a key, box or object the task itself needs).
+        stuck = {c for c, o in items.items() if movable(o) and c not in spots}
+        for cells in cand_cells:
+            if any(blocker_route(walls, items, start, t, shut=stuck - {t}) for t in cells):
+                continue                        # one candidate in reach as things are
+            far = {t: [b for b in blockers.get(t, []) if b not in moved_first | letters]
+                   for t in cells}
+            MinigridWorld._spots(walls, items, far, avoid, taken, spots, carry=True)
         return {t: [b for b in bs if b in spots] for t, bs in blockers.items()}, spots
 
+    @staticmethod
+    def _spots(walls, items, blockers, avoid, taken, spots, carry):
+        """Give each blocker without one a spot (minigrid_clearing.place_blocker), in
+        route order; ``spots`` and ``taken`` grow."""
+        for bs in blockers.values():
+            for k, b in enumerate(bs):
+                if b not in spots:
+                    spot = place_blocker(walls, items, b, avoid | {b}, taken, bs[:k], carry)
+                    if spot is not None:
+                        spots[b] = spot
+                        taken.add(spot)
+
     @classmethod
-    def _task(cls, u, items, mission, start, start_dir, skip=0):
+    def _task(cls, u, items, mission, pose, skip=0, tracked=None):
         """The mission's clauses (BabyAI language, else "reach the goal square") and the
         cells of the reachable objects each may name. A pickup that what the agent holds
         already satisfies (the first half of "put X next to Y" when X is carried) is done."""
@@ -431,7 +454,8 @@ class MinigridWorld:
         order = [i for i, cl in enumerate(clauses) if i >= skip
                  and not (cl.carried and held is not None and fits(held, cl.desc))]
         clauses = [clauses[i] for i in order]
-        cand_cells = [cls._match(u, items, cl, start, start_dir) for cl in clauses]
+        cand_cells = [cls._match(u, items, cl, pose, (tracked or {}).get(i))
+                      for i, cl in zip(order, clauses)]
         for cl, cells in zip(clauses, cand_cells):
             if not cells:
                 raise MinigridError(f'no reachable goal: nothing the agent can reach matches '
@@ -439,11 +463,13 @@ class MinigridWorld:
         return clauses, cand_cells, order
 
     @staticmethod
-    def _match(u, items, clause, start, start_dir):
-        """Cells of the reachable objects matching a clause's description."""
+    def _match(u, items, clause, pose, tracked=None):
+        """Cells of the reachable objects matching a clause's description (``tracked``:
+        the ids of the objects it named when the mission was given)."""
         desc = clause.desc
         if desc.matching:
             return _matching(u, items, desc)
+        start, start_dir = pose
         room = None
         if desc.loc and hasattr(u, 'room_from_pos'):
             room = u.room_from_pos(start[1], start[0])
@@ -455,7 +481,10 @@ class MinigridWorld:
                 continue
             if desc.color is not None and obj.color != desc.color:
                 continue
-            if desc.loc:
+            if desc.loc and tracked is not None:
+                if id(obj) not in tracked:
+                    continue
+            elif desc.loc:
                 if room is not None and not room.pos_inside(cell[1], cell[0]):
                     continue
                 fr, fc = DIR_DELTA[start_dir]

@@ -236,7 +236,7 @@ class PartialWorld(MinigridWorld):
     @staticmethod
     def _match(u, items, clause, start, start_dir):
         (x, y), d = u.start
-        return MinigridWorld._match(u, items, clause, (y, x), d)
+        return MinigridWorld._match(u, items, clause, ((y, x), d))
 
 
 # --- where to look from -------------------------------------------------------------------

@@ -159,10 +159,12 @@ def _one_seed(env, seed, row: EnvRow, agents, both: list, has_bot: bool):
     except MinigridError as err:
         ours.add(False, env.unwrapped.step_count)
         row.failures.append({'seed': seed, 'reason': f'refused: {err}'})
-        world = None
-    if world is not None:
-        reset_env(env, seed)
+    reset_env(env, seed)
+    try:
         q = run_oracle_episode(env, world=None)
+    except MinigridError:                           # no route for the oracle either
+        oracle.add(False, 0)
+    else:
         oracle.add(q.success, q.steps)
         if o is not None and o.success and q.success:
             both.append((o.steps, q.steps))

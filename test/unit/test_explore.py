@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from cml_maze_ros import cli
@@ -59,6 +59,7 @@ def test_the_view_stops_at_walls():
 @settings(max_examples=24, deadline=None)
 @given(kind=st.sampled_from(KINDS), seed=st.integers(0, 10 ** 6), radius=st.integers(0, 3),
        extra=st.tuples(st.integers(0, 5), st.integers(0, 8)))
+@example(kind='labyrinth', seed=13891, radius=2, extra=(2, 0))   # a stretch not walked back
 def test_explore_always_completes_and_learns_real_traversals(kind, seed, radius, extra):
     rows, cols = (a + b for a, b in zip(min_size(kind), extra))
     maze = generate_maze(kind, rows, cols, seed)

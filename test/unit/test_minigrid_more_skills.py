@@ -250,3 +250,42 @@ def test_a_grid_with_more_objects_than_latin_letters_is_named_and_solved():
     assert len(world.info) > 26
     assert any(not name.isascii() for name in world.info)
     assert out.success, out.reason
+
+
+def test_a_blocker_with_no_spot_in_its_room_is_put_down_past_a_door():
+    """SynthS5R2 seed 103: the robot's room's one exit is shut by a key, and the room past
+    it has no free cell off the way to the goal door: the ball in the way there is carried
+    back through the door and put down where it blocks nothing."""
+    u, world, out = play('BabyAI-SynthS5R2-v0', 103)
+    assert out.success, out.reason
+    assert sum(p.split(':')[1].startswith('clear') for p in out.policy) >= 2
+
+
+def test_open_the_door_the_robot_stands_in_steps_off_it_first():
+    """MiniBossLevel seed 109: after the box goes next to the yellow door from inside it,
+    "open a door" names that door: the robot steps off it and opens it anew (standing in
+    it is not opening it)."""
+    u, world, out = play('BabyAI-MiniBossLevel-v0', 109)
+    assert out.success, out.reason
+
+
+def test_a_located_object_is_tracked_from_the_mission_when_the_task_is_read_again():
+    """MiniBossLevel seed 110: "the key on your left" is the key on the left of where the
+    robot stood when the mission was given, wherever it was put down since; read again
+    mid-episode, the task still names it, and it goes next to the door from inside it."""
+    u, world, out = play('BabyAI-MiniBossLevel-v0', 110)
+    assert out.success, out.reason
+    env = make_env('BabyAI-MiniBossLevel-v0')
+    try:
+        reset_env(env, 110)
+        first = MinigridWorld.from_env(env)
+        u = env.unwrapped
+        for _ in range(2):                    # turn round: "your left" is now the right
+            u.step(u.actions.left)
+        again = MinigridWorld.from_env(env, first=first)
+        assert again.pose == first.pose and again.matched == first.matched
+        names = [sorted(world.info[c].cell for c in cands) for world, cands in
+                 ((first, first.candidates[0]), (again, again.candidates[0]))]
+        assert names[0] == names[1]
+    finally:
+        env.close()

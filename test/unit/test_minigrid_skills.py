@@ -96,3 +96,26 @@ def test_drop_spot_is_off_the_route_and_not_next_to_a_door():
     assert spot is not None and spot not in avoid
     assert spot != (2, 1)                     # next to the door
     assert not walls[spot]
+
+
+def test_a_blocker_in_a_room_with_no_floor_off_the_ways_is_carried_through_a_door():
+    """Every free cell of the robot's room lies on a way (or next to a door): the object
+    in the way is put down past the door, where it blocks nothing; no spot at all without
+    the door."""
+    from cml_maze_ros.worlds.minigrid_clearing import place_blocker
+    walls = np.ones((7, 7), dtype=bool)
+    walls[1:6, 1] = False                     # a corridor room (1..5, 1)
+    walls[1:6, 3:6] = False                   # a 5 x 3 room past the door at (3, 2)
+
+    class Obj:
+        def __init__(self, type):
+            self.type, self.is_locked = type, False
+
+    items = {(3, 2): Obj('door'), (2, 1): Obj('ball')}
+    avoid = {(1, 1), (2, 1), (3, 1), (4, 1), (5, 1)}     # the corridor is the way
+    assert drop_spot(walls, items, (2, 1), avoid, set()) is None
+    spot = place_blocker(walls, items, (2, 1), avoid, set())
+    assert spot is not None and spot[1] >= 3 and spot not in avoid
+    assert spot != (3, 3)                     # not on the door's doorstep
+    items[(3, 2)].is_locked = True            # a locked door is not passed
+    assert place_blocker(walls, items, (2, 1), avoid, set()) is None
