@@ -311,10 +311,11 @@ class MinigridEpisodeWorld(World):
         mode = self.mode()
         if mode == 'adjacent' or tuple(cell) == tuple(target):
             return 0.0
-        faces = self.drop_cells(cell, target) if mode == 'dropnext' else [target]
-        return float(min(3 if f == tuple(cell) else   # into the door and face back
-                         turns_between(heading, DIR_DELTA.index((f[0] - cell[0], f[1] - cell[1])))
-                         for f in faces))
+        if mode == 'dropnext':
+            return float(min(self._drop_cost(cell, f, heading)
+                             for f in self.drop_cells(cell, target)))
+        return float(turns_between(heading, DIR_DELTA.index((target[0] - cell[0],
+                                                             target[1] - cell[1]))))
 
     def drop_cells(self, cell, target) -> list:
         """Empty floor cells next to both the robot's ``cell`` and ``target``: where what is
@@ -324,8 +325,30 @@ class MinigridEpisodeWorld(World):
         if out and tuple(target) not in self._door_cells and self._some_drop_keeps_the_way(target):
             out = [f for f in out if self.next_goal_reachable(cell, f)]
         if not out and tuple(target) in self._door_cells and adjacent(cell, target):
-            out = [f for f in [tuple(cell)] if f not in self._drop_barred()]
+            out = self._drops_from_door(cell, target)
         return out       # next to a door, drop_next puts it down from inside the door
+
+    def _drops_from_door(self, cell, door) -> list:
+        """Standing before a door with no floor beside both: the cells next to the door
+        that the robot puts something down on from inside it, its own cell (stepping in
+        and facing back) or the far doorstep (stepping in)."""
+        barred, u = self._drop_barred(), self.drv.u
+        far = (2 * door[0] - cell[0], 2 * door[1] - cell[1])
+        own = [tuple(cell)] if tuple(cell) not in barred else []
+        if (self.maze.in_bounds(*far) and self.maze.is_free(*far) and far not in barred
+                and u.grid.get(far[1], far[0]) is None):
+            return own + [far]
+        return own
+
+    def _drop_cost(self, cell, f, heading=None) -> int:
+        """Turns (and steps) before putting something down on ``f`` from ``cell``, facing
+        ``heading`` (default: the robot as it stands, its first action counted)."""
+        if f == tuple(cell):
+            return 3                               # into the door, face back
+        if not adjacent(cell, f):
+            return 1                               # into the door: the far doorstep ahead
+        d = DIR_DELTA.index((f[0] - cell[0], f[1] - cell[1]))
+        return self.drv.drop_turns(d) if heading is None else turns_between(heading, d)
 
     def _drop_barred(self) -> set:
         """Maze objects' cells nothing is put down on (the start too, but for the last goal:
@@ -453,10 +476,12 @@ class MinigridEpisodeWorld(World):
         if self.drv.u.carrying is None:
             raise ActionFailed('nothing is carried to put down next to the target')
         cells = self.drop_cells(cell, target)
-        f = min(cells, key=lambda f: 9 if f == tuple(cell) else self.drv.drop_turns(
-            DIR_DELTA.index((f[0] - cell[0], f[1] - cell[1]))))
-        if f == tuple(cell) or not self.next_goal_reachable(cell, f):
-            if self.into_door(cell, f, target):           # drop on its own cell: from the door
+        f = min(cells, key=lambda f: self._drop_cost(cell, f))
+        if not adjacent(cell, f) and f != tuple(cell):        # the far doorstep
+            self.step_in(self.agent.names[self.agent.executive.subgoal])
+            cell = self.drv.pos
+        elif f == tuple(cell) or not self.next_goal_reachable(cell, f):
+            if self.into_door(cell, f, target):           # its own cell: from the door
                 cell = self.drv.pos
             elif f == tuple(cell):
                 raise ActionFailed(f'could not step into the door at {target} to put down')
@@ -606,14 +631,17 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
     (core.episode.Episode) in a :class:`MinigridEpisodeWorld`, with the pocket-aware path
     tracker and, by default, the lookahead. ``grid`` is the grid CML to use (default: the
     learned one, shared_grid; GridCML(..., trained=False) gives its computed fixed point
-    without the training time). When the executive fails a goal before the env ends, the
-    world is read again from where the robot stands and the mission's clauses not yet done
-    get a new goal sequence (``replans`` times at most)."""
+    without the training time). When the executive fails a goal before the env ends
+    (``replans`` times at most), or completes a goal sequence that stops short of the
+    mission (a later clause names an object put down where the robot chose), the world is
+    read again from where the robot stands and the mission's clauses not yet done get a
+    new goal sequence."""
     world = world or MinigridWorld.from_env(env)
-    drv, path, skip = Driver(env), [], 0
+    drv, path, skip, failures = Driver(env), [], 0, 0
+    clauses = max(world.order, default=len(world.clauses) - 1) + 1
     agent, world, plan, d = _setup(env, world, config or AgentConfig(
         d=capacity_dim(len(world.info))), max_leg_moves, grid, 0)
-    for attempt in range(replans + 1):
+    for _ in range(replans + clauses + 1):
         mworld = MinigridEpisodeWorld(drv, world, agent, plan)
         episode = Episode(agent, mworld, tracker='pockets', lookahead=lookahead, leg_slack=2)
         letters = [s.letter for s in plan]
@@ -621,20 +649,50 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
         walk = episode.run(letters, drv.pos, max_moves=max(budget, int(drv.u.max_steps)),
                            chunk=policy_capacity(d))
         path += walk.path[1:] if path else walk.path
-        if agent.executive.state != 'failed' or drv.done or attempt == replans:
+        ex = agent.executive
+        done = clauses_done(plan, ex.goals_reached, skip)
+        failures += ex.state == 'failed'
+        if drv.done or failures > replans or (ex.state != 'failed' and done >= clauses):
             break
-        skip = clauses_done(plan, agent.executive.goals_reached, skip)
+        skip = done
         if drv.leave_door():
             path.append(drv.pos)
         try:
-            again = MinigridWorld.from_env(env, skip=skip, first=world)
-            cfg = config or AgentConfig(d=capacity_dim(len(again.info)))
-            if config is not None and grid is None:
-                cfg = replace(config, d=max(config.d, capacity_dim(len(again.info))))
-            agent, world, plan, d = _setup(env, again, cfg, max_leg_moves, grid, skip)
+            agent, world, plan, d = _read_again(env, drv, world, skip, config,
+                                                max_leg_moves, grid)
         except MinigridError:
             break
     return _outcome(agent, world, drv, plan, path)
+
+
+def _read_again(env, drv, world, skip, config, max_leg_moves, grid):
+    """The world read again mid-episode (``world``: the reading before) and the goal
+    sequence of the clauses after the first ``skip``: (agent, world, plan, d). What is
+    carried is put down first when that sequence needs the hands before it would be put
+    down (then its pickup is a goal of the sequence)."""
+    for _ in range(2):
+        again = MinigridWorld.from_env(env, skip=skip, first=world)
+        cfg = config or AgentConfig(d=capacity_dim(len(again.info)))
+        if config is not None and grid is None:
+            cfg = replace(config, d=max(config.d, capacity_dim(len(again.info))))
+        agent, again, plan, d = _setup(env, again, cfg, max_leg_moves, grid, skip)
+        if drv.u.carrying is None or not _hands_needed_first(plan) \
+                or drv.drop_aside((-1, -1)) is None:
+            break
+        clause = dict(zip(world.order, world.clauses)).get(skip - 1)
+        if clause is not None and clause.carried:       # that pickup is to be done again
+            skip -= 1
+    return agent, again, plan, d
+
+
+def _hands_needed_first(plan) -> bool:
+    """Does the goal sequence pick something up before it puts anything down?"""
+    for step in plan:
+        if step.verb == 'dropnext':
+            return False
+        if step.verb in ('pickup', 'clear', 'openbox'):
+            return True
+    return False
 
 
 def clauses_done(plan, reached, before: int = 0) -> int:

@@ -74,6 +74,7 @@ def cut_doors(world: MinigridWorld, adj, a: str, b: str) -> list[str]:
 # Facing an object is part of picking it up or opening it: "go to X" then "open X" is one
 # goal, open X (a goal the robot already stands at would be done without its action).
 _SUBSUMES = {('goto', 'open'): 'open', ('goto', 'pickup'): 'pickup', ('open', 'goto'): 'open',
+             ('pickup', 'pickup'): 'pickup',
              ('pass', 'open'): 'open', ('pass', 'goto'): 'goto'}
 
 
@@ -85,6 +86,29 @@ def merge_same_object(steps: list) -> None:
             return
         last = steps.pop()
         steps[-1] = PolicyStep(last.letter, verb, last.why, max(last.clause, steps[-1].clause))
+
+
+def clause_candidates(steps: list, k: int, clauses: list, candidates: list) -> list:
+    """The objects clause ``k`` may take, given the goals so far and the clauses after it:
+    the X of "put X next to Y" is the object just picked up when that one fits; a drop is
+    not next to the object in hand, and no goal is on an object carried off from where it
+    was; a pickup whose object may be the X of the "put X next to Y" that follows takes
+    that one (kept in hand) and never the Y."""
+    clause, cands = clauses[k], candidates[k]
+    last = steps[-1] if steps else None
+    if clause.carried and last is not None and last.verb == 'pickup' and last.letter in cands:
+        return [last.letter]                                   # already in hand
+    if clause.verb == 'dropnext' and last is not None and last.verb == 'pickup':
+        cands = [c for c in cands if c != last.letter] or cands   # not next to itself
+    carried_off = {s.letter for s in steps if s.verb == 'pickup'}
+    cands = [c for c in cands if c not in carried_off] or cands   # not where it was
+    after = clauses[k + 1:k + 3]
+    if (clause.verb == 'pickup' and not clause.carried and len(after) == 2
+            and after[0].carried and after[1].verb == 'dropnext'):
+        move, fixed = candidates[k + 1], candidates[k + 2]
+        cands = ([c for c in cands if c in move and c not in fixed]
+                 or [c for c in cands if c not in fixed] or cands)
+    return cands
 
 
 def hands_free(steps: list, held: int) -> None:
@@ -126,7 +150,10 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
        opening the box (``openbox``);
     5. what is in the way of a goal (MinigridWorld.blockers) is first picked up
        (``clear``) and put down on its spot (``dropat``); a later goal on it is then
-       a goal on that spot.
+       a goal on that spot;
+    6. the sequence stops before a clause that may name an object an earlier clause put
+       next to another (where it lies is up to the robot): the rest is derived when the
+       world is read again.
 
     Raises MinigridError when a goal cannot be reached even through every door.
     """
@@ -155,16 +182,16 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
         target = moved.get(target, target)      # an object cleared away lies on its spot
         if depth > len(world.info):
             raise MinigridError('no reachable goal: keys and locked doors depend on each other')
+        clear_way(target, depth)            # the hands are free for it: before the key
+        target = moved.get(target, target)      # the target itself was cleared away
+        if verb in ('open', 'pass'):
+            unlock(target, depth)           # then its key, wherever that lies
         for d in cut_doors(world, adj, anchor, target):
             clear_way(d, depth)
             unlock(d, depth)
             if not steps or steps[-1].letter != d:
                 steps.append(PolicyStep(d, 'pass', 'door on the way'))
             anchor = d
-        clear_way(target, depth)
-        target = moved.get(target, target)      # the target itself was cleared away
-        if verb in ('open', 'pass'):
-            unlock(target, depth)
         steps.append(PolicyStep(target, verb, why))
         anchor = target
 
@@ -172,11 +199,12 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
         """Rule 5: what is in the way of the target is picked up and put down on a spot
         where it blocks nothing, first."""
         taken = {s.letter for s in steps if s.verb in ('pickup', 'openbox', 'clear')}
-        inf = world.info[target]
+        locked = {world.info[d].color for d in cut_doors(world, adj, anchor, target) + [target]
+                  if world.info[d].kind == 'door' and world.info[d].locked and d not in unlocked}
         for b in world.blockers.get(target, ()):
-            own_key = inf.kind == 'door' and inf.locked and (
-                world.info[b].label == f'{inf.color} key' or world.info[b].holds == f'{inf.color} key')
-            if b not in cleared and b not in taken and not own_key:   # its key: unlock takes it
+            key = world.info[b].holds or world.info[b].label
+            own_key = any(key == f'{color} key' for color in locked)
+            if b not in cleared and b not in taken and not own_key:   # a key: unlock takes it
                 cleared.add(b)
                 expand(b, 'clear', f'in the way of {world.info[target].label}', depth + 1)
                 expand(world.spot_of[b], 'dropat', 'out of the way', depth + 1)
@@ -202,16 +230,17 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
     held = None                      # index of the pickup whose object is carried on
     try:
         order = world.order or list(range(len(world.clauses)))
-        for place, clause, cands in zip(order, world.clauses, world.candidates):
-            if clause.verb == 'dropnext' and steps and steps[-1].verb == 'pickup':
-                cands = [c for c in cands if c != steps[-1].letter] or cands   # not next to itself
-            carried_off = {s.letter for s in steps if s.verb == 'pickup'}
-            cands = [c for c in cands if c not in carried_off] or cands   # not where it was
+        put_down = set()             # objects put next to another: where is up to the robot
+        for k, (place, clause) in enumerate(zip(order, world.clauses)):
+            cands = clause_candidates(steps, k, world.clauses, world.candidates)
+            if steps and put_down & set(cands):
+                break                # the rest once the world is read again
             target = choose(cands, f'"{clause.text}"')
             expand(target, clause.verb, clause.text)
             steps[-1] = replace(steps[-1], clause=place)
             merge_same_object(steps)
             if clause.verb == 'dropnext' and held is not None:
+                put_down.add(steps[held].letter)
                 hands_free(steps, held)
             held = len(steps) - 1 if clause.carried else None
     finally:
