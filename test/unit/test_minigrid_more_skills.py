@@ -289,3 +289,45 @@ def test_a_located_object_is_tracked_from_the_mission_when_the_task_is_read_agai
         assert names[0] == names[1]
     finally:
         env.close()
+
+
+def test_a_pickup_that_may_be_the_next_put_takes_that_object_and_keeps_it():
+    """MiniBossLevel seed 212: "pick up a key and put the blue key next to the purple key":
+    the first pickup takes the blue key (not the purple one it then had to put down), and
+    the put keeps it in hand: one pickup, one drop."""
+    u, world, out = play('BabyAI-MiniBossLevel-v0', 212)
+    assert out.success, out.reason
+    assert sum(p.split(':')[1].startswith('pickup') for p in out.policy) == 1
+
+
+def test_clause_candidates_of_a_pickup_before_a_put():
+    from cml_maze_ros.worlds.minigrid_mission import Clause, ObjDesc
+    from cml_maze_ros.worlds.minigrid_policy import PolicyStep, clause_candidates
+    key = ObjDesc('key')
+    clauses = [Clause('pickup', key, 'pick up a key'),
+               Clause('pickup', ObjDesc('key', 'blue'), 'put the blue key', carried=True),
+               Clause('dropnext', ObjDesc('key', 'purple'), 'next to the purple key')]
+    candidates = [['a', 'b', 'c'], ['b'], ['a']]
+    assert clause_candidates([], 0, clauses, candidates) == ['b']       # X, never Y
+    assert clause_candidates([PolicyStep('b', 'pickup', '')], 1, clauses, candidates) == ['b']
+    clauses[1] = Clause('pickup', ObjDesc('ball'), 'put a ball', carried=True)
+    candidates[1] = ['d']
+    assert clause_candidates([], 0, clauses, candidates) == ['b', 'c']   # not the Y
+
+
+def test_a_clause_on_an_object_put_next_to_another_is_planned_once_it_lies_there():
+    """MiniBossLevel seed 211: "put the yellow box next to the yellow door and put the blue
+    ball next to the box in front of you": where the box lies is up to the robot, so the
+    second clause is derived when the world is read again; the box then shuts the door's
+    far side, so the ball carried is put down to clear it and picked up again."""
+    u, world, out = play('BabyAI-MiniBossLevel-v0', 211)
+    assert out.success, out.reason
+
+
+def test_the_key_of_a_door_to_open_is_fetched_before_the_doors_on_the_way_to_it():
+    """Unlock seed 218: "open the red door": the red key lies the other way, so it is
+    fetched first and carried through the doors to the red one (the bot takes 155 steps;
+    the way through the doors first and back for the key was refused or longer)."""
+    u, world, out = play('BabyAI-Unlock-v0', 218)
+    assert out.success, out.reason
+    assert out.policy.index(next(p for p in out.policy if 'pickup red key' in p)) <= 2
