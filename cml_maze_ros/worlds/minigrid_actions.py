@@ -1,7 +1,7 @@
-"""Actions: driving a Minigrid env, and the Minigrid world of the core episode loop.
+"""Actions: the Minigrid world of the core episode loop, and the episode itself.
 
-:class:`Driver` turns N/E/S/W moves into Minigrid turn-left / turn-right / forward and
-does pickups, drops and toggles. :class:`MinigridEpisodeWorld` is the core
+The robot drives the env through a :class:`~.minigrid_driver.Driver`.
+:class:`MinigridEpisodeWorld` is the core
 :class:`~cml_maze_ros.core.episode.World` of a Minigrid episode: the touch sensors
 weighted by the turns a move costs, the actions at an arrival (face and pick up a key,
 open a door, step through it, face a "go to" goal) and their cost in imagination. An
@@ -11,7 +11,7 @@ C_O for subgoals, the map gives their positions and C_P steps toward them.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
@@ -19,156 +19,11 @@ from ..core.episode import ActionFailed, Episode, World, adjacent, next_cell
 from ..core.world import MOVES
 from ..core.grid import heading_gating, shared_grid, turns_between
 from ..core.hierarchy import Agent, AgentConfig
-from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
-                           ACT_TOGGLE, DIR_DELTA, MOVE_TO_DIR, MinigridError)
+from .minigrid_env import (ACT_DONE, ACT_FORWARD, ACT_LEFT, ACT_TOGGLE, COLOR_NAMES,
+                           DIR_DELTA, MOVE_TO_DIR, MinigridError)
+from .minigrid_driver import Driver, EpisodeOutcome
 from .minigrid_grid import MinigridWorld, capacity_dim, policy_capacity
-from .minigrid_policy import derive_policy
-
-
-class Driver:
-    """Steps a Minigrid env with turn/forward/interact actions, counting what it counts."""
-
-    def __init__(self, env):
-        self.env = env
-        self.u = env.unwrapped
-        self.reward = 0.0
-        self.terminated = self.truncated = False
-
-    @property
-    def done(self) -> bool:
-        return self.terminated or self.truncated
-
-    @property
-    def pos(self):
-        return (int(self.u.agent_pos[1]), int(self.u.agent_pos[0]))
-
-    @property
-    def dir(self) -> int:
-        return int(self.u.agent_dir)
-
-    @property
-    def steps(self) -> int:
-        return int(self.u.step_count)
-
-    def act(self, action: int):
-        if self.done:
-            return
-        _obs, reward, term, trunc, _info = self.env.step(action)
-        self.reward += float(reward)
-        self.terminated |= bool(term)
-        self.truncated |= bool(trunc)
-
-    def face(self, d: int):
-        diff = (d - self.dir) % 4
-        if diff == 1:
-            self.act(ACT_RIGHT)
-        elif diff == 3:
-            self.act(ACT_LEFT)
-        elif diff == 2:
-            self.act(ACT_RIGHT)
-            self.act(ACT_RIGHT)
-
-    def face_cell(self, cell):
-        r, c = self.pos
-        self.face(DIR_DELTA.index((cell[0] - r, cell[1] - c)))
-
-    def front(self):
-        x, y = self.u.front_pos
-        return self.u.grid.get(int(x), int(y))
-
-    def move(self, move: str):
-        """One N/E/S/W move: the turns to face it, then forward."""
-        self.face(MOVE_TO_DIR[move])
-        self.act(ACT_FORWARD)
-
-    def open_ahead(self, cell, anew: bool = False) -> bool:
-        """Face a door and toggle it unless it is open; True when it is open then.
-        ``anew``: a door already open is closed and opened again (a mission that asks to
-        open it asks for the act)."""
-        self.face_cell(cell)
-        door = self.front()
-        if anew and door is not None and door.type == 'door' and door.is_open:
-            self.act(ACT_TOGGLE)
-        if door is not None and door.type == 'door' and not door.is_open:
-            self.act(ACT_TOGGLE)
-        return door is None or door.type != 'door' or door.is_open
-
-    def drop(self):
-        """Put down what is carried. As the episode's first action a drop is preceded by
-        a turn there and back: BabyAI's verifier learns what is carried from the action
-        before the drop, so a drop with no action before it counts for nothing."""
-        if self.steps == 0:
-            self.act(ACT_LEFT)
-            self.act(ACT_RIGHT)
-        self.act(ACT_DROP)
-
-    def drop_turns(self, d: int) -> int:
-        """What putting something down toward heading ``d`` costs before the drop."""
-        turns = turns_between(self.dir, d)
-        return 2 if (turns == 0 and self.steps == 0) else turns
-
-    def drop_aside(self, avoid):
-        """Put down what is carried on an empty neighbouring cell (the fewest turns away,
-        not ``avoid``); returns that cell or None."""
-        r, c = self.pos
-        best = None
-        for d, (dr, dc) in enumerate(DIR_DELTA):
-            cell = (r + dr, c + dc)
-            if cell == tuple(avoid) or not (0 <= cell[0] < self.u.grid.height
-                                            and 0 <= cell[1] < self.u.grid.width):
-                continue
-            if self.u.grid.get(cell[1], cell[0]) is None:
-                key = (self.drop_turns(d), d)
-                if best is None or key < best[0]:
-                    best = (key, cell)
-        if best is None:
-            return None
-        self.face_cell(best[1])
-        self.drop()
-        return best[1] if self.u.carrying is None else None
-
-    def leave_door(self) -> bool:
-        """Standing in a door, step off it onto empty floor (the fewest turns away): a task
-        read again from there may need to act on that door. True when the robot moved."""
-        r, c = self.pos
-        here = self.u.grid.get(c, r)
-        if here is None or here.type != 'door':
-            return False
-        free = [d for d, (dr, dc) in enumerate(DIR_DELTA)
-                if 0 <= r + dr < self.u.grid.height and 0 <= c + dc < self.u.grid.width
-                and self.u.grid.get(c + dc, r + dr) is None]
-        if not free:
-            return False
-        self.face(min(free, key=lambda d: turns_between(self.dir, d)))
-        self.act(ACT_FORWARD)
-        return self.pos != (r, c)
-
-    def pickup(self, cell):
-        """Pick up the object at a neighbouring cell, first putting down what is carried
-        (Minigrid carries one object). Returns (picked up?, cell dropped on or None)."""
-        dropped = None
-        if self.u.carrying is not None:
-            dropped = self.drop_aside(cell)
-            if dropped is None:
-                return False, None
-        self.face_cell(cell)
-        self.act(ACT_PICKUP)
-        return self.u.carrying is not None, dropped
-
-
-@dataclass
-class EpisodeOutcome:
-    success: bool
-    steps: int
-    reward: float
-    reason: str = ''
-    path: list = field(default_factory=list)
-    policy: list = field(default_factory=list)        # labels of the goal sequence
-    object_path: list = field(default_factory=list)   # objects the executive arrived at
-
-    def to_json(self) -> dict:
-        return {'success': self.success, 'steps': self.steps, 'reward': self.reward,
-                'reason': self.reason, 'policy': self.policy, 'object_path': self.object_path}
+from .minigrid_policy import derive_policy, may_open
 
 
 # Goal verbs done by an action next to the goal: face it, then go-to (nothing more),
@@ -410,7 +265,12 @@ class MinigridEpisodeWorld(World):
             self.step_in(letter)
             return self.drv.pos, self.drv.pos
         if mode == 'dropnext':
-            return self.drop_next(cell, target), target
+            cell = self.drop_next(cell, target)
+            k = len(self.agent.executive.goals_reached) + 1
+            if (k < len(self.plan) and self.plan[k].letter == letter
+                    and self.plan[k].verb == 'goto' and self.drv.step_to_face(target)):
+                cell = self.drv.pos              # then "go to" it: beside it, facing it
+            return cell, target
         self.drv.face_cell(target)
         if mode == 'openbox':
             self.drv.act(ACT_TOGGLE)               # the box gives way to what it holds
@@ -563,15 +423,22 @@ class MinigridEpisodeWorld(World):
         carrying = self.drv.u.carrying
         for d in self.world.doors(locked=True):
             if (carrying is not None and carrying.type == 'key'
-                    and carrying.color == self.world.info[d].color):
+                    and may_open(self.world, f'{carrying.color} key', self.world.info[d])):
                 self.maze.closed_doors.discard(d)
                 self.agent.planner.open(d)
 
     def open_door_ahead(self, letter, anew: bool = False) -> bool:
         """Face a door and open it (toggle) unless it is open (``anew``: open it again);
-        True when it is open."""
+        True when it is open. A locked door tried with a key in hand is a trial for the
+        causal memory: did the key open it?"""
         cell = self.world.info[letter].cell
-        if self.drv.open_ahead(cell, anew):
+        door, held = self.drv.u.grid.get(cell[1], cell[0]), self.drv.u.carrying
+        trial = (self.world.causal is not None and door is not None and door.type == 'door'
+                 and door.is_locked and held is not None and held.type == 'key')
+        opened = self.drv.open_ahead(cell, anew)
+        if trial:
+            self.world.causal.record(f'{held.color} key', f'{door.color} door', opened)
+        if opened:
             self.maze.blocked.discard(cell)
             return True
         return False
@@ -632,7 +499,8 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
     tracker and, by default, the lookahead. ``grid`` is the grid CML to use (default: the
     learned one, shared_grid; GridCML(..., trained=False) gives its computed fixed point
     without the training time). When the executive fails a goal before the env ends
-    (``replans`` times at most), or completes a goal sequence that stops short of the
+    (``replans`` times at most, a key tried on a door it does not open aside), or
+    completes a goal sequence that stops short of the
     mission (a later clause names an object put down where the robot chose), the world is
     read again from where the robot stands and the mission's clauses not yet done get a
     new goal sequence."""
@@ -641,7 +509,8 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
     clauses = max(world.order, default=len(world.clauses) - 1) + 1
     agent, world, plan, d = _setup(env, world, config or AgentConfig(
         d=capacity_dim(len(world.info))), max_leg_moves, grid, 0)
-    for _ in range(replans + clauses + 1):
+    for _ in range(replans + clauses + len(COLOR_NAMES) + 1):
+        trials = world.causal.trials if world.causal is not None else 0
         mworld = MinigridEpisodeWorld(drv, world, agent, plan)
         episode = Episode(agent, mworld, tracker='pockets', lookahead=lookahead, leg_slack=2)
         letters = [s.letter for s in plan]
@@ -651,7 +520,8 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
         path += walk.path[1:] if path else walk.path
         ex = agent.executive
         done = clauses_done(plan, ex.goals_reached, skip)
-        failures += ex.state == 'failed'
+        taught = world.causal is not None and world.causal.trials > trials
+        failures += ex.state == 'failed' and not taught    # a key tried is no failure
         if drv.done or failures > replans or (ex.state != 'failed' and done >= clauses):
             break
         skip = done

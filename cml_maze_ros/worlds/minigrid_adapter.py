@@ -10,8 +10,10 @@ The adapter is split by concern; this module gathers their public names:
   in boxes;
 * ``minigrid_policy``: the goal sequence derived from the mission by generic rules
   (:func:`derive_policy`);
-* ``minigrid_actions``: driving the env (:class:`Driver`) and the Minigrid world of the
-  core's one episode loop (:class:`MinigridEpisodeWorld`, :func:`run_cml_episode`);
+* ``minigrid_driver``: driving the env (:class:`Driver`), an episode's record
+  (:class:`EpisodeOutcome`);
+* ``minigrid_actions``: the Minigrid world of the core's one episode loop
+  (:class:`MinigridEpisodeWorld`, :func:`run_cml_episode`);
 * ``minigrid_oracle``: the BFS oracle on the full grid (:func:`run_oracle_episode`);
 * ``minigrid_suite``: every registered env against the oracle and BabyAIBot
   (``cml-maze minigrid --all``).
@@ -20,8 +22,9 @@ from __future__ import annotations
 
 from ..core.episode import adjacent as _adjacent  # noqa: F401
 from ..core.episode import imagined_leg, lookahead_step, path_tracker  # noqa: F401
-from .minigrid_actions import (Driver, EpisodeOutcome, MinigridEpisodeWorld,  # noqa: F401
-                               render_episode, run_cml_episode)
+from .minigrid_actions import (MinigridEpisodeWorld, render_episode,  # noqa: F401
+                               run_cml_episode)
+from .minigrid_driver import Driver, EpisodeOutcome  # noqa: F401
 from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP,  # noqa: F401
                            ACT_RIGHT, ACT_TOGGLE, COLOR_NAMES, DIR_DELTA, LOCATIONS,
                            MOVE_TO_DIR, OBJECT_TYPES, MinigridError, make_env, reset_env)

@@ -78,6 +78,10 @@ def add_arguments(parser: argparse.ArgumentParser):
                              "input is the env's 7x7 egocentric view; see minigrid_partial)")
     parser.add_argument('--episodes', action='store_true',
                         help='with --json: include every episode')
+    parser.add_argument('--causal', default='given', metavar='K',
+                        help='which key opens which door: given (a key opens the doors of its '
+                             'colour, default) or learned (from what happens when a key is tried '
+                             'on a door, kept over the seeds of the run; core/causal.py)')
     return parser
 
 
@@ -107,9 +111,11 @@ def graph_chain_episode(env_id: str, seed: int, config=None):
 
 
 def evaluate(env_id: str, seeds, d: int = 0, lookahead: bool = True, render: str | None = None,
-             graph_chain: bool = False, view: str = 'full'):
+             graph_chain: bool = False, view: str = 'full', causal: str = 'given'):
     """Run planner and oracle on every seed; returns the result dict (see run)."""
+    from ..core.causal import CausalMemory
     from ..core.hierarchy import AgentConfig
+    memory = CausalMemory(AgentConfig(d=d or 512)) if causal == 'learned' else None
     env = make_env(env_id)
     t0 = time.time()
     ours, oracle, episodes, bot = [], [], [], []
@@ -117,7 +123,7 @@ def evaluate(env_id: str, seeds, d: int = 0, lookahead: bool = True, render: str
         for seed in seeds:
             reset_env(env, seed)
             try:
-                world = MinigridWorld.from_env(env)
+                world = MinigridWorld.from_env(env, causal=memory)
             except MinigridError as err:
                 raise MinigridError(f'{env_id} seed {seed}: {err}') from None
             if graph_chain:
@@ -173,6 +179,8 @@ def evaluate(env_id: str, seeds, d: int = 0, lookahead: bool = True, render: str
     }
     if render:
         result['render'] = render
+    if memory is not None:
+        result['causal'] = memory.summary()
     if bot:
         result['bot_success_rate'] = float(np.mean([b[0] for b in bot]))
         result['bot_mean_steps'] = float(np.mean([b[1] for b in bot]))
@@ -195,8 +203,21 @@ def _print_table(r):
         print(f"  seed {f['seed']}: {f['reason']}")
     if len(r['failures']) > 10:
         print(f"  ... {len(r['failures']) - 10} more failures")
+    if r.get('causal'):
+        c = r['causal']
+        print(f"causal edges learned: {', '.join(c['edges']) or 'none'} ({c['trials']} keys "
+              f"tried on locked doors, {c['failed']} pairs that did not open)")
     if r.get('render'):
         print(f"rendered seed {r['seeds'].split('-')[0].split(',')[0]} to {r['render']}")
+
+
+def check_causal(causal: str, view: str = 'full', graph_chain: bool = False) -> str:
+    if causal not in ('given', 'learned'):
+        raise ValueError(f'unknown --causal {causal!r}: expected given or learned')
+    if causal == 'learned' and (view != 'full' or graph_chain):
+        raise ValueError('--causal learned runs with the full view in process: drop '
+                         '--view partial / --graph-chain')
+    return causal
 
 
 def run(args) -> int:
@@ -214,9 +235,11 @@ def run(args) -> int:
                              '--graph-chain / --render')
         if args.d and args.d < 64:
             raise ValueError(f'--d {args.d} is too short: need d >= 64')
+        causal = check_causal(args.causal, view, args.graph_chain)
         result, episodes = evaluate(args.env_id, seeds, d=args.d,
                                     lookahead=not args.no_lookahead, render=args.render,
-                                    graph_chain=getattr(args, 'graph_chain', False), view=view)
+                                    graph_chain=getattr(args, 'graph_chain', False), view=view,
+                                    causal=causal)
     except (ValueError, OSError) as err:
         print(f'error: {err}', file=sys.stderr)
         return 2

@@ -248,6 +248,9 @@ class MinigridWorld:
     order: list = field(default_factory=list)      # per clause: its place in the mission
     pose: tuple | None = None      # ((row, col), dir) "on your left" is relative to
     matched: dict = field(default_factory=dict)    # clause -> ids of the objects it named
+    held: str | None = None        # what the agent carries when read, e.g. 'purple key'
+    causal: object = None          # core.causal.CausalMemory: which key opens which door
+                                   # is learned; None: a key opens the doors of its colour
 
     @property
     def letters(self):
@@ -266,14 +269,16 @@ class MinigridWorld:
     # -- construction ------------------------------------------------------------------
     @classmethod
     def from_env(cls, env, idle=frozenset(), skip: int = 0,
-                 first: 'MinigridWorld | None' = None) -> 'MinigridWorld':
+                 first: 'MinigridWorld | None' = None, causal=None) -> 'MinigridWorld':
         """Read the current state of a Minigrid env into a maze and a task.
         ``idle``: cells of keys / boxes the goal sequence does not use; they are obstacles,
         never maze objects (C_O then plans no route past them). ``skip``: the mission's
         first clauses already done (a task read again mid-episode). ``first``: the world
         read when the mission was given: a clause with a location ("the key on your left")
         names the objects it named then, wherever they are now (BabyAI's verifier tracks
-        them so); default: locations as seen from where the agent stands now."""
+        them so); default: locations as seen from where the agent stands now. ``causal``:
+        a CausalMemory (default ``first``'s): every key may open a locked door, the
+        memory says which (else a key opens the doors of its colour)."""
         u = getattr(env, 'unwrapped', env)
         grid = getattr(u, 'grid', None)
         if grid is None or getattr(u, 'agent_pos', None) is None:
@@ -307,6 +312,11 @@ class MinigridWorld:
         # Which objects become maze objects: doors, doorways, the start, keys of locked
         # doors (or the boxes that hold them), the objects the mission names, and what is in
         # the way of them with a spot to put it down.
+        causal = causal if causal is not None else (first.causal if first else None)
+        if causal is not None and locked_colors:     # which key opens them is learned
+            locked_colors = {o.color for o in items.values() if o.type == 'key'} | {
+                o.contains.color for o in items.values() if o.type == 'box'
+                and o.contains is not None and o.contains.type == 'key'}
         keys = {c for c, o in items.items()
                 if o.type == 'key' and o.color in locked_colors and c not in idle}
         boxes = key_boxes(items, locked_colors - {items[c].color for c in keys}) - set(idle)
@@ -363,7 +373,8 @@ class MinigridWorld:
                         or (i.kind == 'door' and i.closed)}
         candidates = [[letter_of[c] for c in cells] for cells in cand_cells]
         world = cls(maze, info, start, start_dir, clauses, candidates, mission, pruned)
-        world.order, world.pose = order, pose
+        world.order, world.pose, world.causal = order, pose, causal
+        world.held = f'{u.carrying.color} {u.carrying.type}' if u.carrying else None
         world.matched = tracked if tracked is not None else {
             i: frozenset(id(items[c]) for c in cells)
             for i, cl, cells in zip(order, clauses, cand_cells) if cl.desc.loc}

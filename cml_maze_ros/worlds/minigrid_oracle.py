@@ -5,7 +5,7 @@ import heapq
 
 import numpy as np
 
-from .minigrid_actions import Driver, EpisodeOutcome
+from .minigrid_driver import Driver, EpisodeOutcome
 from .minigrid_env import ACT_DONE, ACT_FORWARD, ACT_LEFT, ACT_RIGHT, ACT_TOGGLE, DIR_DELTA
 from .minigrid_grid import MinigridWorld
 

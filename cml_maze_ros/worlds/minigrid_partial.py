@@ -31,7 +31,8 @@ import numpy as np
 from ..core.episode import ActionFailed, Episode, adjacent
 from ..core.grid import shared_grid
 from ..core.hierarchy import Agent, AgentConfig
-from .minigrid_actions import Driver, EpisodeOutcome, MinigridEpisodeWorld
+from .minigrid_actions import MinigridEpisodeWorld
+from .minigrid_driver import Driver, EpisodeOutcome
 from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
                            ACT_TOGGLE, MinigridError)
 from .minigrid_grid import MinigridWorld, capacity_dim, fits

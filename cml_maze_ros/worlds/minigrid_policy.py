@@ -88,6 +88,28 @@ def merge_same_object(steps: list) -> None:
         steps[-1] = PolicyStep(last.letter, verb, last.why, max(last.clause, steps[-1].clause))
 
 
+def may_open(world: MinigridWorld, key: str, door) -> bool:
+    """May ``key`` (a name, 'yellow key') open the locked ``door`` (an ObjInfo)? A key of
+    its colour; or, when the world learns it (``world.causal``), a key the memory knows to
+    open such a door, else one not tried on it yet."""
+    if world.causal is None:
+        return key == f'{door.color} key'
+    return bool(world.causal.causes(f'{door.color} door', [key])[0])
+
+
+def door_keys(world: MinigridWorld, door) -> tuple[list, list]:
+    """The keys, and boxes holding a key, that may open a locked ``door`` (an ObjInfo);
+    with a causal memory, the known ones if any (else the ones not tried yet)."""
+    keys = [k for k, i in sorted(world.info.items()) if i.kind == 'key']
+    boxes = [k for k, i in sorted(world.info.items())
+             if i.kind == 'box' and i.holds is not None and i.holds.endswith(' key')]
+    name = {k: world.info[k].holds or world.info[k].label for k in keys + boxes}
+    ok = {n for n in name.values() if may_open(world, n, door)}
+    if world.causal is not None:
+        ok = set(world.causal.causes(f'{door.color} door', sorted(ok))[0])
+    return [k for k in keys if name[k] in ok], [b for b in boxes if name[b] in ok]
+
+
 def clause_candidates(steps: list, k: int, clauses: list, candidates: list) -> list:
     """The objects clause ``k`` may take, given the goals so far and the clauses after it:
     the X of "put X next to Y" is the object just picked up when that one fits; a drop is
@@ -215,10 +237,11 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
         inf = world.info[d]
         if inf.kind != 'door' or not inf.locked or d in unlocked:
             return
-        keys = [k for k, i in sorted(world.info.items())
-                if i.kind == 'key' and i.color == inf.color]
-        boxes = [k for k, i in sorted(world.info.items())
-                 if i.kind == 'box' and i.holds == f'{inf.color} key']
+        if world.held is not None and may_open(world, world.held, inf):
+            unlocked.add(d)                       # the key in hand
+            planner.open(d)
+            return
+        keys, boxes = door_keys(world, inf)
         if not keys + boxes:
             raise MinigridError(f'no reachable goal: {inf.label} {d!r} must be opened '
                                 f'and there is no {inf.color} key')

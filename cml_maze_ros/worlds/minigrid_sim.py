@@ -35,7 +35,8 @@ from ..core.episode import ActionFailed, World
 from ..core.grid import heading_gating
 from ..core.hierarchy import Agent, AgentConfig, ObjectPlanner, build_symbols
 from ..core.world import DELTAS, MOVES, parse_maze
-from .minigrid_actions import Driver, MinigridEpisodeWorld, idle_cells
+from .minigrid_actions import MinigridEpisodeWorld, idle_cells
+from .minigrid_driver import Driver
 from .minigrid_env import ACT_DONE, MinigridError, make_env, reset_env
 from .minigrid_grid import MinigridWorld
 from .minigrid_policy import derive_policy

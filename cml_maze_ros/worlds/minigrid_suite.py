@@ -95,6 +95,13 @@ def _alarm(_signum, _frame):
     raise EnvTimeout()
 
 
+def _past(t0: float, time_limit: float) -> None:
+    """Between seeds: past the limit is a timeout even when the alarm's exception was
+    swallowed where it struck (a ``__del__`` run by the garbage collector ignores it)."""
+    if time_limit and time.time() - t0 >= time_limit:
+        raise EnvTimeout()
+
+
 class BotStuck(RuntimeError):
     """BabyAIBot's replanning went round its subgoal stack without suggesting an action."""
 
@@ -190,6 +197,7 @@ def run_env(env_id: str, seeds, time_limit: float = 60.0, view: str = 'full') ->
         env = make_env(env_id)
         has_bot = hasattr(env.unwrapped, 'instrs') or env_id.startswith('BabyAI-')
         for seed in seeds:
+            _past(t0, time_limit)
             _one_seed(env, seed, row, agents[:3], both, has_bot)
             if view == 'partial':
                 from .minigrid_partial import partial_seed

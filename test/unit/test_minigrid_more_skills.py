@@ -331,3 +331,11 @@ def test_the_key_of_a_door_to_open_is_fetched_before_the_doors_on_the_way_to_it(
     u, world, out = play('BabyAI-Unlock-v0', 218)
     assert out.success, out.reason
     assert out.policy.index(next(p for p in out.policy if 'pickup red key' in p)) <= 2
+
+
+def test_go_to_the_object_just_put_something_next_to_steps_beside_it():
+    """SynthSeq seed 202: "put the red ball next to a grey ball and go to a grey ball": the
+    red ball goes down between the robot and the grey ball, and going to that grey ball is
+    then a walk to its other side and a turn to face it (not done by standing there)."""
+    u, world, out = play('BabyAI-SynthSeq-v0', 202)
+    assert out.success, out.reason

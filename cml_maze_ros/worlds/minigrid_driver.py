@@ -1,0 +1,189 @@
+"""Driving a Minigrid env: N/E/S/W moves as turn-left / turn-right / forward, pickups,
+drops and toggles, the small walks an arrival needs (off a door, beside an object), and
+the record of an episode (:class:`EpisodeOutcome`)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..core.episode import adjacent
+from ..core.grid import turns_between
+from .minigrid_env import (ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT, ACT_TOGGLE,
+                           DIR_DELTA, MOVE_TO_DIR)
+
+
+class Driver:
+    """Steps a Minigrid env with turn/forward/interact actions, counting what it counts."""
+
+    def __init__(self, env):
+        self.env = env
+        self.u = env.unwrapped
+        self.reward = 0.0
+        self.terminated = self.truncated = False
+
+    @property
+    def done(self) -> bool:
+        return self.terminated or self.truncated
+
+    @property
+    def pos(self):
+        return (int(self.u.agent_pos[1]), int(self.u.agent_pos[0]))
+
+    @property
+    def dir(self) -> int:
+        return int(self.u.agent_dir)
+
+    @property
+    def steps(self) -> int:
+        return int(self.u.step_count)
+
+    def act(self, action: int):
+        if self.done:
+            return
+        _obs, reward, term, trunc, _info = self.env.step(action)
+        self.reward += float(reward)
+        self.terminated |= bool(term)
+        self.truncated |= bool(trunc)
+
+    def face(self, d: int):
+        diff = (d - self.dir) % 4
+        if diff == 1:
+            self.act(ACT_RIGHT)
+        elif diff == 3:
+            self.act(ACT_LEFT)
+        elif diff == 2:
+            self.act(ACT_RIGHT)
+            self.act(ACT_RIGHT)
+
+    def face_cell(self, cell):
+        r, c = self.pos
+        self.face(DIR_DELTA.index((cell[0] - r, cell[1] - c)))
+
+    def front(self):
+        x, y = self.u.front_pos
+        return self.u.grid.get(int(x), int(y))
+
+    def move(self, move: str):
+        """One N/E/S/W move: the turns to face it, then forward."""
+        self.face(MOVE_TO_DIR[move])
+        self.act(ACT_FORWARD)
+
+    def open_ahead(self, cell, anew: bool = False) -> bool:
+        """Face a door and toggle it unless it is open; True when it is open then.
+        ``anew``: a door already open is closed and opened again (a mission that asks to
+        open it asks for the act)."""
+        self.face_cell(cell)
+        door = self.front()
+        if anew and door is not None and door.type == 'door' and door.is_open:
+            self.act(ACT_TOGGLE)
+        if door is not None and door.type == 'door' and not door.is_open:
+            self.act(ACT_TOGGLE)
+        return door is None or door.type != 'door' or door.is_open
+
+    def drop(self):
+        """Put down what is carried. As the episode's first action a drop is preceded by
+        a turn there and back: BabyAI's verifier learns what is carried from the action
+        before the drop, so a drop with no action before it counts for nothing."""
+        if self.steps == 0:
+            self.act(ACT_LEFT)
+            self.act(ACT_RIGHT)
+        self.act(ACT_DROP)
+
+    def drop_turns(self, d: int) -> int:
+        """What putting something down toward heading ``d`` costs before the drop."""
+        turns = turns_between(self.dir, d)
+        return 2 if (turns == 0 and self.steps == 0) else turns
+
+    def drop_aside(self, avoid):
+        """Put down what is carried on an empty neighbouring cell (the fewest turns away,
+        not ``avoid``); returns that cell or None."""
+        r, c = self.pos
+        best = None
+        for d, (dr, dc) in enumerate(DIR_DELTA):
+            cell = (r + dr, c + dc)
+            if cell == tuple(avoid) or not (0 <= cell[0] < self.u.grid.height
+                                            and 0 <= cell[1] < self.u.grid.width):
+                continue
+            if self.u.grid.get(cell[1], cell[0]) is None:
+                key = (self.drop_turns(d), d)
+                if best is None or key < best[0]:
+                    best = (key, cell)
+        if best is None:
+            return None
+        self.face_cell(best[1])
+        self.drop()
+        return best[1] if self.u.carrying is None else None
+
+    def leave_door(self) -> bool:
+        """Standing in a door, step off it onto empty floor (the fewest turns away): a task
+        read again from there may need to act on that door. True when the robot moved."""
+        r, c = self.pos
+        here = self.u.grid.get(c, r)
+        if here is None or here.type != 'door':
+            return False
+        free = [d for d, (dr, dc) in enumerate(DIR_DELTA)
+                if 0 <= r + dr < self.u.grid.height and 0 <= c + dc < self.u.grid.width
+                and self.u.grid.get(c + dc, r + dr) is None]
+        if not free:
+            return False
+        self.face(min(free, key=lambda d: turns_between(self.dir, d)))
+        self.act(ACT_FORWARD)
+        return self.pos != (r, c)
+
+    def step_to_face(self, target, most: int = 6) -> bool:
+        """Walk over empty floor to the nearest cell beside ``target`` (at most ``most``
+        moves) and face it: the next goal goes to the object the robot just put something
+        down next to (never beside it then). False, and no move, when there is none."""
+        grid, target = self.u.grid, tuple(target)
+        prev, queue, goal = {self.pos: None}, [self.pos], None
+        for cell in queue:
+            if adjacent(cell, target):
+                goal = cell
+                break
+            if len(queue) > 4 * most * most:
+                break
+            for dr, dc in DIR_DELTA:
+                n = (cell[0] + dr, cell[1] + dc)
+                if (n not in prev and 0 <= n[0] < grid.height and 0 <= n[1] < grid.width
+                        and grid.get(n[1], n[0]) is None):
+                    prev[n] = cell
+                    queue.append(n)
+        if goal is None:
+            return False
+        way = []
+        while goal != self.pos:
+            way.append(goal)
+            goal = prev[goal]
+        if len(way) > most:
+            return False
+        for cell in reversed(way):
+            self.face_cell(cell)
+            self.act(ACT_FORWARD)
+        self.face_cell(target)
+        return True
+
+    def pickup(self, cell):
+        """Pick up the object at a neighbouring cell, first putting down what is carried
+        (Minigrid carries one object). Returns (picked up?, cell dropped on or None)."""
+        dropped = None
+        if self.u.carrying is not None:
+            dropped = self.drop_aside(cell)
+            if dropped is None:
+                return False, None
+        self.face_cell(cell)
+        self.act(ACT_PICKUP)
+        return self.u.carrying is not None, dropped
+
+
+@dataclass
+class EpisodeOutcome:
+    success: bool
+    steps: int
+    reward: float
+    reason: str = ''
+    path: list = field(default_factory=list)
+    policy: list = field(default_factory=list)        # labels of the goal sequence
+    object_path: list = field(default_factory=list)   # objects the executive arrived at
+
+    def to_json(self) -> dict:
+        return {'success': self.success, 'steps': self.steps, 'reward': self.reward,
+                'reason': self.reason, 'policy': self.policy, 'object_path': self.object_path}
