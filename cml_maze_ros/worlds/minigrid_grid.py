@@ -280,22 +280,7 @@ class MinigridWorld:
         a CausalMemory (default ``first``'s): every key may open a locked door, the
         memory says which (else a key opens the doors of its colour)."""
         u = getattr(env, 'unwrapped', env)
-        grid = getattr(u, 'grid', None)
-        if grid is None or getattr(u, 'agent_pos', None) is None:
-            raise MinigridError('the environment has no grid yet: reset it first')
-        H, W = grid.height, grid.width
-        walls = np.zeros((H, W), dtype=bool)
-        items = {}                                # (row, col) -> WorldObj
-        for x in range(W):
-            for y in range(H):
-                obj = grid.get(x, y)
-                if obj is None or obj.type == 'floor':
-                    continue
-                if obj.type in ('wall', 'lava'):
-                    walls[y, x] = True
-                else:
-                    items[(y, x)] = obj
-        start = (int(u.agent_pos[1]), int(u.agent_pos[0]))
+        walls, items, start = cls._read(u)
         start_dir = int(u.agent_dir)
         locked_colors = {o.color for o in items.values() if o.type == 'door' and o.is_locked}
         reach = cls._reach(walls, items, start)
@@ -328,49 +313,11 @@ class MinigridWorld:
         drop_targets = {c for cl, cells in zip(clauses, cand_cells) if cl.verb == 'dropnext'
                         for c in cells}
         blockers, spots = cls._clearing(walls, items, start, cand_cells, keys | boxes | doors,
-                                        drop_targets,
-                                        fixed | needed)
+                                        drop_targets, fixed | needed)
         chosen = sorted(fixed | needed | set(spots) | set(spots.values()))
-        if len(chosen) > len(OBJECT_LETTERS) + 1:
-            raise MinigridError(f'{len(chosen)} objects needed but the core names objects by '
-                                f'one of {len(OBJECT_LETTERS) + 1} letters')
+        letter_of, info = cls._name(chosen, items, start, doorways, set(spots.values()))
+        maze = cls._maze(walls, items, letter_of, info, mission)
 
-        # Letters: h is the start (or the door/doorway the agent starts in), the rest in
-        # (row, col) order.
-        free_letters = list(OBJECT_LETTERS)
-        letter_of, info = {}, {}
-        for cell in chosen:
-            letter = 'h' if cell == start else free_letters.pop(0)
-            letter_of[cell] = letter
-            obj = items.get(cell)
-            if obj is None:
-                kind = ('doorway' if cell in doorways else 'spot' if cell in spots.values()
-                        else 'start')
-                info[letter] = ObjInfo(letter, kind, None, cell, start=cell == start)
-            else:
-                is_door = obj.type == 'door'
-                held = getattr(obj, 'contains', None)
-                info[letter] = ObjInfo(letter, obj.type, obj.color, cell,
-                                       locked=bool(is_door and obj.is_locked),
-                                       closed=bool(is_door and not obj.is_open),
-                                       start=cell == start,
-                                       holds=f'{held.color} {held.type}' if held else None)
-        obstacles = np.zeros((H, W), dtype=bool)
-        for cell in items:
-            if cell not in letter_of:
-                obstacles[cell] = True
-        objects = {letter_of[c]: c for c in chosen}
-        locked = {n for n, i in info.items() if i.locked}
-        try:
-            maze = MinigridMaze(walls, objects, [f'minigrid: {mission}'], set(), obstacles)
-        except MazeError as err:
-            raise MinigridError(f'cannot build a maze from this grid: {err}') from None
-        if not maze.edges:
-            raise MinigridError('no reachable goal: the object graph has no edges '
-                                f'(objects {sorted(objects)})')
-        maze.closed_doors = set(locked)
-        maze.blocked = {i.cell for i in info.values() if i.kind in ('key', 'ball', 'box', 'spot')
-                        or (i.kind == 'door' and i.closed)}
         candidates = [[letter_of[c] for c in cells] for cells in cand_cells]
         world = cls(maze, info, start, start_dir, clauses, candidates, mission, pruned)
         world.order, world.pose, world.causal = order, pose, causal
@@ -381,6 +328,73 @@ class MinigridWorld:
         world.blockers = {letter_of[t]: [letter_of[b] for b in bs] for t, bs in blockers.items()}
         world.spot_of = {letter_of[b]: letter_of[sp] for b, sp in spots.items()}
         return world
+
+    @staticmethod
+    def _read(u):
+        """The env's grid as (walls, {(row, col): WorldObj}, the agent's cell); lava is a
+        wall (a step onto it ends the episode)."""
+        grid = getattr(u, 'grid', None)
+        if grid is None or getattr(u, 'agent_pos', None) is None:
+            raise MinigridError('the environment has no grid yet: reset it first')
+        walls = np.zeros((grid.height, grid.width), dtype=bool)
+        items = {}
+        for x in range(grid.width):
+            for y in range(grid.height):
+                obj = grid.get(x, y)
+                if obj is None or obj.type == 'floor':
+                    continue
+                if obj.type in ('wall', 'lava'):
+                    walls[y, x] = True
+                else:
+                    items[(y, x)] = obj
+        return walls, items, (int(u.agent_pos[1]), int(u.agent_pos[0]))
+
+    @staticmethod
+    def _name(chosen, items, start, doorways, spots):
+        """Letters for the maze objects: h is the start (or the door / doorway the agent
+        starts in), the rest in (row, col) order. Returns ({cell: letter}, {letter: ObjInfo})."""
+        if len(chosen) > len(OBJECT_LETTERS) + 1:
+            raise MinigridError(f'{len(chosen)} objects needed but the core names objects by '
+                                f'one of {len(OBJECT_LETTERS) + 1} letters')
+        free_letters = list(OBJECT_LETTERS)
+        letter_of, info = {}, {}
+        for cell in chosen:
+            letter = 'h' if cell == start else free_letters.pop(0)
+            letter_of[cell] = letter
+            obj = items.get(cell)
+            if obj is None:
+                kind = 'doorway' if cell in doorways else 'spot' if cell in spots else 'start'
+                info[letter] = ObjInfo(letter, kind, None, cell, start=cell == start)
+                continue
+            is_door = obj.type == 'door'
+            held = getattr(obj, 'contains', None)
+            info[letter] = ObjInfo(letter, obj.type, obj.color, cell,
+                                   locked=bool(is_door and obj.is_locked),
+                                   closed=bool(is_door and not obj.is_open),
+                                   start=cell == start,
+                                   holds=f'{held.color} {held.type}' if held else None)
+        return letter_of, info
+
+    @staticmethod
+    def _maze(walls, items, letter_of, info, mission) -> 'MinigridMaze':
+        """The core maze: walls, the maze objects, every other object an obstacle; locked
+        doors closed, and keys, balls, boxes, spots and closed doors blocked cells."""
+        obstacles = np.zeros(walls.shape, dtype=bool)
+        for cell in items:
+            if cell not in letter_of:
+                obstacles[cell] = True
+        objects = {letter: cell for cell, letter in letter_of.items()}
+        try:
+            maze = MinigridMaze(walls, objects, [f'minigrid: {mission}'], set(), obstacles)
+        except MazeError as err:
+            raise MinigridError(f'cannot build a maze from this grid: {err}') from None
+        if not maze.edges:
+            raise MinigridError('no reachable goal: the object graph has no edges '
+                                f'(objects {sorted(objects)})')
+        maze.closed_doors = {n for n, i in info.items() if i.locked}
+        maze.blocked = {i.cell for i in info.values() if i.kind in ('key', 'ball', 'box', 'spot')
+                        or (i.kind == 'door' and i.closed)}
+        return maze
 
     @staticmethod
     def _reach(walls, items, start) -> np.ndarray:

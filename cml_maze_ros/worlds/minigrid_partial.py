@@ -35,7 +35,7 @@ from .minigrid_actions import MinigridEpisodeWorld
 from .minigrid_driver import Driver, EpisodeOutcome
 from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
                            ACT_TOGGLE, MinigridError)
-from .minigrid_grid import MinigridWorld, capacity_dim, fits
+from .minigrid_grid import MinigridWorld, capacity_dim, fits, policy_capacity
 from .minigrid_mission import parse_mission
 from .minigrid_policy import derive_policy
 
@@ -520,7 +520,8 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
                       lookahead=True, on_move=on_move)
     letters = [s.letter for s in plan]
     budget = agent.executive.leg_budget * (len(letters) + 1) * 4
-    episode.run(letters, drv.pos, max_moves=max(budget, int(view.max_steps)))
+    episode.run(letters, drv.pos, max_moves=max(budget, int(view.max_steps)),
+                chunk=policy_capacity(agent.config.d))
     ex = agent.executive
     if ex.state == 'complete' and declare and not view.done:
         drv.act(ACT_DONE)

@@ -179,12 +179,49 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
 
     Raises MinigridError when a goal cannot be reached even through every door.
     """
-    adj = _graph(world.maze)
     closed_now = set(planner.closed)
-    steps, anchor, unlocked, cleared = [], 'h', set(), set()
-    moved = {}                      # a cleared object -> the spot it was put down on
+    try:
+        return _Sequence(world, planner).derive()
+    finally:
+        changed = set(planner.closed) ^ closed_now
+        if changed:
+            planner.open_all(sorted(changed - closed_now))
+            planner.close_all(sorted(changed & closed_now))
 
-    def choose(cands, why):
+
+class _Sequence:
+    """The goal sequence of :func:`derive_policy` as it grows: the steps so far, the
+    object the last one ends at (``anchor``), the doors unlocked, the objects cleared and
+    where each was put down."""
+
+    def __init__(self, world: MinigridWorld, planner):
+        self.world, self.planner = world, planner
+        self.adj = _graph(world.maze)
+        self.steps, self.anchor, self.unlocked, self.cleared = [], 'h', set(), set()
+        self.moved = {}              # a cleared object -> the spot it was put down on
+
+    def derive(self) -> list[PolicyStep]:
+        """Rules 1 and 6: the clauses in order, each expanded by rules 2-5."""
+        world, steps = self.world, self.steps
+        held = None                  # index of the pickup whose object is carried on
+        put_down = set()             # objects put next to another: where is up to the robot
+        order = world.order or list(range(len(world.clauses)))
+        for k, (place, clause) in enumerate(zip(order, world.clauses)):
+            cands = clause_candidates(steps, k, world.clauses, world.candidates)
+            if steps and put_down & set(cands):
+                break                # the rest once the world is read again
+            self.expand(self.choose(cands, f'"{clause.text}"'), clause.verb, clause.text)
+            steps[-1] = replace(steps[-1], clause=place)
+            merge_same_object(steps)
+            if clause.verb == 'dropnext' and held is not None:
+                put_down.add(steps[held].letter)
+                hands_free(steps, held)
+            held = len(steps) - 1 if clause.carried else None
+        return steps
+
+    def choose(self, cands, why):
+        """Rule 2: of several objects, the one C_O imagines nearest from the anchor."""
+        planner, anchor = self.planner, self.anchor
         costs = [imagined_cost(planner, anchor, c) for c in cands]
         if not np.isfinite(min(costs)):
             # Maybe behind a locked door: rank as if every door were unlocked.
@@ -192,83 +229,64 @@ def derive_policy(world: MinigridWorld, planner) -> list[PolicyStep]:
             planner.open_all(shut)
             costs = [imagined_cost(planner, anchor, c) for c in cands]
             planner.close_all(shut)
-        ok = [c for c, cost in zip(cands, costs) if _connected(adj, anchor, c)]
+        ok = [c for c in cands if _connected(self.adj, anchor, c)]
         if not ok:
-            names = ', '.join(world.info[c].label for c in cands)
+            names = ', '.join(self.world.info[c].label for c in cands)
             raise MinigridError(f'no reachable goal: {why} ({names}) cannot be reached '
                                 'from the start in the object graph')
         return min(ok, key=lambda c: (costs[cands.index(c)], cands.index(c)))
 
-    def expand(target, verb, why, depth=0):
-        nonlocal anchor
-        target = moved.get(target, target)      # an object cleared away lies on its spot
-        if depth > len(world.info):
+    def expand(self, target, verb, why, depth=0):
+        """One goal with what it needs first: what is in the way, its key, the doors on
+        the way (rules 3-5)."""
+        if depth > len(self.world.info):
             raise MinigridError('no reachable goal: keys and locked doors depend on each other')
-        clear_way(target, depth)            # the hands are free for it: before the key
-        target = moved.get(target, target)      # the target itself was cleared away
+        target = self.moved.get(target, target)     # an object cleared away lies on its spot
+        self.clear_way(target, depth)       # the hands are free for it: before the key
+        target = self.moved.get(target, target)     # the target itself was cleared away
         if verb in ('open', 'pass'):
-            unlock(target, depth)           # then its key, wherever that lies
-        for d in cut_doors(world, adj, anchor, target):
-            clear_way(d, depth)
-            unlock(d, depth)
-            if not steps or steps[-1].letter != d:
-                steps.append(PolicyStep(d, 'pass', 'door on the way'))
-            anchor = d
-        steps.append(PolicyStep(target, verb, why))
-        anchor = target
+            self.unlock(target, depth)      # then its key, wherever that lies
+        for d in cut_doors(self.world, self.adj, self.anchor, target):
+            self.clear_way(d, depth)
+            self.unlock(d, depth)
+            if not self.steps or self.steps[-1].letter != d:
+                self.steps.append(PolicyStep(d, 'pass', 'door on the way'))
+            self.anchor = d
+        self.steps.append(PolicyStep(target, verb, why))
+        self.anchor = target
 
-    def clear_way(target, depth):
+    def clear_way(self, target, depth):
         """Rule 5: what is in the way of the target is picked up and put down on a spot
-        where it blocks nothing, first."""
-        taken = {s.letter for s in steps if s.verb in ('pickup', 'openbox', 'clear')}
-        locked = {world.info[d].color for d in cut_doors(world, adj, anchor, target) + [target]
-                  if world.info[d].kind == 'door' and world.info[d].locked and d not in unlocked}
+        where it blocks nothing, first (a key a door ahead needs: rule 4 takes it)."""
+        world = self.world
+        taken = {s.letter for s in self.steps if s.verb in ('pickup', 'openbox', 'clear')}
+        ahead = cut_doors(world, self.adj, self.anchor, target) + [target]
+        locked = {world.info[d].color for d in ahead if world.info[d].kind == 'door'
+                  and world.info[d].locked and d not in self.unlocked}
         for b in world.blockers.get(target, ()):
             key = world.info[b].holds or world.info[b].label
-            own_key = any(key == f'{color} key' for color in locked)
-            if b not in cleared and b not in taken and not own_key:   # a key: unlock takes it
-                cleared.add(b)
-                expand(b, 'clear', f'in the way of {world.info[target].label}', depth + 1)
-                expand(world.spot_of[b], 'dropat', 'out of the way', depth + 1)
-                moved[b] = world.spot_of[b]
+            if b in self.cleared or b in taken or any(key == f'{c} key' for c in locked):
+                continue
+            self.cleared.add(b)
+            self.expand(b, 'clear', f'in the way of {world.info[target].label}', depth + 1)
+            self.expand(world.spot_of[b], 'dropat', 'out of the way', depth + 1)
+            self.moved[b] = world.spot_of[b]
 
-    def unlock(d, depth):
-        """Rule 4: a locked door to open needs a key of its colour first."""
+    def unlock(self, d, depth):
+        """Rule 4: a locked door to open needs a key that opens it first (the one in hand,
+        else one fetched: picked up, or had by opening the box that holds it)."""
+        world, planner = self.world, self.planner
         inf = world.info[d]
-        if inf.kind != 'door' or not inf.locked or d in unlocked:
+        if inf.kind != 'door' or not inf.locked or d in self.unlocked:
             return
-        if world.held is not None and may_open(world, world.held, inf):
-            unlocked.add(d)                       # the key in hand
-            planner.open(d)
-            return
-        keys, boxes = door_keys(world, inf)
-        if not keys + boxes:
-            raise MinigridError(f'no reachable goal: {inf.label} {d!r} must be opened '
-                                f'and there is no {inf.color} key')
-        key = choose(keys + boxes, f'the key of {inf.label}')
-        expand(key, 'pickup' if key in keys else 'openbox', f'key for door {d}', depth + 1)
-        unlocked.add(d)
+        if world.held is None or not may_open(world, world.held, inf):
+            keys, boxes = door_keys(world, inf)
+            if not keys + boxes:
+                what = 'no key left to try' if world.causal else f'no {inf.color} key'
+                raise MinigridError(f'no reachable goal: {inf.label} {d!r} must be opened '
+                                    f'and there is {what}')
+            key = self.choose(keys + boxes, f'the key of {inf.label}')
+            self.expand(key, 'pickup' if key in keys else 'openbox', f'key for door {d}',
+                        depth + 1)
+        self.unlocked.add(d)
         planner.open(d)
-
-    held = None                      # index of the pickup whose object is carried on
-    try:
-        order = world.order or list(range(len(world.clauses)))
-        put_down = set()             # objects put next to another: where is up to the robot
-        for k, (place, clause) in enumerate(zip(order, world.clauses)):
-            cands = clause_candidates(steps, k, world.clauses, world.candidates)
-            if steps and put_down & set(cands):
-                break                # the rest once the world is read again
-            target = choose(cands, f'"{clause.text}"')
-            expand(target, clause.verb, clause.text)
-            steps[-1] = replace(steps[-1], clause=place)
-            merge_same_object(steps)
-            if clause.verb == 'dropnext' and held is not None:
-                put_down.add(steps[held].letter)
-                hands_free(steps, held)
-            held = len(steps) - 1 if clause.carried else None
-    finally:
-        changed = set(planner.closed) ^ closed_now
-        if changed:
-            planner.open_all(sorted(changed - closed_now))
-            planner.close_all(sorted(changed & closed_now))
-    return steps
