@@ -297,15 +297,7 @@ class Episode:
             self._leg = None
             return pos
         if seen is not None:                   # the world's action at the object
-            cell, seen = seen
-            if tuple(cell) != pos:
-                pos = tuple(cell)
-                out.path.append(pos)
-            out.events += ex.observe(seen)
-            if seen != pos:
-                ex.observe(pos)                # the robot is where it is, next to it
-            self._leg = None
-            return pos
+            return self._acted(pos, seen, out)
         if target != self._leg:
             if world.reroute(agent, pos, target):  # the way there was shut: plan again
                 self._leg = None
@@ -340,7 +332,25 @@ class Episode:
         if out.moves > self.max_moves:
             ex.fail(f'dithering: more than {self.max_moves} moves in all')
             return None
+        if pos == target:                      # onto it: its action first, if it has one
+            seen = world.arrive(pos, target)
+            if seen is not None:
+                return self._acted(pos, seen, out)
         out.events += ex.observe(pos, moved=True)
+        return pos
+
+    def _acted(self, pos, seen, out):
+        """After the world's action at the object: the robot where the action left it,
+        the map queried where the world says. Returns the robot's cell."""
+        ex = self.agent.executive
+        cell, seen = seen
+        if tuple(cell) != pos:
+            pos = tuple(cell)
+            out.path.append(pos)
+        out.events += ex.observe(seen)
+        if seen != pos:
+            ex.observe(pos)                    # the robot is where it is, next to it
+        self._leg = None
         return pos
 
     def _choose(self, pos, target):

@@ -206,9 +206,10 @@ class MinigridEpisodeWorld(World):
         return self.drv.drop_turns(d) if heading is None else turns_between(heading, d)
 
     def _drop_barred(self) -> set:
-        """Maze objects' cells nothing is put down on (the start too, but for the last goal:
-        no way back is needed then)."""
-        if len(self.agent.executive.goals_reached) + 1 >= len(self.plan):
+        """Maze objects' cells nothing is put down on (the start too, unless no goal after
+        this one is the start: no way back to it is needed then)."""
+        later = self.plan[len(self.agent.executive.goals_reached) + 1:]
+        if all(s.letter != 'h' for s in later):
             return self._letter_cells - {self.world.start}
         return self._letter_cells
 
