@@ -246,6 +246,7 @@ class _Sequence:
         target = self.moved.get(target, target)     # the target itself was cleared away
         if verb in ('open', 'pass'):
             self.unlock(target, depth)      # then its key, wherever that lies
+        self.open_a_way(target, depth)
         for d in cut_doors(self.world, self.adj, self.anchor, target):
             self.clear_way(d, depth)
             self.unlock(d, depth)
@@ -254,6 +255,23 @@ class _Sequence:
             self.anchor = d
         self.steps.append(PolicyStep(target, verb, why))
         self.anchor = target
+
+    def open_a_way(self, target, depth):
+        """Rule 4 where no single door is on every route: the target lies past locked doors
+        of which any one would do (two rooms lead to it). The one C_O imagines nearest is
+        unlocked; rule 3 then passes it."""
+        world = self.world
+        for _ in world.doors(locked=True):
+            shut = {d for d in world.doors(locked=True)
+                    if d not in self.unlocked and d not in (self.anchor, target)}
+            if not shut or _connected(self.adj, self.anchor, target, shut):
+                return
+            ways = [d for d in sorted(shut)
+                    if _connected(self.adj, self.anchor, target, shut - {d})]
+            if not ways:
+                return                      # more than one to open: C_O finds no way
+            self.unlock(self.choose(ways, f'a door on the way to {world.info[target].label}'),
+                        depth)
 
     def clear_way(self, target, depth):
         """Rule 5: what is in the way of the target is picked up and put down on a spot

@@ -339,3 +339,12 @@ def test_go_to_the_object_just_put_something_next_to_steps_beside_it():
     then a walk to its other side and a turn to face it (not done by standing there)."""
     u, world, out = play('BabyAI-SynthSeq-v0', 202)
     assert out.success, out.reason
+
+
+def test_a_goal_past_either_of_two_locked_doors_gets_one_of_them_unlocked():
+    """ObstructedMaze-Full-v1 seed 105: the blue ball's room has two locked doors, and
+    neither is on every route (so neither is a cut door): the one C_O imagines nearest is
+    unlocked, with the key from its box, and the ball picked up."""
+    u, world, out = play('MiniGrid-ObstructedMaze-Full-v1', 105)
+    assert out.success, out.reason
+    assert any(':openbox' in p for p in out.policy)

@@ -187,3 +187,17 @@ def test_suite_has_a_partial_column():
     meta = {'command': 'x', 'when': 'now', 'seconds': 1, 'jobs': 1, 'time_limit': 0, 'seeds': '2'}
     assert '## Partial view' in markdown([row], meta)
     assert run_env('BabyAI-GoToLocal-v0', [2], time_limit=0).partial_success is None
+
+
+def test_put_next_to_a_door_under_partial_view_puts_it_down_from_inside_the_door():
+    """MiniBossLevel seed 100, 7x7 view: "put the purple ball next to the blue door and open
+    the blue door": the far doorstep holds a key and the near one is where the chain
+    started, so the ball goes down there from inside the door (stepping into the door is
+    not the drop), and the door is then opened anew."""
+    env = make_env('BabyAI-MiniBossLevel-v0')
+    try:
+        reset_env(env, 100)
+        out = run_partial_episode(env)
+    finally:
+        env.close()
+    assert out.success, out.reason
