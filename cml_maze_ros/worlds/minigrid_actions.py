@@ -351,6 +351,8 @@ class MinigridEpisodeWorld(World):
         if self.drv.u.carrying is not None and not self.drv.done:
             raise ActionFailed(f'could not put the {self.drv.u.carrying.type} down at {f}')
         self.maze.obstacles[f] = True            # it is in the way now
+        if f == self.world.start:                # and C_O routes no way through the start
+            self.agent.planner.close('h')
         return cell
 
     def next_goal_reachable(self, cell, shut) -> bool:

@@ -348,3 +348,12 @@ def test_a_goal_past_either_of_two_locked_doors_gets_one_of_them_unlocked():
     u, world, out = play('MiniGrid-ObstructedMaze-Full-v1', 105)
     assert out.success, out.reason
     assert any(':openbox' in p for p in out.policy)
+
+
+def test_an_object_put_down_on_the_start_shuts_the_start_for_c_o():
+    """MiniBossLevel seed 203: the green box goes next to the blue door onto the start cell
+    (no later goal is the start); C_O then routes no leg through the start, so the blue
+    ball is picked up at once (a leg via the start oscillated until its budget ran out)."""
+    u, world, out = play('BabyAI-MiniBossLevel-v0', 203)
+    assert out.success, out.reason
+    assert out.steps <= 20
