@@ -59,6 +59,8 @@ class World:
     heading: int | None = None
     done: bool = False
     moving: bool = False          # objects move by themselves: plan afresh each step
+    believed: bool = False        # the maze is what was seen of it: no way imagined may
+                                  # still be a way (a leg then gets a capped budget)
 
     def __init__(self, maze):
         self.maze = maze
@@ -308,7 +310,7 @@ class Episode:
                 self._limit = imagination_limit(world.maze, pos, target, self._budget)
             if self.leg_slack:
                 if self._limit >= self._budget:     # no way there now
-                    if not world.moving:
+                    if not (world.moving or world.believed):
                         ex.fail(f'no way from {pos} to {target} now')
                         return None
                     self._limit = min(self._budget, world.maze.rows + world.maze.cols)

@@ -458,6 +458,8 @@ class BeliefEpisodeWorld(MinigridEpisodeWorld):
     whose door stands open already (opened while looking around, or passed on the way)
     is closed and opened again: BabyAI counts the toggle that opens it."""
 
+    believed = True
+
     def arrive(self, cell, target):
         """The arrival's action, then those of the goals right after it at the same object
         (the executive counts those reached at once): open the door one put a ball
@@ -517,7 +519,7 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
             raise Replan()
 
     episode = Episode(agent, BeliefEpisodeWorld(drv, world, agent, plan), tracker='pockets',
-                      lookahead=True, on_move=on_move)
+                      lookahead=True, on_move=on_move, leg_slack=2)   # as the full view
     letters = [s.letter for s in plan]
     budget = agent.executive.leg_budget * (len(letters) + 1) * 4
     episode.run(letters, drv.pos, max_moves=max(budget, int(view.max_steps)),
