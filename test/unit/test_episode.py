@@ -175,3 +175,32 @@ def test_paper_mode_episode_uses_no_tracker_and_matches_the_default_world():
     a = Agent(maze, cfg).run('k t h')
     b = Agent(maze, cfg).run('k t h', world=World(maze))
     assert (a.success, a.moves, a.path, a.reason) == (b.success, b.moves, b.path, b.reason)
+
+
+class SeenWorld(World):
+    """A world whose maze is what was seen of it (a wall across the room that is not
+    there): the loop imagines on ``maze``, the robot senses and moves in ``truth``."""
+
+    def __init__(self, seen, truth, believed):
+        super().__init__(seen)
+        self.truth, self.believed = truth, believed
+
+    def touch(self, cell):
+        return self.truth.touch(cell)
+
+    def move(self, cell, move):
+        return self.truth.move(cell, move)
+
+
+def test_a_leg_with_no_way_seen_fails_at_once_unless_the_maze_is_only_believed():
+    seen = parse_maze('\n'.join(['#########', '#h..#...#', '#...#...#', '#...#..t#',
+                                 '#########']))
+    for believed in (False, True):
+        agent = Agent(ROOM)      # C_O and the map of the room; the seen maze has no way
+        episode = Episode(agent, SeenWorld(seen, ROOM, believed), leg_slack=2)
+        episode.run(['t'], ROOM.objects['h'])
+        ex = agent.executive
+        if believed:            # what was seen hides the way: the leg is walked, capped
+            assert ex.state == 'complete', ex.reason
+        else:
+            assert ex.state == 'failed' and ex.reason.startswith('no way from')
