@@ -621,6 +621,38 @@ def open_locked(view: PartialView, tried: set) -> bool:
     return False
 
 
+def open_a_box(view: PartialView, tried: set) -> bool:
+    """Nothing left to look at and a locked door whose key is nowhere in sight: go to the
+    nearest box not opened yet that the mission does not name (the sub-mission "go to the
+    X box", by the chain) and open it (the view then shows what it held). False when
+    there is none to try."""
+    held = view.carrying
+    keys = {o.color for _, _, o in view.belief.objects() if o.type == 'key'}
+    if held is not None and held.type == 'key':
+        keys.add(held.color)
+    if not any(o.type == 'door' and o.is_locked and o.color not in keys
+               for _, _, o in view.belief.objects()):
+        return False
+    clauses = mission_clauses(view.mission) or []
+    for x, y, obj in list(view.belief.objects()):
+        if obj.type != 'box' or (x, y) in tried or any(fits(obj, cl.desc) for cl in clauses):
+            continue
+        tried.add((x, y))
+        try:
+            state, _ = run_chain(view, view.snapshot(mission=f'go to the {obj.color} box'))
+        except MinigridError:
+            continue
+        except Replan:
+            return True
+        drv = Driver(view)
+        front = drv.front()
+        if state == 'complete' and front is not None and front.type == 'box':
+            tried.add(tuple(int(v) for v in view.real.front_pos))
+            drv.act(ACT_TOGGLE)
+        return True
+    return False
+
+
 def _recoloured(door):
     """A copy of a door in another colour (the sub-mission's door is the only one of
     its colour); a locked one stays locked."""
@@ -635,7 +667,7 @@ def run_partial_episode(env) -> EpisodeOutcome:
     pursue the mission by the chain as soon as the belief holds its objects, else look
     from the nearest lookout; plan again whenever the view changes the picture."""
     view = PartialView(env)
-    skip, doors, tried, reason = set(), set(), None, ''
+    skip, doors, boxes, tried, reason = set(), set(), set(), None, ''
     for _ in range(MAX_ROUNDS):
         if view.done:
             break
@@ -653,7 +685,7 @@ def run_partial_episode(env) -> EpisodeOutcome:
                 reason = str(err)
         found = next_lookout(view, skip)
         if found is None:
-            if open_locked(view, doors):
+            if open_locked(view, doors) or open_a_box(view, boxes):
                 continue
             if view.spare and spared_doors(view):
                 view.spare = False

@@ -201,3 +201,16 @@ def test_put_next_to_a_door_under_partial_view_puts_it_down_from_inside_the_door
     finally:
         env.close()
     assert out.success, out.reason
+
+
+def test_a_key_nowhere_in_sight_is_looked_for_in_a_box():
+    """KeyInBox seed 101, 7x7 view: the locked door's key is in a box, which the view shows
+    as a box only; with nothing left to look at the agent opens it, sees the key, takes it
+    and opens the door (the bot fails every seed of this level)."""
+    env = make_env('BabyAI-KeyInBox-v0')
+    try:
+        reset_env(env, 101)
+        out = run_partial_episode(env)
+    finally:
+        env.close()
+    assert out.success, out.reason
