@@ -30,6 +30,12 @@ class CausalMemory:
         self.failed: set = set()              # (cause, effect) tried, nothing happened
         self.trials = 0
         self._rng = np.random.default_rng([config.seed, 7919])
+        self._states: dict = {}               # name -> its node state (a stable symbol)
+
+    def _state(self, name: str) -> np.ndarray:
+        if name not in self._states:
+            self._states[name] = build_symbols([name], self.config)[0].astype(float)
+        return self._states[name]
 
     def record(self, cause: str, effect: str, happened: bool) -> None:
         """One trial of ``cause`` on ``effect``; a first success learns the edge's action
@@ -43,7 +49,7 @@ class CausalMemory:
         self.failed.discard(pair)
         if pair in self.edges:
             return
-        S = build_symbols([cause, effect], self.config).T.astype(float)
+        S = np.stack([self._state(cause), self._state(effect)], axis=1)
         A0 = self._rng.normal(0.0, 1.0, size=(self.config.d, 1))
         _, A, _, _ = train_delta_rule(2, [(0, 1)], self.config.d, self._rng, lr=0.5,
                                       S0=S, A0=A0, learn_states=False)
@@ -57,8 +63,8 @@ class CausalMemory:
         if not outgoing:
             return False
         names = sorted({n for pair in self.edges for n in pair} | {effect})
-        S = build_symbols(names, self.config).T.astype(float)
-        s = S[:, names.index(cause)]
+        S = np.stack([self._state(n) for n in names], axis=1)
+        s = self._state(cause)
         for k in outgoing:
             predicted = s + self.actions[:, k]
             sims = (S.T @ predicted) / (np.linalg.norm(S, axis=0) * np.linalg.norm(predicted))

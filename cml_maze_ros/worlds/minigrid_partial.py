@@ -597,13 +597,18 @@ def _walk(view: PartialView, route, stop) -> int:
     return n
 
 
+def _key_colours(view: PartialView) -> set:
+    """The colours of the keys seen or carried."""
+    keys = {o.color for _, _, o in view.belief.objects() if o.type == 'key'}
+    if view.carrying is not None and view.carrying.type == 'key':
+        keys.add(view.carrying.color)
+    return keys
+
+
 def open_locked(view: PartialView, tried: set) -> bool:
     """Nothing left to look at: open a locked door whose key is seen or carried (the
     sub-mission "open the X door", by the chain). False when there is none to try."""
-    held = view.carrying
-    keys = {o.color for _, _, o in view.belief.objects() if o.type == 'key'}
-    if held is not None and held.type == 'key':
-        keys.add(held.color)
+    keys = _key_colours(view)
     for x, y, obj in list(view.belief.objects()):
         if obj.type == 'door' and obj.is_locked and obj.color in keys and (x, y) not in tried:
             tried.add((x, y))
@@ -626,10 +631,7 @@ def open_a_box(view: PartialView, tried: set) -> bool:
     nearest box not opened yet that the mission does not name (the sub-mission "go to the
     X box", by the chain) and open it (the view then shows what it held). False when
     there is none to try."""
-    held = view.carrying
-    keys = {o.color for _, _, o in view.belief.objects() if o.type == 'key'}
-    if held is not None and held.type == 'key':
-        keys.add(held.color)
+    keys = _key_colours(view)
     if not any(o.type == 'door' and o.is_locked and o.color not in keys
                for _, _, o in view.belief.objects()):
         return False

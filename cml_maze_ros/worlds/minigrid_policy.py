@@ -104,9 +104,10 @@ def door_keys(world: MinigridWorld, door) -> tuple[list, list]:
     boxes = [k for k, i in sorted(world.info.items())
              if i.kind == 'box' and i.holds is not None and i.holds.endswith(' key')]
     name = {k: world.info[k].holds or world.info[k].label for k in keys + boxes}
-    ok = {n for n in name.values() if may_open(world, n, door)}
-    if world.causal is not None:
-        ok = set(world.causal.causes(f'{door.color} door', sorted(ok))[0])
+    if world.causal is None:
+        ok = {f'{door.color} key'}
+    else:
+        ok = set(world.causal.causes(f'{door.color} door', sorted(set(name.values())))[0])
     return [k for k in keys if name[k] in ok], [b for b in boxes if name[b] in ok]
 
 

@@ -189,17 +189,22 @@ def test_suite_has_a_partial_column():
     assert run_env('BabyAI-GoToLocal-v0', [2], time_limit=0).partial_success is None
 
 
+def partial_episode(env_id, seed):
+    """One episode with the 7x7 view only, on a freshly reset env."""
+    env = make_env(env_id)
+    try:
+        reset_env(env, seed)
+        return run_partial_episode(env)
+    finally:
+        env.close()
+
+
 def test_put_next_to_a_door_under_partial_view_puts_it_down_from_inside_the_door():
     """MiniBossLevel seed 100, 7x7 view: "put the purple ball next to the blue door and open
     the blue door": the far doorstep holds a key and the near one is where the chain
     started, so the ball goes down there from inside the door (stepping into the door is
     not the drop), and the door is then opened anew."""
-    env = make_env('BabyAI-MiniBossLevel-v0')
-    try:
-        reset_env(env, 100)
-        out = run_partial_episode(env)
-    finally:
-        env.close()
+    out = partial_episode('BabyAI-MiniBossLevel-v0', 100)
     assert out.success, out.reason
 
 
@@ -207,10 +212,5 @@ def test_a_key_nowhere_in_sight_is_looked_for_in_a_box():
     """KeyInBox seed 101, 7x7 view: the locked door's key is in a box, which the view shows
     as a box only; with nothing left to look at the agent opens it, sees the key, takes it
     and opens the door (the bot fails every seed of this level)."""
-    env = make_env('BabyAI-KeyInBox-v0')
-    try:
-        reset_env(env, 101)
-        out = run_partial_episode(env)
-    finally:
-        env.close()
+    out = partial_episode('BabyAI-KeyInBox-v0', 101)
     assert out.success, out.reason
