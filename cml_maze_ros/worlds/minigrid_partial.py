@@ -31,7 +31,7 @@ import numpy as np
 from ..core.episode import ActionFailed, Episode, adjacent
 from ..core.grid import shared_grid
 from ..core.hierarchy import Agent, AgentConfig
-from .minigrid_actions import MinigridEpisodeWorld
+from .minigrid_actions import MinigridEpisodeWorld, idle_cells
 from .minigrid_driver import Driver, EpisodeOutcome
 from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
                            ACT_TOGGLE, MinigridError)
@@ -440,9 +440,7 @@ def build_chain(snap: Snapshot):
     grid = shared_grid(world.maze.rows, world.maze.cols, config.d, config.seed)
     agent = Agent(world.maze, config, grid=grid, landmarks=False)
     plan = merge_repeats(derive_policy(world, agent.planner))
-    used = {s.letter for s in plan}
-    idle = frozenset(i.cell for n, i in world.info.items()
-                     if i.kind in ('key', 'ball', 'box') and n not in used)
+    idle = idle_cells(world, plan)
     if idle:
         try:
             again = PartialWorld.from_env(snap, idle=idle)
