@@ -498,13 +498,26 @@ def layout_world(layout: Mapping):
 
 
 def layout_graph(layout: Mapping):
-    """A layout dict -> (C_O's ObjectGraph, its closed nodes: the closed doors and the
-    layout's ``closed_nodes``): see layout_world."""
+    """A layout dict -> (C_O's ObjectGraph, its closed doors, its goal-only nodes: the
+    layout's ``goal_only``, objects C_O plans to but never through): see layout_world."""
     maze, graph = layout_world(layout)
-    nodes = layout.get('closed_nodes') or []
+    nodes = layout.get('goal_only') or []
     if not isinstance(nodes, list) or any(n not in maze.objects for n in nodes):
-        raise MessageError(f'layout closed_nodes must name objects, got {nodes!r}')
-    return graph, set(maze.closed_doors) | {str(n) for n in nodes}
+        raise MessageError(f'layout goal_only must name objects, got {nodes!r}')
+    return graph, set(maze.closed_doors), {str(n) for n in nodes}
+
+
+def layout_blocked(layout: Mapping, maze) -> set:
+    """The layout's ``blocked`` cells (those the touch sensors read as closed besides
+    walls and closed doors: objects in the way) as a set of (row, col) in ``maze``."""
+    cells = layout.get('blocked') or []
+    try:
+        out = {(int(r), int(c)) for r, c in cells}
+    except (TypeError, ValueError):
+        raise MessageError(f'layout blocked must be [row, col] pairs, got {cells!r:.200}') from None
+    if any(not maze.in_bounds(*c) for c in out):
+        raise MessageError(f'layout blocked has a cell outside the {maze.rows}x{maze.cols} maze')
+    return out
 
 
 def observation_to_msg(obs, seq: int = 0, moves: int = 0):

@@ -11,6 +11,9 @@ Everything a world adds is behind :class:`World`:
 * ``move_cost(heading, move)``: what one move costs and the heading after it;
 * ``move(cell, move)``: make the move in the world, returning the new cell (the same
   cell when the world did not let it move: the loop then plans again from there);
+* ``done`` / ``outcome()``: the world ended the episode (a Minigrid mission met on the
+  way, a time limit) and its verdict (success, why not): the executive completes or
+  fails with it;
 * ``wait()``: when every move is blocked, wait a step (objects that move) or give up;
 * ``arrive(cell, target)``: the action at an arrival next to a subgoal one cannot stand on
   (pick up a key, open a door, step through it), returning the cell the executive's map
@@ -34,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .cml import PlanningError
-from .grid import tracker_inhibit
+from .grid import HEADING_OF_MOVE, heading_gating, tracker_inhibit, turns_between
 from .world import DELTAS, MOVES
 
 
@@ -84,6 +87,10 @@ class World:
         """Boxed in: wait a step (the world may change) instead of failing? Default no."""
         return False
 
+    def outcome(self) -> tuple[bool, str]:
+        """Once ``done``: did the world's task succeed, and if not, why."""
+        return False, 'the world ended the episode'
+
     def arrived(self, cell, target) -> bool:
         return tuple(cell) == tuple(target)
 
@@ -103,6 +110,51 @@ class World:
 
 
 MazeWorld = World
+
+
+def heading_toward(cell, other) -> int:
+    """The heading that faces ``other`` from the cell next to it."""
+    delta = (other[0] - cell[0], other[1] - cell[1])
+    return HEADING_OF_MOVE[next(m for m in MOVES if DELTAS[m] == delta)]
+
+
+class TurningWorld(World):
+    """A robot that turns before it moves (a Minigrid agent): each move costs 1 + the
+    quarter turns it needs, and a subgoal one cannot stand on (a key, a closed door) is
+    reached next to it, facing it. As a planner imagines it from a map: the maze, plus
+    ``blocked`` cells the touch sensors read as walls (objects in the way); ``sensed``
+    (a cell and its touch sensors) overrides the map where the robot reads them."""
+
+    def __init__(self, maze, blocked=()):
+        super().__init__(maze)
+        self.blocked = {tuple(c) for c in blocked}
+        self.sensed = None               # (cell, touch): what the sensors read there
+
+    def touch(self, cell):
+        if self.sensed is not None and tuple(cell) == self.sensed[0]:
+            return self.sensed[1]
+        touch = self.maze.touch(cell)
+        if self.blocked:
+            touch = np.array([t and next_cell(cell, m) not in self.blocked
+                              for t, m in zip(touch, MOVES)], dtype=np.int8)
+        return touch
+
+    def gating(self, touch, heading):
+        return heading_gating(touch, heading)
+
+    def move_cost(self, heading, move: str):
+        h = HEADING_OF_MOVE[move]
+        return turns_between(heading, h) + 1, h
+
+    def arrived(self, cell, target) -> bool:
+        if tuple(target) not in self.blocked and self.maze.is_free(*target):
+            return tuple(cell) == tuple(target)
+        return adjacent(cell, target)
+
+    def arrival_cost(self, cell, heading, target) -> float:
+        if tuple(cell) == tuple(target):
+            return 0.0
+        return float(turns_between(heading, heading_toward(cell, target)))
 
 
 @dataclass
@@ -262,6 +314,8 @@ class Episode:
             if ex.state == 'running':
                 ex.fail(str(err))
         finally:
+            if world.done and ex.state == 'running':
+                out.events += ex.world_ended(*world.outcome())
             ex.leg_budget = self._budget
         return out
 

@@ -124,6 +124,11 @@ class GridCML:
         """p for a grid cell (a column of P)."""
         return self.P[:, self.cell_index(cell)]
 
+    def cell_of(self, p: np.ndarray) -> tuple[int, int]:
+        """The cell whose state is nearest ``p`` (a cleanup of p against P's columns)."""
+        k = int(np.argmin(((self.P - np.asarray(p, dtype=float)[:, None]) ** 2).sum(axis=0)))
+        return divmod(k, self.cols)
+
     def utilities(self, p_target: np.ndarray, p_current: np.ndarray) -> np.ndarray:
         """u = Aᵀ(p* − p_t) (Eq. 20): the lattice regularity lets Aᵀ stand in for A⁺."""
         return self._AT @ (p_target - p_current)

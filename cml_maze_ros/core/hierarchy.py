@@ -117,7 +117,9 @@ class ObjectPlanner:
     edges already traversed toward the current target are inhibited (the paper's remedy
     for weighted-graph dithering). Paper mode: unweighted, plain A⁺, no inhibition.
     ``source`` is an ObjectGraph or a Maze (its line-of-sight graph); ``closed`` the closed
-    doors (default: the maze's).
+    doors (default: the maze's). ``goal_only``: nodes C_O plans to but never through (a
+    spot to put something down on): closed in the gating but while one is the target or
+    the current node of a plan.
     """
 
     def __init__(self, source, symbols: np.ndarray, theta: float = 0.1,
@@ -130,6 +132,8 @@ class ObjectPlanner:
         if closed is None:
             closed = getattr(source, 'closed_doors', ())
         self.closed: set[str] = set(closed)
+        self.goal_only: set[str] = set()
+        self._closed_goal_only: set[str] = set()   # the goal-only nodes closed now
         self.rebuild(graph, actions)
 
     def rebuild(self, source, actions=None):
@@ -158,10 +162,22 @@ class ObjectPlanner:
                 self._incidence = None
         else:
             self.cml = CML(S, actions, gating_matrix(self.edges, S.shape[1]), self.edges, self.theta)
-        for name in self.closed:
+        for name in self.closed | self._closed_goal_only:
             self.cml.close_node(idx[name])
         self._weigh_utilities()
         self.forget_traversed()
+
+    def _gate_goal_only(self, i: int, j: int):
+        """Close the goal-only nodes but the current one ``i`` and the target ``j``."""
+        want = {n for n in self.goal_only if n in self.names} - {self.names[i], self.names[j]}
+        if want == self._closed_goal_only:
+            return
+        for name in self._closed_goal_only - want - self.closed:
+            self.cml.open_node(self.index(name))
+        for name in want - self._closed_goal_only:
+            self.cml.close_node(self.index(name))
+        self._closed_goal_only = want
+        self._weigh_utilities()
 
     def forget_traversed(self):
         """Clear the inhibition of edges traversed toward the current target (a fresh start,
@@ -232,12 +248,14 @@ class ObjectPlanner:
         """Open several nodes at once (one re-weighing of the utilities)."""
         for name in names:
             self.closed.discard(name)
-            self.cml.open_node(self.index(name))
+            if name not in self._closed_goal_only:
+                self.cml.open_node(self.index(name))
         self._weigh_utilities()
 
     def open(self, name: str):
         self.closed.discard(name)
-        self.cml.open_node(self.index(name))
+        if name not in self._closed_goal_only:
+            self.cml.open_node(self.index(name))
         self._weigh_utilities()
 
     def reachable(self, source: int, target: int) -> bool:
@@ -261,6 +279,7 @@ class ObjectPlanner:
         i = self.cml.recover(current_hv)
         if i is None or j is None:
             raise PlanningError('object planner: target or current object is not a known object')
+        self._gate_goal_only(i, j)
         if j in self.cml.closed_nodes or not self.reachable(i, j):
             raise PlanningError(f'unreachable: {object_long_name(self.names[j])} cannot be '
                                 f'reached from {object_long_name(self.names[i])} with the doors open now')
@@ -461,6 +480,18 @@ class Executive:
     def fail(self, reason: str):
         self.state, self.reason = 'failed', reason
         self.subgoal = self.target_cell = None
+
+    def world_ended(self, success: bool, reason: str = '') -> list[Event]:
+        """The world ended the episode before the policy did (a Minigrid mission met on
+        the way there, a time limit): complete when it says the task succeeded, else fail
+        with its ``reason``."""
+        if self.state != 'running':
+            return []
+        if not success:
+            self.fail(reason or 'the world ended the episode')
+            return [Event('failed', {'reason': self.reason})]
+        self.state, self.subgoal, self.target_cell = 'complete', None, None
+        return [Event('complete', {'by': 'world'})]
 
     # --- observations -------------------------------------------------------------
     def observe(self, cell, moved: bool = False) -> list[Event]:
@@ -700,14 +731,17 @@ class Agent:
         return True
 
     def run(self, goals='k t h', start=None, max_moves: int | None = None,
-            on_move=None, world=None) -> EpisodeResult:
+            on_move=None, world=None, lookahead: bool = False) -> EpisodeResult:
         """Run Algorithm A.2 (core.episode) from ``start`` (home by default) until the
-        policy is done. ``world``: the episode's World (default: this maze, cell by cell)."""
+        policy is done. ``world``: the episode's World (default: this maze, cell by cell);
+        ``lookahead``: C_P imagines its route on before each move, with the pocket-aware
+        path tracker (core.episode.lookahead_step)."""
         goal_letters = (parse_policy_names(goals, self.goal_names) if isinstance(goals, str)
                         else list(goals))
         pos = tuple(start or self.maze.objects['h'])
-        episode = Episode(self, world or World(self.maze),
-                          tracker=None if self.config.paper else 'visited', on_move=on_move)
+        tracker = None if self.config.paper else ('pockets' if lookahead else 'visited')
+        episode = Episode(self, world or World(self.maze), tracker=tracker,
+                          lookahead=lookahead and not self.config.paper, on_move=on_move)
         walk = episode.run(goal_letters, pos, max_moves)
         ex = self.executive
         goal_cells = [self.maze.objects[g] for g in goal_letters]

@@ -330,11 +330,19 @@ class ExecutiveNode(Node):
             return
         if result.get('seen') is not None:
             self.arrival(cell, tuple(result['seen']), moved)
+        elif cell != self.cell:
+            self.cell = cell
+            self.observe(moved=True)
+        self.world_verdict(result.get('minigrid'))
+
+    def world_verdict(self, summary):
+        """A Minigrid world that ended the episode before the policy did (the mission met
+        on the way, a time limit): complete or fail with its verdict."""
+        if not summary or not (summary.get('terminated') or summary.get('truncated')):
             return
-        if cell == self.cell:
-            return
-        self.cell = cell
-        self.observe(moved=True)
+        if self.ex.state == 'running':
+            self._report(self.ex.world_ended(bool(summary.get('success')),
+                                             str(summary.get('why') or '')))
 
     def arrival(self, cell, seen, moved: bool):
         """maze_sim acted at the arrival (a Minigrid world): the robot stands at ``cell``
@@ -355,7 +363,8 @@ class ExecutiveNode(Node):
         if kind == 'failed':
             self.status('failed', error=event.detail.get('reason', self.ex.reason))
         elif kind == 'complete':
-            self.status('complete', message='policy complete')
+            self.status('complete', message='policy complete' if event.detail.get('by') != 'world'
+                        else 'the world ended the episode with the task done')
         elif kind == 'goal_reached':
             # 'goal' names the goal just reached; the one now pursued is 'next_goal'.
             ex = self.ex

@@ -11,6 +11,11 @@ In a Minigrid world maze_sim acts at the arrival next to a target one cannot (or
 not) stand on; its move_result then names the cell of the map query (``seen``) and this
 node waits for the next grid_target.
 
+In a world where the robot turns before it moves (the layout has a ``heading``) C_P
+chooses each move as the in-process Minigrid episode does: the pocket-aware path tracker
+and the lookahead, imagining its route on over the layout's maze and ``blocked`` cells
+(core.episode.lookahead_step in a TurningWorld); the target cell is p*'s cleanup.
+
 With ``standard_topics`` each leg's first move also publishes ``planned_path``: the route
 C_P imagines to the target (GridCML.imagine) with the touch sensors of the layout's maze
 (not with ``knowledge:=explore``: there each target is one step away and the maze unknown).
@@ -23,6 +28,7 @@ import numpy as np
 from rclpy.node import Node
 
 from .. import ros_io
+from ..core.episode import TurningWorld, imagination_limit, lookahead_step
 from ..core.grid import heading_gating, shared_grid
 from ..core.hierarchy import tracker_inhibit
 from ..core.world import MOVES
@@ -49,6 +55,11 @@ class GridPlanner(Node):
         self.touch = None
         self.heading = None                   # a world where turning costs steps (Minigrid)
         self.visited: set = set()
+        self.dead: set = set()                # the leg's dead ends (core.episode.path_tracker)
+        self.imagined = None                  # TurningWorld of the layout (a heading world)
+        self.moving = False                   # objects move by themselves: no leg memory
+        self.leg = None                       # (target seq, target cell, imagination limit)
+        self.budget = self.config.max_leg_moves or 2 * self.grid.rows * self.grid.cols
         self.pending = None                   # (seq, move index, predicted state)
         self.done_target = None               # a target maze_sim arrived at (Minigrid: seen)
         self.move_pub = ros_io.make_publisher(self, 'move')
@@ -90,6 +101,7 @@ class GridPlanner(Node):
         if self.target is not None and self.target[0] == seq:
             return
         self.target = (seq, p_star.astype(float))
+        self.dead = set()
         if self.pending is not None:
             # The executive saw the last move's answer before we did (it often does now
             # that it asks C_O a leg ahead): the leg starts where that move lands, which
@@ -120,16 +132,29 @@ class GridPlanner(Node):
             self.layout_seq = seq
             if self.heading is None:               # then every move_result carries it
                 self.heading = layout.get('heading')
-            if self.plan_pub is not None and not self.explore:
-                try:
-                    self.world = ros_io.layout_world(layout)[0]
-                except ValueError as err:
-                    self.get_logger().warning(f'no planned_path for this layout: {err}')
-                    self.world = None
-                self.planned_for = None            # a world edit: plan the leg again
+            self.read_maze(layout)
             if self.touch_sub is None:
                 self.touch_sub = ros_io.make_subscription(self, 'touch', self.on_touch)
             self.maybe_step()                      # the layout may be the last thing we waited on
+
+    def read_maze(self, layout):
+        """The layout's maze: planned_path imagines on it, and in a heading world the
+        lookahead (with the cells the sensors read as closed, ``blocked``)."""
+        want_plan = self.plan_pub is not None and not self.explore
+        if not (want_plan or (self.heading is not None and self.tracker)):
+            return
+        try:
+            maze = ros_io.layout_world(layout)[0]
+            blocked = ros_io.layout_blocked(layout, maze)
+        except ValueError as err:
+            self.get_logger().warning(f'rejected layout maze: {err}')
+            return
+        if want_plan:
+            self.world = maze
+            self.planned_for = None                # a world edit: plan the leg again
+        if self.heading is not None and self.tracker:
+            self.imagined = TurningWorld(maze, blocked)
+            self.moving = bool(layout.get('moving'))
 
     def on_touch(self, msg):
         try:
@@ -196,9 +221,7 @@ class GridPlanner(Node):
         target_seq, p_star = self.target
         if self.grid.arrived(p_star, self.p_t) or target_seq == self.done_target:
             return
-        inhibit = tracker_inhibit(self.cell, self.visited) if self.tracker else None
-        gating = self.touch if self.heading is None else heading_gating(self.touch, self.heading)
-        step = self.grid.step(p_star, self.p_t, gating, inhibit, bounded=self.tracker)
+        step = self.choose(target_seq, p_star)
         if step is None:
             if self.heading is not None:
                 # a Minigrid world: a null move -- maze_sim acts at an arrival next to the
@@ -218,6 +241,24 @@ class GridPlanner(Node):
             self.state_pub.publish(ros_io.float_to_msg(step.next_state, self.config.d,
                                                        seq=target_seq, name='grid_state',
                                                        allow_zero=True))
+
+    def choose(self, target_seq, p_star):
+        """C_P's move toward p*: greedy with the visited tracker, or (a heading world) the
+        lookahead with the pocket-aware tracker, as the in-process episode."""
+        if self.imagined is None:
+            inhibit = tracker_inhibit(self.cell, self.visited) if self.tracker else None
+            gating = self.touch if self.heading is None else heading_gating(self.touch,
+                                                                            self.heading)
+            return self.grid.step(p_star, self.p_t, gating, inhibit, bounded=self.tracker)
+        if self.moving:                        # obstacles that move: plan afresh each step
+            self.visited, self.dead = {self.cell}, set()
+        if self.leg is None or self.leg[0] != target_seq:
+            cell = self.grid.cell_of(p_star)
+            self.leg = (target_seq, cell, imagination_limit(self.imagined.maze, self.cell,
+                                                            cell, self.budget))
+        self.imagined.sensed = (self.cell, self.touch)
+        return lookahead_step(self.grid, self.imagined, p_star, self.p_t, self.cell,
+                              self.heading, self.visited, self.dead, self.leg[1], self.leg[2])
 
     def publish_plan(self, target_seq, p_star):
         """planned_path: the leg from here to p*, imagined with the layout's touch sensors

@@ -156,7 +156,9 @@ class MazeSim(Node):
             layout['edges'] = self.sim.layout_edges()
             layout['minigrid'] = self.sim.summary()
             layout['heading'] = self.sim.heading
-            layout['closed_nodes'] = sorted(self.sim.closed_nodes())
+            layout['goal_only'] = sorted(self.sim.goal_only())
+            layout['blocked'] = sorted(self.sim.closed_cells())
+            layout['moving'] = self.sim.moving
         elif not self.explore:
             layout['graph'] = self.derive_graph().to_json()
         self.layout_pub.publish(ros_io.json_to_msg(layout, 'layout'))

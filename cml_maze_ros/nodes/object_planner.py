@@ -94,7 +94,7 @@ class ObjectPlannerNode(Node):
     def on_layout(self, msg):
         try:
             layout = ros_io.msg_to_json(msg, 'layout')
-            graph, closed = ros_io.layout_graph(layout)
+            graph, closed, goal_only = ros_io.layout_graph(layout)
         except ValueError as err:
             self.get_logger().warning(f'rejected layout: {err}')
             return
@@ -102,9 +102,11 @@ class ObjectPlannerNode(Node):
             symbols = build_symbols(graph.names, self.config)
             self.planner = ObjectPlanner(graph, symbols, self.config.theta,
                                          distance_aware=not self.config.paper, closed=closed)
+            self.planner.goal_only = goal_only
         else:
             # Same nodes: keep states O and A; re-derive edges/weights, re-apply closures.
             self.planner.closed = set(closed)
+            self.planner.goal_only = goal_only
             self.planner.rebuild(graph)
         self.layout_seq = layout['seq']
         if self.last_query is not None and self.answered != ros_io.msg_seq(self.last_query):

@@ -15,9 +15,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..core.episode import ActionFailed, Episode, World, adjacent, next_cell
+from ..core.episode import ActionFailed, Episode, TurningWorld, adjacent, next_cell
 from ..core.world import MOVES
-from ..core.grid import heading_gating, shared_grid, turns_between
+from ..core.grid import shared_grid, turns_between
 from ..core.hierarchy import Agent, AgentConfig
 from .minigrid_env import (ACT_DONE, ACT_FORWARD, ACT_LEFT, ACT_TOGGLE, COLOR_NAMES,
                            DIR_DELTA, MOVE_TO_DIR, MinigridError)
@@ -32,7 +32,7 @@ from .minigrid_policy import derive_policy, may_open
 ACTIONS = ('goto', 'pickup', 'open', 'dropnext', 'clear', 'dropat', 'openbox')
 
 
-class MinigridEpisodeWorld(World):
+class MinigridEpisodeWorld(TurningWorld):
     """A reset Minigrid env as the world of the core episode loop (see module docstring).
 
     ``plan`` is the goal sequence (derive_policy): its verbs say what to do at each goal
@@ -44,7 +44,6 @@ class MinigridEpisodeWorld(World):
         super().__init__(world.maze)
         self.drv, self.world, self.agent, self.plan = drv, world, agent, plan
         self.reclose = None             # a locked door opened in C_O for a "go to" it
-        self.used_spots = set()         # spots with an object put down on them
         self.moving = False             # objects move by themselves (refresh)
         # cells nothing is put down on: doors, doorways, the start, spots (a key, ball or
         # box once picked up leaves floor behind, and the grid says when it is gone)
@@ -57,10 +56,9 @@ class MinigridEpisodeWorld(World):
         self.fixed_cells = np.zeros(world.maze.shape, dtype=bool)
         for inf in world.info.values():
             self.fixed_cells[inf.cell] = inf.kind not in ('start', 'doorway')
-        # Spots are goals, never waypoints: closed in C_O's gating but while one is the goal.
-        spots = [n for n, inf in world.info.items() if inf.kind == 'spot']
-        if spots:
-            agent.planner.close_all(spots)
+        # Spots are goals, never waypoints: closed in C_O's gating but while one is the goal
+        # or the robot stands on it.
+        agent.planner.goal_only = spot_names(world)
 
     @property
     def heading(self) -> int:
@@ -70,13 +68,8 @@ class MinigridEpisodeWorld(World):
     def done(self) -> bool:
         return self.drv.done
 
-    def gating(self, touch, heading):
-        """The touch sensors as gating 1/w, w = 1 + the turns the move needs."""
-        return heading_gating(touch, heading)
-
-    def move_cost(self, heading, move: str):
-        d = MOVE_TO_DIR[move]
-        return turns_between(heading, d) + 1, d
+    def outcome(self):
+        return self.drv.verdict()
 
     def move(self, cell, move: str):
         """Turn to face the move, look again (objects may have moved meanwhile), and go
@@ -119,6 +112,15 @@ class MinigridEpisodeWorld(World):
             out.append(int(maze.in_bounds(*n) and not maze.walls[n] and n not in maze.blocked
                            and not (maze.obstacles[n] and self.fixed_cells[n])))
         return np.array(out, dtype=np.int8)
+
+    def closed_cells(self) -> set:
+        """The cells off the walls that the touch sensors read as closed now (objects,
+        closed doors, obstacles; where objects move by themselves, the fixed ones only)."""
+        maze = self.maze
+        obstacles = maze.obstacles & self.fixed_cells if self.moving else maze.obstacles
+        out = {tuple(int(v) for v in c) for c in np.argwhere(obstacles & ~maze.walls)}
+        out |= {tuple(c) for c in maze.blocked}
+        return out | {maze.objects[d] for d in maze.closed_doors}
 
     def refresh(self):
         """Read the grid's objects that are not maze objects again into the obstacles:
@@ -169,8 +171,7 @@ class MinigridEpisodeWorld(World):
         if mode == 'dropnext':
             return float(min(self._drop_cost(cell, f, heading)
                              for f in self.drop_cells(cell, target)))
-        return float(turns_between(heading, DIR_DELTA.index((target[0] - cell[0],
-                                                             target[1] - cell[1]))))
+        return super().arrival_cost(cell, heading, target)
 
     def drop_cells(self, cell, target) -> list:
         """Empty floor cells next to both the robot's ``cell`` and ``target``: where what is
@@ -283,7 +284,6 @@ class MinigridEpisodeWorld(World):
             self.drv.drop()
             if self.drv.u.carrying is not None and not self.drv.done:
                 raise ActionFailed(f'could not put the {self.drv.u.carrying.type} down at {target}')
-            self.used_spots.add(letter)
         elif mode == 'open' and not self.open_door_ahead(letter, anew=True):
             raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
         return cell, target
@@ -464,18 +464,10 @@ class MinigridEpisodeWorld(World):
             if self.reclose in self.maze.closed_doors:
                 planner.close(self.reclose)
             self.reclose = None
-        for spot in self.used_spots:       # a waypoint no more, once the robot has left it
-            here = names.index(spot) == ex.current
-            if here and spot in planner.closed:
-                planner.open(spot)
-            elif not here and spot not in planner.closed:
-                planner.close(spot)
         goal = names[ex.goal]
         if goal in planner.closed and self.goal_verb() in ('goto', 'dropnext'):
             planner.open(goal)
             self.reclose = goal
-        elif goal in planner.closed and self.world.info[goal].kind == 'spot':
-            planner.open(goal)                 # the spot, closed again once left
 
     def begin_leg(self, agent, cell):
         """Leaving a door the robot only faced, toward its far side: go through it."""
@@ -606,6 +598,11 @@ def _without_idle(env, world, agent, plan, config, grid, skip=0):
         return world, agent, plan
 
 
+def spot_names(world) -> set:
+    """The spots of a world (cells to put a blocker down on): C_O's goal-only nodes."""
+    return {n for n, inf in world.info.items() if inf.kind == 'spot'}
+
+
 def idle_cells(world, plan) -> frozenset:
     """Cells of the keys, balls and boxes the goal sequence ``plan`` does not use."""
     used = {s.letter for s in plan}
@@ -625,10 +622,8 @@ def _outcome(agent, world, drv, plan, path) -> EpisodeOutcome:
         out.reason = ''
     elif ex.state == 'failed':
         out.reason = ex.reason
-    elif drv.truncated:
-        out.reason = f'time limit: {drv.steps} steps'
-    elif drv.terminated:
-        out.reason = 'episode ended without reward (lava or a failed mission)'
+    elif drv.done:
+        out.reason = drv.verdict()[1]
     else:
         out.reason = 'policy complete but the mission is not accomplished'
     return out

@@ -24,6 +24,16 @@ class Driver:
     def done(self) -> bool:
         return self.terminated or self.truncated
 
+    def verdict(self) -> tuple[bool, str]:
+        """Minigrid's verdict on the episode: (success, why not; '' on success)."""
+        if self.terminated and self.reward > 0:
+            return True, ''
+        if self.truncated:
+            return False, f'time limit: {self.steps} steps'
+        if self.terminated:
+            return False, 'episode ended without reward (lava or a failed mission)'
+        return False, 'the episode is not over'
+
     @property
     def pos(self):
         return (int(self.u.agent_pos[1]), int(self.u.agent_pos[0]))

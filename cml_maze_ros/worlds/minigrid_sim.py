@@ -20,7 +20,10 @@ leg (its subgoal, goal and the goals reached, sent on ``leg``):
 
 Locked doors are the layout's closed doors until the robot carries their key; then they
 leave ``closed_doors`` (maze_sim republishes the layout and the object planner reopens
-them in its gating).
+them in its gating). The layout also names C_O's goal-only nodes (``goal_only``: the
+spots to put a blocker down on) and the cells the touch sensors read as closed
+(``blocked``: objects in the way), over which grid_planner imagines its route on (the
+lookahead) as the in-process episode does.
 
 The run state is the list of Minigrid actions taken: a respawned maze_sim resets the env
 with the same seed and replays them (Minigrid is deterministic given the seed).
@@ -31,11 +34,10 @@ from __future__ import annotations
 
 from types import SimpleNamespace
 
-from ..core.episode import ActionFailed, World
-from ..core.grid import heading_gating
+from ..core.episode import ActionFailed, TurningWorld
 from ..core.hierarchy import Agent, AgentConfig, ObjectPlanner, build_symbols
 from ..core.world import DELTAS, MOVES, parse_maze
-from .minigrid_actions import MinigridEpisodeWorld, idle_cells
+from .minigrid_actions import MinigridEpisodeWorld, idle_cells, spot_names
 from .minigrid_driver import Driver
 from .minigrid_env import ACT_DONE, MinigridError, make_env, reset_env
 from .minigrid_grid import MinigridWorld
@@ -184,7 +186,7 @@ class MinigridSim:
         return {'env_id': self.env_id, 'env_seed': self.seed, 'env_steps': self.drv.steps,
                 'reward': round(self.drv.reward, 6), 'terminated': self.drv.terminated,
                 'truncated': self.drv.truncated, 'success': self.success,
-                'mission': self.world.mission}
+                'why': self.drv.verdict()[1], 'mission': self.world.mission}
 
     def replay(self, actions):
         """Reset with the same seed and send ``actions`` again (a respawned maze_sim), then
@@ -231,17 +233,23 @@ class MinigridSim:
         return self.gating() != before
 
     def gating(self) -> tuple:
-        """What the layout says of C_O's gating: (closed doors, closed nodes)."""
-        return self.layout_closed(), self.closed_nodes()
+        """What the layout says of the gating: (closed doors of C_O, cells the touch
+        sensors read as closed, whether objects move by themselves)."""
+        return self.layout_closed(), frozenset(self.closed_cells()), self.moving
 
-    def closed_nodes(self) -> set:
-        """Nodes closed in C_O's gating that are not doors (the layout's 'closed_nodes'):
-        the spots to put a blocker down on are goals, never waypoints -- open while one is
-        the goal reached last, the goal or the goal after it (MinigridEpisodeWorld closes
-        them but while one is the goal, or the robot stands on it)."""
-        k = len(self.leg.executive.goals_reached)
-        near = {p.letter for p in self.plan[max(k - 1, 0):k + 2]}
-        return {n for n, i in self.world.info.items() if i.kind == 'spot' and n not in near}
+    def closed_cells(self) -> set:
+        """The layout's 'blocked': cells off the walls the touch sensors read as closed."""
+        return self.side.closed_cells()
+
+    @property
+    def moving(self) -> bool:
+        """The layout's 'moving': objects move by themselves (Dynamic-Obstacles)."""
+        return self.side.moving
+
+    def goal_only(self) -> set:
+        """C_O's goal-only nodes (the layout's 'goal_only'): the spots to put a blocker
+        down on are goals, never waypoints (MinigridEpisodeWorld does the same in-process)."""
+        return spot_names(self.world)
 
     def layout_closed(self) -> set:
         """The closed doors of the layout (C_O's gating in the graph): the maze's, but a
@@ -346,7 +354,8 @@ def run_graph_semantics(sim: MinigridSim, config: AgentConfig | None = None,
                         max_moves: int = 0):
     """The node graph's chain in one process: the planners see the layout text (as the
     executive and object_planner parse it), the grid CML is gated by maze_sim's touch
-    sensors and heading, each C_P move and each arrival is the sim's step on the leg the
+    sensors and heading and imagines its route on (the lookahead) over the layout's
+    maze and closed cells, each C_P move and each arrival is the sim's step on the leg the
     executive would send, a layout change reopens doors in C_O's gating. Returns the core
     EpisodeResult; ``sim`` holds the Minigrid outcome."""
     config = config or AgentConfig()
@@ -355,24 +364,31 @@ def run_graph_semantics(sim: MinigridSim, config: AgentConfig | None = None,
     maze.closed_doors = sim.layout_closed()
     maze.edges = [tuple(e) for e in sim.layout_edges()]      # the layout's 'edges'
     agent = Agent(maze, config, landmarks=False)             # the env's own object graph
-    agent.planner.closed = set(maze.closed_doors) | sim.closed_nodes()
+    agent.planner.closed = set(maze.closed_doors)
+    agent.planner.goal_only = sim.goal_only()
     agent.planner.rebuild(maze)
-    return agent.run(letters, max_moves=max_moves or None, world=SimWorld(sim, agent))
+    return agent.run(letters, max_moves=max_moves or None, world=SimWorld(sim, agent),
+                     lookahead=True)
 
 
-class SimWorld(World):
+class SimWorld(TurningWorld):
     """The episode's world backed by the sim, as the graph's nodes see it: touch and
-    heading from maze_sim, each move gated as grid_planner gates it (heading_gating), a
-    move or an arrival made by the sim's step on the executive's leg; a layout change (a
-    door unlocked by its key) reopens the door in C_O's gating."""
+    heading from maze_sim, each move gated as grid_planner gates it (heading_gating) and
+    imagined over the layout (its maze and closed cells), a move or an arrival made by
+    the sim's step on the executive's leg; a layout change (a door unlocked by its key,
+    an object picked up) reopens the door in C_O's gating and the cell in C_P's."""
 
     def __init__(self, sim: MinigridSim, agent: Agent):
-        super().__init__(agent.maze)
+        super().__init__(agent.maze, sim.closed_cells())
         self.sim, self.agent = sim, agent
 
     @property
     def heading(self) -> int:
         return self.sim.heading
+
+    @property
+    def moving(self) -> bool:
+        return self.sim.moving
 
     @property
     def done(self) -> bool:
@@ -382,13 +398,14 @@ class SimWorld(World):
     def touch(self, cell):
         return self.sim.touch(cell)
 
-    def gating(self, touch, heading):
-        return heading_gating(touch, heading)
+    def outcome(self):
+        return self.sim.drv.verdict()
 
-    def _closed(self):
+    def _layout(self):
         maze, planner = self.agent.maze, self.agent.planner
         maze.closed_doors = self.sim.layout_closed()
-        planner.closed = set(maze.closed_doors) | self.sim.closed_nodes()
+        self.blocked = self.sim.closed_cells()
+        planner.closed = set(maze.closed_doors)
         planner.rebuild(maze)
 
     def wait(self) -> bool:
@@ -402,7 +419,7 @@ class SimWorld(World):
         if out['failed'] and fail:
             raise ActionFailed(out['error'])
         if out['changed'] or changed:
-            self._closed()
+            self._layout()
         return out
 
     def arrive(self, cell, target):

@@ -65,10 +65,12 @@ def _twin(env_id, seed):
 
 
 # One run each of the actions at an arrival: pick up (a key, then open the door with it),
-# go to a ball (face it), pick up and put down next to another object.
+# go to a ball (face it), pick up and put down next to another object; clear a blocker
+# onto a spot (a goal-only node of C_O) and go round it by C_P's lookahead.
 ARRIVALS = [('BabyAI-UnlockLocal-v0', 100, ['pickup', 'open']),
-            ('BabyAI-GoToRedBall-v0', 100, ['goto']),
-            ('BabyAI-PutNextLocal-v0', 100, ['pickup', 'dropnext'])]
+            ('BabyAI-GoToRedBall-v0', 102, ['goto']),
+            ('BabyAI-PutNextLocal-v0', 100, ['pickup', 'dropnext']),
+            ('BabyAI-BossLevel-v0', 100, ['pass', 'clear', 'dropat', 'open', 'pass', 'pickup'])]
 
 
 @pytest.mark.parametrize('env_id,seed,verbs', ARRIVALS, ids=[a[0] for a in ARRIVALS])
@@ -88,3 +90,16 @@ def test_launcher_acts_at_arrivals_on_the_minigrid_env(start_node, tmp_path, env
     episode = saved['last_result']['minigrid']
     assert episode['success'] and episode['env_steps'] == steps, episode
     assert saved['last_result']['seen'] is not None       # the run ended at an arrival
+
+
+def test_the_world_ending_the_episode_completes_the_run(start_node, tmp_path):
+    """"Go to the purple key" is met when the agent faces it on its way (seed 100):
+    Minigrid ends the episode, and the executive completes with the world's verdict."""
+    proc = start_node('-m cml_maze_ros.launcher', '--exit-on-complete', '--timeout', '60',
+                      '--view', 'plain', '-p', f'state_dir:={tmp_path / "state"}',
+                      '-p', 'world:=minigrid:BabyAI-GoToObj-v0', '-p', 'world_seed:=100',
+                      '-p', 'policy:=mission', name='launcher')
+    assert proc.proc.wait(timeout=90) == 0, proc.output
+    assert 'the world ended the episode with the task done' in proc.output
+    saved = json.loads((tmp_path / 'state' / 'maze_sim.json').read_text())
+    assert saved['last_result']['minigrid']['success']

@@ -4,8 +4,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cml_maze_ros.core.episode import (ActionFailed, Episode, World, imagined_leg,
-                                       lookahead_step, next_cell, path_tracker)
+from cml_maze_ros.core.episode import (ActionFailed, Episode, TurningWorld, World,
+                                       imagined_leg, lookahead_step, next_cell, path_tracker)
 from cml_maze_ros.core.grid import shared_grid
 from cml_maze_ros.core.hierarchy import Agent, AgentConfig
 from cml_maze_ros.core.world import MOVES, generate_paper_maze, parse_maze
@@ -71,13 +71,16 @@ def test_a_refused_action_fails_the_episode_with_its_reason():
 class DoneWorld(World):
     """A world that ends (as a Minigrid episode does) after four moves."""
 
-    def __init__(self, maze):
+    def __init__(self, maze, success: bool = False):
         super().__init__(maze)
-        self.n = 0
+        self.n, self.success = 0, success
 
     @property
     def done(self):
         return self.n >= 4
+
+    def outcome(self):
+        return self.success, '' if self.success else 'time limit'
 
     def move(self, cell, move):
         self.n += 1
@@ -88,7 +91,11 @@ def test_the_loop_stops_when_the_world_is_done():
     agent = Agent(ROOM)
     result = agent.run('t', world=DoneWorld(ROOM))
     assert result.moves == 4 and not result.success
-    assert agent.executive.state == 'running'       # the world ended it, not the executive
+    assert agent.executive.state == 'failed' and result.reason == 'time limit'
+    # a world that ends with its task done (a Minigrid mission met on the way) completes
+    agent = Agent(ROOM)
+    result = agent.run('t', world=DoneWorld(ROOM, success=True))
+    assert result.moves == 4 and result.success and result.goals_reached == []
 
 
 class ArrivalWorld(World):
@@ -204,3 +211,20 @@ def test_a_leg_with_no_way_seen_fails_at_once_unless_the_maze_is_only_believed()
             assert ex.state == 'complete', ex.reason
         else:
             assert ex.state == 'failed' and ex.reason.startswith('no way from')
+
+
+def test_a_turning_world_costs_turns_and_arrives_next_to_what_blocks():
+    """Minigrid's robot as a planner imagines it from a map: a move costs 1 + its quarter
+    turns; a blocked cell (an object in the way) is touched as a wall and reached next to
+    it, facing it; a free cell is stood on; the sensed touch overrides the map."""
+    world = TurningWorld(ROOM, blocked=[(2, 3)])
+    assert world.move_cost(0, 'E') == (1, 0) and world.move_cost(0, 'W') == (3, 2)
+    assert world.move_cost(0, 'S') == (2, 1)
+    assert list(world.touch((2, 2))) == [0, 1, 1, 1]         # E blocked, S/N/W open
+    assert world.arrived((2, 2), (2, 3)) and not world.arrived((2, 1), (2, 3))
+    assert world.arrival_cost((2, 2), 0, (2, 3)) == 0.0     # facing it already
+    assert world.arrival_cost((2, 2), 2, (2, 3)) == 2.0     # facing away: two turns
+    assert world.arrived((3, 7), (3, 7)) and not world.arrived((3, 6), (3, 7))
+    world.sensed = ((2, 2), np.array([1, 1, 1, 1], dtype=np.int8))
+    assert list(world.touch((2, 2))) == [1, 1, 1, 1]
+    assert list(world.gating([1, 1, 1, 1], 0)) == [1.0, 0.5, 0.5, 1 / 3]

@@ -3,12 +3,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cml_maze_ros.core import hdc
 from cml_maze_ros.core.cml import PlanningError
 from cml_maze_ros.core.grid import shared_grid
 from cml_maze_ros.core.hierarchy import (Agent, AgentConfig, EpisodeResult,
-                                         ObjectPlanner, grid_only_walk, object_symbol)
+                                         ObjectPlanner, build_symbols, grid_only_walk,
+                                         object_symbol)
 from cml_maze_ros.core.mapping import SymbolError
 from cml_maze_ros.core.world import MazeError, generate_paper_maze, load_maze, parse_maze
 
@@ -366,3 +369,42 @@ def test_next_request_predicts_the_query_made_at_the_next_arrival(policy):
         # The first request is made from the start; each later one was predicted one leg ahead.
         assert predicted[:-1] == asked[1:], seed
         assert predicted[-1] is None, seed         # nothing to ask after the final arrival
+
+
+def _routes_avoiding(graph, start, goal, avoid) -> bool:
+    """Is there a way from ``start`` to ``goal`` through no node of ``avoid``?"""
+    seen, todo = {start}, [start]
+    while todo:
+        a = todo.pop()
+        for x, y in graph.edges:
+            for u, v in ((x, y), (y, x)):
+                if u == a and v not in seen and (v == goal or v not in avoid):
+                    seen.add(v)
+                    todo.append(v)
+    return goal in seen
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000), st.integers(1, 3), st.randoms(use_true_random=False))
+def test_goal_only_nodes_are_planned_to_but_never_through(seed, k, rnd):
+    """C_O walks from every object to every other through no goal-only node but its
+    target (or its start), and says unreachable only when every way has one."""
+    graph = Agent(generate_paper_maze(seed)).graph
+    planner = ObjectPlanner(graph, build_symbols(graph.names, AgentConfig()))
+    names = graph.names
+    planner.goal_only = set(rnd.sample(names, k))
+    for a in names:
+        for b in names:
+            if a == b:
+                continue
+            cur, walked = a, []
+            try:
+                while cur != b and len(walked) <= len(names):
+                    nxt, _hv, _k = planner.plan(planner.symbols[names.index(b)],
+                                                planner.symbols[names.index(cur)])
+                    cur = names[nxt]
+                    walked.append(cur)
+            except PlanningError:
+                assert not _routes_avoiding(graph, a, b, planner.goal_only - {a, b})
+                continue
+            assert cur == b and not (set(walked[:-1]) & planner.goal_only), (a, b, walked)

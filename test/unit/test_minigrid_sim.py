@@ -7,7 +7,10 @@ import pytest
 
 from cml_maze_ros.core.hierarchy import AgentConfig
 from cml_maze_ros.nodes.common import open_world
+from cml_maze_ros.worlds.minigrid_actions import run_cml_episode
 from cml_maze_ros.worlds.minigrid_adapter import MinigridError
+from cml_maze_ros.worlds.minigrid_env import make_env, reset_env
+from cml_maze_ros.worlds.minigrid_grid import MinigridWorld, capacity_dim
 from cml_maze_ros.worlds.minigrid_sim import (MinigridSim, minigrid_env_id,
                                               run_graph_semantics)
 
@@ -158,7 +161,7 @@ def test_layout_gating_opens_a_door_to_go_to_and_closes_spots():
         sim.close()
     sim = MinigridSim('MiniGrid-UnlockPickup-v0', 100)  # a spot: a goal, never a waypoint
     try:
-        assert sim.world.info['a'].kind == 'spot' and sim.closed_nodes() == {'a'}
+        assert sim.world.info['a'].kind == 'spot' and sim.goal_only() == {'a'}
         assert run_graph_semantics(sim).success and sim.success
     finally:
         sim.close()
@@ -173,3 +176,38 @@ def test_launcher_checks_the_world_before_any_node_starts(capsys):
                               '-p', 'policy:=mission']) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and says in err[0], err
+
+
+@pytest.mark.parametrize('env_id,seed', [('BabyAI-BossLevel-v0', 100),
+                                         ('MiniGrid-BlockedUnlockPickup-v0', 100),
+                                         ('BabyAI-SynthSeq-v0', 100)])
+def test_graph_chain_takes_the_in_process_steps(env_id, seed):
+    """The graph's chain moves as the in-process episode does (C_P's lookahead over the
+    layout's closed cells, spots as goal-only nodes of C_O) on missions that clear a
+    blocker onto a spot and go round what was put down."""
+    env = make_env(env_id)
+    try:
+        reset_env(env, seed)
+        config = AgentConfig(d=capacity_dim(len(MinigridWorld.from_env(env).info)))
+        inproc = run_cml_episode(env, config=config)
+    finally:
+        env.close()
+    sim = MinigridSim(env_id, seed, config)
+    try:
+        result = run_graph_semantics(sim, config)
+        assert inproc.success and result.success and sim.success, result.reason
+        assert sim.drv.steps == inproc.steps
+        assert result.goals_reached == sim.policy_letters()
+    finally:
+        sim.close()
+
+
+def test_the_world_ending_the_episode_completes_the_chain():
+    """"Go to" is met the moment the agent faces the object, also on the way: Minigrid
+    ends the episode there and the executive completes with the world's verdict."""
+    sim = MinigridSim('BabyAI-GoToObj-v0', 100)
+    try:
+        result = run_graph_semantics(sim)
+        assert sim.success and result.success and result.goals_reached == []
+    finally:
+        sim.close()

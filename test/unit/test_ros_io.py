@@ -301,14 +301,19 @@ def test_leg_and_arrival_answer():
         ros_io.msg_to_move_result(String(data=res.replace('[1, 3]', '[1.5, 3]')))
 
 
-def test_layout_closed_nodes_join_the_gating():
+def test_layout_goal_only_nodes_and_blocked_cells():
     layout = {'seq': 1, 'rows': 3, 'cols': 4, 'maze': '####\n#hk#\n####',
               'objects': {'h': [1, 1], 'k': [1, 2]}, 'doors': [], 'closed_doors': [],
-              'closed_nodes': ['k']}
-    _graph, closed = ros_io.layout_graph(layout)
-    assert closed == {'k'}
-    with pytest.raises(ValueError, match='closed_nodes'):
-        ros_io.layout_graph(dict(layout, closed_nodes=['z']))
+              'goal_only': ['k'], 'blocked': [[1, 2]]}
+    _graph, closed, goal_only = ros_io.layout_graph(layout)
+    assert closed == set() and goal_only == {'k'}
+    with pytest.raises(ValueError, match='goal_only'):
+        ros_io.layout_graph(dict(layout, goal_only=['z']))
+    maze = ros_io.layout_world(layout)[0]
+    assert ros_io.layout_blocked(layout, maze) == {(1, 2)}
+    for bad, says in [([[1]], 'pairs'), ([['a', 2]], 'pairs'), ([[5, 2]], 'outside')]:
+        with pytest.raises(ValueError, match=says):
+            ros_io.layout_blocked(dict(layout, blocked=bad), maze)
 
 
 def test_pose_and_move_object():
