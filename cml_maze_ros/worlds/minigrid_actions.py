@@ -458,9 +458,11 @@ class MinigridEpisodeWorld(TurningWorld):
     # -- C_O's gating and the start of a leg -------------------------------------------------
     def before_plan(self, agent):
         """"Go to" (or put next to) a locked door: its face is reachable, so it is open in
-        C_O's gating until the goal changes (then closed again if it is still locked)."""
+        C_O's gating until the goal changes and the robot has left it for another object
+        (then closed again if it is still locked: C_O plans on from the door it faced)."""
         ex, planner, names = agent.executive, agent.planner, agent.names
-        if self.reclose is not None and names[ex.goal] != self.reclose:
+        if (self.reclose is not None and names[ex.goal] != self.reclose
+                and names[ex.current] != self.reclose):
             if self.reclose in self.maze.closed_doors:
                 planner.close(self.reclose)
             self.reclose = None

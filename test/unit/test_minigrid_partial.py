@@ -214,3 +214,13 @@ def test_a_key_nowhere_in_sight_is_looked_for_in_a_box():
     and opens the door (the bot fails every seed of this level)."""
     out = partial_episode('BabyAI-KeyInBox-v0', 101)
     assert out.success, out.reason
+
+
+def test_after_putting_something_next_to_a_locked_door_c_o_plans_on_from_that_door():
+    """MiniBossLevel seed 104, 7x7 view: "put a grey box next to the red door, then pick
+    up a ball and open the yellow door". The red door is locked; it is open in C_O's
+    gating while it is the goal, and stays open while it is the object the robot stands
+    at, so C_O plans on from it to the ball (closing it at once left C_O no way on, and
+    the episode ran into its step limit)."""
+    out = partial_episode('BabyAI-MiniBossLevel-v0', 104)
+    assert out.success, out.reason
