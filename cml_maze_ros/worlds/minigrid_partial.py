@@ -566,33 +566,42 @@ def look_from(view: PartialView, pose, route, walk: bool = False) -> bool:
     return int(view.belief.known.sum()) > known or not sightings(view) <= seen
 
 
-def _put_down(view: PartialView):
-    """Put down what was picked up on the way, on a free neighbour (sides first) that is
-    next to no door."""
+def _put_down(view: PartialView, turns=(1, -1, 0, 2), by_doors: bool = False) -> bool:
+    """Put down what is carried on a free neighbour, trying the headings ``turns`` away
+    from the robot's in turn (sides first), next to no door unless ``by_doors``. True
+    when it was put down."""
     doors = {(x, y) for x, y, o in view.belief.objects() if o.type == 'door'}
     x, y = (int(v) for v in view.agent_pos)
-    for turn in (1, -1, 0, 2):
+    for turn in turns:
         d = (int(view.agent_dir) + turn) % 4
         (dx, dy), _ = _vectors(d)
         f = (x + dx, y + dy)
         if (view.carrying is None or not view.belief.known[f[1], f[0]]
                 or view.belief.grid.get(*f) is not None
-                or any(abs(f[0] - a) + abs(f[1] - b) == 1 for a, b in doors)):
+                or (not by_doors and any(abs(f[0] - a) + abs(f[1] - b) == 1
+                                         for a, b in doors))):
             continue
         Driver(view).face(d)
         view.step(ACT_DROP)
-        return
+        return view.carrying is None
+    return False
 
 
 def _walk(view: PartialView, route, stop) -> int:
-    """Minigrid's actions of a route, until ``stop()``; returns the steps made."""
-    n = 0
+    """Minigrid's actions of a route, until ``stop()``; returns the steps made. A second
+    object to pick up on the way (one is carried at a time) is had by putting the one
+    in hand down beside or behind the robot first, facing the way on again."""
+    steps = view.step_count
     for action in route:
         if view.done or stop():
             break
+        if action == ACT_PICKUP and view.carrying is not None:
+            d = int(view.agent_dir)
+            if not (_put_down(view, (1, -1, 2)) or _put_down(view, (1, -1, 2), by_doors=True)):
+                break
+            Driver(view).face(d)
         view.step(action)
-        n += 1
-    return n
+    return view.step_count - steps
 
 
 def _key_colours(view: PartialView) -> set:

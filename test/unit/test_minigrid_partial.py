@@ -224,3 +224,12 @@ def test_after_putting_something_next_to_a_locked_door_c_o_plans_on_from_that_do
     the episode ran into its step limit)."""
     out = partial_episode('BabyAI-MiniBossLevel-v0', 104)
     assert out.success, out.reason
+
+
+def test_a_way_out_past_two_objects_puts_the_first_down_to_take_the_second():
+    """SynthS5R2 seed 104, 7x7 view: the robot starts boxed in by a key and a ball, and
+    the one door out of its room has a key on its doorstep. The way to look through that
+    door picks up the first key, puts it down beside the robot to pick up the second
+    (Minigrid carries one object), opens the door, sees the grey ball and goes to it."""
+    out = partial_episode('BabyAI-SynthS5R2-v0', 104)
+    assert out.success, out.reason
