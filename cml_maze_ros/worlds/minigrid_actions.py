@@ -23,7 +23,8 @@ from .minigrid_env import (ACT_DONE, ACT_FORWARD, ACT_LEFT, ACT_TOGGLE, COLOR_NA
                            DIR_DELTA, MOVE_TO_DIR, MinigridError)
 from .minigrid_driver import Driver, EpisodeOutcome
 from .minigrid_grid import MinigridWorld, capacity_dim, policy_capacity
-from .minigrid_policy import derive_policy, may_open
+from .minigrid_clearing import blocker_route
+from .minigrid_policy import cut_off, derive_policy, may_open
 
 
 # Goal verbs done by an action next to the goal: face it, then go-to (nothing more),
@@ -504,8 +505,13 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
     world = world or MinigridWorld.from_env(env)
     drv, path, skip, failures = Driver(env), [], 0, 0
     clauses = max(world.order, default=len(world.clauses) - 1) + 1
-    agent, world, plan, d = _setup(env, world, config or AgentConfig(
-        d=capacity_dim(len(world.info))), max_leg_moves, grid, 0)
+    try:
+        agent, world, plan, d = _setup(env, world, config or AgentConfig(
+            d=capacity_dim(len(world.info))), max_leg_moves, grid, 0)
+    except MinigridError:
+        if not make_way(env, drv, world, 0):
+            raise
+        agent, world, plan, d = _read_again(env, drv, world, 0, config, max_leg_moves, grid)
     for _ in range(replans + clauses + len(COLOR_NAMES) + 1):
         trials = world.causal.trials if world.causal is not None else 0
         mworld = MinigridEpisodeWorld(drv, world, agent, plan)
@@ -528,8 +534,34 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
             agent, world, plan, d = _read_again(env, drv, world, skip, config,
                                                 max_leg_moves, grid)
         except MinigridError:
-            break
+            try:
+                if not make_way(env, drv, world, skip):
+                    break
+                agent, world, plan, d = _read_again(env, drv, world, skip, config,
+                                                    max_leg_moves, grid)
+            except MinigridError:
+                break
     return _outcome(agent, world, drv, plan, path)
+
+
+def make_way(env, drv, world, skip) -> bool:
+    """The world read again finds a clause none of whose objects C_O can reach (a room
+    packed with objects cuts them off): walk the cheapest way to the nearest of them,
+    making room on it (Driver.make_way: what is in the way is picked up and put down
+    beside it, as the bot does). True when the robot got there."""
+    try:
+        cells = cut_off(MinigridWorld.from_env(env, skip=skip, first=world))
+    except MinigridError:
+        return False
+    walls, items, start = MinigridWorld.read_grid(env)
+    held = drv.u.carrying
+    shut = {c for c, o in items.items() if o.type == 'door' and o.is_locked and not (
+        held is not None and held.type == 'key' and held.color == o.color)}
+    routes = [r for r in (blocker_route(walls, items, start, t, shut=shut - {t})
+                          for t in cells) if r is not None]
+    if not routes:
+        return False
+    return drv.make_way(min(routes, key=lambda r: (len(r[0]), len(r[1])))[1])
 
 
 def _read_again(env, drv, world, skip, config, max_leg_moves, grid):
@@ -544,7 +576,7 @@ def _read_again(env, drv, world, skip, config, max_leg_moves, grid):
             cfg = replace(config, d=max(config.d, capacity_dim(len(again.info))))
         agent, again, plan, d = _setup(env, again, cfg, max_leg_moves, grid, skip)
         if drv.u.carrying is None or not _hands_needed_first(plan) \
-                or drv.drop_aside((-1, -1)) is None:
+                or drv.drop_aside() is None:
             break
         clause = dict(zip(world.order, world.clauses)).get(skip - 1)
         if clause is not None and clause.carried:       # that pickup is to be done again

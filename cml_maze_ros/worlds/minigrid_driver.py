@@ -103,15 +103,15 @@ class Driver:
         turns = turns_between(self.dir, d)
         return 2 if (turns == 0 and self.steps == 0) else turns
 
-    def drop_aside(self, avoid):
+    def drop_aside(self, avoid=()):
         """Put down what is carried on an empty neighbouring cell (the fewest turns away,
-        not ``avoid``); returns that cell or None."""
+        none of the cells ``avoid``); returns that cell or None."""
         r, c = self.pos
-        best = None
+        best, avoid = None, {tuple(a) for a in avoid}
         for d, (dr, dc) in enumerate(DIR_DELTA):
             cell = (r + dr, c + dc)
-            if cell == tuple(avoid) or not (0 <= cell[0] < self.u.grid.height
-                                            and 0 <= cell[1] < self.u.grid.width):
+            if cell in avoid or not (0 <= cell[0] < self.u.grid.height
+                                     and 0 <= cell[1] < self.u.grid.width):
                 continue
             if self.u.grid.get(cell[1], cell[0]) is None:
                 key = (self.drop_turns(d), d)
@@ -176,12 +176,35 @@ class Driver:
         (Minigrid carries one object). Returns (picked up?, cell dropped on or None)."""
         dropped = None
         if self.u.carrying is not None:
-            dropped = self.drop_aside(cell)
+            dropped = self.drop_aside({cell})
             if dropped is None:
                 return False, None
         self.face_cell(cell)
         self.act(ACT_PICKUP)
         return self.u.carrying is not None, dropped
+
+
+    def make_way(self, route) -> bool:
+        """Walk ``route`` (cells from a neighbour of the robot on, the last one the target,
+        which is not entered) making room as the bot does: a ball, box or key on it is
+        picked up, what is carried first put down on an empty neighbour off the way
+        ahead (behind the robot if need be); a closed door is opened. At the end what is
+        carried is put down beside the robot. False when the way does not open."""
+        route = [tuple(c) for c in route]
+        for k, cell in enumerate(route[:-1]):
+            obj = self.u.grid.get(cell[1], cell[0])
+            if obj is not None and obj.type in ('ball', 'box', 'key'):
+                if self.u.carrying is not None and self.drop_aside(route[k:]) is None:
+                    return False
+                self.face_cell(cell)
+                self.act(ACT_PICKUP)
+            elif obj is not None and obj.type == 'door' and not self.open_ahead(cell):
+                return False
+            self.face_cell(cell)
+            self.act(ACT_FORWARD)
+            if self.pos != cell or self.done:
+                return False
+        return self.u.carrying is None or self.drop_aside(route[-1:]) is not None
 
 
 @dataclass

@@ -329,6 +329,11 @@ class MinigridWorld:
         world.spot_of = {letter_of[b]: letter_of[sp] for b, sp in spots.items()}
         return world
 
+    @classmethod
+    def read_grid(cls, env):
+        """The env's grid as (walls, {(row, col): WorldObj}, the agent's cell)."""
+        return cls._read(getattr(env, 'unwrapped', env))
+
     @staticmethod
     def _read(u):
         """The env's grid as (walls, {(row, col): WorldObj}, the agent's cell); lava is a

@@ -88,6 +88,16 @@ def merge_same_object(steps: list) -> None:
         steps[-1] = PolicyStep(last.letter, verb, last.why, max(last.clause, steps[-1].clause))
 
 
+def cut_off(world: MinigridWorld) -> list:
+    """The cells of the objects of the first clause none of which the object graph joins
+    to the start (a room packed with objects cuts them off), else []."""
+    adj = _graph(world.maze)
+    for cands in world.candidates:
+        if not any(_connected(adj, 'h', c) for c in cands):
+            return [world.info[c].cell for c in cands]
+    return []
+
+
 def may_open(world: MinigridWorld, key: str, door) -> bool:
     """May ``key`` (a name, 'yellow key') open the locked ``door`` (an ObjInfo)? A key of
     its colour; or, when the world learns it (``world.causal``), a key the memory knows to

@@ -357,3 +357,37 @@ def test_an_object_put_down_on_the_start_shuts_the_start_for_c_o():
     u, world, out = play('BabyAI-MiniBossLevel-v0', 203)
     assert out.success, out.reason
     assert out.steps <= 20
+
+
+@pytest.mark.parametrize('seed', [112, 117])
+def test_a_room_packed_with_objects_is_walked_through_making_room(seed):
+    """SynthS5R2 seeds 112 and 117: every way to the mission's object passes objects with
+    no cell off every way to go to, so no goal sequence reaches it. The robot walks the
+    cheapest way there as the bot does, putting each object down beside it off the way
+    ahead, then the world is read again and the chain does the mission."""
+    u, world, out = play('BabyAI-SynthS5R2-v0', seed)
+    assert out.success, out.reason
+
+
+def test_make_way_puts_what_it_carries_down_off_the_way_ahead():
+    """Driver.make_way along a row of three balls: each is picked up, the one in hand put
+    down first on an empty cell off the way ahead, and the robot ends beside the target
+    with nothing in hand and the way behind it clear of the balls it met."""
+    from minigrid.core.world_object import Ball
+
+    from cml_maze_ros.worlds.minigrid_driver import Driver
+    from test_minigrid_adapter import HandBuilt
+
+    def row_of_balls(grid):
+        for x in (2, 3, 4):
+            grid.set(x, 2, Ball('red'))
+    env = HandBuilt(row_of_balls, width=8, height=5, start=(1, 2))
+    env.reset(seed=0)
+    drv = Driver(env)
+    way = [(2, 2), (2, 3), (2, 4), (2, 5), (2, 6)]
+    assert drv.make_way(way)
+    assert drv.pos == (2, 5) and drv.u.carrying is None
+    assert all(drv.u.grid.get(c, r) is None for r, c in way[:-1])
+    balls = [(x, y) for x in range(8) for y in range(5)
+             if getattr(drv.u.grid.get(x, y), 'type', None) == 'ball']
+    assert len(balls) == 3
