@@ -278,6 +278,7 @@ class Episode:
         self.agent, self.world = agent, world
         self.tracker, self.lookahead, self.on_move = tracker, lookahead, on_move
         self.leg_slack = leg_slack
+        self.cut_off = None            # the target of a leg that had no way to it (leg_slack)
 
     def run(self, goals, start, max_moves: int | None = None,
             chunk: int | None = None) -> Trajectory:
@@ -365,6 +366,7 @@ class Episode:
             if self.leg_slack:
                 if self._limit >= self._budget:     # no way there now
                     if not (world.moving or world.believed):
+                        self.cut_off = target
                         ex.fail(f'no way from {pos} to {target} now')
                         return None
                     self._limit = min(self._budget, world.maze.rows + world.maze.cols)

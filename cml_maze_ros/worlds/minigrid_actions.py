@@ -530,6 +530,8 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
         skip = done
         if drv.leave_door():
             path.append(drv.pos)
+        if episode.cut_off is not None:          # objects in the way of that leg
+            make_way(env, drv, world, skip, [episode.cut_off])
         try:
             agent, world, plan, d = _read_again(env, drv, world, skip, config,
                                                 max_leg_moves, grid)
@@ -544,15 +546,17 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
     return _outcome(agent, world, drv, plan, path)
 
 
-def make_way(env, drv, world, skip) -> bool:
-    """The world read again finds a clause none of whose objects C_O can reach (a room
-    packed with objects cuts them off): walk the cheapest way to the nearest of them,
-    making room on it (Driver.make_way: what is in the way is picked up and put down
-    beside it, as the bot does). True when the robot got there."""
-    try:
-        cells = cut_off(MinigridWorld.from_env(env, skip=skip, first=world))
-    except MinigridError:
-        return False
+def make_way(env, drv, world, skip, cells=None) -> bool:
+    """Objects in the way cut the robot off from ``cells`` (default: the world read again
+    finds a clause none of whose objects C_O can reach, a room packed with objects): walk
+    the cheapest way to the nearest of them, making room on it (Driver.make_way: what is
+    in the way is picked up and put down beside it, as the bot does). True when the robot
+    got there."""
+    if cells is None:
+        try:
+            cells = cut_off(MinigridWorld.from_env(env, skip=skip, first=world))
+        except MinigridError:
+            return False
     walls, items, start = MinigridWorld.read_grid(env)
     held = drv.u.carrying
     shut = {c for c, o in items.items() if o.type == 'door' and o.is_locked and not (

@@ -391,3 +391,13 @@ def test_make_way_puts_what_it_carries_down_off_the_way_ahead():
     balls = [(x, y) for x in range(8) for y in range(5)
              if getattr(drv.u.grid.get(x, y), 'type', None) == 'ball']
     assert len(balls) == 3
+
+
+def test_a_leg_cut_off_by_objects_makes_way_before_the_world_is_read_again():
+    """ObstructedMaze-1Q-v1 seed 117: the box holding the key stands in the one cell inside
+    the door, in front of the ball to clear first, so the leg to the ball has no way. The
+    robot walks there making room (the box goes down beside the way), the world is read
+    again, and the chain clears the ball, opens the box where it now lies and fetches the
+    ball past the locked door."""
+    u, world, out = play('MiniGrid-ObstructedMaze-1Q-v1', 117)
+    assert out.success, out.reason
