@@ -274,7 +274,7 @@ class Lookouts:
 
     def __init__(self, view: PartialView, clear: bool = False):
         b, spare = view.belief, spared_doors(view)
-        self.clear = clear and view.carrying is None
+        self.clear = clear          # (what is carried is put down before each pickup: _walk)
         self.b, self.H, self.W = b, b.height, b.width
         self.unknown = ~b.known
         self.hides = np.zeros((self.H, self.W), dtype=bool)
@@ -548,7 +548,8 @@ def look_from(view: PartialView, pose, route, walk: bool = False) -> bool:
 
     if walk:
         view.fallback_steps += _walk(view, route, stop)
-        _put_down(view)
+        if not _put_down(view):
+            _put_down(view, by_doors=True)
     elif (x, y) != tuple(int(v) for v in view.agent_pos):
         try:
             run_chain(view, view.snapshot(mission='', goal_at=(x, y)), stop)
@@ -597,11 +598,26 @@ def _walk(view: PartialView, route, stop) -> int:
             break
         if action == ACT_PICKUP and view.carrying is not None:
             d = int(view.agent_dir)
-            if not (_put_down(view, (1, -1, 2)) or _put_down(view, (1, -1, 2), by_doors=True)):
+            if not (_put_down(view, (1, -1, 2)) or _put_down(view, (1, -1, 2), by_doors=True)
+                    or _put_down_behind(view)):
                 break
             Driver(view).face(d)
         view.step(action)
     return view.step_count - steps
+
+
+def _put_down_behind(view: PartialView) -> bool:
+    """No free cell beside the robot: step back one cell, put what is carried down there
+    (further back or beside), and step forward again. True when it was put down."""
+    drv, d, here = Driver(view), int(view.agent_dir), tuple(int(v) for v in view.agent_pos)
+    drv.face((d + 2) % 4)
+    view.step(ACT_FORWARD)
+    if tuple(int(v) for v in view.agent_pos) == here:
+        return False
+    done = _put_down(view, (0, 1, -1), by_doors=True)
+    drv.face(d)
+    view.step(ACT_FORWARD)
+    return done and tuple(int(v) for v in view.agent_pos) == here
 
 
 def _key_colours(view: PartialView) -> set:

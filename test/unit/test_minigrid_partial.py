@@ -233,3 +233,13 @@ def test_a_way_out_past_two_objects_puts_the_first_down_to_take_the_second():
     (Minigrid carries one object), opens the door, sees the grey ball and goes to it."""
     out = partial_episode('BabyAI-SynthS5R2-v0', 104)
     assert out.success, out.reason
+
+
+def test_with_no_free_cell_beside_it_the_robot_puts_down_one_cell_back():
+    """SynthS5R2 seed 200, 7x7 view: the room to look into is packed, entered through a
+    door onto a key with objects on every other side. Picking up the next object there
+    needs the key put down first, and the only free cell is one step back, past the door:
+    the robot steps back, puts it down, steps in again (the walk that looks on also goes
+    with something in hand)."""
+    out = partial_episode('BabyAI-SynthS5R2-v0', 200)
+    assert out.success, out.reason
