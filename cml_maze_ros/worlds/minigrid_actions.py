@@ -463,7 +463,7 @@ class MinigridEpisodeWorld(TurningWorld):
         (then closed again if it is still locked: C_O plans on from the door it faced)."""
         ex, planner, names = agent.executive, agent.planner, agent.names
         if (self.reclose is not None and names[ex.goal] != self.reclose
-                and names[ex.current] != self.reclose):
+                and (ex.current is None or names[ex.current] != self.reclose)):
             if self.reclose in self.maze.closed_doors:
                 planner.close(self.reclose)
             self.reclose = None
@@ -505,13 +505,10 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
     world = world or MinigridWorld.from_env(env)
     drv, path, skip, failures = Driver(env), [], 0, 0
     clauses = max(world.order, default=len(world.clauses) - 1) + 1
-    try:
-        agent, world, plan, d = _setup(env, world, config or AgentConfig(
-            d=capacity_dim(len(world.info))), max_leg_moves, grid, 0)
-    except MinigridError:
-        if not make_way(env, drv, world, 0):
-            raise
-        agent, world, plan, d = _read_again(env, drv, world, 0, config, max_leg_moves, grid)
+    first = config or AgentConfig(d=capacity_dim(len(world.info)))
+    agent, world, plan, d = _read_or_make_way(
+        lambda: _setup(env, world, first, max_leg_moves, grid, 0),
+        env, drv, world, 0, config, max_leg_moves, grid)
     for _ in range(replans + clauses + len(COLOR_NAMES) + 1):
         trials = world.causal.trials if world.causal is not None else 0
         mworld = MinigridEpisodeWorld(drv, world, agent, plan)
@@ -533,17 +530,24 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
         if episode.cut_off is not None:          # objects in the way of that leg
             make_way(env, drv, world, skip, [episode.cut_off])
         try:
-            agent, world, plan, d = _read_again(env, drv, world, skip, config,
-                                                max_leg_moves, grid)
+            agent, world, plan, d = _read_or_make_way(
+                lambda: _read_again(env, drv, world, skip, config, max_leg_moves, grid),
+                env, drv, world, skip, config, max_leg_moves, grid)
         except MinigridError:
-            try:
-                if not make_way(env, drv, world, skip):
-                    break
-                agent, world, plan, d = _read_again(env, drv, world, skip, config,
-                                                    max_leg_moves, grid)
-            except MinigridError:
-                break
+            break
     return _outcome(agent, world, drv, plan, path)
+
+
+def _read_or_make_way(read, env, drv, world, skip, config, max_leg_moves, grid):
+    """``read()``: (agent, world, plan, d) of a goal sequence. When no goal sequence
+    reaches a clause (MinigridError), make way to it and read the world again; that
+    failing too raises MinigridError."""
+    try:
+        return read()
+    except MinigridError:
+        if not make_way(env, drv, world, skip):
+            raise
+        return _read_again(env, drv, world, skip, config, max_leg_moves, grid)
 
 
 def make_way(env, drv, world, skip, cells=None) -> bool:
