@@ -183,7 +183,6 @@ class Driver:
         self.act(ACT_PICKUP)
         return self.u.carrying is not None, dropped
 
-
     def make_way(self, route) -> bool:
         """Walk ``route`` (cells from a neighbour of the robot on, the last one the target,
         which is not entered) making room as the bot does: a ball, box or key on it is

@@ -610,6 +610,12 @@ def _put_down_behind(view: PartialView) -> bool:
     """No free cell beside the robot: step back one cell, put what is carried down there
     (further back or beside), and step forward again. True when it was put down."""
     drv, d, here = Driver(view), int(view.agent_dir), tuple(int(v) for v in view.agent_pos)
+    (dx, dy), _ = _vectors((d + 2) % 4)
+    back = (here[0] + dx, here[1] + dy)
+    obj = view.belief.grid.get(*back) if view.belief.known[back[1], back[0]] else None
+    if not view.belief.known[back[1], back[0]] or (
+            obj is not None and not (obj.type == 'door' and obj.is_open)):
+        return False                       # only onto known floor or an open door
     drv.face((d + 2) % 4)
     view.step(ACT_FORWARD)
     if tuple(int(v) for v in view.agent_pos) == here:
