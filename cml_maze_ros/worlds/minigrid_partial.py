@@ -32,6 +32,7 @@ from ..core.episode import ActionFailed, Episode, adjacent
 from ..core.grid import shared_grid
 from ..core.hierarchy import Agent, AgentConfig
 from .minigrid_actions import MinigridEpisodeWorld, idle_cells
+from .minigrid_belief import Belief, heading_vectors, visible
 from .minigrid_driver import Driver, EpisodeOutcome
 from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
                            ACT_TOGGLE, MinigridError)
@@ -46,106 +47,6 @@ def check_view(view: str) -> str:
     if view not in VIEWS:
         raise ValueError(f'unknown --view {view!r}: expected full or partial')
     return view
-
-
-# --- the view as world cells --------------------------------------------------------------
-
-def _vectors(heading: int):
-    """Minigrid's dir_vec and right_vec (x, y) of a heading."""
-    from minigrid.core.constants import DIR_TO_VEC
-    dx, dy = (int(v) for v in DIR_TO_VEC[heading])
-    return (dx, dy), (-dy, dx)
-
-
-def view_to_world(pos, heading: int, vx: int, vy: int, size: int = 7):
-    """The world cell (x, y) of view cell (vx, vy): the agent stands at (size // 2,
-    size - 1) of its view and looks toward vy = 0; the inverse of Minigrid's
-    ``get_view_coords``."""
-    (dx, dy), (rx, ry) = _vectors(heading)
-    ahead, right = size - 1 - vy, vx - size // 2
-    return (int(pos[0]) + dx * ahead + rx * right, int(pos[1]) + dy * ahead + ry * right)
-
-
-def view_cells(image, pos, heading: int, width: int, height: int):
-    """(x, y, (type, colour, state)) of every cell the view shows inside the grid: not
-    Minigrid's 'unseen' cells, not the agent's own cell (the view puts what it carries
-    there)."""
-    size = image.shape[0]
-    for vx in range(size):
-        for vy in range(size):
-            if (vx, vy) == (size // 2, size - 1) or int(image[vx, vy, 0]) == 0:
-                continue
-            x, y = view_to_world(pos, heading, vx, vy, size)
-            if 0 <= x < width and 0 <= y < height:
-                yield x, y, tuple(int(v) for v in image[vx, vy])
-
-
-# --- the belief ---------------------------------------------------------------------------
-
-_UNKNOWN = []
-
-
-def unknown():
-    """A cell never seen (an :class:`Unknown`, made on first use so that this module
-    imports without minigrid)."""
-    if not _UNKNOWN:
-        from minigrid.core.world_object import Wall
-
-        class Unknown(Wall):
-            """A cell never seen: a wall to the chain's grid conversion (no route
-            through it), see-through to the search for lookouts."""
-
-        _UNKNOWN.append(Unknown)
-    return _UNKNOWN[0]()
-
-
-class Belief:
-    """What the agent has seen: a Minigrid grid (``grid``; unknown cells are
-    :func:`unknown` walls) and ``known[y, x]``. ``version`` counts changes of anything but
-    walls and free floor (an object seen, moved, a door's state)."""
-
-    def __init__(self, width: int, height: int):
-        from minigrid.core.grid import Grid
-        self.width, self.height = width, height
-        self.grid = Grid(width, height)
-        for x in range(width):
-            for y in range(height):
-                self.grid.set(x, y, unknown())
-        self.known = np.zeros((height, width), dtype=bool)
-        self.version = 0
-        self.changed: list = []          # objects seen or changed by the last update
-
-    def update(self, image, pos, heading: int) -> int:
-        """Write one view into the belief; returns how many cells became known."""
-        from minigrid.core.world_object import WorldObj
-        new, self.changed = 0, []
-        for x, y, code in view_cells(image, pos, heading, self.width, self.height):
-            old = self.grid.get(x, y)
-            old_code = old.encode() if old is not None else (1, 0, 0)
-            if self.known[y, x] and tuple(int(v) for v in old_code) == code:
-                continue
-            new += int(not self.known[y, x])
-            self.known[y, x] = True
-            if old is not None and old.type == 'door' and tuple(old_code[:2]) == code[:2]:
-                obj = old                     # the same door, in its new state
-                obj.is_open, obj.is_locked = code[2] == 0, code[2] == 2
-            else:
-                obj = WorldObj.decode(*code)
-                self.grid.set(x, y, obj)
-            if (obj is not None and obj.type not in ('wall', 'floor')) or (
-                    old is not None and old.type not in ('wall', 'floor')):
-                self.changed.append((x, y, obj))
-        if self.changed:
-            self.version += 1
-        return new
-
-    def objects(self):
-        """(x, y, obj) of every known object that is not a wall or floor."""
-        for x in range(self.width):
-            for y in range(self.height):
-                obj = self.grid.get(x, y)
-                if obj is not None and obj.type not in ('wall', 'floor', 'lava'):
-                    yield x, y, obj
 
 
 class PartialView:
@@ -242,26 +143,6 @@ class PartialWorld(MinigridWorld):
 
 # --- where to look from -------------------------------------------------------------------
 
-def visible(opaque: np.ndarray) -> np.ndarray:
-    """Minigrid's ``Grid.process_vis`` on a view's see-behind flags (``opaque[vx, vy]``
-    True where a cell hides what is behind it): which view cells the agent sees."""
-    size = opaque.shape[0]
-    mask = np.zeros_like(opaque, dtype=bool)
-    mask[size // 2, size - 1] = True
-    for j in reversed(range(size)):
-        for i in range(size - 1):
-            if mask[i, j] and not opaque[i, j]:
-                mask[i + 1, j] = True
-                if j > 0:
-                    mask[i + 1, j - 1] = mask[i, j - 1] = True
-        for i in reversed(range(1, size)):
-            if mask[i, j] and not opaque[i, j]:
-                mask[i - 1, j] = True
-                if j > 0:
-                    mask[i - 1, j - 1] = mask[i, j - 1] = True
-    return mask
-
-
 _V = np.arange(7)
 _VX, _VY = np.meshgrid(_V, _V, indexing='ij')        # [vx, vy]
 
@@ -294,7 +175,7 @@ class Lookouts:
     def gain(self, x: int, y: int, heading: int) -> int:
         """Unknown cells the view from (x, y, heading) would show, unknown cells counted
         see-through and the closed door ahead as opened."""
-        (dx, dy), (rx, ry) = _vectors(heading)
+        (dx, dy), (rx, ry) = heading_vectors(heading)
         X = x + dx * (6 - _VY) + rx * (_VX - 3)
         Y = y + dy * (6 - _VY) + ry * (_VX - 3)
         inside = (X >= 0) & (X < self.W) & (Y >= 0) & (Y < self.H)
@@ -360,7 +241,7 @@ def next_lookout(view: PartialView, skip=frozenset(), clear: bool = False):
 
 def _moves(look: Lookouts, x: int, y: int, d: int):
     """(next pose, steps, Minigrid actions) of the moves from a pose."""
-    (dx, dy), _ = _vectors(d)
+    (dx, dy), _ = heading_vectors(d)
     out = [((x, y, (d + 1) % 4), 1, (ACT_RIGHT,)), ((x, y, (d - 1) % 4), 1, (ACT_LEFT,))]
     step = look.enter_cost(x + dx, y + dy)
     if step is not None:
@@ -575,7 +456,7 @@ def _put_down(view: PartialView, turns=(1, -1, 0, 2), by_doors: bool = False) ->
     x, y = (int(v) for v in view.agent_pos)
     for turn in turns:
         d = (int(view.agent_dir) + turn) % 4
-        (dx, dy), _ = _vectors(d)
+        (dx, dy), _ = heading_vectors(d)
         f = (x + dx, y + dy)
         if (view.carrying is None or not view.belief.known[f[1], f[0]]
                 or view.belief.grid.get(*f) is not None
@@ -610,7 +491,7 @@ def _put_down_behind(view: PartialView) -> bool:
     """No free cell beside the robot: step back one cell, put what is carried down there
     (further back or beside), and step forward again. True when it was put down."""
     drv, d, here = Driver(view), int(view.agent_dir), tuple(int(v) for v in view.agent_pos)
-    (dx, dy), _ = _vectors((d + 2) % 4)
+    (dx, dy), _ = heading_vectors((d + 2) % 4)
     back = (here[0] + dx, here[1] + dy)
     obj = view.belief.grid.get(*back) if view.belief.known[back[1], back[0]] else None
     if not view.belief.known[back[1], back[0]] or (

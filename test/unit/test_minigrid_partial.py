@@ -12,9 +12,9 @@ from minigrid.core.world_object import Goal, Wall  # noqa: E402
 from minigrid.minigrid_env import MiniGridEnv  # noqa: E402
 
 from cml_maze_ros.worlds.minigrid_env import make_env, reset_env  # noqa: E402
+from cml_maze_ros.worlds.minigrid_belief import view_to_world, visible  # noqa: E402
 from cml_maze_ros.worlds.minigrid_partial import (  # noqa: E402
-    PartialView, check_view, mission_seen, next_lookout, run_partial_episode, view_to_world,
-    visible)
+    PartialView, check_view, mission_seen, next_lookout, run_partial_episode)
 
 
 @pytest.fixture(scope='module')
