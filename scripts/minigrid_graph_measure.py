@@ -179,7 +179,32 @@ def markdown(rows, meta) -> str:
                    f'{_mean_s(r["graph"], ".1f")} | {_mean_s(r["inproc"], ".2f")} | {why} |')
     out += ['', f'{len(rows)} families: the graph solves {solved} (seed {g}), the in-process '
             f'episode {solved_in}; the same verdict on {agree}.', '']
+    out += _step_sums(rows, same, g) + _twin_differs(rows, seeds)
     return '\n'.join(out)
+
+
+def _step_sums(rows, same, g) -> list:
+    """Minigrid steps summed over the families every column solves on the graph seeds."""
+    sums = [0, 0, 0]
+    for r in rows:
+        runs = [r['graph'], [r['twin'][i] for i in same if i < len(r['twin'])],
+                [r['inproc'][i] for i in same if i < len(r['inproc'])]]
+        if all(runs) and all(x['success'] for col in runs for x in col):
+            for k, col in enumerate(runs):
+                sums[k] += sum(x['steps'] for x in col)
+    return [f'Minigrid steps summed over the families all three solve on seed {g}: graph '
+            f'{sums[0]}, twin {sums[1]}, in-process {sums[2]}.', '']
+
+
+def _twin_differs(rows, seeds) -> list:
+    """The seeds where the twin (the graph's steps) and the in-process episode differ."""
+    out = [f'- {r["env"]} seed {seeds[i]}: twin {"solved" if t["success"] else "failed"} in '
+           f'{t["steps"]} steps, in-process {"solved" if p["success"] else "failed"} in '
+           f'{p["steps"]}'
+           for r in rows for i, (t, p) in enumerate(zip(r['twin'], r['inproc']))
+           if (t['success'], t['steps']) != (p['success'], p['steps'])]
+    return (['Seeds where the twin and the in-process episode differ:', ''] + out + ['']
+            if out else ['The twin and the in-process episode agree on every seed.', ''])
 
 
 def main(argv=None) -> int:

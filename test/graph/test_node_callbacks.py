@@ -94,14 +94,16 @@ def test_a_heading_layout_gives_the_lookahead_its_blocked_cells_and_a_bad_one_is
     cells are malformed is refused with a warning and the last good one stays."""
     gp, ms = nodes
     maze = ms.maze
-    free = next((r, c) for r in range(maze.rows) for c in range(maze.cols)
-                if maze.is_free(r, c) and (r, c) not in maze.objects.values())
+    free = next((r, c) for r in range(maze.rows) for c in range(1, maze.cols)
+                if maze.is_free(r, c) and maze.is_free(r, c - 1)
+                and (r, c) not in maze.objects.values())
     layout = {'seq': 90, 'rows': maze.rows, 'cols': maze.cols, 'maze': maze.to_text(),
               'objects': maze.objects, 'doors': maze.doors, 'closed_doors': [],
               'robot': list(ms.robot), 'heading': 0, 'blocked': [list(free)]}
     gp.on_layout(ros_io.json_to_msg(layout, 'layout'))
     assert gp.imagined is not None and gp.imagined.blocked == {free}
-    assert not gp.imagined.touch((free[0], free[1] - 1))[0] or maze.walls[free[0], free[1] - 1]
+    west = (free[0], free[1] - 1)
+    assert maze.touch(west)[0] == 1 and gp.imagined.touch(west)[0] == 0   # E: blocked now
     good = gp.imagined
     gp.on_layout(ros_io.json_to_msg(dict(layout, seq=91, blocked=[[maze.rows + 5, 0]]),
                                     'layout'))
