@@ -118,10 +118,21 @@ class MinigridEpisodeWorld(TurningWorld):
         """The cells off the walls that the touch sensors read as closed now (objects,
         closed doors, obstacles; where objects move by themselves, the fixed ones only)."""
         maze = self.maze
-        obstacles = maze.obstacles & self.fixed_cells if self.moving else maze.obstacles
-        out = {tuple(int(v) for v in c) for c in np.argwhere(obstacles & ~maze.walls)}
+        out = {tuple(int(v) for v in c) for c in np.argwhere(self._closed_obstacles())}
         out |= {tuple(c) for c in maze.blocked}
         return out | {maze.objects[d] for d in maze.closed_doors}
+
+    def closed_key(self):
+        """What :meth:`closed_cells` depends on, cheap to compare (the sim asks each step
+        whether the layout changed)."""
+        maze = self.maze
+        return (self._closed_obstacles().tobytes(), frozenset(maze.blocked),
+                frozenset(maze.closed_doors))
+
+    def _closed_obstacles(self) -> np.ndarray:
+        maze = self.maze
+        obstacles = maze.obstacles & self.fixed_cells if self.moving else maze.obstacles
+        return obstacles & ~maze.walls
 
     def refresh(self):
         """Read the grid's objects that are not maze objects again into the obstacles:

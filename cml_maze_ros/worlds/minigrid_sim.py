@@ -233,9 +233,10 @@ class MinigridSim:
         return self.gating() != before
 
     def gating(self) -> tuple:
-        """What the layout says of the gating: (closed doors of C_O, cells the touch
-        sensors read as closed, whether objects move by themselves)."""
-        return self.layout_closed(), frozenset(self.closed_cells()), self.moving
+        """What the layout says of the gating, to compare before and after a step: (closed
+        doors of C_O, a key of the cells the touch sensors read as closed, whether objects
+        move by themselves)."""
+        return self.layout_closed(), self.side.closed_key(), self.moving
 
     def closed_cells(self) -> set:
         """The layout's 'blocked': cells off the walls the touch sensors read as closed."""
