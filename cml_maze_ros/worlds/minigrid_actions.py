@@ -575,7 +575,7 @@ def make_way(env, drv, world, skip, cells=None) -> bool:
     walls, items, start = MinigridWorld.read_grid(env)
     held = drv.u.carrying
     shut = {c for c, o in items.items() if o.type == 'door' and o.is_locked and not (
-        held is not None and held.type == 'key' and held.color == o.color)}
+        held is not None and held.type == 'key' and may_open(world, f'{held.color} key', o))}
     routes = [r for r in (blocker_route(walls, items, start, t, shut=shut - {t})
                           for t in cells) if r is not None]
     if not routes:

@@ -99,7 +99,8 @@ def cut_off(world: MinigridWorld) -> list:
 
 
 def may_open(world: MinigridWorld, key: str, door) -> bool:
-    """May ``key`` (a name, 'yellow key') open the locked ``door`` (an ObjInfo)? A key of
+    """May ``key`` (a name, 'yellow key') open the locked ``door`` (an ObjInfo or a Minigrid
+    door: its colour is read)? A key of
     its colour; or, when the world learns it (``world.causal``), a key the memory knows to
     open such a door, else one not tried on it yet."""
     if world.causal is None:
