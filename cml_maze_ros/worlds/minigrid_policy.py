@@ -100,9 +100,9 @@ def cut_off(world: MinigridWorld) -> list:
 
 def may_open(world: MinigridWorld, key: str, door) -> bool:
     """May ``key`` (a name, 'yellow key') open the locked ``door`` (an ObjInfo or a Minigrid
-    door: its colour is read)? A key of
-    its colour; or, when the world learns it (``world.causal``), a key the memory knows to
-    open such a door, else one not tried on it yet."""
+    door: its colour is read)? A key of its colour; or, when the world learns it
+    (``world.causal``), a key the memory knows to open such a door, else one not tried on
+    it yet."""
     if world.causal is None:
         return key == f'{door.color} key'
     return bool(world.causal.causes(f'{door.color} door', [key])[0])
