@@ -96,6 +96,11 @@ class Belief:
             self.version += 1
         return new
 
+    def state(self) -> tuple:
+        """What a plan made on the belief depends on: its objects' version and how many
+        cells are known (a cell seen free may open the way a plan lacked)."""
+        return self.version, int(self.known.sum())
+
     def objects(self):
         """(x, y, obj) of every known object that is not a wall or floor."""
         for x in range(self.width):

@@ -176,12 +176,79 @@ class Driver:
         (Minigrid carries one object). Returns (picked up?, cell dropped on or None)."""
         dropped = None
         if self.u.carrying is not None:
-            dropped = self.drop_aside({cell})
+            dropped = self.drop_aside({cell}) or self.drop_away({tuple(cell)}) or self.drop_away(
+                {tuple(cell)}, by_doors=True)
             if dropped is None:
                 return False, None
         self.face_cell(cell)
         self.act(ACT_PICKUP)
         return self.u.carrying is not None, dropped
+
+    def _passable(self, cell) -> bool:
+        grid = self.u.grid
+        if not (0 <= cell[0] < grid.height and 0 <= cell[1] < grid.width):
+            return False
+        obj = grid.get(cell[1], cell[0])
+        return obj is None or (obj.type == 'door' and obj.is_open)
+
+    def drop_away(self, avoid=(), most: int = 8, by_doors: bool = False):
+        """No empty cell beside the robot (a doorstep between walls and objects): walk
+        back over empty floor and open doors to the nearest cell with an empty neighbour
+        off that way (next to no door, unless ``by_doors``), put what is carried down
+        there and walk back (at most ``most`` moves each way). Returns the cell dropped
+        on, or None."""
+        grid, start, avoid = self.u.grid, self.pos, set(avoid)
+        prev, queue = {start: None}, [start]
+        for cell in queue:
+            way = self._way(prev, cell)
+            if len(way) > most:
+                break
+            for dr, dc in DIR_DELTA:
+                n = (cell[0] + dr, cell[1] + dc)
+                if n in prev or n in avoid or not self._passable(n):
+                    continue
+                if cell != start and grid.get(n[1], n[0]) is None and (by_doors or not self._near_door(n)):
+                    return self._drop_there(way, n)
+                prev[n] = cell
+                queue.append(n)
+        return None
+
+    @staticmethod
+    def _way(prev, cell) -> list:
+        out = []
+        while prev[cell] is not None:
+            out.append(cell)
+            cell = prev[cell]
+        return out[::-1]
+
+    def _near_door(self, cell) -> bool:
+        grid = self.u.grid
+        for dr, dc in DIR_DELTA:
+            r, c = cell[0] + dr, cell[1] + dc
+            if 0 <= r < grid.height and 0 <= c < grid.width:
+                obj = grid.get(c, r)
+                if obj is not None and obj.type == 'door':
+                    return True
+        return False
+
+    def _drop_there(self, way, spot):
+        """Walk ``way``, put what is carried down on ``spot`` beside its end, walk back."""
+        back = [self.pos] + way[:-1]
+        if not self._walk(way):
+            return None
+        self.face_cell(spot)
+        self.drop()
+        if self.u.carrying is not None or not self._walk(back[::-1]):
+            return None
+        return spot
+
+    def _walk(self, cells) -> bool:
+        for cell in cells:
+            self.face_cell(cell)
+            self.act(ACT_FORWARD)
+            if self.pos != cell or self.done:
+                return False
+        return True
 
     def make_way(self, route) -> bool:
         """Walk ``route`` (cells from a neighbour of the robot on, the last one the target,

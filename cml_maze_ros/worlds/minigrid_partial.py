@@ -429,8 +429,8 @@ def look_from(view: PartialView, pose, route, walk: bool = False) -> bool:
 
     if walk:
         view.fallback_steps += _walk(view, route, stop)
-        if not _put_down(view):
-            _put_down(view, by_doors=True)
+        if not _put_down(view) and not _put_down(view, by_doors=True):
+            _drop_away(view)
     elif (x, y) != tuple(int(v) for v in view.agent_pos):
         try:
             run_chain(view, view.snapshot(mission='', goal_at=(x, y)), stop)
@@ -480,31 +480,18 @@ def _walk(view: PartialView, route, stop) -> int:
         if action == ACT_PICKUP and view.carrying is not None:
             d = int(view.agent_dir)
             if not (_put_down(view, (1, -1, 2)) or _put_down(view, (1, -1, 2), by_doors=True)
-                    or _put_down_behind(view)):
+                    or _drop_away(view)):
                 break
             Driver(view).face(d)
         view.step(action)
     return view.step_count - steps
 
 
-def _put_down_behind(view: PartialView) -> bool:
-    """No free cell beside the robot: step back one cell, put what is carried down there
-    (further back or beside), and step forward again. True when it was put down."""
-    drv, d, here = Driver(view), int(view.agent_dir), tuple(int(v) for v in view.agent_pos)
-    (dx, dy), _ = heading_vectors((d + 2) % 4)
-    back = (here[0] + dx, here[1] + dy)
-    obj = view.belief.grid.get(*back) if view.belief.known[back[1], back[0]] else None
-    if not view.belief.known[back[1], back[0]] or (
-            obj is not None and not (obj.type == 'door' and obj.is_open)):
-        return False                       # only onto known floor or an open door
-    drv.face((d + 2) % 4)
-    view.step(ACT_FORWARD)
-    if tuple(int(v) for v in view.agent_pos) == here:
-        return False
-    done = _put_down(view, (0, 1, -1), by_doors=True)
-    drv.face(d)
-    view.step(ACT_FORWARD)
-    return done and tuple(int(v) for v in view.agent_pos) == here
+def _drop_away(view: PartialView) -> bool:
+    """No free cell beside the robot: walk back over known floor to put what is carried
+    down (Driver.drop_away, near a door if need be) and come back. True when it was."""
+    drv = Driver(view)
+    return drv.drop_away() is not None or drv.drop_away(by_doors=True) is not None
 
 
 def _key_colours(view: PartialView) -> set:
@@ -583,8 +570,8 @@ def run_partial_episode(env) -> EpisodeOutcome:
     for _ in range(MAX_ROUNDS):
         if view.done:
             break
-        if mission_seen(view) and tried != view.belief.version:
-            tried = view.belief.version
+        if mission_seen(view) and tried != view.belief.state():
+            tried = view.belief.state()
             try:
                 state, why = run_chain(view, view.snapshot(), declare=True)
                 if view.done or state == 'complete':

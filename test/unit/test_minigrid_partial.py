@@ -243,3 +243,32 @@ def test_with_no_free_cell_beside_it_the_robot_puts_down_one_cell_back():
     with something in hand)."""
     out = partial_episode('BabyAI-SynthS5R2-v0', 200)
     assert out.success, out.reason
+
+
+def test_a_failed_plan_is_made_again_once_the_view_shows_new_floor():
+    """PutNextLocalS6N4 seed 308, 7x7 view: "put the green box next to the purple ball" in
+    a small room whose east column the first view does not show; the plan made without
+    it cannot reach the ball (keys and the box wall it in). The walk that fails turns
+    and shows that column as floor, which opens the way: the plan is made again on it
+    (a belief change that is only floor used not to count) and the episode succeeds."""
+    out = partial_episode('BabyAI-PutNextLocalS6N4-v0', 308)
+    assert out.success, out.reason
+
+
+def test_a_pickup_on_a_walled_in_doorstep_puts_the_key_down_further_back():
+    """UnlockPickupDist seed 307, 7x7 view: the robot unlocks the door with the key and the
+    box to pick up stands right past the door's far doorstep, where a wall and another
+    box leave no cell to put the key down. It walks back through the door to the first
+    cell with room beside it, puts the key down there, comes back and picks the box up.
+    The full view does the same (it failed this seed before, as the oracle does)."""
+    out = partial_episode('BabyAI-UnlockPickupDist-v0', 307)
+    assert out.success, out.reason
+
+
+def test_a_walk_to_look_that_ends_boxed_in_puts_what_it_carries_down_back_through_the_door():
+    """SynthS5R2 seed 307, 7x7 view: to look through a closed door the robot picks up the
+    ball in its way and steps onto its cell, where a ball, a key, a wall and the door it
+    came through leave no cell to put it down; it walks back through the door to put it
+    down, and the search goes on (it ended with "nothing left to see" before)."""
+    out = partial_episode('BabyAI-SynthS5R2-v0', 307)
+    assert out.success, out.reason

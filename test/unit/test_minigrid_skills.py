@@ -44,6 +44,17 @@ def test_a_ball_in_the_way_is_cleared_to_a_spot_that_blocks_nothing(env_id, seed
             assert near is None or near.type != 'door'
 
 
+def test_a_pickup_with_no_cell_beside_it_puts_what_is_carried_down_further_back():
+    """UnlockPickupDist seed 307: the box to pick up stands past a door's far doorstep,
+    between a wall and another box, and the robot holds the key that unlocked the door.
+    It walks back through the door to the first cell with room beside it (next to no
+    door), puts the key down there, comes back and picks the box up."""
+    u, world, out = play('BabyAI-UnlockPickupDist-v0', 307)
+    assert out.success, out.reason
+    assert (u.carrying.type, u.carrying.color) == ('box', 'purple')
+    assert any(o is not None and o.type == 'key' for o in u.grid.grid)   # put down, not lost
+
+
 @pytest.mark.parametrize('env_id,seed', [('BabyAI-KeyInBox-v0', 0), ('BabyAI-KeyInBox-v0', 2),
                                          ('MiniGrid-ObstructedMaze-1Dlh-v0', 0)])
 def test_a_key_in_a_box_is_had_by_opening_the_box(env_id, seed):
