@@ -306,7 +306,7 @@ class MinigridWorld:
                 if o.type == 'key' and o.color in locked_colors and c not in idle}
         boxes = key_boxes(items, locked_colors - {items[c].color for c in keys}) - set(idle)
         doors = {c for c, o in items.items() if o.type == 'door'}
-        doorways = cls._doorways(walls, items, reach)
+        doorways = cls._doorways(walls, items, reach, cls._unsure(u))
         fixed = doors | keys | boxes | doorways | {start}
         cand_cells, pruned = cls._prune(cand_cells, fixed, MAX_OBJECTS - len(fixed), walls, start)
         needed = {c for cells in cand_cells for c in cells}
@@ -333,6 +333,11 @@ class MinigridWorld:
     def read_grid(cls, env):
         """The env's grid as (walls, {(row, col): WorldObj}, the agent's cell)."""
         return cls._read(getattr(env, 'unwrapped', env))
+
+    @staticmethod
+    def _unsure(u):
+        """Cells read as walls that may not be (none: the full view sees every cell)."""
+        return None
 
     @staticmethod
     def _read(u):
@@ -533,25 +538,30 @@ class MinigridWorld:
         return out
 
     @staticmethod
-    def _doorways(walls, items, reach):
+    def _doorways(walls, items, reach, unsure=None):
         """One-cell wall gaps without a Minigrid door that join two different regions.
 
         A gap cell has walls on two opposite sides and open cells on the other two, and
         neither open neighbour is itself a gap (a one-wide corridor is not a doorway).
+        A cell in ``unsure`` (never seen: a wall to the maze) is no side of a gap.
         """
         H, W = walls.shape
 
         def open_(r, c):
             return 0 <= r < H and 0 <= c < W and not walls[r, c]
 
+        def shut(r, c):
+            return not open_(r, c) and not (unsure is not None and 0 <= r < H and 0 <= c < W
+                                            and unsure[r, c])
+
         gaps = set()
         for r in range(H):
             for c in range(W):
                 if walls[r, c] or (r, c) in items:
                     continue
-                if not open_(r - 1, c) and not open_(r + 1, c) and open_(r, c - 1) and open_(r, c + 1):
+                if shut(r - 1, c) and shut(r + 1, c) and open_(r, c - 1) and open_(r, c + 1):
                     gaps.add(((r, c), ((r, c - 1), (r, c + 1))))
-                elif not open_(r, c - 1) and not open_(r, c + 1) and open_(r - 1, c) and open_(r + 1, c):
+                elif shut(r, c - 1) and shut(r, c + 1) and open_(r - 1, c) and open_(r + 1, c):
                     gaps.add(((r, c), ((r - 1, c), (r + 1, c))))
         gap_cells = {g for g, _ in gaps}
         isolated = [(g, sides) for g, sides in gaps if not any(s in gap_cells for s in sides)]

@@ -117,9 +117,11 @@ class PartialView:
                     grid.set(x, y, None)
             grid.set(*goal_at, Goal())
         room = getattr(self.real, 'room_from_pos', None)
-        return Snapshot(grid, self.real.agent_pos, int(self.real.agent_dir),
+        snap = Snapshot(grid, self.real.agent_pos, int(self.real.agent_dir),
                         self.mission if mission is None else mission, self.real.carrying,
                         self.start, room)
+        snap.unknown = ~self.belief.known
+        return snap
 
 
 class Snapshot:
@@ -128,12 +130,19 @@ class Snapshot:
     def __init__(self, grid, agent_pos, agent_dir, mission, carrying, start, room_from_pos=None):
         self.grid, self.agent_pos, self.agent_dir = grid, agent_pos, agent_dir
         self.mission, self.carrying, self.start = mission, carrying, start
+        self.unknown = None                 # [y, x]: cells never seen
         if room_from_pos is not None:       # BabyAI's rooms; from_env asks hasattr
             self.room_from_pos = room_from_pos
 
 
 class PartialWorld(MinigridWorld):
-    """MinigridWorld on a belief: locations are said from the pose at reset."""
+    """MinigridWorld on a belief: locations are said from the pose at reset; cells never
+    seen are walls to the maze but no side of a doorway (a gap between a wall and the
+    unknown is most often floor beside floor not seen yet)."""
+
+    @staticmethod
+    def _unsure(u):
+        return getattr(u, 'unknown', None)
 
     @staticmethod
     def _match(u, items, clause, start, start_dir):

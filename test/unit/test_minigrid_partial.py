@@ -272,3 +272,26 @@ def test_a_walk_to_look_that_ends_boxed_in_puts_what_it_carries_down_back_throug
     down, and the search goes on (it ended with "nothing left to see" before)."""
     out = partial_episode('BabyAI-SynthS5R2-v0', 307)
     assert out.success, out.reason
+
+
+def test_a_gap_between_a_wall_and_cells_never_seen_is_no_doorway():
+    """PutNextS6N3 seed 302, 7x7 view: "put the green key next to the purple ball". The
+    ball stands in the top row beside another ball, and the one free cell beside it has
+    the wall above and a cell not seen yet below; read as a doorway, it was a maze
+    object nothing is put down on, and the robot dithered (73 steps). Cells never seen
+    are no side of a doorway: the key goes down on that cell, as in the full view."""
+    out = partial_episode('BabyAI-PutNextS6N3-v0', 302)
+    assert out.success and out.steps <= 15, (out.steps, out.reason)
+
+
+def test_doorways_need_known_walls_on_both_sides():
+    """The doorway rule itself: a gap whose wall side is only unknown is no doorway."""
+    from cml_maze_ros.worlds.minigrid_grid import MinigridWorld
+    walls = np.ones((5, 7), dtype=bool)
+    walls[1:4, 1:3] = walls[1:4, 4:6] = False
+    walls[2, 3] = False                                  # a gap in the middle wall
+    reach = ~walls
+    assert MinigridWorld._doorways(walls, {}, reach) == {(2, 3)}
+    unsure = np.zeros_like(walls)
+    unsure[1, 3] = True                                  # the wall above it never seen
+    assert MinigridWorld._doorways(walls, {}, reach, unsure) == set()
