@@ -31,7 +31,7 @@ import numpy as np
 from ..core.episode import ActionFailed, Episode, adjacent
 from ..core.grid import shared_grid
 from ..core.hierarchy import Agent, AgentConfig
-from .minigrid_actions import MinigridEpisodeWorld, idle_cells
+from .minigrid_actions import MinigridEpisodeWorld, clauses_done, idle_cells
 from .minigrid_belief import Belief, heading_vectors, visible
 from .minigrid_driver import Driver, EpisodeOutcome
 from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
@@ -81,6 +81,7 @@ class PartialView:
         return self.belief.update(obs['image'], (x, y), int(self.real.agent_dir))
 
     reward, terminated, truncated, fallback_steps = 0.0, False, False, 0
+    clauses_done = 0          # the mission's clauses done so far, in the order done
     spare = True              # lookouts leave the doors the mission opens closed
 
     @property
@@ -321,11 +322,12 @@ def merge_repeats(plan) -> list:
             if not (s.verb == 'goto' and i + 1 < len(plan) and plan[i + 1].letter == s.letter)]
 
 
-def build_chain(snap: Snapshot):
-    """The full view's agent on a snapshot of the belief: world, agent, goal sequence.
-    Keys, balls and boxes the sequence does not use are read again as obstacles (as the
-    full view does). MinigridError when the belief holds no plan yet."""
-    world = PartialWorld.from_env(snap)
+def build_chain(snap: Snapshot, done: int = 0):
+    """The full view's agent on a snapshot of the belief: world, agent, goal sequence for
+    the mission's clauses after the first ``done``. Keys, balls and boxes the sequence
+    does not use are read again as obstacles (as the full view does). MinigridError when
+    the belief holds no plan yet."""
+    world = PartialWorld.from_env(snap, skip=done)
     config = AgentConfig(d=capacity_dim(len(world.info)))
     grid = shared_grid(world.maze.rows, world.maze.cols, config.d, config.seed)
     agent = Agent(world.maze, config, grid=grid, landmarks=False)
@@ -333,7 +335,7 @@ def build_chain(snap: Snapshot):
     idle = idle_cells(world, plan)
     if idle:
         try:
-            again = PartialWorld.from_env(snap, idle=idle)
+            again = PartialWorld.from_env(snap, idle=idle, skip=done)
             other = Agent(again.maze, config, grid=grid, landmarks=False)
             return again, other, merge_repeats(derive_policy(again, other.planner))
         except MinigridError:
@@ -351,16 +353,21 @@ class BeliefEpisodeWorld(MinigridEpisodeWorld):
     def arrive(self, cell, target):
         """The arrival's action, then those of the goals right after it at the same object
         (the executive counts those reached at once): open the door one put a ball
-        next to, pick up what one went to."""
+        next to (stepping off it first when it was put down from inside the door), pick
+        up what one went to."""
         out = super().arrive(cell, target)
         ex = self.agent.executive
         if out is None or ex.subgoal != ex.goal:
             return out
         k = len(ex.goals_reached)
         for step in self.plan[k + 1:]:
-            if step.letter != self.plan[k].letter or not adjacent(self.drv.pos, target):
+            inside = tuple(self.drv.pos) == tuple(target) and step.verb == 'open'
+            if step.letter != self.plan[k].letter or not (
+                    adjacent(self.drv.pos, target) or inside):
                 break
             if step.verb == 'open':
+                if inside and not self.drv.leave_door():      # in the door: step off first
+                    raise ActionFailed(f'no floor to step off {self.world.info[step.letter].label}')
                 self.reopen(step.letter)
             elif step.verb == 'pickup':
                 self.take(step.letter, target)
@@ -395,9 +402,11 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
     """The core episode loop (C_O, the map, C_P with lookahead, Minigrid's actions) on
     the belief, acting in the env. ``stop()`` is asked after each move, and whether an
     object later goals go to has moved (:func:`moved`); either raises :class:`Replan`.
-    ``declare``: say done when the goal sequence is complete (the missions that ask for
-    it). Returns (executive state, reason)."""
-    world, agent, plan = build_chain(snap)
+    ``declare``: this is the mission's own chain: it plans the clauses not done yet
+    (``view.clauses_done``, which it updates) and says done when the goal sequence is
+    complete (the missions that ask for it). Returns (executive state, reason)."""
+    before = view.clauses_done if declare else 0
+    world, agent, plan = build_chain(snap, before)
     drv = Driver(view)
     cleared = {s.letter for s in plan if s.verb == 'clear'}
 
@@ -410,8 +419,12 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
                       lookahead=True, on_move=on_move, leg_slack=2)   # as the full view
     letters = [s.letter for s in plan]
     budget = agent.executive.leg_budget * (len(letters) + 1) * 4
-    episode.run(letters, drv.pos, max_moves=max(budget, int(view.max_steps)),
-                chunk=policy_capacity(agent.config.d))
+    try:
+        episode.run(letters, drv.pos, max_moves=max(budget, int(view.max_steps)),
+                    chunk=policy_capacity(agent.config.d))
+    finally:                 # what was done stays done when the plan is made again
+        if declare:
+            view.clauses_done = clauses_done(plan, agent.executive.goals_reached, before)
     ex = agent.executive
     if ex.state == 'complete' and declare and not view.done:
         drv.act(ACT_DONE)

@@ -295,3 +295,14 @@ def test_doorways_need_known_walls_on_both_sides():
     unsure = np.zeros_like(walls)
     unsure[1, 3] = True                                  # the wall above it never seen
     assert MinigridWorld._doorways(walls, {}, reach, unsure) == set()
+
+
+def test_what_was_done_stays_done_and_a_door_put_next_to_from_inside_is_opened_anew():
+    """BossLevel seed 303, 7x7 view: "open the green door and pick up a green ball after
+    you put a key next to a door". The robot puts the key down from inside the green
+    door; the "open" right after it at the same door is an act of its own (step off the
+    door, close it, open it: BabyAI counts that toggle), not a goal reached by standing
+    in it. When a plan is made again, the clauses done stay done (the key is not put
+    down anew): the episode succeeds (it ran 833 steps into its limit before)."""
+    out = partial_episode('BabyAI-BossLevel-v0', 303)
+    assert out.success and out.steps < 200, (out.steps, out.reason)
