@@ -176,8 +176,7 @@ class Driver:
         (Minigrid carries one object). Returns (picked up?, cell dropped on or None)."""
         dropped = None
         if self.u.carrying is not None:
-            dropped = self.drop_aside({cell}) or self.drop_away({tuple(cell)}) or self.drop_away(
-                {tuple(cell)}, by_doors=True)
+            dropped = self.drop_aside({cell}) or self.drop_away({tuple(cell)})
             if dropped is None:
                 return False, None
         self.face_cell(cell)
@@ -191,13 +190,21 @@ class Driver:
         obj = grid.get(cell[1], cell[0])
         return obj is None or (obj.type == 'door' and obj.is_open)
 
-    def drop_away(self, avoid=(), most: int = 8, by_doors: bool = False):
+    def drop_away(self, avoid=(), most: int = 8):
         """No empty cell beside the robot (a doorstep between walls and objects): walk
         back over empty floor and open doors to the nearest cell with an empty neighbour
-        off that way (next to no door, unless ``by_doors``), put what is carried down
-        there and walk back (at most ``most`` moves each way). Returns the cell dropped
-        on, or None."""
-        grid, start, avoid = self.u.grid, self.pos, set(avoid)
+        off that way (one next to no door if there is one within reach), put what is
+        carried down there and walk back, at most ``most`` moves each way. Returns the
+        cell it was put down on, or None."""
+        for by_doors in (False, True):
+            found = self._drop_cell(set(avoid), most, by_doors)
+            if found is not None:
+                return self._drop_there(*found)
+        return None
+
+    def _drop_cell(self, avoid, most: int, by_doors: bool):
+        """(the way to walk, the cell beside its end to put down on) or None."""
+        grid, start = self.u.grid, self.pos
         prev, queue = {start: None}, [start]
         for cell in queue:
             way = self._way(prev, cell)
@@ -207,8 +214,9 @@ class Driver:
                 n = (cell[0] + dr, cell[1] + dc)
                 if n in prev or n in avoid or not self._passable(n):
                     continue
-                if cell != start and grid.get(n[1], n[0]) is None and (by_doors or not self._near_door(n)):
-                    return self._drop_there(way, n)
+                empty = grid.get(n[1], n[0]) is None
+                if cell != start and empty and (by_doors or not self._near_door(n)):
+                    return way, n
                 prev[n] = cell
                 queue.append(n)
         return None

@@ -367,7 +367,8 @@ class BeliefEpisodeWorld(MinigridEpisodeWorld):
                 break
             if step.verb == 'open':
                 if inside and not self.drv.leave_door():      # in the door: step off first
-                    raise ActionFailed(f'no floor to step off {self.world.info[step.letter].label}')
+                    label = self.world.info[step.letter].label
+                    raise ActionFailed(f'no floor to step off the {label}')
                 self.reopen(step.letter)
             elif step.verb == 'pickup':
                 self.take(step.letter, target)
@@ -511,9 +512,8 @@ def _walk(view: PartialView, route, stop) -> int:
 
 def _drop_away(view: PartialView) -> bool:
     """No free cell beside the robot: walk back over known floor to put what is carried
-    down (Driver.drop_away, near a door if need be) and come back. True when it was."""
-    drv = Driver(view)
-    return drv.drop_away() is not None or drv.drop_away(by_doors=True) is not None
+    down and come back (Driver.drop_away). True when it was put down."""
+    return Driver(view).drop_away() is not None
 
 
 def _key_colours(view: PartialView) -> set:
