@@ -399,10 +399,28 @@ def moved(view: PartialView, world, steps, cleared) -> bool:
     return False
 
 
+def unseen_around(snap: Snapshot, cells) -> list:
+    """(x, y) of the cells never seen next to the plan's objects (``cells``: (row, col)):
+    once one is seen, the way to that object may be other than planned."""
+    unknown = snap.unknown
+    if unknown is None:
+        return []
+    H, W = unknown.shape
+    out = set()
+    for r, c in cells:
+        for dr, dc in ((0, 1), (1, 0), (0, -1), (-1, 0)):
+            y, x = r + dr, c + dc
+            if 0 <= y < H and 0 <= x < W and unknown[y, x]:
+                out.add((x, y))
+    return sorted(out)
+
+
 def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = False):
     """The core episode loop (C_O, the map, C_P with lookahead, Minigrid's actions) on
-    the belief, acting in the env. ``stop()`` is asked after each move, and whether an
-    object later goals go to has moved (:func:`moved`); either raises :class:`Replan`.
+    the belief, acting in the env. ``stop()`` is asked after each move, whether an
+    object later goals go to has moved (:func:`moved`), and whether a cell next to one of
+    the plan's objects that the plan did not know has been seen (:func:`unseen_around`:
+    the way there may differ); each raises :class:`Replan`.
     ``declare``: this is the mission's own chain: it plans the clauses not done yet
     (``view.clauses_done``, which it updates) and says done when the goal sequence is
     complete (the missions that ask for it). Returns (executive state, reason)."""
@@ -410,10 +428,12 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
     world, agent, plan = build_chain(snap, before)
     drv = Driver(view)
     cleared = {s.letter for s in plan if s.verb == 'clear'}
+    around = unseen_around(snap, [world.info[s.letter].cell for s in plan])
 
     def on_move(_agent, _cell):
         later = plan[len(agent.executive.goals_reached) + 1:]
-        if (stop is not None and stop()) or moved(view, world, later, cleared):
+        if (stop is not None and stop()) or moved(view, world, later, cleared) or any(
+                view.belief.known[y, x] for x, y in around):
             raise Replan()
 
     episode = Episode(agent, BeliefEpisodeWorld(drv, world, agent, plan), tracker='pockets',

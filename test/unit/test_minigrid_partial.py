@@ -306,3 +306,12 @@ def test_what_was_done_stays_done_and_a_door_put_next_to_from_inside_is_opened_a
     down anew): the episode succeeds (it ran 833 steps into its limit before)."""
     out = partial_episode('BabyAI-BossLevel-v0', 303)
     assert out.success and out.steps < 200, (out.steps, out.reason)
+
+
+def test_a_cell_seen_next_to_a_planned_object_makes_the_plan_again():
+    """MoveTwoAcrossS8N9 seed 329, 7x7 view: the plan is made while cells next to objects it
+    goes to are not seen yet (walls to the belief), so it plans a long way round. Once the
+    view shows one of them, the way there may differ and the plan is made again on what is
+    known now: 87 steps (171 when the plan ran on until a leg failed; the bot takes 59)."""
+    out = partial_episode('BabyAI-MoveTwoAcrossS8N9-v0', 329)
+    assert out.success and out.steps < 120, (out.steps, out.reason)
