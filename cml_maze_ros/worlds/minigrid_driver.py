@@ -159,15 +159,9 @@ class Driver:
                     queue.append(n)
         if goal is None:
             return False
-        way = []
-        while goal != self.pos:
-            way.append(goal)
-            goal = prev[goal]
-        if len(way) > most:
+        way = self._way(prev, goal)
+        if len(way) > most or not self._walk(way):
             return False
-        for cell in reversed(way):
-            self.face_cell(cell)
-            self.act(ACT_FORWARD)
         self.face_cell(target)
         return True
 
@@ -176,7 +170,7 @@ class Driver:
         (Minigrid carries one object). Returns (picked up?, cell dropped on or None)."""
         dropped = None
         if self.u.carrying is not None:
-            dropped = self.drop_aside({cell}) or self.drop_away({tuple(cell)})
+            dropped = self.drop_aside({cell}) or self.drop_away({cell})
             if dropped is None:
                 return False, None
         self.face_cell(cell)
@@ -196,8 +190,9 @@ class Driver:
         off that way (one next to no door if there is one within reach), put what is
         carried down there and walk back, at most ``most`` moves each way. Returns the
         cell it was put down on, or None."""
+        avoid = {tuple(a) for a in avoid}
         for by_doors in (False, True):
-            found = self._drop_cell(set(avoid), most, by_doors)
+            found = self._drop_cell(avoid, most, by_doors)
             if found is not None:
                 return self._drop_there(*found)
         return None

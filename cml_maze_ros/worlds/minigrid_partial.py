@@ -81,7 +81,7 @@ class PartialView:
         return self.belief.update(obs['image'], (x, y), int(self.real.agent_dir))
 
     reward, terminated, truncated, fallback_steps = 0.0, False, False, 0
-    clauses_done = 0          # the mission's clauses done so far, in the order done
+    done_clauses = 0          # the mission's clauses done so far, in the order done
     spare = True              # lookouts leave the doors the mission opens closed
 
     @property
@@ -118,20 +118,19 @@ class PartialView:
                     grid.set(x, y, None)
             grid.set(*goal_at, Goal())
         room = getattr(self.real, 'room_from_pos', None)
-        snap = Snapshot(grid, self.real.agent_pos, int(self.real.agent_dir),
+        return Snapshot(grid, self.real.agent_pos, int(self.real.agent_dir),
                         self.mission if mission is None else mission, self.real.carrying,
-                        self.start, room)
-        snap.unknown = ~self.belief.known
-        return snap
+                        self.start, room, unknown=~self.belief.known)
 
 
 class Snapshot:
     """The belief as a reset env for MinigridWorld.from_env (see PartialView.snapshot)."""
 
-    def __init__(self, grid, agent_pos, agent_dir, mission, carrying, start, room_from_pos=None):
+    def __init__(self, grid, agent_pos, agent_dir, mission, carrying, start, room_from_pos=None,
+                 unknown=None):
         self.grid, self.agent_pos, self.agent_dir = grid, agent_pos, agent_dir
         self.mission, self.carrying, self.start = mission, carrying, start
-        self.unknown = None                 # [y, x]: cells never seen
+        self.unknown = unknown              # [y, x]: cells never seen
         if room_from_pos is not None:       # BabyAI's rooms; from_env asks hasattr
             self.room_from_pos = room_from_pos
 
@@ -422,9 +421,9 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
     the plan's objects that the plan did not know has been seen (:func:`unseen_around`:
     the way there may differ); each raises :class:`Replan`.
     ``declare``: this is the mission's own chain: it plans the clauses not done yet
-    (``view.clauses_done``, which it updates) and says done when the goal sequence is
+    (``view.done_clauses``, which it updates) and says done when the goal sequence is
     complete (the missions that ask for it). Returns (executive state, reason)."""
-    before = view.clauses_done if declare else 0
+    before = view.done_clauses if declare else 0
     world, agent, plan = build_chain(snap, before)
     drv = Driver(view)
     cleared = {s.letter for s in plan if s.verb == 'clear'}
@@ -445,7 +444,7 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
                     chunk=policy_capacity(agent.config.d))
     finally:                 # what was done stays done when the plan is made again
         if declare:
-            view.clauses_done = clauses_done(plan, agent.executive.goals_reached, before)
+            view.done_clauses = clauses_done(plan, agent.executive.goals_reached, before)
     ex = agent.executive
     if ex.state == 'complete' and declare and not view.done:
         drv.act(ACT_DONE)
@@ -472,8 +471,7 @@ def look_from(view: PartialView, pose, route, walk: bool = False) -> bool:
 
     if walk:
         view.fallback_steps += _walk(view, route, stop)
-        if not _put_down(view) and not _put_down(view, by_doors=True):
-            _drop_away(view)
+        _set_down(view)
     elif (x, y) != tuple(int(v) for v in view.agent_pos):
         try:
             run_chain(view, view.snapshot(mission='', goal_at=(x, y)), stop)
@@ -522,18 +520,19 @@ def _walk(view: PartialView, route, stop) -> int:
             break
         if action == ACT_PICKUP and view.carrying is not None:
             d = int(view.agent_dir)
-            if not (_put_down(view, (1, -1, 2)) or _put_down(view, (1, -1, 2), by_doors=True)
-                    or _drop_away(view)):
+            if not _set_down(view, (1, -1, 2)):
                 break
             Driver(view).face(d)
         view.step(action)
     return view.step_count - steps
 
 
-def _drop_away(view: PartialView) -> bool:
-    """No free cell beside the robot: walk back over known floor to put what is carried
-    down and come back (Driver.drop_away). True when it was put down."""
-    return Driver(view).drop_away() is not None
+def _set_down(view: PartialView, turns=(1, -1, 0, 2)) -> bool:
+    """Put what is carried down: beside the robot (``turns`` from its heading, a cell next
+    to no door first), else walk back over known floor to a free cell and come back
+    (Driver.drop_away). True when it was put down."""
+    return (_put_down(view, turns) or _put_down(view, turns, by_doors=True)
+            or Driver(view).drop_away() is not None)
 
 
 def _key_colours(view: PartialView) -> set:
