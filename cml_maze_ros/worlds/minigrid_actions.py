@@ -279,12 +279,7 @@ class MinigridEpisodeWorld(TurningWorld):
             self.step_in(letter)
             return self.drv.pos, self.drv.pos
         if mode == 'dropnext':
-            cell = self.drop_next(cell, target)
-            k = len(self.agent.executive.goals_reached) + 1
-            if (k < len(self.plan) and self.plan[k].letter == letter
-                    and self.plan[k].verb == 'goto' and self.drv.step_to_face(target)):
-                cell = self.drv.pos              # then "go to" it: beside it, facing it
-            return cell, target
+            return self.then_same_object(letter, self.drop_next(cell, target), target)
         self.drv.face_cell(target)
         if mode == 'openbox':
             self.drv.act(ACT_TOGGLE)               # the box gives way to what it holds
@@ -300,13 +295,28 @@ class MinigridEpisodeWorld(TurningWorld):
             raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
         return cell, target
 
+    def then_same_object(self, letter, cell, target):
+        """After putting something down next to ``letter``: when the next goal is that same
+        object ("go to" it, pick it up, open it), do it now, for the map answers that the
+        robot stands at it (the executive counts the next goal reached at once). Returns
+        (robot cell, cell of the map query)."""
+        k = len(self.agent.executive.goals_reached) + 1
+        verb = self.plan[k].verb if k < len(self.plan) and self.plan[k].letter == letter else None
+        if verb not in ('goto', 'pickup', 'open') or not self.drv.step_to_face(target):
+            return cell, target
+        if verb == 'pickup':
+            self.take(letter, target)
+        elif verb == 'open' and not self.open_door_ahead(letter, anew=True):
+            raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
+        return self.drv.pos, target
+
     def take(self, letter, target):
         """Pick up the object ahead (putting down what is carried first)."""
         self.hands_free_in_door(target)
         ok, dropped = self.drv.pickup(target)
         if dropped is not None:
             self.maze.obstacles[dropped] = True     # what was put down is in the way
-        if not ok:
+        if not ok and not self.drv.done:
             raise ActionFailed(f'pickup of {self.world.info[letter].label} failed')
         self.key_picked(letter)
 
@@ -594,7 +604,7 @@ def _read_again(env, drv, world, skip, config, max_leg_moves, grid):
         if config is not None and grid is None:
             cfg = replace(config, d=max(config.d, capacity_dim(len(again.info))))
         agent, again, plan, d = _setup(env, again, cfg, max_leg_moves, grid, skip)
-        if drv.u.carrying is None or not _hands_needed_first(plan) \
+        if drv.u.carrying is None or not hands_needed_first(plan) \
                 or drv.drop_aside() is None:
             break
         clause = dict(zip(world.order, world.clauses)).get(skip - 1)
@@ -603,7 +613,7 @@ def _read_again(env, drv, world, skip, config, max_leg_moves, grid):
     return agent, again, plan, d
 
 
-def _hands_needed_first(plan) -> bool:
+def hands_needed_first(plan) -> bool:
     """Does the goal sequence pick something up before it puts anything down?"""
     for step in plan:
         if step.verb == 'dropnext':

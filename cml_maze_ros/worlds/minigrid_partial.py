@@ -31,7 +31,7 @@ import numpy as np
 from ..core.episode import ActionFailed, Episode, adjacent
 from ..core.grid import shared_grid
 from ..core.hierarchy import Agent, AgentConfig
-from .minigrid_actions import MinigridEpisodeWorld, clauses_done, idle_cells
+from .minigrid_actions import MinigridEpisodeWorld, clauses_done, hands_needed_first, idle_cells
 from .minigrid_belief import Belief, heading_vectors, visible
 from .minigrid_driver import Driver, EpisodeOutcome
 from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
@@ -342,6 +342,23 @@ def build_chain(snap: Snapshot, done: int = 0):
     return world, agent, plan
 
 
+def redo_carried(mission: str, done: int) -> int:
+    """The clauses done once what was carried on from the last of them is put down: the
+    pickup of "put X next to Y" is to be done again."""
+    clauses = parse_mission(mission) or []
+    return done - 1 if 0 < done <= len(clauses) and clauses[done - 1].carried else done
+
+
+def put_down_to_plan(view: PartialView) -> bool:
+    """No plan while something is carried: what is in hand may be what a clause names (an
+    object picked up to clear the way is the Y of "put X next to Y"), and the grid holds
+    only what lies on it. Put it down beside the robot; True when it was."""
+    if view.carrying is None or Driver(view).drop_aside() is None:
+        return False
+    view.done_clauses = redo_carried(view.mission, view.done_clauses)
+    return True
+
+
 class BeliefEpisodeWorld(MinigridEpisodeWorld):
     """The Minigrid world of the episode loop, acting on the belief. An "open" goal
     whose door stands open already (opened while looking around, or passed on the way)
@@ -421,11 +438,19 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
     the plan's objects that the plan did not know has been seen (:func:`unseen_around`:
     the way there may differ); each raises :class:`Replan`.
     ``declare``: this is the mission's own chain: it plans the clauses not done yet
-    (``view.done_clauses``, which it updates) and says done when the goal sequence is
-    complete (the missions that ask for it). Returns (executive state, reason)."""
+    (``view.done_clauses``, which it updates; what is carried is put down first when the
+    plan needs the hands before it would be, as the full view does) and says done when the goal sequence is
+    complete (the missions that ask for it); 'rest' when a complete goal sequence stopped
+    short of the mission (a later clause may name an object put down where the robot
+    chose: derived once the world is read again). Returns (executive state, reason)."""
     before = view.done_clauses if declare else 0
     world, agent, plan = build_chain(snap, before)
     drv = Driver(view)
+    if declare and view.carrying is not None and hands_needed_first(plan) \
+            and drv.drop_aside() is not None:
+        before = view.done_clauses = redo_carried(view.mission, before)
+        snap = view.snapshot()
+        world, agent, plan = build_chain(snap, before)
     cleared = {s.letter for s in plan if s.verb == 'clear'}
     around = unseen_around(snap, [world.info[s.letter].cell for s in plan])
 
@@ -447,6 +472,8 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
             view.done_clauses = clauses_done(plan, agent.executive.goals_reached, before)
     ex = agent.executive
     if ex.state == 'complete' and declare and not view.done:
+        if view.done_clauses < max(world.order, default=before - 1) + 1:
+            return 'rest', 'the goal sequence stopped short of the mission'
         drv.act(ACT_DONE)
     return ex.state, ex.reason
 
@@ -623,6 +650,9 @@ def run_partial_episode(env) -> EpisodeOutcome:
                 continue
             except MinigridError as err:
                 reason = str(err)
+                if put_down_to_plan(view):
+                    tried = None
+                    continue
         found = next_lookout(view, skip)
         if found is None:
             if open_locked(view, doors) or open_a_box(view, boxes):

@@ -315,3 +315,33 @@ def test_a_cell_seen_next_to_a_planned_object_makes_the_plan_again():
     known now: 87 steps (171 when the plan ran on until a leg failed; the bot takes 59)."""
     out = partial_episode('BabyAI-MoveTwoAcrossS8N9-v0', 329)
     assert out.success and out.steps < 120, (out.steps, out.reason)
+
+
+def test_a_goal_sequence_that_stops_short_of_the_mission_is_not_declared_done():
+    """BossLevel seed 411, 7x7 view: "put a yellow ball next to a purple door, then pick up
+    a ball and pick up a yellow ball". The last clause may name the ball just put down
+    (where it lies was the robot's choice), so the goal sequence stops before it and is
+    derived again once the world is read again. Completing the shorter sequence is not the
+    mission done: the robot goes on and picks up a yellow ball (it said done at 153 steps
+    with the last clause undone before)."""
+    out = partial_episode('BabyAI-BossLevel-v0', 411)
+    assert out.success, (out.steps, out.reason)
+
+
+def test_what_is_carried_is_put_down_when_the_mission_names_it():
+    """MoveTwoAcrossS8N9 seed 418, 7x7 view: "put the yellow key next to the yellow ball,
+    ...". The robot picks up the yellow ball to clear a way, and the view then makes the
+    plan again: with the ball in hand, nothing on the grid is "the yellow ball". It puts
+    the ball down and plans again (it stopped at 25 steps: no reachable goal)."""
+    out = partial_episode('BabyAI-MoveTwoAcrossS8N9-v0', 418)
+    assert out.success, (out.steps, out.reason)
+
+
+def test_a_replan_that_needs_the_hands_first_puts_down_what_is_carried():
+    """PutNextLocal seed 410, 7x7 view: a plan made again while the robot carries an
+    object it cleared away starts with a pickup; it puts that object down first and plans
+    on the snapshot that shows where it lies, as the full view does (before, the pickup
+    put it down on the way and the walk to the yellow box ran past its move budget, and
+    the episode ended at 79 steps with nothing left to see)."""
+    out = partial_episode('BabyAI-PutNextLocal-v0', 410)
+    assert out.success and out.steps < 60, (out.steps, out.reason)

@@ -55,6 +55,17 @@ def test_a_pickup_with_no_cell_beside_it_puts_what_is_carried_down_further_back(
     assert any(o is not None and o.type == 'key' for o in u.grid.grid)   # put down, not lost
 
 
+def test_a_pickup_of_the_object_just_put_something_next_to_is_done_there():
+    """BossLevelNoUnlock seed 404: "put a yellow box next to a yellow key, then pick up a
+    key". The plan puts the box next to the yellow key and then picks that key up; the
+    map answers that the robot stands at the key once the box is down, so the pickup is
+    done right there (step beside the key, face it, pick it up) instead of being counted
+    reached without its action (the episode said done with no key in hand before)."""
+    u, world, out = play('BabyAI-BossLevelNoUnlock-v0', 404)
+    assert out.success, out.reason
+    assert u.carrying is not None and u.carrying.type == 'key'
+
+
 @pytest.mark.parametrize('env_id,seed', [('BabyAI-KeyInBox-v0', 0), ('BabyAI-KeyInBox-v0', 2),
                                          ('MiniGrid-ObstructedMaze-1Dlh-v0', 0)])
 def test_a_key_in_a_box_is_had_by_opening_the_box(env_id, seed):
