@@ -439,10 +439,11 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
     the way there may differ); each raises :class:`Replan`.
     ``declare``: this is the mission's own chain: it plans the clauses not done yet
     (``view.done_clauses``, which it updates; what is carried is put down first when the
-    plan needs the hands before it would be, as the full view does) and says done when the goal sequence is
-    complete (the missions that ask for it); 'rest' when a complete goal sequence stopped
-    short of the mission (a later clause may name an object put down where the robot
-    chose: derived once the world is read again). Returns (executive state, reason)."""
+    plan needs the hands before it would be, as the full view does) and says done when
+    the goal sequence is complete (the missions that ask for it); 'rest' when a complete
+    goal sequence stopped short of the mission (a later clause may name an object put down
+    where the robot chose: derived once the world is read again). Returns (executive
+    state, reason)."""
     before = view.done_clauses if declare else 0
     world, agent, plan = build_chain(snap, before)
     drv = Driver(view)
@@ -645,6 +646,8 @@ def run_partial_episode(env) -> EpisodeOutcome:
                 if view.done or state == 'complete':
                     break
                 reason = why
+                if state == 'rest':
+                    tried = None             # the rest of the mission, planned at once
                 continue
             except Replan:
                 continue
