@@ -23,6 +23,7 @@ from .minigrid_env import (ACT_DONE, ACT_FORWARD, ACT_LEFT, ACT_TOGGLE, COLOR_NA
                            DIR_DELTA, MOVE_TO_DIR, MinigridError)
 from .minigrid_driver import Driver, EpisodeOutcome
 from .minigrid_grid import MinigridWorld, capacity_dim, policy_capacity
+from .minigrid_mission import redo_carried
 from .minigrid_clearing import blocker_route
 from .minigrid_policy import cut_off, derive_policy, may_open
 
@@ -545,7 +546,7 @@ def run_cml_episode(env, world: MinigridWorld | None = None,
         failures += ex.state == 'failed' and not taught    # a key tried is no failure
         if drv.done or failures > replans or (ex.state != 'failed' and done >= clauses):
             break
-        skip = done
+        skip = redo_carried(drv.u.mission, done)
         if drv.leave_door():
             path.append(drv.pos)
         if episode.cut_off is not None:          # objects in the way of that leg
@@ -597,7 +598,8 @@ def _read_again(env, drv, world, skip, config, max_leg_moves, grid):
     """The world read again mid-episode (``world``: the reading before) and the goal
     sequence of the clauses after the first ``skip``: (agent, world, plan, d). What is
     carried is put down first when that sequence needs the hands before it would be put
-    down (then its pickup is a goal of the sequence)."""
+    down; its pickup, which ``skip`` lists (:func:`redo_carried`), is then a goal of the
+    sequence read again."""
     for _ in range(2):
         again = MinigridWorld.from_env(env, skip=skip, first=world)
         cfg = config or AgentConfig(d=capacity_dim(len(again.info)))
@@ -607,9 +609,6 @@ def _read_again(env, drv, world, skip, config, max_leg_moves, grid):
         if drv.u.carrying is None or not hands_needed_first(plan) \
                 or drv.drop_aside() is None:
             break
-        clause = dict(zip(world.order, world.clauses)).get(skip - 1)
-        if clause is not None and clause.carried:       # that pickup is to be done again
-            skip -= 1
     return agent, again, plan, d
 
 

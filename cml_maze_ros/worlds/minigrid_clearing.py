@@ -131,22 +131,26 @@ def place_blocker(walls, items, blocker, avoid: set, taken: set, earlier=(), car
 
 
 def cramped(walls, items, start, target) -> bool:
-    """No free floor cell next to ``target`` can be reached from ``start`` without moving
-    an object (doors open): nothing can be put down next to it where it stands (a ball
-    just behind a door, seen from the door's other side)."""
+    """``target`` can be reached from ``start`` without moving an object (doors open), but
+    only from a door: no free floor next to it is in reach, so nothing can be put down
+    next to it where it stands (a ball just behind a door, seen from the door's other
+    side). A target that objects cut off altogether is not cramped: clearing the way to
+    it reaches the floor next to it."""
     target, start = tuple(target), tuple(start)
-    seen, queue = {start}, deque([start])
+    seen, queue, from_door = {start}, deque([start]), False
     while queue:
         cell = queue.popleft()
-        if items.get(cell) is None and abs(cell[0] - target[0]) + abs(cell[1] - target[1]) == 1:
-            return False
+        if abs(cell[0] - target[0]) + abs(cell[1] - target[1]) == 1:
+            if items.get(cell) is None:
+                return False
+            from_door = True
         for n in _neighbours(cell, walls.shape):
             obj = items.get(n)
             if (n not in seen and n != target and not walls[n]
                     and (obj is None or obj.type == 'door')):
                 seen.add(n)
                 queue.append(n)
-    return True
+    return from_door
 
 
 def walled_in(walls, items, cell) -> bool:

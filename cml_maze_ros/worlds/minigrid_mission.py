@@ -103,3 +103,12 @@ def parse_mission(mission: str) -> list[Clause] | None:
             clauses += _clauses_of(piece, verb, mission)
             verb = next((v for v in _VERBS if piece.startswith(v + ' ')), verb)
     return clauses
+
+
+def redo_carried(mission: str, done: int) -> int:
+    """Where the mission resumes after its first ``done`` clauses: the pickup of "put X
+    next to Y" is listed again when the last clause done is that pickup (reading the
+    world leaves it out while X is in hand, MinigridWorld.from_env; once X is out of hand
+    it is to be done again)."""
+    clauses = parse_mission(mission) or []
+    return done - 1 if 0 < done <= len(clauses) and clauses[done - 1].carried else done

@@ -37,7 +37,7 @@ from .minigrid_driver import Driver, EpisodeOutcome
 from .minigrid_env import (ACT_DONE, ACT_DROP, ACT_FORWARD, ACT_LEFT, ACT_PICKUP, ACT_RIGHT,
                            ACT_TOGGLE, MinigridError)
 from .minigrid_grid import MinigridWorld, capacity_dim, fits, policy_capacity
-from .minigrid_mission import parse_mission
+from .minigrid_mission import parse_mission, redo_carried
 from .minigrid_policy import derive_policy
 
 VIEWS = ('full', 'partial')
@@ -342,13 +342,6 @@ def build_chain(snap: Snapshot, done: int = 0):
     return world, agent, plan
 
 
-def redo_carried(mission: str, done: int) -> int:
-    """The clauses done once what was carried on from the last of them is put down: the
-    pickup of "put X next to Y" is to be done again."""
-    clauses = parse_mission(mission) or []
-    return done - 1 if 0 < done <= len(clauses) and clauses[done - 1].carried else done
-
-
 def put_down_to_plan(view: PartialView) -> bool:
     """No plan while something is carried: what is in hand may be what a clause names (an
     object picked up to clear the way is the Y of "put X next to Y"), and the grid holds
@@ -444,7 +437,7 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
     goal sequence stopped short of the mission (a later clause may name an object put down
     where the robot chose: derived once the world is read again). Returns (executive
     state, reason)."""
-    before = view.done_clauses if declare else 0
+    before = view.done_clauses = redo_carried(view.mission, view.done_clauses) if declare else 0
     world, agent, plan = build_chain(snap, before)
     drv = Driver(view)
     if declare and view.carrying is not None and hands_needed_first(plan) \

@@ -221,6 +221,13 @@ def test_parse_mission_put_next_to_is_pick_up_then_drop_next_to():
     assert [c.verb for c in near] == ['pickup', 'dropnext']
 
 
+def test_redo_carried_lists_the_pickup_of_put_next_to_again():
+    from cml_maze_ros.worlds.minigrid_mission import redo_carried
+    put = 'pick up a key, then put the red ball next to a box'   # clauses: pickup, pickup*, dropnext
+    assert [redo_carried(put, done) for done in range(4)] == [0, 1, 1, 3]
+    assert redo_carried(MISSION, 1) == 1                # not BabyAI language: one clause
+
+
 @pytest.mark.parametrize('mission,want', [
     ('go fetch a blue key', [('pickup', 'key', 'blue')]),
     ('you must fetch a red ball', [('pickup', 'ball', 'red')]),

@@ -66,6 +66,26 @@ def test_a_pickup_of_the_object_just_put_something_next_to_is_done_there():
     assert u.carrying is not None and u.carrying.type == 'key'
 
 
+@pytest.mark.parametrize('env_id,seed', [('BabyAI-SynthLoc-v0', 603), ('BabyAI-BossLevel-v0', 618)])
+def test_an_object_to_put_something_next_to_that_objects_cut_off_is_not_moved_first(env_id, seed):
+    """SynthLoc seed 603 ("put a ball next to the purple key"): a ball stands on the doorstep
+    of the robot's room, so no floor next to the key is in reach without moving an object.
+    The key is not "cramped" (reachable only from a door): clearing the way reaches the floor
+    next to it. It was taken for cramped and cleared as its own blocker, and the episode
+    ended at step 0 with no way to it (BossLevel seed 618 alike)."""
+    u, world, out = play(env_id, seed)
+    assert out.success, out.reason
+
+
+def test_the_pickup_of_put_next_to_is_done_again_once_its_object_is_out_of_hand():
+    """MiniBossLevel seed 612: the world is read again after the ball for "put a ball next
+    to the red box" was picked up, and the ball is no longer in hand. The sequence read
+    again lists that pickup anew (redo_carried); it was a put-down with nothing in hand,
+    and the episode failed."""
+    u, world, out = play('BabyAI-MiniBossLevel-v0', 612)
+    assert out.success, out.reason
+
+
 @pytest.mark.parametrize('env_id,seed', [('BabyAI-KeyInBox-v0', 0), ('BabyAI-KeyInBox-v0', 2),
                                          ('MiniGrid-ObstructedMaze-1Dlh-v0', 0)])
 def test_a_key_in_a_box_is_had_by_opening_the_box(env_id, seed):
