@@ -263,8 +263,9 @@ class MinigridEpisodeWorld(TurningWorld):
         mode = self.mode()
         if mode == 'open' and tuple(cell) == tuple(target):
             letter = self.agent.names[self.agent.executive.subgoal]
-            if not self.drv.leave_door() or not self.open_door_ahead(letter, anew=True):
+            if not self.drv.leave_door():
                 raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
+            self.reopen(letter)
             return self.drv.pos, target
         if mode == 'dropnext':
             if not self.drop_cells(cell, target):
@@ -292,9 +293,14 @@ class MinigridEpisodeWorld(TurningWorld):
             self.drv.drop()
             if self.drv.u.carrying is not None and not self.drv.done:
                 raise ActionFailed(f'could not put the {self.drv.u.carrying.type} down at {target}')
-        elif mode == 'open' and not self.open_door_ahead(letter, anew=True):
-            raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
+        elif mode == 'open':
+            self.reopen(letter)
         return cell, target
+
+    def reopen(self, letter):
+        """Open a door (closing it first if it stands open: the mission asks for the act)."""
+        if not self.open_door_ahead(letter, anew=True):
+            raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
 
     def then_same_object(self, letter, cell, target):
         """After putting something down next to ``letter``: when the next goal is that same
@@ -307,8 +313,8 @@ class MinigridEpisodeWorld(TurningWorld):
             return cell, target
         if verb == 'pickup':
             self.take(letter, target)
-        elif verb == 'open' and not self.open_door_ahead(letter, anew=True):
-            raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
+        elif verb == 'open':
+            self.reopen(letter)
         return self.drv.pos, target
 
     def take(self, letter, target):

@@ -126,8 +126,8 @@ class PartialView:
 class Snapshot:
     """The belief as a reset env for MinigridWorld.from_env (see PartialView.snapshot)."""
 
-    def __init__(self, grid, agent_pos, agent_dir, mission, carrying, start, room_from_pos=None,
-                 unknown=None):
+    def __init__(self, grid, agent_pos, agent_dir, mission, carrying, start, room_from_pos,
+                 unknown):
         self.grid, self.agent_pos, self.agent_dir = grid, agent_pos, agent_dir
         self.mission, self.carrying, self.start = mission, carrying, start
         self.unknown = unknown              # [y, x]: cells never seen
@@ -345,11 +345,9 @@ def build_chain(snap: Snapshot, done: int = 0):
 def put_down_to_plan(view: PartialView) -> bool:
     """No plan while something is carried: what is in hand may be what a clause names (an
     object picked up to clear the way is the Y of "put X next to Y"), and the grid holds
-    only what lies on it. Put it down beside the robot; True when it was."""
-    if view.carrying is None or Driver(view).drop_aside() is None:
-        return False
-    view.done_clauses = redo_carried(view.mission, view.done_clauses)
-    return True
+    only what lies on it. Put it down beside the robot (the next chain lists its pickup
+    again, redo_carried); True when it was."""
+    return view.carrying is not None and Driver(view).drop_aside() is not None
 
 
 class BeliefEpisodeWorld(MinigridEpisodeWorld):
@@ -385,11 +383,6 @@ class BeliefEpisodeWorld(MinigridEpisodeWorld):
                 break
         return out
 
-    def reopen(self, letter):
-        """Open a door (closing it first if it stands open: the mission asks for the act)."""
-        if not self.open_door_ahead(letter, anew=True):
-            raise ActionFailed(f'{self.world.info[letter].label} {letter!r} does not open')
-
 
 def moved(view: PartialView, world, steps, cleared) -> bool:
     """Has an object that later ``steps`` of the goal sequence go to, one the sequence
@@ -412,8 +405,6 @@ def unseen_around(snap: Snapshot, cells) -> list:
     """(x, y) of the cells never seen next to the plan's objects (``cells``: (row, col)):
     once one is seen, the way to that object may be other than planned."""
     unknown = snap.unknown
-    if unknown is None:
-        return []
     H, W = unknown.shape
     out = set()
     for r, c in cells:
@@ -442,8 +433,7 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
     drv = Driver(view)
     if declare and view.carrying is not None and hands_needed_first(plan) \
             and drv.drop_aside() is not None:
-        before = view.done_clauses = redo_carried(view.mission, before)
-        snap = view.snapshot()
+        snap = view.snapshot()               # ``before`` lists its pickup (redo_carried)
         world, agent, plan = build_chain(snap, before)
     cleared = {s.letter for s in plan if s.verb == 'clear'}
     around = unseen_around(snap, [world.info[s.letter].cell for s in plan])
