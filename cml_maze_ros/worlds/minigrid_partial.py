@@ -428,7 +428,9 @@ def run_chain(view: PartialView, snap: Snapshot, stop=None, declare: bool = Fals
     goal sequence stopped short of the mission (a later clause may name an object put down
     where the robot chose: derived once the world is read again). Returns (executive
     state, reason)."""
-    before = view.done_clauses = redo_carried(view.mission, view.done_clauses) if declare else 0
+    before = 0
+    if declare:
+        before = view.done_clauses = redo_carried(view.mission, view.done_clauses)
     world, agent, plan = build_chain(snap, before)
     drv = Driver(view)
     if declare and view.carrying is not None and hands_needed_first(plan) \

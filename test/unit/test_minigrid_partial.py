@@ -345,3 +345,18 @@ def test_a_replan_that_needs_the_hands_first_puts_down_what_is_carried():
     the episode ended at 79 steps with nothing left to see)."""
     out = partial_episode('BabyAI-PutNextLocal-v0', 410)
     assert out.success and out.steps < 60, (out.steps, out.reason)
+
+
+def test_a_walk_to_look_leaves_the_clauses_done_as_they_were():
+    """A chain that walks to a lookout (not the mission's own) plans no clause of the
+    mission: the count of clauses done is the mission chain's alone."""
+    from cml_maze_ros.worlds.minigrid_partial import run_chain
+    env = make_env('BabyAI-GoToLocal-v0')
+    reset_env(env, 0)
+    view = PartialView(env)
+    x, y = (int(v) for v in view.agent_pos)
+    goal = next((x + dx, y + dy) for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1))
+                if view.belief.grid.get(x + dx, y + dy) is None)
+    view.done_clauses = 1
+    state, _ = run_chain(view, view.snapshot(mission='', goal_at=goal))
+    assert state == 'complete' and view.done_clauses == 1
