@@ -305,12 +305,16 @@ class MinigridEpisodeWorld(TurningWorld):
     def then_same_object(self, letter, cell, target):
         """After putting something down next to ``letter``: when the next goal is that same
         object ("go to" it, pick it up, open it), do it now, for the map answers that the
-        robot stands at it (the executive counts the next goal reached at once). Returns
-        (robot cell, cell of the map query)."""
+        robot stands at it (the executive counts the next goal reached at once): stepping
+        off a door it was put down from, and raising ActionFailed when no floor beside the
+        object is left to face it from. Returns (robot cell, cell of the map query)."""
         k = len(self.agent.executive.goals_reached) + 1
         verb = self.plan[k].verb if k < len(self.plan) and self.plan[k].letter == letter else None
-        if verb not in ('goto', 'pickup', 'open') or not self.drv.step_to_face(target):
+        if verb not in ('goto', 'pickup', 'open'):
             return cell, target
+        if not self.drv.step_to_face(target):
+            label = self.world.info[letter].label
+            raise ActionFailed(f'no floor left beside the {label} to face it from')
         if verb == 'pickup':
             self.take(letter, target)
         elif verb == 'open':

@@ -81,9 +81,10 @@ def parse_mission(mission: str) -> list[Clause] | None:
     (nor a Minigrid mission string said in its words, see _REWRITES).
 
     "A, then B" runs A before B; "A after you B" runs B before A; "A and B" may run in
-    any order and is kept in the written order. Each action is "go to / pick up / open"
-    + "the/a" + [colour] + type + [location], or "put" + object + "next to" (or "near")
-    + object. Raises MinigridError for a mission in these words that does not parse.
+    any order and is kept in the written order, except that an opening of a door goes
+    before a put next to that door (:func:`_open_first`). Each action is "go to / pick
+    up / open" + "the/a" + [colour] + type + [location], or "put" + object + "next to"
+    (or "near") + object. Raises MinigridError for a mission in these words that does not parse.
     """
     text = ' '.join(str(mission).strip().lower().rstrip('.').split())
     for pattern, repl in _REWRITES:
@@ -98,11 +99,28 @@ def parse_mission(mission: str) -> list[Clause] | None:
         parts = [text]
     clauses, verb = [], None
     for part in parts:
+        both = []
         for piece in part.split(' and '):
             piece = piece.strip()
-            clauses += _clauses_of(piece, verb, mission)
+            both.append(_clauses_of(piece, verb, mission))
             verb = next((v for v in _VERBS if piece.startswith(v + ' ')), verb)
+        clauses += [c for action in _open_first(both) for c in action]
     return clauses
+
+
+def _open_first(actions: list) -> list:
+    """"Put X next to a door and open a door" (either order is the mission's) with doors
+    that may be one: the opening goes first. X put down next to the door can take the
+    last floor from which the door is faced to open it."""
+    if (len(actions) == 2 and actions[0][-1].verb == 'dropnext' and actions[1][0].verb == 'open'
+            and _may_be_one_door(actions[0][-1].desc, actions[1][0].desc)):
+        return actions[::-1]
+    return actions
+
+
+def _may_be_one_door(a: ObjDesc, b: ObjDesc) -> bool:
+    return (a.type == b.type == 'door'
+            and (a.color is None or b.color is None or a.color == b.color))
 
 
 def redo_carried(mission: str, done: int) -> int:

@@ -28,7 +28,7 @@ import heapq
 
 import numpy as np
 
-from ..core.episode import ActionFailed, Episode, adjacent
+from ..core.episode import Episode
 from ..core.grid import shared_grid
 from ..core.hierarchy import Agent, AgentConfig
 from .minigrid_actions import MinigridEpisodeWorld, clauses_done, hands_needed_first, idle_cells
@@ -356,32 +356,6 @@ class BeliefEpisodeWorld(MinigridEpisodeWorld):
     is closed and opened again: BabyAI counts the toggle that opens it."""
 
     believed = True
-
-    def arrive(self, cell, target):
-        """The arrival's action, then those of the goals right after it at the same object
-        (the executive counts those reached at once): open the door one put a ball
-        next to (stepping off it first when it was put down from inside the door), pick
-        up what one went to."""
-        out = super().arrive(cell, target)
-        ex = self.agent.executive
-        if out is None or ex.subgoal != ex.goal:
-            return out
-        k = len(ex.goals_reached)
-        for step in self.plan[k + 1:]:
-            inside = tuple(self.drv.pos) == tuple(target) and step.verb == 'open'
-            if step.letter != self.plan[k].letter or not (
-                    adjacent(self.drv.pos, target) or inside):
-                break
-            if step.verb == 'open':
-                if inside and not self.drv.leave_door():      # in the door: step off first
-                    label = self.world.info[step.letter].label
-                    raise ActionFailed(f'no floor to step off the {label}')
-                self.reopen(step.letter)
-            elif step.verb == 'pickup':
-                self.take(step.letter, target)
-            elif step.verb != 'goto':
-                break
-        return out
 
 
 def moved(view: PartialView, world, steps, cleared) -> bool:

@@ -228,6 +228,24 @@ def test_redo_carried_lists_the_pickup_of_put_next_to_again():
     assert redo_carried(MISSION, 1) == 1                # not BabyAI language: one clause
 
 
+def test_opening_a_door_goes_before_putting_something_next_to_it():
+    """In "A and B" either may come first: an opening of a door goes before a put next to
+    a door that may be the same one (the object put down can take the floor the door is
+    opened from); a put next to a door of another colour, or a sequence, keeps its order."""
+    def verbs(mission):
+        return [c.verb for c in parse_mission(mission)]
+    assert verbs('put the ball next to the purple door behind you and open the purple door '
+                 'on your left after you go to the blue ball') == [
+        'goto', 'open', 'pickup', 'dropnext']
+    assert verbs('put a key next to a door and open the red door') == ['open', 'pickup', 'dropnext']
+    assert verbs('put a key next to the blue door and open the red door') == [
+        'pickup', 'dropnext', 'open']
+    assert verbs('put a key next to the red door, then open the red door') == [
+        'pickup', 'dropnext', 'open']
+    assert verbs('open the red door and put a key next to the red door') == [
+        'open', 'pickup', 'dropnext']
+
+
 @pytest.mark.parametrize('mission,want', [
     ('go fetch a blue key', [('pickup', 'key', 'blue')]),
     ('you must fetch a red ball', [('pickup', 'ball', 'red')]),

@@ -347,6 +347,25 @@ def test_a_replan_that_needs_the_hands_first_puts_down_what_is_carried():
     assert out.success and out.steps < 60, (out.steps, out.reason)
 
 
+def test_a_pickup_of_what_was_just_put_next_to_is_done_once():
+    """MiniBossLevel seed 602, 7x7 view: "put the green key next to a green ball and put a
+    ball next to the purple door, then pick up a key". After the key is put down next to
+    the green ball, the next goal picks that ball up right there; the episode world did it
+    a second time, putting the ball down to pick up nothing, and the plan was made again
+    until the step limit."""
+    out = partial_episode('BabyAI-MiniBossLevel-v0', 602)
+    assert out.success, (out.steps, out.reason)
+
+
+def test_a_door_to_open_and_to_put_something_next_to_is_opened_first():
+    """MiniBossLevel seed 616, 7x7 view: "put the ball next to the purple door behind you
+    and open the purple door on your left after you go to the blue ball". Both sides of
+    that door are taken once the ball is down (a green ball lies on the far one), so the
+    door is opened first (it ran into the step limit, no floor left to face the door)."""
+    out = partial_episode('BabyAI-MiniBossLevel-v0', 616)
+    assert out.success, (out.steps, out.reason)
+
+
 def test_a_walk_to_look_leaves_the_clauses_done_as_they_were():
     """A chain that walks to a lookout (not the mission's own) plans no clause of the
     mission: the count of clauses done is the mission chain's alone."""
