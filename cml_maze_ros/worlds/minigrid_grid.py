@@ -434,7 +434,9 @@ class MinigridWorld:
         objects its cheapest route passes, unless another candidate of the same clause is
         in the clear; and for each blocker a spot to put it down, the nearest to where it
         stands off every route (past a door when its room has none and the clause is cut
-        off without it). Returns ({target: [blockers]}, {blocker: spot})."""
+        off without it). A route past a blocker with no spot in its room gives way to the
+        cheapest route around it when that leaves no target fewer in the clear. Returns
+        ({target: [blockers]}, {blocker: spot})."""
         groups = [list(cells) for cells in cand_cells] + [[k] for k in sorted(key_cells)]
         routes, clear_ways = {}, set()
         for cells in groups:
@@ -448,9 +450,26 @@ class MinigridWorld:
                        if movable(items.get(t)) and cramped(walls, items, start, t)}
         for t in sorted(moved_first):
             blockers[t] = blockers.get(t, []) + [t]
+        task = (cand_cells, clear_ways, moved_first, letters)
+        spots, carried = MinigridWorld._all_spots(walls, items, start, routes, blockers, task)
+        ways, ahead = MinigridWorld._around_stuck(walls, items, start, routes, blockers,
+                                                  set(spots) - carried)
+        if ways is not None:
+            again, _ = MinigridWorld._all_spots(walls, items, start, ways, ahead, task)
+            if _in_the_clear(routes, ahead, again) >= _in_the_clear(routes, blockers, spots):
+                blockers, spots = ahead, again
+        return {t: [b for b in bs if b in spots] for t, bs in blockers.items()}, spots
+
+    @staticmethod
+    def _all_spots(walls, items, start, routes, blockers, task):
+        """A spot for each blocker (off every route, and off the ways of the objects in
+        the clear). Returns ({blocker: spot}, the blockers carried through a door to
+        theirs)."""
+        cand_cells, clear_ways, moved_first, letters = task
         avoid = {c for r in routes.values() for c in r[1]} | clear_ways   # no spot on a way
         spots, taken = {}, set(letters)
         MinigridWorld._spots(walls, items, blockers, avoid, taken, spots, carry=False)
+        near = dict(spots)
         # A clause whose every object is cut off by objects with no spot in their room:
         # carry its blockers off (not a key, box or object the task itself needs).
         stuck = {c for c, o in items.items() if movable(o) and c not in spots}
@@ -460,7 +479,24 @@ class MinigridWorld:
             far = {t: [b for b in blockers.get(t, []) if b not in moved_first | letters]
                    for t in cells}
             MinigridWorld._spots(walls, items, far, avoid, taken, spots, carry=True)
-        return {t: [b for b in bs if b in spots] for t, bs in blockers.items()}, spots
+        return spots, set(spots) - set(near)
+
+    @staticmethod
+    def _around_stuck(walls, items, start, routes, blockers, placed):
+        """Where a target's cheapest route passes a blocker with no spot in its room to put
+        it down on (not ``placed``: the room is full): the cheapest route around such
+        blockers instead. Returns (routes, blockers) with those routes changed, or
+        (None, None) when none is."""
+        ways, ahead = dict(routes), dict(blockers)
+        for t, (bs, _) in routes.items():
+            stuck = {b for b in bs if b not in placed}
+            other = blocker_route(walls, items, start, t, shut=stuck) if stuck else None
+            if other is not None:
+                ways[t] = other
+                ahead[t] = other[0] + [b for b in blockers.get(t, []) if b == t]
+                if not ahead[t]:
+                    del ahead[t]
+        return (None, None) if ways == routes else (ways, ahead)
 
     @staticmethod
     def _spots(walls, items, blockers, avoid, taken, spots, carry):
@@ -616,6 +652,11 @@ class MinigridWorld:
 
 
 DIMS = (1000, 2000, 4000, 8000, 16000)
+
+
+def _in_the_clear(targets, blockers, spots) -> set:
+    """The targets whose every blocker has a spot to be put down on."""
+    return {t for t in targets if all(b in spots for b in blockers.get(t, []))}
 
 
 def capacity_dim(n_objects: int, theta: float = 0.1, z: float = 5.0) -> int:

@@ -366,6 +366,16 @@ def test_a_door_to_open_and_to_put_something_next_to_is_opened_first():
     assert out.success, (out.steps, out.reason)
 
 
+def test_a_room_shut_by_what_was_put_down_is_opened_by_a_way_round():
+    """MiniBossLevel seed 612, 7x7 view: "pick up the grey ball and put a ball next to the
+    green key, then put a ball next to the red box and go to the purple door". Once the
+    grey ball is down next to the key, the red box is in reach only past it or past a box
+    with no floor left to put it on; the way past the ball is cleared (the red box had
+    no blocker and no way to it, and the leg dithered until the step limit)."""
+    out = partial_episode('BabyAI-MiniBossLevel-v0', 612)
+    assert out.success, (out.steps, out.reason)
+
+
 def test_a_walk_to_look_leaves_the_clauses_done_as_they_were():
     """A chain that walks to a lookout (not the mission's own) plans no clause of the
     mission: the count of clauses done is the mission chain's alone."""

@@ -161,3 +161,27 @@ def test_a_blocker_in_a_room_with_no_floor_off_the_ways_is_carried_through_a_doo
     assert spot != (3, 3)                     # not on the door's doorstep
     items[(3, 2)].is_locked = True            # a locked door is not passed
     assert place_blocker(walls, items, (2, 1), avoid, set()) is None
+
+
+def test_a_route_past_a_blocker_with_nowhere_to_go_gives_way_to_one_around_it():
+    """The cheapest way to the target passes an object with no floor off the ways to put
+    it down on (the target, the start, a door and walls all round them); a way round,
+    through the door and past another object that has such floor, is taken instead, with
+    a spot for that object (the target was left with no blocker and no way to it)."""
+    from cml_maze_ros.worlds.minigrid_grid import MinigridWorld
+    walls = np.ones((6, 7), dtype=bool)
+    walls[1, 1:4] = False                     # target, stuck blocker, start
+    walls[2, 1] = walls[2, 3] = False         # the other blocker, a door
+    walls[3:5, 1:6] = False                   # the room below
+
+    class Obj:
+        def __init__(self, type):
+            self.type, self.is_locked = type, False
+
+    target, stuck, other, start = (1, 1), (1, 2), (2, 1), (1, 3)
+    items = {target: Obj('box'), stuck: Obj('ball'), other: Obj('ball'), (2, 3): Obj('door')}
+    blockers, spots = MinigridWorld._clearing(walls, items, start, [[target]], set(), set(),
+                                              {target, start})
+    assert blockers[target] == [other]
+    assert spots[other] not in (target, stuck, start) and not walls[spots[other]]
+    assert blocker_route(walls, items, start, target, shut={stuck, other}) is None
