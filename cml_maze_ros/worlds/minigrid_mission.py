@@ -84,7 +84,8 @@ def parse_mission(mission: str) -> list[Clause] | None:
     any order and is kept in the written order, except that an opening of a door goes
     before a put next to that door (:func:`_open_first`). Each action is "go to / pick
     up / open" + "the/a" + [colour] + type + [location], or "put" + object + "next to"
-    (or "near") + object. Raises MinigridError for a mission in these words that does not parse.
+    (or "near") + object. Raises MinigridError for a mission in these words that does not
+    parse.
     """
     text = ' '.join(str(mission).strip().lower().rstrip('.').split())
     for pattern, repl in _REWRITES:
