@@ -434,8 +434,8 @@ class MinigridWorld:
         objects its cheapest route passes, unless another candidate of the same clause is
         in the clear; and for each blocker a spot to put it down, the nearest to where it
         stands off every route (past a door when its room has none and the clause is cut
-        off without it). A route past a blocker with no spot in its room gives way to the
-        cheapest route around it when that leaves no target fewer in the clear. Returns
+        off without it). A route past a blocker with no spot at all gives way to the
+        cheapest route around it when that puts more targets in the clear. Returns
         ({target: [blockers]}, {blocker: spot})."""
         groups = [list(cells) for cells in cand_cells] + [[k] for k in sorted(key_cells)]
         routes, clear_ways = {}, set()
@@ -451,25 +451,22 @@ class MinigridWorld:
         for t in sorted(moved_first):
             blockers[t] = blockers.get(t, []) + [t]
         task = (cand_cells, clear_ways, moved_first, letters)
-        spots, carried = MinigridWorld._all_spots(walls, items, start, routes, blockers, task)
-        ways, ahead = MinigridWorld._around_stuck(walls, items, start, routes, blockers,
-                                                  set(spots) - carried)
+        spots = MinigridWorld._all_spots(walls, items, start, routes, blockers, task)
+        ways, ahead = MinigridWorld._around_stuck(walls, items, start, routes, blockers, spots)
         if ways is not None:
-            again, _ = MinigridWorld._all_spots(walls, items, start, ways, ahead, task)
-            if _in_the_clear(routes, ahead, again) >= _in_the_clear(routes, blockers, spots):
+            again = MinigridWorld._all_spots(walls, items, start, ways, ahead, task)
+            if _in_the_clear(routes, ahead, again) > _in_the_clear(routes, blockers, spots):
                 blockers, spots = ahead, again
         return {t: [b for b in bs if b in spots] for t, bs in blockers.items()}, spots
 
     @staticmethod
-    def _all_spots(walls, items, start, routes, blockers, task):
+    def _all_spots(walls, items, start, routes, blockers, task) -> dict:
         """A spot for each blocker (off every route, and off the ways of the objects in
-        the clear). Returns ({blocker: spot}, the blockers carried through a door to
-        theirs)."""
+        the clear; past a door where a clause is cut off without it): {blocker: spot}."""
         cand_cells, clear_ways, moved_first, letters = task
         avoid = {c for r in routes.values() for c in r[1]} | clear_ways   # no spot on a way
         spots, taken = {}, set(letters)
         MinigridWorld._spots(walls, items, blockers, avoid, taken, spots, carry=False)
-        near = dict(spots)
         # A clause whose every object is cut off by objects with no spot in their room:
         # carry its blockers off (not a key, box or object the task itself needs).
         stuck = {c for c, o in items.items() if movable(o) and c not in spots}
@@ -479,17 +476,17 @@ class MinigridWorld:
             far = {t: [b for b in blockers.get(t, []) if b not in moved_first | letters]
                    for t in cells}
             MinigridWorld._spots(walls, items, far, avoid, taken, spots, carry=True)
-        return spots, set(spots) - set(near)
+        return spots
 
     @staticmethod
-    def _around_stuck(walls, items, start, routes, blockers, placed):
-        """Where a target's cheapest route passes a blocker with no spot in its room to put
-        it down on (not ``placed``: the room is full): the cheapest route around such
-        blockers instead. Returns (routes, blockers) with those routes changed, or
-        (None, None) when none is."""
+    def _around_stuck(walls, items, start, routes, blockers, spots):
+        """Where a target's cheapest route passes a blocker with no spot to put it down on
+        (its room is full, and no clause is cut off without it): the cheapest route
+        around such blockers instead. Returns (routes, blockers) with those routes
+        changed, or (None, None) when none is."""
         ways, ahead = dict(routes), dict(blockers)
         for t, (bs, _) in routes.items():
-            stuck = {b for b in bs if b not in placed}
+            stuck = {b for b in bs if b not in spots}
             other = blocker_route(walls, items, start, t, shut=stuck) if stuck else None
             if other is not None:
                 ways[t] = other

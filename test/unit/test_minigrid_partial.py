@@ -376,6 +376,14 @@ def test_a_room_shut_by_what_was_put_down_is_opened_by_a_way_round():
     assert out.success, (out.steps, out.reason)
 
 
+def test_a_blocker_carried_off_is_not_traded_for_three_on_a_longer_way():
+    """SynthS5R2 seed 206, 7x7 view: "pick up the blue box", a purple box beside it with no
+    floor off the way in its room (it is carried past a door). The way round past three
+    balls is not taken instead (it was, and the episode ran to its step limit)."""
+    out = partial_episode('BabyAI-SynthS5R2-v0', 206)
+    assert out.success and out.steps < 100, (out.steps, out.reason)
+
+
 def test_a_walk_to_look_leaves_the_clauses_done_as_they_were():
     """A chain that walks to a lookout (not the mission's own) plans no clause of the
     mission: the count of clauses done is the mission chain's alone."""

@@ -163,25 +163,43 @@ def test_a_blocker_in_a_room_with_no_floor_off_the_ways_is_carried_through_a_doo
     assert place_blocker(walls, items, (2, 1), avoid, set()) is None
 
 
-def test_a_route_past_a_blocker_with_nowhere_to_go_gives_way_to_one_around_it():
-    """The cheapest way to the target passes an object with no floor off the ways to put
-    it down on (the target, the start, a door and walls all round them); a way round,
-    through the door and past another object that has such floor, is taken instead, with
-    a spot for that object (the target was left with no blocker and no way to it)."""
-    from cml_maze_ros.worlds.minigrid_grid import MinigridWorld
+def _two_ways_to_a_box():
+    """A box (the target) reached from the start past one ball, or round through a door
+    and a room below past another ball."""
     walls = np.ones((6, 7), dtype=bool)
-    walls[1, 1:4] = False                     # target, stuck blocker, start
-    walls[2, 1] = walls[2, 3] = False         # the other blocker, a door
+    walls[1, 1:4] = False                     # target, first ball, start
+    walls[2, 1] = walls[2, 3] = False         # the second ball, a door
     walls[3:5, 1:6] = False                   # the room below
 
     class Obj:
         def __init__(self, type):
             self.type, self.is_locked = type, False
 
-    target, stuck, other, start = (1, 1), (1, 2), (2, 1), (1, 3)
-    items = {target: Obj('box'), stuck: Obj('ball'), other: Obj('ball'), (2, 3): Obj('door')}
+    target, first, second, start = (1, 1), (1, 2), (2, 1), (1, 3)
+    items = {target: Obj('box'), first: Obj('ball'), second: Obj('ball'), (2, 3): Obj('door')}
+    return walls, items, target, first, second, start
+
+
+def test_a_route_past_a_blocker_with_nowhere_to_go_gives_way_to_one_around_it():
+    """The cheapest way to the target passes a ball with no spot to put it on: the way
+    round, past the other ball, is taken instead; a route whose blockers all have spots
+    stays as it is."""
+    from cml_maze_ros.worlds.minigrid_grid import MinigridWorld
+    walls, items, target, first, second, start = _two_ways_to_a_box()
+    route = blocker_route(walls, items, start, target)
+    assert route[0] == [first]
+    routes, blockers = {target: route}, {target: [first]}
+    ways, ahead = MinigridWorld._around_stuck(walls, items, start, routes, blockers, {})
+    assert ahead == {target: [second]} and ways[target][1][0] == (2, 3)   # through the door
+    assert MinigridWorld._around_stuck(walls, items, start, routes, blockers,
+                                       {first: (3, 3)}) == (None, None)
+
+
+def test_a_blocker_that_can_be_carried_off_keeps_the_cheapest_route():
+    """The first ball has no floor off the way in its room, but can be carried through the
+    door: the cheapest route (one ball) is kept, not the longer way round."""
+    from cml_maze_ros.worlds.minigrid_grid import MinigridWorld
+    walls, items, target, first, second, start = _two_ways_to_a_box()
     blockers, spots = MinigridWorld._clearing(walls, items, start, [[target]], set(), set(),
                                               {target, start})
-    assert blockers[target] == [other]
-    assert spots[other] not in (target, stuck, start) and not walls[spots[other]]
-    assert blocker_route(walls, items, start, target, shut={stuck, other}) is None
+    assert blockers[target] == [first] and spots[first][0] >= 3      # in the room below
