@@ -23,6 +23,10 @@ from .common import fmt, mark, md_table, progress, stats
 
 EXPLORE_SIZES = ((10, 20), (21, 41))
 EXPLORE_SEED0 = 5000            # development used seeds 0..9
+# Mazes per kind at each size. A 21x41 row of 10 mazes moved by +-1 between seed sets
+# (a small change in which frontier comes first sends the robot elsewhere), so each
+# size has 30.
+EXPLORE_MAZES = (30, 30)
 VIEW_RADIUS = 3
 POLICY, SECOND = 'k t h', 't k h'
 TARGETS = {'success': 1.0, 'of_optimal': 2.0, 'of_baseline': 1.0, 'second': 1.10}
@@ -91,7 +95,7 @@ def explore_row(kind: str, rows: int, cols: int, n: int, radius: int, seed0: int
             'ours_s': mean('ours_s'), 'base_s': mean('base_s')}
 
 
-def explore_bench(sizes=EXPLORE_SIZES, n_mazes=(30, 10), radius: int = VIEW_RADIUS,
+def explore_bench(sizes=EXPLORE_SIZES, n_mazes=EXPLORE_MAZES, radius: int = VIEW_RADIUS,
                   seed0: int = EXPLORE_SEED0, kind_names=KINDS) -> dict:
     t0 = time.perf_counter()
     rows = [explore_row(kind, r, c, n, radius, seed0)

@@ -15,7 +15,7 @@ from ..core.grid import shared_grid
 from ..core.mapping import ENCODINGS
 from .batch import batch, batch_markdown
 from .common import DEFAULT_OUT, REPO_ROOT, log
-from .explore import EXPLORE_SIZES, VIEW_RADIUS, explore_bench, explore_markdown
+from .explore import EXPLORE_MAZES, EXPLORE_SIZES, VIEW_RADIUS, explore_bench, explore_markdown
 from .kinds import GOAL_CHANGE_SIZES, KIND_SIZES, kinds, kinds_markdown
 from .hosts import hosts_markdown, hosts_section
 from .latency import latency, latency_markdown
@@ -46,7 +46,7 @@ FULL = dict(quality_n=2000, latency_seeds=(0, 1, 2, 3, 4), latency_number=300, l
             batch_n=1000, train_sizes=((10, 20), (15, 30), (20, 40)), ros_seeds=(0, 1, 2), rtt_n=300, ros_long=3, ros_trace=True,
             ros_profile=True, kinds_sizes=KIND_SIZES, kinds_mazes=(500, 500, 500, 100), gc_sizes=GOAL_CHANGE_SIZES,
             gc_mazes=10, gc_number=20, gc_repeat=5, gc_astar_number=5, hosts_repeats=3,
-            explore_sizes=EXPLORE_SIZES, explore_mazes=(30, 10))
+            explore_sizes=EXPLORE_SIZES, explore_mazes=EXPLORE_MAZES)
 
 
 def _package_doc() -> str:

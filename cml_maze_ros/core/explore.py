@@ -19,12 +19,14 @@ no object graph and no map. Everything else is learned as it goes:
   on sensed cells); the cut points are the new landmarks and each stretch walked is a
   traversal that trains its edge. A route that C_P walks in one stretch needs no node.
 * **Exploring.** While the current goal has not been seen, it goes to a frontier (a known
-  free cell with an unknown neighbour: core/belief.py) by C_P steps, the nearest over
-  sensed cells; once the goal has been seen but is not yet reachable over known cells,
-  the frontier that minimises the way there plus the optimistic way on to the goal
-  (unknown cells counted free). A leg toward a frontier ends early when the frontier is
-  seen into or the goal is found. Goal-directed: as soon as the goal's cell is known and
-  reachable, it goes there.
+  free cell with an unknown neighbour: core/belief.py) by C_P steps, ranked by its way
+  over sensed cells less a small weight per cell its view would newly take in
+  (core/explore_choice.py: the nearest first, and among frontiers about as near the one
+  that looks into the most unobserved space); once the goal has been seen but is not yet
+  reachable over known cells, the frontier that minimises the way there plus the
+  optimistic way on to the goal (unknown cells counted free). A leg toward a frontier
+  ends early when the frontier is seen into or the goal is found. Goal-directed: as soon
+  as the goal's cell is known and reachable, it goes there.
 
 What was learned stays: the next policy of the same agent plans on the learned C_O and
 map, and explores only for a goal it has never seen. ``core/frontier.py`` is the classic
@@ -37,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import explore_choice as choice
 from .belief import UNKNOWN, WALL, Belief, Grid, Sensors, check_view_radius
 from .cml import PlanningError, train_delta_rule
 from .grid import shared_grid, tracker_inhibit
@@ -332,14 +335,16 @@ class ExploringAgent:
 
     # --- exploring ----------------------------------------------------------------
     def frontier(self, goal_cell=None):
-        """The frontier to explore next: the nearest over sensed cells; with the goal's cell
-        known, the one with the shortest way there plus the optimistic way on."""
+        """The frontier to explore next: the nearest over sensed cells, the one whose view
+        reveals the most a little ahead (explore_choice.rank); with the goal's cell known,
+        the one with the shortest way there plus the optimistic way on."""
         frontier = np.argwhere(self.belief.frontier_mask())
         if not len(frontier):
             return None
         sensed = Grid(self.belief.sensed_mask())
         dist = sensed.distances(self.pos)
         onward = None if goal_cell is None else self._onward(goal_cell)
+        gain = choice.gain_map(self.belief, self.sensors.view_radius) if goal_cell is None else None
         best, best_key = None, None
         for r, c in frontier.tolist():
             d = sensed.reach(dist, (r, c))
@@ -348,7 +353,7 @@ class ExploringAgent:
             extra = 0 if onward is None else onward[sensed.flat((r, c))]
             if extra < 0:
                 continue
-            key = (d + extra, d)
+            key = (d + extra, d) if gain is None else choice.rank(d, int(gain[r, c]))
             if best_key is None or key < best_key:
                 best, best_key = (r, c), key
         return best
