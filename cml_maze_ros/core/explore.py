@@ -335,16 +335,17 @@ class ExploringAgent:
 
     # --- exploring ----------------------------------------------------------------
     def frontier(self, goal_cell=None):
-        """The frontier to explore next: the nearest over sensed cells, the one whose view
-        reveals the most a little ahead (explore_choice.rank); with the goal's cell known,
-        the one with the shortest way there plus the optimistic way on."""
+        """The frontier to explore next: by its way over sensed cells less a small weight
+        per cell its view would newly observe (explore_choice.rank); with the goal's cell
+        known, the one with the shortest way there plus the optimistic way on."""
         frontier = np.argwhere(self.belief.frontier_mask())
         if not len(frontier):
             return None
         sensed = Grid(self.belief.sensed_mask())
         dist = sensed.distances(self.pos)
         onward = None if goal_cell is None else self._onward(goal_cell)
-        gain = choice.gain_map(self.belief, self.sensors.view_radius) if goal_cell is None else None
+        gain = None if goal_cell is not None else choice.gain_map(self.belief,
+                                                                  self.sensors.view_radius)
         best, best_key = None, None
         for r, c in frontier.tolist():
             d = sensed.reach(dist, (r, c))
