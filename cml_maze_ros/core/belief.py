@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import heapq
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -36,7 +37,8 @@ def check_view_radius(radius) -> int:
     return r
 
 
-def view_rays(radius: int) -> list:
+@lru_cache(maxsize=16)
+def view_rays(radius: int) -> tuple:
     """The cells of a view of ``radius``: (dr, dc, cells in between) for every offset with
     dr² + dc² <= r², nearest first. The cells in between are sampled along the segment
     between the two cell centres (as Maze._sees does for objects)."""
@@ -51,7 +53,7 @@ def view_rays(radius: int) -> list:
                 if cell not in ((0, 0), (dr, dc)) and cell not in between:
                     between.append(cell)
             out.append((dr * dr + dc * dc, dr, dc, tuple(between)))
-    return [(dr, dc, between) for _, dr, dc, between in sorted(out)]
+    return tuple((dr, dc, between) for _, dr, dc, between in sorted(out))
 
 
 @dataclass

@@ -10,8 +10,9 @@ about as near the one that looks into the most unobserved space.
 
 Measured on 1080 development mazes ("k t h", view radius 3, 120 per kind at 10×20 and 60
 at 21×41, seeds 1000 on): moves ÷ full-knowledge optimum 2.106 ± 0.036 against 2.253 ±
-0.036 for the nearest frontier (paired difference -0.147 ± 0.037), nearly all of it at
-21×41 (open fields and paper mazes the most); a weight of 0.15 measured the same, and a
+0.036 for the nearest frontier (paired difference -0.147 ± 0.037;
+scripts/explore_choice_measure.py), nearly all of it at 21×41 (open fields and paper
+mazes the most). Variants not kept measured no better: a weight of 0.15 the same, and a
 tour over frontier regions weighted by their gain (nearest-neighbour, then 2-opt) less
 (-0.099 ± 0.043, at three times the compute).
 """
@@ -37,7 +38,7 @@ def gain_map(belief, radius: int) -> np.ndarray:
     def at(mask, dr, dc):
         return mask[r + dr:r + dr + rows, r + dc:r + dc + cols]
 
-    for dr, dc, between in _rays(r):
+    for dr, dc, between in view_rays(r):
         seen = at(todo, dr, dc).copy()
         for br, bc in between:
             seen &= at(clear, br, bc)
@@ -50,11 +51,3 @@ def rank(moves: int, gain: int) -> tuple:
     first; the nearer one among equals)."""
     return (moves - GAIN_WEIGHT * gain, moves)
 
-
-_RAYS: dict = {}
-
-
-def _rays(radius: int) -> list:
-    if radius not in _RAYS:
-        _RAYS[radius] = view_rays(radius)
-    return _RAYS[radius]

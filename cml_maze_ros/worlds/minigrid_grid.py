@@ -490,7 +490,7 @@ class MinigridWorld:
             other = blocker_route(walls, items, start, t, shut=stuck) if stuck else None
             if other is not None:
                 ways[t] = other
-                ahead[t] = other[0] + [b for b in blockers.get(t, []) if b == t]
+                ahead[t] = other[0] + ([t] if t in blockers.get(t, ()) else [])   # cramped
                 if not ahead[t]:
                     del ahead[t]
         return (None, None) if ways == routes else (ways, ahead)
