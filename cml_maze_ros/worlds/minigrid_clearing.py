@@ -74,8 +74,8 @@ def key_boxes(items, colors) -> set:
             and o.contains.type == 'key' and o.contains.color in colors}
 
 
-def drop_spot(walls, items, near, avoid: set, taken: set, through_doors: bool = False,
-              cleared=()):
+def drop_spot(walls, items, near, avoid: set, taken: set, through_objects: bool = False,
+              through_doors: bool = False, cleared=()):
     """The free cell nearest to ``near`` (over free floor) where an object blocks nothing:
     not on a route (``avoid``), not a spot already ``taken``, no door next to it, and not
     a gap between two walls (a corridor or doorway cell). None when there is none.
@@ -91,7 +91,7 @@ def drop_spot(walls, items, near, avoid: set, taken: set, through_doors: bool = 
 
     def passable(c):
         obj = items.get(c)
-        return free(c) or (
+        return free(c) or (through_objects and movable(obj)) or (
             through_doors and getattr(obj, 'type', None) == 'door' and not obj.is_locked)
 
     def wall_or_edge(c):
@@ -118,11 +118,12 @@ def drop_spot(walls, items, near, avoid: set, taken: set, through_doors: bool = 
 
 def place_blocker(walls, items, blocker, avoid: set, taken: set, earlier=(), carry=True):
     """Where to put ``blocker`` down (:func:`drop_spot` in widening searches): over free
-    floor and the cells of the blockers moved before it on the same way (``earlier``), the
-    floor the robot carrying it can walk; else, with ``carry``, carried through doors.
-    None when nowhere: objects that are still in place are never passed (an object walled
-    in by others waits for a way round or for being carried off)."""
-    spot = drop_spot(walls, items, blocker, avoid, taken, cleared=earlier)
+    floor; past other objects when it is walled in by them; else, with ``carry``, carried
+    through doors (``earlier``: the blockers moved before it on the same way). None when
+    nowhere."""
+    spot = drop_spot(walls, items, blocker, avoid, taken)
+    if spot is None and walled_in(walls, items, blocker):
+        spot = drop_spot(walls, items, blocker, avoid, taken, through_objects=True)
     if spot is None and carry:
         spot = drop_spot(walls, items, blocker, avoid, taken, through_doors=True,
                          cleared=earlier)
@@ -150,3 +151,8 @@ def cramped(walls, items, start, target) -> bool:
                 seen.add(n)
                 queue.append(n)
     return from_door
+
+
+def walled_in(walls, items, cell) -> bool:
+    """No free floor next to ``cell``: walls, doors and other objects all round it."""
+    return not any(not walls[n] and items.get(n) is None for n in _neighbours(cell, walls.shape))

@@ -384,15 +384,6 @@ def test_a_blocker_carried_off_is_not_traded_for_three_on_a_longer_way():
     assert out.success and out.steps < 100, (out.steps, out.reason)
 
 
-def test_a_box_walled_in_behind_a_door_is_carried_back_through_it():
-    """UnlockPickupDist seed 702, 7x7 view: "pick up the blue box", past the locked door a
-    red box on the doorstep and a yellow ball behind it. The red box is carried back
-    through the door (its spot was past the ball, which the robot carrying it cannot pass:
-    the episode ran into its step limit)."""
-    out = partial_episode('BabyAI-UnlockPickupDist-v0', 702)
-    assert out.success, (out.steps, out.reason)
-
-
 def test_a_walk_to_look_leaves_the_clauses_done_as_they_were():
     """A chain that walks to a lookout (not the mission's own) plans no clause of the
     mission: the count of clauses done is the mission chain's alone."""

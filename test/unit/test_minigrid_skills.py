@@ -163,29 +163,6 @@ def test_a_blocker_in_a_room_with_no_floor_off_the_ways_is_carried_through_a_doo
     assert place_blocker(walls, items, (2, 1), avoid, set()) is None
 
 
-def test_a_blocker_walled_in_by_another_is_not_put_down_past_it():
-    """A box walled in by the door it is reached from and a ball behind it: carrying the
-    box the robot cannot pass the ball, so the box gets no spot past the ball; it is
-    carried back through the door, and the ball, moved after it, goes past the box's cell."""
-    from cml_maze_ros.worlds.minigrid_clearing import place_blocker
-    walls = np.ones((5, 9), dtype=bool)
-    walls[1:4, 1:3] = False                   # the room the robot comes from
-    walls[2, 3:8] = False                     # the door, then a corridor
-    walls[3, 6:8] = False                     # floor off the corridor, past the ball
-
-    class Obj:
-        def __init__(self, type):
-            self.type, self.is_locked = type, False
-
-    items = {(2, 3): Obj('door'), (2, 4): Obj('box'), (2, 5): Obj('ball')}
-    avoid = {(2, 3), (2, 4), (2, 5), (2, 6), (2, 7)}      # the way to the target
-    assert place_blocker(walls, items, (2, 4), avoid, set(), carry=False) is None
-    back = place_blocker(walls, items, (2, 4), avoid, set())
-    assert back is not None and back[1] <= 2                # behind the door
-    assert place_blocker(walls, items, (2, 5), avoid, set(), earlier=[(2, 4)],
-                         carry=False) in {(3, 6), (3, 7)}
-
-
 def _two_ways_to_a_box():
     """A box (the target) reached from the start past one ball, or round through a door
     and a room below past another ball."""
