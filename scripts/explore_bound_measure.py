@@ -25,6 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 from cml_maze_ros.bench.explore import (EXPLORE_MAZES, EXPLORE_SEED0, EXPLORE_SIZES,  # noqa: E402
                                         POLICY, VIEW_RADIUS)
+from cml_maze_ros.bench.common import rows_mean_se  # noqa: E402
 from cml_maze_ros.core.belief import FREE, WALL, Belief, Grid, Sensors  # noqa: E402
 from cml_maze_ros.core.explore import optimal_moves, policy_goals  # noqa: E402
 from cml_maze_ros.core.explore_choice import gain_map  # noqa: E402
@@ -78,10 +79,9 @@ def main(argv=None) -> int:
     with ProcessPoolExecutor(args.jobs) as pool:
         for weight in (float(w) for w in args.weights.split(',')):
             rows = list(pool.map(_row, [c + (weight,) for c in cells]))
-            means = [r.mean() for r in rows]
-            se = float(np.sqrt(sum(r.var(ddof=1) / len(r) for r in rows)) / len(rows))
-            per = ', '.join(f'{k} {s[0]}x{s[1]} {m:.2f}' for (k, s, _), m in zip(cells, means))
-            print(f'weight {weight}: {np.mean(means):.3f} ± {se:.3f} ({per})', flush=True)
+            mean, se = rows_mean_se(rows)
+            per = ', '.join(f'{k} {s[0]}x{s[1]} {r.mean():.2f}' for (k, s, _), r in zip(cells, rows))
+            print(f'weight {weight}: {mean:.3f} ± {se:.3f} ({per})', flush=True)
     return 0
 
 

@@ -17,6 +17,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from cml_maze_ros.bench.common import rows_mean_se  # noqa: E402
 from cml_maze_ros.core import explore_choice  # noqa: E402
 from cml_maze_ros.core.explore import explore_policies  # noqa: E402
 from cml_maze_ros.core.kinds import KINDS, generate_maze  # noqa: E402
@@ -36,11 +37,6 @@ def _row(args):
     return np.array(out)
 
 
-def _mean_se(rows):
-    return (float(np.mean([r.mean() for r in rows])),
-            float(np.sqrt(sum(r.var(ddof=1) / len(r) for r in rows)) / len(rows)))
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--jobs', type=int, default=2)
@@ -51,9 +47,9 @@ def main(argv=None) -> int:
         ranked = list(pool.map(_row, [c + (weight,) for c in cells]))
         nearest = list(pool.map(_row, [c + (0.0,) for c in cells]))
     for name, rows in ((f'ranked (gain weight {weight})', ranked), ('nearest frontier', nearest)):
-        mean, se = _mean_se(rows)
+        mean, se = rows_mean_se(rows)
         print(f'{name}: {mean:.3f} ± {se:.3f} over {sum(len(r) for r in rows)} mazes')
-    diff, se = _mean_se([a - b for a, b in zip(ranked, nearest)])
+    diff, se = rows_mean_se([a - b for a, b in zip(ranked, nearest)])
     print(f'paired difference: {diff:+.3f} ± {se:.3f}')
     return 0
 

@@ -70,6 +70,13 @@ def stats(values) -> dict:
             'max': float(v.max()), 'min': float(v.min())}
 
 
+def rows_mean_se(rows) -> tuple:
+    """The mean over rows of each row's mean, and its standard error with the rows
+    independent (sqrt of the summed variances of the row means, over the number of rows)."""
+    return (float(np.mean([r.mean() for r in rows])),
+            float(np.sqrt(sum(r.var(ddof=1) / len(r) for r in rows)) / len(rows)))
+
+
 def fmt(x, spec: str = '.3f', none: str = 'n/a') -> str:
     if x is None or (isinstance(x, float) and not np.isfinite(x)):
         return none

@@ -135,3 +135,11 @@ def test_quick_bench_runs_the_kinds_section_into_the_report(tmp_path):
     assert data['kinds']['counts'] == {'10x20': 3, '21x41': 3}
     text = md.read_text()
     assert '## 6. Maze kinds' in text and 'maze kinds: success, every kind and size' in text
+
+
+def test_rows_mean_se_weighs_rows_alike_and_adds_their_variances():
+    import numpy as np
+    from cml_maze_ros.bench.common import rows_mean_se
+    mean, se = rows_mean_se([np.array([1.0, 2.0, 3.0]), np.array([2.0, 2.5])])
+    assert mean == 2.125                                   # (2 + 2.25) / 2, not the pooled 2.1
+    assert abs(se - np.sqrt(1.0 / 3 + 0.125 / 2) / 2) < 1e-12
