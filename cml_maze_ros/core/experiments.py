@@ -162,7 +162,7 @@ def object_paths(encoding: str, mazes: int, seed: int, d: int = 1000):
 
 def object_route(planner, a: str, b: str):
     """The object planner's own route a -> b (inhibition state reset first)."""
-    planner._inhibited, planner._inhibit_key = set(), None
+    planner.forget_traversed()
     here, route = planner.index(a), [a]
     target = planner.symbols[planner.index(b)]
     for _ in range(4 * len(planner.names)):
