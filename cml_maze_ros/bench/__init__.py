@@ -45,7 +45,7 @@ from .kinds import (KIND_SIZES, KINDS, SEED0, goal_change, kind_episode, kinds, 
                     kinds_targets)
 from .latency import latency, latency_markdown  # noqa: F401
 from .quality import episode_analysis, quality, quality_markdown  # noqa: F401
-from .report import PERF_NOTES, environment, render_markdown, summary_markdown  # noqa: F401
+from .report import environment, render_markdown, summary_markdown  # noqa: F401
 from .ros import ros_graph, ros_markdown  # noqa: F401
 from .ros_runs import (LONG_POLICY, _message_sizes, _ros_env, dds_round_trip,  # noqa: F401
                        inprocess_step_path, ros_available, ros_episode)

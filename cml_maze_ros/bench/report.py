@@ -131,39 +131,5 @@ def render_markdown(results: dict, args, command: str) -> str:
         out += ['## Figures', '', 'Made by `cml-maze figures` (`python -m cml_maze_ros.figures`, '
                 'from the core library; `step_cost.png` by this bench):', '']
         out += [f'* [`{f.name}`](figures/{f.name})' for f in figs] + ['']
-    out += ['## Performance work', '', PERF_NOTES, '']
-    if results.get('perf_notes'):
-        out += [results['perf_notes'], '']
     return '\n'.join(out).rstrip() + '\n'
 
-
-PERF_NOTES = """Changes made for the targets (commit dc9c5ff), with before/after as measured once while
-making them (not re-measured by this bench: the "before" code is gone):
-
-* **In-process Python per move on the ROS step path** (`inprocess_step_path`: grid_planner step +
-  `move` publish, maze_sim `on_move`, grid_planner `on_result`, real node objects, no DDS):
-  ~300 µs -> ~140 µs. Causes found with a profiler: `np.isin` in the touch check of every `touch`
-  and `move_result` message (~50 µs each -> ~2 µs), and a `grid_state` message (d floats, converted
-  and published) that nobody subscribes to (now only sent while someone listens).
-* **Fewer wake-ups per move**: the executive drops its `pose` subscription once the start cell is
-  known (its handler was a no-op for every later pose); grid_planner's timer runs at 100 ms instead
-  of 10 ms when moves are driven by `move_result`. (Serving `move_result` before `pose`/`touch` in
-  grid_planner was tried and reverted: grid_planner re-synchronises its cell to any pose that
-  arrives while no move is pending, so a pose of the previous move served after the next
-  `move_result` - robot waiting at a subgoal - set the cell and p_t one move back, and about one
-  long run in three dithered. The old order makes that race rare, not impossible: `pose` carries
-  no sequence number, so on_pose cannot tell a stale pose from a teleport.)
-* **Arrivals**: the executive sends `object_query` (and `grid_target`) before its status lines, and
-  object_planner publishes `subgoal` before `edge_action`.
-* **Graph-level effect: within the noise.** Five alternating runs of the 24-goal policy on this
-  2-core machine shared with other jobs: before 336/398/342/355/340 moves/s (median 342), after
-  254/398/319/368/462 (median 368). The Python work is a few per cent of a move (see the trace and
-  the py-spy table); the time is in DDS hops and the per-arrival round trip.
-* **What would reach the target** (outside the files of this change): (1) maze_sim publishes
-  `pose` and `touch` after every move (two extra publishes on its side, two extra wake-ups of
-  grid_planner) although `move_result` carries both: publishing them only on world edits and at
-  start, or at a lower rate, takes them off the hop; (2) pipelining the object level: the executive
-  can send the next `object_query` (o*, ô_{t+1}) as soon as it accepts a subgoal, so the answer is
-  there when the robot arrives, removing the arrival round trip (~25-30 % of the time per move in
-  the traced run); (3) an executor with less per-callback Python than rclpy's SingleThreadedExecutor
-  (which rebuilds its wait set in Python on every spin)."""

@@ -215,9 +215,6 @@ def main(argv=None) -> int:
             print(f'\n{title}\n\n{text}', flush=True)
             log(f'[bench] {name}: {results["section_seconds"][name]:.1f} s')
     results['seconds'] = time.perf_counter() - t_all
-    notes = REPO_ROOT / 'bench' / 'PERF.md'
-    if notes.exists():
-        results['perf_notes'] = notes.read_text(encoding='utf-8').strip()
     print('\n' + summary_markdown(results), flush=True)
     log(f'[bench] done in {results["seconds"]:.1f} s')
     _write(args, results)

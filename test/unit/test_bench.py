@@ -20,6 +20,7 @@ def test_quick_bench_sections_run_and_write_json(tmp_path):
     text = md.read_text()
     assert text.startswith('# Benchmarks')
     assert 'cml-maze bench --quick --sections quality,batch --mazes 10' in text
+    assert 'Performance work' not in text and 'dc9c5ff' not in text     # numbers, no changelog
 
 
 def test_unknown_section_is_refused(capsys):
