@@ -37,22 +37,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .cml import PlanningError
-from .grid import HEADING_OF_MOVE, heading_gating, tracker_inhibit, turns_between
+from .grid import HEADING_OF_MOVE, adjacent, heading_gating, next_cell, turns_between
+from .grid_planner import (GridPlannerModule, imagination_limit, imagined_leg,  # noqa: F401
+                           lookahead_step, path_tracker)
 from .world import DELTAS, MOVES
 
 
 class ActionFailed(RuntimeError):
     """A world action that did not do what it should (a door that does not open, a move
     the world refused): the episode fails with this reason."""
-
-
-def next_cell(cell, move: str):
-    """The cell one move (a letter of MOVES) away."""
-    return (cell[0] + DELTAS[move][0], cell[1] + DELTAS[move][1])
-
-
-def adjacent(a, b) -> bool:
-    return abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1
 
 
 class World:
@@ -165,104 +158,12 @@ class Trajectory:
     events: list = field(default_factory=list)
 
 
-def path_tracker(cell, touch, visited: set, dead: set) -> list[bool]:
-    """The path tracker's inhibition of the moves [E, S, N, W] (no move back into a cell
-    visited on this leg), with one addition for pockets: when every open move leads into
-    visited cells, this cell is a dead end for the leg -- it joins ``dead`` and from then
-    on only dead cells are inhibited, so the walk backs out instead of shuttling between
-    the pocket and its mouth."""
-    nexts = [next_cell(cell, m) for m in MOVES]
-    inhibit = [n in visited or n in dead for n in nexts]
-    if any(t and not i for t, i in zip(touch, inhibit)):
-        return inhibit
-    dead.add(tuple(cell))
-    return [n in dead for n in nexts]
-
-
-def imagined_leg(grid, world: World, cell, heading, visited, dead, target,
-                 limit: int, memo: dict | None = None) -> float:
-    """The cost of C_P's own route to ``target`` in imagination (Fig. 3b): feed
-    p̂_{t+1} = p_t + a back, read the touch sensors of the imagined cell from the world,
-    keep the path tracker; every move costs what the world says, as does the arrival.
-    inf when it does not arrive within ``limit`` moves. p_t stays a cell's lattice state
-    and p* is that of ``target``, so each step is GridCML.lattice_step; ``memo`` keeps what the
-    world said of a cell for the other routes imagined from the same state."""
-    memo = {} if memo is None else memo
-    visited, dead, cost = set(visited), set(dead), 0
-    tr, tc = target
-    for _ in range(limit):
-        key = ('arrived', cell, heading)
-        if key not in memo:
-            memo[key] = (world.arrival_cost(cell, heading, target)
-                         if world.arrived(cell, target) else None)
-        if memo[key] is not None:
-            return float(cost + memo[key])
-        key = ('touch', cell, heading)
-        if key not in memo:
-            touch = world.touch(cell)
-            memo[key] = (touch, world.gating(touch, heading))
-        touch, gating = memo[key]
-        move = grid.lattice_step(tr - cell[0], tc - cell[1], gating,
-                                 path_tracker(cell, touch, visited, dead))
-        if move is None:
-            return float('inf')
-        c, heading = world.move_cost(heading, MOVES[move])
-        cost += c
-        cell = next_cell(cell, MOVES[move])
-        visited.add(cell)
-    return float('inf')
-
-
-def lookahead_step(grid, world: World, p_star, p_t, pos, heading, visited, dead, target,
-                   limit: int):
-    """C_P's next move with the object planner's lookahead (ObjectPlanner.lookahead,
-    applied to the grid CML): for each legal move, imagine C_P's own route on from the
-    cell it leads to (:func:`imagined_leg`) and commit to the cheapest total; ties keep
-    the CML's utility order. The chosen move is then taken by GridCML.step itself."""
-    touch = world.touch(pos)
-    gating = world.gating(touch, heading)
-    inhibit = path_tracker(pos, touch, visited, dead)
-    greedy = grid.step(p_star, p_t, gating, inhibit, bounded=True)
-    if greedy is None:
-        return None
-    legal = [m for m in range(4) if greedy.gating[m] > 0]
-    if len(legal) == 1:
-        return greedy
-    score = {m: greedy.gating[m] * greedy.utilities[m] for m in legal}
-    order = [greedy.move] + sorted((m for m in legal if m != greedy.move), key=lambda m: -score[m])
-    best, best_cost, memo = greedy.move, float('inf'), {}
-    for m in order:
-        nxt = next_cell(pos, MOVES[m])
-        c, h = world.move_cost(heading, MOVES[m])
-        cost = c + imagined_leg(grid, world, nxt, h, set(visited) | {nxt}, dead, target,
-                                limit, memo)
-        if cost < best_cost - 1e-9:
-            best, best_cost = m, cost
-    if best == greedy.move:
-        return greedy
-    only = [k != best for k in range(4)]
-    return grid.step(p_star, p_t, gating, only, bounded=True)
-
-
-def imagination_limit(maze, cell, target, budget: int) -> int:
-    """How far C_P's route is imagined (the lookahead): twice the grid distance to the
-    target (or to a cell next to it) plus the maze's half perimeter, at most ``budget``
-    moves. A route that has not arrived by then loses to any that has."""
-    dist = maze.bfs_distances(cell)
-    near = [dist[n] for n in [tuple(target)] + list(maze.neighbours(target))
-            if maze.in_bounds(*n) and dist[n] >= 0]
-    if not near:
-        return budget
-    return int(min(budget, 2 * min(near) + maze.rows + maze.cols))
-
-
 class Episode:
     """Algorithm A.2 for one agent (core.hierarchy.Agent) in one world.
 
-    ``tracker``: None (the paper: plain greedy C_P, a revisit is dithering), 'visited'
-    (no move back into a cell of this leg) or 'pockets' (path_tracker: also backs out of
-    dead ends); ``lookahead``: choose each move by imagining C_P's route on
-    (:func:`lookahead_step`). ``on_move(agent, cell)`` is called after every move (world
+    The bus of the in-process agent: the executive, C_O (``agent.planner``) and C_P
+    (:class:`GridPlannerModule`, which takes ``tracker`` and ``lookahead``) called
+    directly, the world's sensors read from ``world``. ``on_move(agent, cell)`` is called after every move (world
     edits mid-run go through it). ``leg_slack``: when set, a leg's move budget is that
     many times its imagination limit (:func:`imagination_limit`, from the grid distance
     at the leg's start) instead of the executive's fixed one, so a leg that cannot arrive
@@ -273,10 +174,9 @@ class Episode:
 
     def __init__(self, agent, world: World, tracker: str | None = 'visited',
                  lookahead: bool = False, on_move=None, leg_slack: float | None = None):
-        if tracker not in (None, 'visited', 'pockets'):
-            raise ValueError(f'unknown tracker {tracker!r}')
         self.agent, self.world = agent, world
-        self.tracker, self.lookahead, self.on_move = tracker, lookahead, on_move
+        self.cp = GridPlannerModule(agent.grid, tracker, lookahead)
+        self.lookahead, self.on_move = lookahead, on_move
         self.leg_slack = leg_slack
         self.cut_off = None            # the target of a leg that had no way to it (leg_slack)
 
@@ -297,8 +197,8 @@ class Episode:
         ex.set_policy(agent.encode_policy(parts.pop(0)))
         out = Trajectory([pos])
         self.max_moves = max_moves or ex.leg_budget * (len(goals) + 1) * 4
-        self._leg, self._dead, self._p_t = None, set(), agent.grid.state(pos)
-        self._budget = ex.leg_budget
+        self._leg = None
+        self._budget = self.cp.budget = ex.leg_budget
         try:
             while not world.done:
                 if ex.state == 'complete' and parts:
@@ -359,21 +259,18 @@ class Episode:
             if world.reroute(agent, pos, target):  # the way there was shut: plan again
                 self._leg = None
                 return pos
-            self._leg, self._dead, self._p_t = target, set(), agent.grid.state(pos)
-            self._p_star = np.ascontiguousarray(agent.grid.state(target))
-            if self.lookahead or self.leg_slack:
-                self._limit = imagination_limit(world.maze, pos, target, self._budget)
+            self._leg = target
+            cp = self.cp
+            cp.start_leg(pos, agent.grid.state(target), target)
             if self.leg_slack:
-                if self._limit >= self._budget:     # no way there now
+                if cp.leg_limit(world.maze) >= self._budget:    # no way there now
                     if not (world.moving or world.believed):
                         self.cut_off = target
                         ex.fail(f'no way from {pos} to {target} now')
                         return None
-                    self._limit = min(self._budget, world.maze.rows + world.maze.cols)
-                ex.leg_budget = min(self._budget, int(self.leg_slack * self._limit))
-        if world.moving:    # obstacles that move: plan afresh each step
-            ex.leg_cells, self._dead = {pos}, set()
-        step = self._choose(pos, target)
+                    cp.limit = min(self._budget, world.maze.rows + world.maze.cols)
+                ex.leg_budget = min(self._budget, int(self.leg_slack * cp.limit))
+        step = self.cp.choose(pos, world, world.heading)
         if step is None:
             if world.wait():
                 return pos
@@ -382,7 +279,8 @@ class Episode:
         new = tuple(world.move(pos, MOVES[step.move]))
         if new == pos and new != next_cell(pos, MOVES[step.move]):
             return pos                             # the world did not let it move: replan
-        pos, self._p_t = new, step.next_state      # path integration s_t + a
+        pos = new
+        self.cp.moved(pos, step.next_state)        # path integration s_t + a
         out.path.append(pos)
         out.moves += 1
         if self.on_move:
@@ -393,38 +291,18 @@ class Episode:
         if pos == target:                      # onto it: its action first, if it has one
             seen = world.arrive(pos, target)
             if seen is not None:
-                return self._acted(pos, seen, out)
+                return self._acted(pos, seen, out, moved=True)
         out.events += ex.observe(pos, moved=True)
         return pos
 
-    def _acted(self, pos, seen, out):
-        """After the world's action at the object: the robot where the action left it,
-        the map queried where the world says. Returns the robot's cell."""
-        ex = self.agent.executive
+    def _acted(self, pos, seen, out, moved: bool = False):
+        """After the world's action at the object (``moved``: right after a move of the
+        leg): the robot where the action left it, the map queried where the world says
+        (Executive.arrival). Returns the robot's cell."""
         cell, seen = seen
         if tuple(cell) != pos:
             pos = tuple(cell)
             out.path.append(pos)
-        out.events += ex.observe(seen)
-        if seen != pos:
-            ex.observe(pos)                    # the robot is where it is, next to it
+        out.events += self.agent.executive.arrival(pos, seen, moved)
         self._leg = None
         return pos
-
-    def _choose(self, pos, target):
-        """C_P's move toward p* = the target's state, gated by the world's sensors."""
-        agent, world = self.agent, self.world
-        grid, ex = agent.grid, agent.executive
-        p_star = self._p_star
-        if self.lookahead:
-            return lookahead_step(grid, world, p_star, self._p_t, pos, world.heading,
-                                  ex.leg_cells, self._dead, target, limit=self._limit)
-        touch = world.touch(pos)
-        if self.tracker == 'pockets':
-            inhibit = path_tracker(pos, touch, ex.leg_cells, self._dead)
-        elif self.tracker == 'visited':
-            inhibit = tracker_inhibit(pos, ex.leg_cells)
-        else:
-            inhibit = None
-        return grid.step(p_star, self._p_t, world.gating(touch, world.heading), inhibit,
-                         bounded=self.tracker is not None)

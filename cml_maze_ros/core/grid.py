@@ -275,6 +275,15 @@ def tracker_inhibit(cell, visited) -> list[bool]:
     return [(r + dr, c + dc) in visited for dr, dc in _MOVE_DELTAS]
 
 
+def next_cell(cell, move: str):
+    """The cell one move (a letter of MOVES) away."""
+    return (cell[0] + DELTAS[move][0], cell[1] + DELTAS[move][1])
+
+
+def adjacent(a, b) -> bool:
+    return abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1
+
+
 # Largest grid whose states are learned by the delta rule in shared_grid; past it the
 # rule's fixed point is computed directly (training takes O(side²) epochs over every
 # edge: 0.2 s at 10 x 20 and 11 x 21, 13 s at 20 x 40).

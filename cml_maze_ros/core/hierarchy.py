@@ -494,6 +494,19 @@ class Executive:
         return [Event('complete', {'by': 'world'})]
 
     # --- observations -------------------------------------------------------------
+    def arrival(self, cell, seen, moved: bool = False) -> list[Event]:
+        """The world acted at the subgoal (picked up a key, opened a door, stepped through):
+        the robot stands at ``cell`` (reached by a move of the leg when ``moved``) and the
+        map is queried at ``seen``, the subgoal's cell, then where the robot is."""
+        cell, seen = tuple(cell), tuple(seen)
+        events = []
+        if moved and cell != self.cell:
+            events += self.observe(cell, moved=True)
+        events += self.observe(seen)
+        if seen != cell:
+            self.observe(cell)                 # the robot is where it is, next to it
+        return events
+
     def observe(self, cell, moved: bool = False) -> list[Event]:
         """A new robot position p_t: query the map for an object here (o_t = map ⊙ p_t).
 

@@ -348,13 +348,8 @@ class ExecutiveNode(Node):
         """maze_sim acted at the arrival (a Minigrid world): the robot stands at ``cell``
         (reached by a move of the leg when ``moved``), the map is queried at ``seen``, the
         subgoal's cell, and then where the robot is (Episode's arrival)."""
-        ex, events = self.ex, []
-        if moved and cell != self.cell:
-            events += ex.observe(cell, moved=True)
+        events = self.ex.arrival(cell, seen, moved)
         self.cell = cell
-        events += ex.observe(seen)
-        if seen != cell:
-            ex.observe(cell)
         self.sent_target = None                    # the next leg is sent even to the same cell
         self._report(events)
 

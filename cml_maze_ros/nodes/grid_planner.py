@@ -11,10 +11,12 @@ In a Minigrid world maze_sim acts at the arrival next to a target one cannot (or
 not) stand on; its move_result then names the cell of the map query (``seen``) and this
 node waits for the next grid_target.
 
-In a world where the robot turns before it moves (the layout has a ``heading``) C_P
-chooses each move as the in-process Minigrid episode does: the pocket-aware path tracker
-and the lookahead, imagining its route on over the layout's maze and ``blocked`` cells
-(core.episode.lookahead_step in a TurningWorld); the target cell is p*'s cleanup.
+Every move is chosen by core.grid_planner.GridPlannerModule, the object the in-process
+episode calls: this node forwards grid_target (a leg), touch and move_result to it and
+publishes the move it returns. In a world where the robot turns before it moves (the
+layout has a ``heading``) the module takes the pocket-aware path tracker and the
+lookahead, imagining its route on over the layout's maze and ``blocked`` cells (a
+TurningWorld), as the in-process Minigrid episode does; the target cell is p*'s cleanup.
 
 With ``standard_topics`` each leg's first move also publishes ``planned_path``: the route
 C_P imagines to the target (GridCML.imagine) with the touch sensors of the layout's maze
@@ -28,9 +30,9 @@ import numpy as np
 from rclpy.node import Node
 
 from .. import ros_io
-from ..core.episode import TurningWorld, imagination_limit, lookahead_step
-from ..core.grid import heading_gating, shared_grid
-from ..core.hierarchy import tracker_inhibit
+from ..core.episode import TurningWorld
+from ..core.grid import shared_grid
+from ..core.grid_planner import GridPlannerModule, SensedWorld
 from ..core.world import MOVES
 from ..retry import RetryTimer
 from .common import agent_config, declare_parameters, spin
@@ -50,16 +52,15 @@ class GridPlanner(Node):
         self.session = uuid.uuid4().hex[:8]   # lets maze_sim tell a re-send from a new move
         self.seq = 0
         self.target = None                    # (target seq, p*)
-        self.p_t = None
         self.cell = None
         self.touch = None
         self.heading = None                   # a world where turning costs steps (Minigrid)
-        self.visited: set = set()
-        self.dead: set = set()                # the leg's dead ends (core.episode.path_tracker)
         self.imagined = None                  # TurningWorld of the layout (a heading world)
-        self.moving = False                   # objects move by themselves: no leg memory
-        self.leg = None                       # (target seq, target cell, imagination limit)
         self.budget = self.config.max_leg_moves or 2 * self.grid.rows * self.grid.cols
+        self.cp = GridPlannerModule(self.grid, 'visited' if self.tracker else None,
+                                    budget=self.budget)
+        self.leg = None                       # the target seq of the leg cp walks
+        self.sensed = SensedWorld()           # the touch sensors, as C_P reads them
         self.pending = None                   # (seq, move index, predicted state)
         self.done_target = None               # a target maze_sim arrived at (Minigrid: seen)
         self.move_pub = ros_io.make_publisher(self, 'move')
@@ -101,24 +102,24 @@ class GridPlanner(Node):
         if self.target is not None and self.target[0] == seq:
             return
         self.target = (seq, p_star.astype(float))
-        self.dead = set()
-        if self.pending is not None:
-            # The executive saw the last move's answer before we did (it often does now
-            # that it asks C_O a leg ahead): the leg starts where that move lands, which
-            # on_result adds. Starting it at the cell before would make the path tracker
-            # avoid that cell and detour.
-            self.visited = set()
-        else:
-            self.visited = {self.cell} if self.cell else set()
-            if self.cell is not None:
-                self.p_t = self.grid.state(self.cell)
+        if self.pending is None:
+            self.start_leg()
+        # else the executive saw the last move's answer before we did (it often does, as
+        # it asks C_O a leg ahead): the leg starts where that move lands (on_result).
+        # Starting it at the cell before would make the path tracker avoid that cell.
         self.maybe_step()
+
+    def start_leg(self):
+        """The leg to the latest grid_target starts at the robot's cell."""
+        if self.target is not None and self.cell is not None and self.leg != self.target[0]:
+            self.leg = self.target[0]
+            self.cp.start_leg(self.cell, self.target[1])
 
     def on_pose(self, msg):
         cell = ros_io.msg_to_pose(msg)
         if self.pending is None and cell != self.cell:
             self.cell = cell
-            self.p_t = self.grid.state(cell)      # (re)synchronise path integration
+            self.cp.moved(cell)                   # (re)synchronise path integration
             self.maybe_step()
 
     def on_layout(self, msg):
@@ -153,8 +154,11 @@ class GridPlanner(Node):
             self.world = maze
             self.planned_for = None                # a world edit: plan the leg again
         if self.heading is not None and self.tracker:
+            if self.imagined is None:              # C_P as the in-process Minigrid episode
+                self.cp = GridPlannerModule(self.grid, 'pockets', lookahead=True,
+                                            budget=self.budget)
             self.imagined = TurningWorld(maze, blocked)
-            self.moving = bool(layout.get('moving'))
+            self.imagined.moving = bool(layout.get('moving'))
 
     def on_touch(self, msg):
         try:
@@ -189,15 +193,14 @@ class GridPlanner(Node):
         self.cell = (int(result['row']), int(result['col']))
         self.touch = np.asarray(result['touch'], dtype=np.int8)
         self.heading = result.get('heading', self.heading)
-        self.p_t = (predicted if result['accepted'] and predicted is not None
-                    else self.grid.state(self.cell))
-        self.visited.add(self.cell)
+        self.cp.moved(self.cell, predicted if result['accepted'] else None)
+        self.start_leg()
         if (result.get('seen') is not None or result.get('failed')) and \
                 self.target is not None and result.get('target_seq') == self.target[0]:
             # maze_sim acted at the arrival next to the target (or the run failed): the
             # leg is done where the robot stands; wait for the next grid_target
             self.done_target = self.target[0]
-            self.p_t = self.grid.state(self.cell)
+            self.cp.moved(self.cell)
         if self.immediate:
             self.maybe_step()
 
@@ -219,9 +222,12 @@ class GridPlanner(Node):
                 or self.cell is None or self.layout_seq is None:
             return                             # (the layout says whether moves cost turns)
         target_seq, p_star = self.target
-        if self.grid.arrived(p_star, self.p_t) or target_seq == self.done_target:
+        if target_seq == self.done_target:
             return
-        step = self.choose(target_seq, p_star)
+        self.start_leg()
+        if self.cp.arrived():
+            return
+        step = self.choose()
         if step is None:
             if self.heading is not None:
                 # a Minigrid world: a null move -- maze_sim acts at an arrival next to the
@@ -242,23 +248,16 @@ class GridPlanner(Node):
                                                        seq=target_seq, name='grid_state',
                                                        allow_zero=True))
 
-    def choose(self, target_seq, p_star):
-        """C_P's move toward p*: greedy with the visited tracker, or (a heading world) the
-        lookahead with the pocket-aware tracker, as the in-process episode."""
-        if self.imagined is None:
-            inhibit = tracker_inhibit(self.cell, self.visited) if self.tracker else None
-            gating = self.touch if self.heading is None else heading_gating(self.touch,
-                                                                            self.heading)
-            return self.grid.step(p_star, self.p_t, gating, inhibit, bounded=self.tracker)
-        if self.moving:                        # obstacles that move: plan afresh each step
-            self.visited, self.dead = {self.cell}, set()
-        if self.leg is None or self.leg[0] != target_seq:
-            cell = self.grid.cell_of(p_star)
-            self.leg = (target_seq, cell, imagination_limit(self.imagined.maze, self.cell,
-                                                            cell, self.budget))
-        self.imagined.sensed = (self.cell, self.touch)
-        return lookahead_step(self.grid, self.imagined, p_star, self.p_t, self.cell,
-                              self.heading, self.visited, self.dead, self.leg[1], self.leg[2])
+    def choose(self):
+        """C_P's move from the module, over what this node knows of the world: the touch
+        sensors as read, and (a heading world) the layout's maze to imagine routes in."""
+        world = self.imagined
+        if world is None:
+            world = self.sensed
+            world.turning, world.reading = self.heading is not None, self.touch
+        else:
+            world.sensed = (self.cell, self.touch)
+        return self.cp.choose(self.cell, world, self.heading)
 
     def publish_plan(self, target_seq, p_star):
         """planned_path: the leg from here to p*, imagined with the layout's touch sensors

@@ -37,11 +37,11 @@ def _answer(gp, ms):
 def test_a_new_target_before_the_last_moves_answer_starts_the_leg_where_that_move_lands(nodes):
     """The executive can see a move's answer, and send the next grid_target, before
     grid_planner sees the same answer. The new leg must start at the cell the move lands
-    on, as in the in-process core (leg_cells = {robot cell}); starting it at the cell
+    on, as in the in-process core (GridPlannerModule.start_leg at the robot cell); starting it at the cell
     before made the path tracker avoid that cell and the run detour."""
     gp, ms = nodes
     home, key, treasure = (ms.maze.objects[n] for n in 'hkt')
-    gp.cell, gp.p_t, gp.touch = home, gp.grid.state(home), ms.maze.touch(home)
+    gp.cell, gp.touch = home, ms.maze.touch(home)
     gp.immediate = False                               # one step at a time, by hand
     gp.layout_seq = ms.layout_seq                      # the layout is in (no heading here)
     ms.robot = home
@@ -55,17 +55,17 @@ def test_a_new_target_before_the_last_moves_answer_starts_the_leg_where_that_mov
     gp.on_target(ros_io.float_to_msg(gp.grid.state(treasure), gp.config.d, seq=2))
     gp.on_result(result)                               # ... which arrives after it
     assert gp.cell == landed
-    assert gp.visited == {landed}
-    assert before not in gp.visited
+    assert gp.cp.visited == {landed}
+    assert before not in gp.cp.visited
 
 
 def test_a_new_target_between_moves_starts_the_leg_at_the_robot(nodes):
     gp, ms = nodes
     home, key = ms.maze.objects['h'], ms.maze.objects['k']
-    gp.cell, gp.p_t, gp.touch = home, gp.grid.state(home), ms.maze.touch(home)
+    gp.cell, gp.touch = home, ms.maze.touch(home)
     gp.immediate = False
     gp.on_target(ros_io.float_to_msg(gp.grid.state(key), gp.config.d, seq=1))
-    assert gp.visited == {home}
+    assert gp.cp.visited == {home}
 
 
 def test_a_bad_executor_parameter_stops_the_node_with_a_clear_error(start_node):
