@@ -15,11 +15,17 @@ There is no ``launch`` / ``launch_ros`` here, so this module does their job for 
   Each node is started as ``[sys.executable, '-m', 'cml_maze_ros.nodes.<name>',
   '--ros-args', '--params-file', <params>, '-r', '__ns:=/cml_maze', <-p ...>]`` with the
   launcher's full environment.
+* ``PolicySequence`` runs ``--policy P --policy Q ...`` one after the other, each from
+  where the last ended (the next goes on policy_names when the last is complete or
+  failed), and with ``--json`` prints one JSON line per policy at exit, with the fields of
+  ``cml-maze solve --json`` (a Minigrid world: one line for its episode); stdout then
+  holds those lines alone (status lines, the view and node output go to stderr).
 
 Exit codes of ``main``: 0 after a "complete" status (with --exit-on-complete), after a
 stop by SIGINT/SIGTERM, or when every node exited by itself with code 0; 1 after a
-"failed" status (with --exit-on-complete); 2 on a usage error; 3 when a node kept dying
-and was given up; 124 when --timeout ran out.
+"failed" status (with --exit-on-complete; with several --policy or --json: after the
+last policy, 0 if every policy succeeded, else 1); 2 on a usage error (an unknown object
+in a --policy too); 3 when a node kept dying and was given up; 124 when --timeout ran out.
 """
 from __future__ import annotations
 
@@ -76,7 +82,7 @@ class StatusListener:
         self._status_callbacks = [status_callback] if status_callback else []
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        ns = ros_io.namespace() if namespace is None else namespace
+        ns = self.namespace = ros_io.namespace() if namespace is None else namespace
         self.node = rclpy.create_node(node_name, namespace=ns, context=self.context)
         self.executor = ros_io.make_executor(executor, context=self.context)
         self.executor.add_node(self.node)
@@ -86,6 +92,10 @@ class StatusListener:
 
     def add_status_callback(self, callback: Callable[[dict], None]) -> None:
         self._status_callbacks.append(callback)
+
+    def publisher(self, topic: str):
+        """A publisher of this node on a topic of topics.yaml (e.g. policy_names)."""
+        return self._ros_io.make_publisher(self.node, topic, namespace=self.namespace)
 
     def _on_status(self, msg) -> None:
         try:
@@ -119,6 +129,289 @@ def print_status(status: Mapping) -> None:
 
 
 # --------------------------------------------------------------------------------------
+# policies in turn and their results (--policy P --policy Q ..., --json)
+# --------------------------------------------------------------------------------------
+
+FINISH_WAIT = 3.0        # s: after the last policy, wait this long at most for its last cells
+_RANK_STATUS, _RANK_LAYOUT, _RANK_PATH, _RANK_MOVE = 1, 2, 3, 4   # which source a cell came from
+
+
+class PolicyRun:
+    """One policy of a PolicySequence: what the graph reported of it."""
+
+    def __init__(self, text: str, goals: list):
+        self.text = text
+        self.goals = goals                  # as letters, e.g. ['k', 't', 'h']
+        self.state = 'waiting'              # waiting | sent | running | complete | failed
+        self.start_moves: int | None = None
+        self.end_moves: int | None = None
+        self.reason = ''
+        self.status: dict = {}              # the latest status of this policy
+
+
+class PolicySequence:
+    """Runs ``policies`` on the graph one after the other, each from where the last ended
+    (as ``cml-maze solve --policy P --policy Q`` does), and collects what the graph says
+    of each for ``--json``.
+
+    The first policy is the executive's ``policy`` parameter; each next one is published
+    on ``policy_names`` once a status says the previous one is complete or failed (a
+    failed policy does not stop the sequence, as in solve: every policy is run, and the
+    exit code says whether all succeeded). A policy's moves and goals come from its
+    status lines; its cells from move_result (one per move, with maze_sim's move count),
+    with the latched layout and ``path`` (maze_sim's walked path) and the statuses' own
+    row/col filling in what a busy listener missed.
+
+    ``maze``: the world as launched (the latest layout replaces it for the optimum);
+    ``knowledge``: 'given' or 'explore'; ``world``: a Minigrid world's id (one episode,
+    one line: success, steps, reason), else None.
+    """
+
+    def __init__(self, policies: Sequence[str], goals: Sequence[list], *, maze=None,
+                 knowledge: str = 'given', world: str | None = None, world_seed: int = 0,
+                 resolution: float = 1.0, respawn: bool = True,
+                 log: Callable[[str], None] | None = None):
+        self.runs = [PolicyRun(t, list(g)) for t, g in zip(policies, goals)]
+        self.maze = maze
+        self.explore = knowledge == 'explore'
+        self.world, self.world_seed = world, int(world_seed)
+        self.resolution = float(resolution)
+        self.respawn = respawn
+        self.log = log or default_log
+        self.current = 0
+        if self.runs:
+            self.runs[0].state = 'sent'         # the executive's policy parameter
+        self.cells: dict[int, tuple] = {}       # maze_sim's move count -> the robot's cell
+        self._rank: dict[int, int] = {}
+        self.layout = None                      # the latest layout, decoded
+        self.summary = None                     # a Minigrid world: the episode, latest
+        self.summary_moves = -1
+        self.last_moves = 0
+        self._publisher = None
+
+    # --- wiring -------------------------------------------------------------------------
+    def attach(self, listener) -> None:
+        """Make the policy_names publisher on the launcher's listener node."""
+        if len(self.runs) > 1:
+            self._publisher = listener.publisher('policy_names')
+
+    def topic_hooks(self) -> dict:
+        """{topic: hook(msg)} for the listener: move_result, layout and path."""
+        return {'move_result': self.on_move_result, 'layout': self.on_layout,
+                'path': self.on_path}
+
+    @property
+    def finished(self) -> bool:
+        """Every policy has ended (complete or failed); never with no policy."""
+        return bool(self.runs) and all(r.state in ('complete', 'failed') for r in self.runs)
+
+    @property
+    def exit_code(self) -> int:
+        """0 when every policy succeeded (a Minigrid world: the episode), else 1."""
+        if self.world is not None:
+            return EXIT_OK if self.runs and self._episode('')['success'] else EXIT_FAILED
+        return EXIT_OK if all(r.state == 'complete' for r in self.runs) else EXIT_FAILED
+
+    # --- what the topics say ------------------------------------------------------------
+    def _put(self, moves, cell, rank: int) -> None:
+        try:
+            moves, cell = int(moves), (int(cell[0]), int(cell[1]))
+        except (TypeError, ValueError, IndexError):
+            return
+        if self._rank.get(moves, 0) <= rank:
+            self.cells[moves], self._rank[moves] = cell, rank
+        self.last_moves = max(self.last_moves, moves)
+
+    def on_move_result(self, msg) -> None:
+        from cml_maze_ros import ros_io
+        try:
+            result = ros_io.msg_to_move_result(msg)
+        except ValueError:
+            return
+        if 'moves' in result:
+            self._put(result['moves'], (result['row'], result['col']), _RANK_MOVE)
+            if isinstance(result.get('minigrid'), dict):
+                self._summary(result['minigrid'], int(result['moves']))
+
+    def on_layout(self, msg) -> None:
+        from cml_maze_ros import ros_io
+        try:
+            layout = ros_io.msg_to_json(msg, 'layout')
+        except ValueError:
+            return
+        self.layout = layout
+        if 'robot' in layout and 'moves' in layout:
+            self._put(layout['moves'], layout['robot'], _RANK_LAYOUT)
+        if isinstance(layout.get('minigrid'), dict):
+            self._summary(layout['minigrid'], int(layout.get('moves', 0)))
+
+    def on_path(self, msg) -> None:
+        """maze_sim's walked path (one cell per move since the start: index = move count)."""
+        from cml_maze_ros import ros_io
+        rows = self._rows()
+        if rows is None or self.world is not None:
+            return
+        try:
+            cells = ros_io.msg_to_path(msg, rows, self.resolution)
+        except (ValueError, AttributeError):
+            return
+        for moves, cell in enumerate(cells):
+            self._put(moves, cell, _RANK_PATH)
+
+    def _rows(self):
+        if self.layout is not None and 'rows' in self.layout:
+            return int(self.layout['rows'])
+        return None if self.maze is None else self.maze.rows
+
+    def _summary(self, summary: dict, moves: int) -> None:
+        if moves >= self.summary_moves:
+            self.summary, self.summary_moves = dict(summary), moves
+
+    def on_status(self, status: Mapping) -> None:
+        if 'row' in status and 'col' in status and 'moves' in status:
+            self._put(status['moves'], (status['row'], status['col']), _RANK_STATUS)
+        if self.current >= len(self.runs):
+            return
+        run, state = self.runs[self.current], status.get('state')
+        if run.state == 'sent':
+            source = str(status.get('source', ''))
+            wanted = 'policy parameter' if self.current == 0 else 'policy_names'
+            if state == 'policy_accepted' and source.startswith(wanted):
+                run.state, run.status = 'running', dict(status)
+                run.start_moves = int(status.get('moves', self.last_moves))
+            elif state == 'input_rejected' and str(status.get('input', '')).startswith(wanted):
+                run.start_moves = run.end_moves = int(status.get('moves', self.last_moves))
+                self._end(run, 'failed', f'policy rejected: {status.get("error")}')
+            return
+        if run.state != 'running':
+            return
+        run.status = dict(status)
+        if state == 'complete':
+            self._end(run, 'complete', '')
+        elif state == 'failed':
+            error = str(status.get('error', ''))
+            if self.explore and self.respawn and error.startswith('explorer thread:'):
+                return      # the executive dies with it; its respawn resumes this policy
+            self._end(run, 'failed', error)
+
+    def _end(self, run: PolicyRun, state: str, reason: str) -> None:
+        status = run.status
+        run.state, run.reason = state, reason
+        if 'moves' in status:
+            run.end_moves = int(status['moves'])
+            if self.explore and 'policy_moves' in status:
+                run.start_moves = run.end_moves - int(status['policy_moves'])
+        if run.start_moves is None:
+            run.start_moves = run.end_moves if run.end_moves is not None else self.last_moves
+        if run.end_moves is None:
+            run.end_moves = run.start_moves
+        self.current += 1
+        if self.current < len(self.runs):
+            self.runs[self.current].state = 'waiting'
+
+    def tick(self) -> None:
+        """Send the next policy once the previous one has ended (and the executive
+        subscribes to policy_names: it may be respawning)."""
+        from cml_maze_ros import ros_io
+        if self.current >= len(self.runs) or self._publisher is None:
+            return
+        run = self.runs[self.current]
+        if run.state == 'waiting' and self._publisher.get_subscription_count() > 0:
+            self._publisher.publish(ros_io.text_to_msg(run.text))
+            run.state = 'sent'
+            self.log(f'policy {self.current + 1} of {len(self.runs)}: {run.text!r}')
+
+    def ready(self) -> bool:
+        """Every cell of every ended policy is known (and a Minigrid episode's summary is
+        as recent as its last move)."""
+        for run in self.runs:
+            if run.state not in ('complete', 'failed'):
+                continue
+            if self.world is not None:
+                if self.summary_moves < run.end_moves:
+                    return False
+            elif any(m not in self.cells for m in range(run.start_moves, run.end_moves + 1)):
+                return False
+        return True
+
+    # --- the results ----------------------------------------------------------------------
+    def _world_maze(self):
+        """The maze as the latest layout has it (doors closed, objects moved), else as
+        launched."""
+        if self.layout is not None:
+            from cml_maze_ros import ros_io
+            try:
+                return ros_io.layout_world(self.layout)[0]
+            except (ValueError, KeyError):
+                pass
+        return self.maze
+
+    def results(self, stopped: str = '') -> list[dict]:
+        """One dict per policy with the fields of ``cml-maze solve --json`` (given:
+        success, goals, goals_reached, moves, optimal_moves, path, reason; explore:
+        success, goals, goals_reached, moves, optimal_moves, explore_moves, reason,
+        learned_nodes, learned_edges, and the path too), or for a Minigrid world one per
+        episode (env_id, seed, mission, success, steps, reward, reason). ``stopped``: why
+        the launcher stopped, for a policy that did not end."""
+        stopped = re.sub(r': stopping( all nodes)?$', '', stopped)
+        if self.world is not None:
+            return [self._episode(stopped)] if self.runs else []
+        maze, out = self._world_maze(), []
+        for i, run in enumerate(self.runs):
+            ended = run.state in ('complete', 'failed')
+            started = run.start_moves is not None
+            end = run.end_moves if ended else self.last_moves
+            path = ([list(self.cells[m]) for m in range(run.start_moves, end + 1)
+                     if m in self.cells] if started else [])
+            if ended and len(path) != end - run.start_moves + 1:
+                self.log(f'policy {i + 1}: {end - run.start_moves + 1 - len(path)} cell(s) '
+                         'of its path were not heard')
+            reason = run.reason
+            if not ended:
+                reason = (f'not finished: {stopped}' if started else
+                          f'not started: {stopped or "the launcher stopped first"}')
+            moves = (end - run.start_moves) if started else 0
+            start = tuple(path[0]) if path else None
+            if start is None:
+                optimal = None
+            elif self.explore:
+                from cml_maze_ros.core.explore import optimal_moves
+                optimal = optimal_moves(maze, start, run.goals)
+            else:
+                optimal = maze.optimal_moves(start, [maze.objects[g] for g in run.goals])
+            line = {'success': run.state == 'complete', 'goals': run.goals,
+                    'goals_reached': list(run.status.get('goals_completed') or []),
+                    'moves': moves, 'optimal_moves': optimal}
+            if self.explore:
+                line['explore_moves'] = int(run.status.get('explore_moves', 0))
+                line['reason'] = reason
+                line['learned_nodes'] = int(run.status.get('learned_nodes', 0))
+                line['learned_edges'] = int(run.status.get('learned_edges', 0))
+                line['path'] = path
+            else:
+                line['path'] = path
+                line['reason'] = reason
+            out.append(line)
+        return out
+
+    def _episode(self, stopped: str) -> dict:
+        run, summary = self.runs[0], self.summary or {}
+        ended = run.state in ('complete', 'failed')
+        success = bool(summary.get('success')) if summary else run.state == 'complete'
+        if not ended:
+            reason = f'not finished: {stopped}'
+        elif success:
+            reason = ''
+        else:
+            reason = run.reason or str(summary.get('why') or '') or 'the mission was not met'
+        return {'env_id': summary.get('env_id', self.world), 'seed': summary.get('env_seed',
+                                                                               self.world_seed),
+                'mission': summary.get('mission'), 'success': success and ended,
+                'steps': int(summary.get('env_steps', 0)), 'reward': summary.get('reward', 0.0),
+                'reason': reason}
+
+
+# --------------------------------------------------------------------------------------
 # the launcher
 # --------------------------------------------------------------------------------------
 
@@ -141,8 +434,12 @@ class Launcher:
                  status_hooks: Iterable[Callable[[dict], None]] = (),
                  topic_hooks: Mapping[str, Callable] | None = None,
                  loop_hooks: Iterable[Callable[[], None]] = (),
-                 log: Callable[[str], None] | None = None, **supervisor_kwargs):
+                 log: Callable[[str], None] | None = None,
+                 sequence: PolicySequence | None = None, **supervisor_kwargs):
         self.log = log or default_log
+        # policies in turn (PolicySequence): with exit_on_complete, run ends after the last
+        self.sequence = sequence
+        self._finish_by: float | None = None
         self.loop_hooks = list(loop_hooks)     # called every main-loop turn (~20 Hz)
         self.supervisor = ProcessSupervisor(specs, log=self.log, **supervisor_kwargs)
         self.listen = listen
@@ -154,8 +451,21 @@ class Launcher:
             self.status_hooks.append(print_status)
         self.status_hooks.extend(status_hooks)
         self.topic_hooks = dict(topic_hooks or {})
+        if sequence is not None:
+            for topic, hook in sequence.topic_hooks().items():
+                self.topic_hooks[topic] = _chain_hooks(self.topic_hooks.get(topic),
+                                                       self._safe(hook, topic))
         self._exit_code: int | None = None
+        self.stop_reason = ''
         self._signals = 0
+
+    def _safe(self, hook: Callable, topic: str) -> Callable:
+        def safe(msg):
+            try:
+                hook(msg)
+            except Exception as err:  # noqa: BLE001 - a broken hook must not kill the launcher
+                self.log(f'{topic} hook failed: {err!r}')
+        return safe
 
     def add_status_hook(self, hook: Callable[[dict], None]) -> None:
         """``hook(status: dict)`` for every status message (add before ``run``)."""
@@ -169,6 +479,7 @@ class Launcher:
         """End ``run`` with ``code`` (the first request wins)."""
         if self._exit_code is None:
             self._exit_code = code
+            self.stop_reason = reason or ''
             if reason:
                 self.log(reason)
 
@@ -178,6 +489,11 @@ class Launcher:
                 hook(status)
             except Exception as err:  # noqa: BLE001 - a broken hook must not kill the launcher
                 self.log(f'status hook {getattr(hook, "__name__", hook)!r} failed: {err!r}')
+        if self.sequence is not None and self.sequence.runs:
+            self.sequence.on_status(status)
+            if self.exit_on_complete and self.sequence.finished and self._finish_by is None:
+                self._finish_by = time.monotonic() + FINISH_WAIT
+            return
         if self.exit_on_complete:
             state = status.get('state')
             if state == 'complete':
@@ -190,6 +506,16 @@ class Launcher:
         if self._signals > 1:
             self.supervisor.hurry = True      # second Ctrl-C: skip the polite waits
         self.request_stop(EXIT_OK, f'{signal.Signals(signum).name} received: stopping all nodes')
+
+    def _sequence_turn(self) -> None:
+        """Send the next policy when it is due; after the last (exit_on_complete), stop
+        once its last cells have been heard, or FINISH_WAIT later."""
+        self.sequence.tick()
+        if self._finish_by is not None and (self.sequence.ready()
+                                            or time.monotonic() >= self._finish_by):
+            code = self.sequence.exit_code
+            self.request_stop(code, 'every policy done: stopping' if code == EXIT_OK else
+                              'every policy done, not all succeeded: stopping')
 
     def run(self) -> int:
         """Run until complete/failed (exit_on_complete), a signal, a given-up node,
@@ -204,6 +530,8 @@ class Launcher:
             if self.listen:
                 listener = StatusListener(self._on_status, namespace=self.namespace,
                                           topic_hooks=self.topic_hooks, log=self.log)
+                if self.sequence is not None:
+                    self.sequence.attach(listener)
             self.supervisor.start()
             while self._exit_code is None:
                 self.supervisor.poll()
@@ -225,6 +553,8 @@ class Launcher:
                     time.sleep(0.05)
                 for hook in self.loop_hooks:
                     hook()
+                if self.sequence is not None:
+                    self._sequence_turn()
         finally:
             self.supervisor.stop()
             if listener is not None:
@@ -232,6 +562,17 @@ class Launcher:
             for sig, handler in old.items():
                 signal.signal(sig, handler)
         return EXIT_OK if self._exit_code is None else self._exit_code
+
+
+def _chain_hooks(first: Callable | None, second: Callable) -> Callable:
+    """One topic hook that calls ``first`` (if any), then ``second``."""
+    if first is None:
+        return second
+
+    def hook(msg):
+        first(msg)
+        second(msg)
+    return hook
 
 
 def _generated_maze_params(args) -> list:
@@ -280,7 +621,15 @@ def build_parser() -> argparse.ArgumentParser:
         description='Start the cml_maze_ros nodes as supervised processes and print their status.')
     p.add_argument('--params-file', '--params',
                    help='ROS 2 params file (default: config/params.yaml of the package)')
-    p.add_argument('--policy', help='initial policy for the executive, e.g. "k t h" (= -p policy:=...)')
+    p.add_argument('--policy', action='append', metavar='P',
+                   help='policy for the executive, e.g. "k t h" (the first = -p policy:=...); '
+                        'repeat it to run policies one after the other, each from where the last ended '
+                        '(as cml-maze solve does): each next one goes on policy_names once the '
+                        'last is complete or failed')
+    p.add_argument('--json', action='store_true',
+                   help='at exit print one JSON line per policy on stdout, with the fields of '
+                        'cml-maze solve --json (a Minigrid world: one per episode: success, steps, '
+                        'reason); status lines, node output and the view go to stderr')
     source = p.add_mutually_exclusive_group()
     source.add_argument('--maze', metavar='FILE', help='maze text file for maze_sim (= -p maze_file:=FILE)')
     source.add_argument('--seed', type=int, metavar='N',
@@ -349,8 +698,12 @@ def main(argv: Sequence[str] | None = None, *,
         print(f'launcher: {err}', file=sys.stderr)
         return EXIT_USAGE
     ns = args.namespace or ros_io.namespace()
-    if args.policy is not None:
-        params.append(f'policy:={_yaml_string(args.policy)}')
+    if args.policy:
+        params.append(f'policy:={_yaml_string(args.policy[0])}')
+    if args.no_status and (args.json or len(args.policy or ()) > 1):
+        print('launcher: --json and several --policy read the status topic: drop --no-status',
+              file=sys.stderr)
+        return EXIT_USAGE
     try:
         params += _knowledge_params(args, params)
         check_world(params, params_file)
@@ -368,6 +721,16 @@ def main(argv: Sequence[str] | None = None, *,
         except MazeError as err:
             print(f'launcher: {err}', file=sys.stderr)
             return EXIT_USAGE
+    sequence = None
+    if args.policy or args.json:
+        try:
+            sequence = policy_sequence(args.policy, params, params_file,
+                                       respawn=not args.no_respawn)
+        except ValueError as err:          # MazeError, SymbolError: one line
+            print(f'launcher: {err}', file=sys.stderr)
+            return EXIT_USAGE
+        if not args.json and len(args.policy or ()) < 2:
+            sequence = None                # one policy, no --json: the run as it always was
     ros_args = [a for item in params for a in ('-p', item)]
     specs = [ChildSpec(name=n,
                        cmd=node_command(n, params_file, namespace=ns, ros_args=ros_args,
@@ -376,8 +739,10 @@ def main(argv: Sequence[str] | None = None, *,
                        max_respawns=args.max_respawns)
              for n in nodes]
     view_mode = args.view
+    # --json: stdout holds the JSON lines alone; the view and the status lines use stderr
+    screen = sys.stderr if args.json else sys.stdout
     if view_mode == 'auto':
-        view_mode = 'live' if sys.stdout.isatty() else 'plain'
+        view_mode = 'live' if screen.isatty() else 'plain'
     if args.no_status:
         view_mode = 'none'
     status_hooks, topic_hooks = list(status_hooks), dict(topic_hooks or {})
@@ -385,7 +750,7 @@ def main(argv: Sequence[str] | None = None, *,
     log_dir, output, print_statuses = args.log_dir, args.output, not args.quiet_status
     if view_mode != 'none':
         from cml_maze_ros.live_view import TerminalView
-        view = TerminalView(live=view_mode == 'live')
+        view = TerminalView(live=view_mode == 'live', stream=screen)
         status_hooks.append(view.on_status)
         _add_view_topic_hooks(topic_hooks, view, ros_io)
         if view.live:
@@ -417,18 +782,46 @@ def main(argv: Sequence[str] | None = None, *,
                         print_statuses=print_statuses, timeout=args.timeout,
                         status_hooks=status_hooks, topic_hooks=topic_hooks,
                         loop_hooks=loop_hooks, log=log,
-                        output=output, log_dir=log_dir,
+                        output=output, log_dir=log_dir, sequence=sequence,
                         sigint_timeout=args.sigint_timeout, sigterm_timeout=args.sigterm_timeout)
     log(f'starting {", ".join(nodes)} with {params_file}')
-    if view is not None:
-        view.start()
+    json_fd = _stdout_to_stderr() if args.json else None
     try:
-        return launcher.run()
-    finally:
         if view is not None:
-            view.close()
-            if view.live:
-                default_log(f'node logs in {log_dir}')
+            view.start()
+        try:
+            return launcher.run()
+        finally:
+            if view is not None:
+                view.close()
+                if view.live:
+                    default_log(f'node logs in {log_dir}')
+    finally:
+        if json_fd is not None:
+            _restore_stdout(json_fd)
+            for line in sequence.results(launcher.stop_reason):
+                print(json.dumps(line), flush=True)
+
+
+def _stdout_to_stderr() -> int:
+    """Point file descriptor 1 at stderr (status lines, the view, node output: whatever
+    this process or a child writes to stdout) and return a copy of the real stdout, for
+    ``_restore_stdout``."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    os.dup2(2, 1)
+    return saved
+
+
+def _restore_stdout(saved: int) -> None:
+    # the node output threads (--output prefix) end once their node has exited: let them
+    # write their last lines to stderr first
+    for thread in threading.enumerate():
+        if thread.name.startswith('output-') and thread is not threading.current_thread():
+            thread.join(timeout=2.0)
+    sys.stdout.flush()
+    os.dup2(saved, 1)
+    os.close(saved)
 
 
 _PARAM_NAME = re.compile(r'[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*')
@@ -468,6 +861,48 @@ def check_world(items: Sequence[str], params_file: str):
         return
     from cml_maze_ros.nodes.common import open_world
     open_world(values).close()
+
+
+def policy_sequence(policies: Sequence[str] | None, items: Sequence[str], params_file: str, *,
+                    respawn: bool = True) -> PolicySequence:
+    """The PolicySequence of ``policies`` (None: the ``policy`` parameter) on the world the
+    nodes will open: the params file with the ``-p`` ``items`` over it, resolved as
+    maze_sim resolves it (nodes/common.py open_world, load_world). Each policy is checked
+    against the maze as ``cml-maze solve`` checks it (an unknown object raises
+    SymbolError, a ValueError, before any node starts)."""
+    import yaml
+
+    from cml_maze_ros.core.explore import check_knowledge, policy_goals
+    from cml_maze_ros.nodes.common import load_world, open_world
+    values = dict(file_params(params_file))
+    for item in items:
+        name, _, text = item.partition(':=')
+        values[name.strip()] = yaml.safe_load(text)
+    knowledge = check_knowledge(str(values.get('knowledge', 'given')))
+    world = str(values.get('world', '') or '').strip() or None
+    sim = open_world(values)               # resolves policy: mission, rows/cols
+    if sim is not None:
+        sim.close()
+        if len(policies or ()) > 1:
+            raise ValueError('several --policy runs are for maze worlds: a Minigrid world runs '
+                             'one episode')
+        text = str(values.get('policy', '') or '').strip()
+        return PolicySequence([text] if text else [], [text.split()] if text else [],
+                              knowledge=knowledge, world=world,
+                              world_seed=int(values.get('world_seed', 0)),
+                              resolution=float(values.get('resolution', 1.0)), respawn=respawn)
+    maze = load_world(values)
+    if not policies:
+        text = str(values.get('policy', '') or '').strip()
+        policies = [text] if text else []
+    goals = []
+    for text in policies:
+        try:
+            goals.append(policy_goals(text, maze))
+        except ValueError as err:
+            raise ValueError(f'--policy {text!r}: {err}') from None
+    return PolicySequence(list(policies), goals, maze=maze, knowledge=knowledge,
+                          resolution=float(values.get('resolution', 1.0)), respawn=respawn)
 
 
 def check_param_overrides(items: Sequence[str], params_file: str) -> list[str]:
