@@ -77,6 +77,17 @@ def rows_mean_se(rows) -> tuple:
             float(np.sqrt(sum(r.var(ddof=1) / len(r) for r in rows)) / len(rows)))
 
 
+def pool_map(fn, items, jobs: int = 1) -> list:
+    """``[fn(x) for x in items]``, in this process when ``jobs`` <= 1, else spread over
+    ``jobs`` worker processes (results in the order of ``items``)."""
+    items = list(items)
+    if jobs <= 1 or len(items) <= 1:
+        return [fn(x) for x in items]
+    from concurrent.futures import ProcessPoolExecutor
+    with ProcessPoolExecutor(min(jobs, len(items))) as pool:
+        return list(pool.map(fn, items))
+
+
 def fmt(x, spec: str = '.3f', none: str = 'n/a') -> str:
     if x is None or (isinstance(x, float) and not np.isfinite(x)):
         return none

@@ -7,11 +7,16 @@ import platform
 import numpy as np
 
 from .batch import batch_markdown
+from .causal import causal_markdown
 from .common import REPO_ROOT, TARGETS, fmt, mark, md_table
 from .hosts import hosts_markdown, hosts_targets
 from .explore import explore_markdown, explore_targets
+from .explore_bound import explore_bound_markdown
+from .explore_choice import explore_choice_markdown
+from .explore_graph import explore_graph_markdown
 from .kinds import kinds_markdown, kinds_targets
 from .latency import latency_markdown
+from .minigrid_graph import minigrid_graph_markdown
 from .quality import quality_markdown
 from .ros import ros_markdown
 from .scale import SCALE_NOTES, scale_markdown
@@ -126,6 +131,9 @@ def render_markdown(results: dict, args, command: str) -> str:
         out += ['## 7. Several hosts', '', hosts_markdown(results['hosts']), '']
     if 'explore' in results:
         out += ['## 8. Unknown maze: explore', '', explore_markdown(results['explore']), '']
+    for key, title, markdown in _STUDIES:
+        if key in results:
+            out += [f'## {title}', '', markdown(results[key]), '']
     figs = sorted((REPO_ROOT / 'docs' / 'figures').glob('*.png'))
     if figs:
         out += ['## Figures', '', 'Made by `cml-maze figures` (`python -m cml_maze_ros.figures`, '
@@ -133,3 +141,11 @@ def render_markdown(results: dict, args, command: str) -> str:
         out += [f'* [`{f.name}`](figures/{f.name})' for f in figs] + ['']
     return '\n'.join(out).rstrip() + '\n'
 
+
+# The sections that run only when named, in the order they are printed.
+_STUDIES = (('explore_bound', 'Unknown maze: the search with the walls known', explore_bound_markdown),
+            ('explore_choice', 'Unknown maze: frontier ranking against the nearest frontier',
+             explore_choice_markdown),
+            ('explore_graph', 'Unknown maze: the node graph against in-process', explore_graph_markdown),
+            ('causal', 'Minigrid: which key opens which door, given or learned', causal_markdown),
+            ('minigrid_graph', 'Minigrid: the node graph, one env per family', minigrid_graph_markdown))

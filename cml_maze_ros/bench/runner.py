@@ -14,18 +14,26 @@ import numpy as np
 from ..core.grid import shared_grid
 from ..core.mapping import ENCODINGS
 from .batch import batch, batch_markdown
+from .causal import CAUSAL_SEEDS, causal_bench, causal_markdown, locked_envs
 from .common import DEFAULT_OUT, REPO_ROOT, log
 from .explore import EXPLORE_MAZES, EXPLORE_SIZES, VIEW_RADIUS, explore_bench, explore_markdown
+from .explore_bound import WEIGHTS, explore_bound, explore_bound_markdown
+from .explore_choice import CHOICE_MAZES, CHOICE_SIZES, explore_choice_bench, explore_choice_markdown
+from .explore_graph import CASES, NOSTATE, explore_graph_bench, explore_graph_markdown
 from .kinds import GOAL_CHANGE_SIZES, KIND_SIZES, kinds, kinds_markdown
 from .hosts import hosts_markdown, hosts_section
 from .latency import latency, latency_markdown
+from .minigrid_graph import MG_SEEDS, MG_TIMEOUT, minigrid_graph_bench, minigrid_graph_markdown
 from .quality import quality, quality_markdown
 from .report import environment, render_markdown, summary_markdown
 from .ros import ros_graph, ros_markdown
 from .scale import (OBJECT_SCALES, grid_training_cost, plot_step_cost, scale_d, scale_grid,
                     scale_markdown, scale_objects, step_cost_curve)
 
-SECTIONS = ('quality', 'latency', 'scale', 'batch', 'ros', 'kinds', 'hosts', 'explore')
+# The sections a plain run runs, then the studies that run only when named.
+DEFAULT_SECTIONS = ('quality', 'latency', 'scale', 'batch', 'ros', 'kinds', 'hosts', 'explore')
+NAMED_ONLY = ('explore_bound', 'explore_choice', 'causal', 'explore_graph', 'minigrid_graph')
+SECTIONS = DEFAULT_SECTIONS + NAMED_ONLY
 
 QUICK = dict(quality_n=100, latency_seeds=(0,), latency_number=100, latency_repeat=3, episode_reps=5,
              grid_sizes=((10, 20), (50, 50)), grid_mazes=(10, 4), grid_extra=(),
@@ -34,7 +42,11 @@ QUICK = dict(quality_n=100, latency_seeds=(0,), latency_number=100, latency_repe
              scale_repeat=3, batch_n=200, train_sizes=((10, 20),), ros_seeds=(0,), rtt_n=50, ros_long=1, ros_trace=False,
              ros_profile=False, kinds_sizes=KIND_SIZES[:2], kinds_mazes=(3, 3), gc_sizes=(KIND_SIZES[1],),
              gc_mazes=2, gc_number=5, gc_repeat=3, gc_astar_number=3, hosts_repeats=1,
-             explore_sizes=EXPLORE_SIZES[:1], explore_mazes=(1,))
+             explore_sizes=EXPLORE_SIZES[:1], explore_mazes=(1,),
+             bound_sizes=EXPLORE_SIZES[:1], bound_mazes=(2,), bound_weights=WEIGHTS,
+             choice_sizes=CHOICE_SIZES[:1], choice_mazes=(2,), causal_seeds=CAUSAL_SEEDS[:2],
+             causal_envs=2, eg_cases=CASES[:1], eg_nostate=(), mg_seeds=MG_SEEDS[:1], mg_envs=1,
+             mg_timeout=MG_TIMEOUT)
 # kinds: fewer mazes at 101x101, where one maze of each kind costs the most; the counts
 # were chosen from timed single episodes to keep the section under half an hour on two
 # cores, and the report prints the seconds each size took.
@@ -46,7 +58,11 @@ FULL = dict(quality_n=2000, latency_seeds=(0, 1, 2, 3, 4), latency_number=300, l
             batch_n=1000, train_sizes=((10, 20), (15, 30), (20, 40)), ros_seeds=(0, 1, 2), rtt_n=300, ros_long=3, ros_trace=True,
             ros_profile=True, kinds_sizes=KIND_SIZES, kinds_mazes=(500, 500, 500, 100), gc_sizes=GOAL_CHANGE_SIZES,
             gc_mazes=10, gc_number=20, gc_repeat=5, gc_astar_number=5, hosts_repeats=3,
-            explore_sizes=EXPLORE_SIZES, explore_mazes=EXPLORE_MAZES)
+            explore_sizes=EXPLORE_SIZES, explore_mazes=EXPLORE_MAZES,
+            bound_sizes=EXPLORE_SIZES, bound_mazes=EXPLORE_MAZES, bound_weights=WEIGHTS,
+            choice_sizes=CHOICE_SIZES, choice_mazes=CHOICE_MAZES, causal_seeds=CAUSAL_SEEDS,
+            causal_envs=None, eg_cases=CASES, eg_nostate=NOSTATE, mg_seeds=MG_SEEDS, mg_envs=None,
+            mg_timeout=MG_TIMEOUT)
 
 
 def _package_doc() -> str:
@@ -58,15 +74,26 @@ def build_parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('--quick', action='store_true',
                    help='small sizes (CI smoke, < 60 s); prints the report, writes no file unless --out')
-    p.add_argument('--sections', default=','.join(SECTIONS),
-                   help=f'comma-separated subset of {",".join(SECTIONS)} (default: all; '
-                        '--quick leaves out ros and hosts unless named)')
+    p.add_argument('--sections', default=','.join(DEFAULT_SECTIONS),
+                   help=f'comma-separated subset of {",".join(SECTIONS)} (default: '
+                        f'{",".join(DEFAULT_SECTIONS)}; --quick leaves out ros and hosts unless '
+                        f'named; {", ".join(NAMED_ONLY)} run only when named)')
     p.add_argument('--out', help=f'markdown report to write (full run default: {DEFAULT_OUT.relative_to(REPO_ROOT)})')
     p.add_argument('--no-write', action='store_true', help='print only, write no report')
     p.add_argument('--json', metavar='FILE', help='also write the raw results as JSON')
-    p.add_argument('--mazes', type=int, help='number of mazes for the quality section')
+    p.add_argument('--mazes', type=int,
+                   help='number of mazes for the quality section; mazes per kind and size for '
+                        'explore_bound and explore_choice; seeds per env (from the first) for causal '
+                        'and minigrid_graph; the first N cases of explore_graph')
+    p.add_argument('--jobs', type=int, default=2, metavar='N',
+                   help='worker processes for explore_bound, explore_choice and causal (default 2; '
+                        '1: in this process)')
+    p.add_argument('--graph-seeds', metavar='SEEDS',
+                   help='minigrid_graph: run the launcher on these of its seeds only ("100", '
+                        '"100-102"; "none": no launcher runs; default: every seed)')
     p.add_argument('--view-radius', type=int, default=VIEW_RADIUS, metavar='R',
-                   help=f'view radius of the explore section (default {VIEW_RADIUS})')
+                   help=f'view radius of the explore, explore_bound and explore_choice sections '
+                        f'(default {VIEW_RADIUS})')
     p.add_argument('--figure', default=None,
                    help='cost-per-step figure (full run default: docs/figures/step_cost.png)')
     return p
@@ -159,10 +186,68 @@ def run_explore(args, cfg, results):
     return '## Explore', explore_markdown(results['explore'])
 
 
+def _per_row(args, counts) -> tuple:
+    """Mazes per row: ``counts`` (one per size), or --mazes for every size."""
+    return tuple(args.mazes for _ in counts) if args.mazes else tuple(counts)
+
+
+def _first(args, seeds) -> tuple:
+    """``seeds``, or --mazes seeds from the first."""
+    return tuple(range(seeds[0], seeds[0] + args.mazes)) if args.mazes else tuple(seeds)
+
+
+def run_explore_bound(args, cfg, results):
+    n = _per_row(args, cfg['bound_mazes'])
+    log(f'[bench] explore_bound: mazes per kind {n} at {cfg["bound_sizes"]}, {args.jobs} jobs')
+    results['explore_bound'] = explore_bound(cfg['bound_sizes'], n, cfg['bound_weights'],
+                                             args.view_radius, jobs=args.jobs)
+    return '## Explore: walls known', explore_bound_markdown(results['explore_bound'])
+
+
+def run_explore_choice(args, cfg, results):
+    n = _per_row(args, cfg['choice_mazes'])
+    log(f'[bench] explore_choice: mazes per kind {n} at {cfg["choice_sizes"]}, {args.jobs} jobs')
+    results['explore_choice'] = explore_choice_bench(cfg['choice_sizes'], n, args.view_radius,
+                                                     jobs=args.jobs)
+    return '## Explore: frontier ranking', explore_choice_markdown(results['explore_choice'])
+
+
+def run_causal(args, cfg, results):
+    seeds = _first(args, cfg['causal_seeds'])
+    envs = locked_envs()[:cfg['causal_envs']] if cfg['causal_envs'] else None
+    log(f'[bench] causal: seeds {seeds[0]}..{seeds[-1]}, {args.jobs} jobs')
+    results['causal'] = causal_bench(seeds, envs, args.jobs)
+    return '## Causal: which key opens which door', causal_markdown(results['causal'])
+
+
+def run_explore_graph(args, cfg, results):
+    cases = cfg['eg_cases'][:args.mazes] if args.mazes else cfg['eg_cases']
+    log(f'[bench] explore_graph: {len(cases)} cases')
+    results['explore_graph'] = explore_graph_bench(cases, cfg['eg_nostate'])
+    return '## Explore: the node graph', explore_graph_markdown(results['explore_graph'])
+
+
+def _graph_seeds(args):
+    from ..worlds.minigrid_cli import parse_seeds
+    if args.graph_seeds is None:
+        return None
+    return () if args.graph_seeds.strip().lower() == 'none' else parse_seeds(args.graph_seeds)
+
+
+def run_minigrid_graph(args, cfg, results):
+    seeds = _first(args, cfg['mg_seeds'])
+    log(f'[bench] minigrid_graph: seeds {seeds[0]}..{seeds[-1]}')
+    results['minigrid_graph'] = minigrid_graph_bench(seeds, _graph_seeds(args), n_envs=cfg['mg_envs'],
+                                                     timeout=cfg['mg_timeout'])
+    return '## Minigrid: the node graph', minigrid_graph_markdown(results['minigrid_graph'])
+
+
 # The order the sections run in (not the order of SECTIONS, which is the --sections list).
 RUNNERS = (('quality', run_quality), ('latency', run_latency), ('ros', run_ros), ('scale', run_scale),
            ('batch', run_batch), ('kinds', run_kinds), ('hosts', run_hosts),
-           ('explore', run_explore))
+           ('explore', run_explore), ('explore_bound', run_explore_bound),
+           ('explore_choice', run_explore_choice), ('causal', run_causal),
+           ('explore_graph', run_explore_graph), ('minigrid_graph', run_minigrid_graph))
 
 
 def _chosen_sections(args):
@@ -172,16 +257,17 @@ def _chosen_sections(args):
     if bad:
         print(f'cml-maze bench: unknown section(s) {bad}; choose from {SECTIONS}', file=sys.stderr)
         return None
-    if args.quick and args.sections == ','.join(SECTIONS):
+    if args.quick and args.sections == ','.join(DEFAULT_SECTIONS):
         sections = [s for s in sections if s not in ('ros', 'hosts')]
     return sections
 
 
 def _command(args) -> str:
     return 'cml-maze bench' + (' --quick' if args.quick else '') + \
-        ('' if args.sections == ','.join(SECTIONS) else f' --sections {args.sections}') + \
+        ('' if args.sections == ','.join(DEFAULT_SECTIONS) else f' --sections {args.sections}') + \
         (f' --mazes {args.mazes}' if args.mazes else '') + \
-        (f' --view-radius {args.view_radius}' if args.view_radius != VIEW_RADIUS else '')
+        (f' --view-radius {args.view_radius}' if args.view_radius != VIEW_RADIUS else '') + \
+        (f' --graph-seeds {args.graph_seeds}' if args.graph_seeds is not None else '')
 
 
 def _write(args, results) -> None:
@@ -199,6 +285,14 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     if args.view_radius < 0:
         print(f'cml-maze bench: view radius must be >= 0, got {args.view_radius}', file=sys.stderr)
+        return 2
+    if (args.mazes or 0) < 0 or args.jobs < 1:
+        print('cml-maze bench: --mazes must be >= 0 and --jobs >= 1', file=sys.stderr)
+        return 2
+    try:
+        _graph_seeds(args)
+    except ValueError as err:
+        print(f'cml-maze bench: --graph-seeds: {err}', file=sys.stderr)
         return 2
     cfg = QUICK if args.quick else FULL
     sections = _chosen_sections(args)
