@@ -222,6 +222,10 @@ class CML:
         """rec(x, S, θ) (Eq. 11) over the node states."""
         return self._codebook.recover(x, self.theta)
 
+    def edge_utilities(self, i: int, j: int) -> np.ndarray:
+        """u = A⁺ (s_j − s_i) over every edge, from node i toward node j (Eq. 5)."""
+        return self._U[:, j] - self._U[:, i]
+
     def utilities(self, s_target: np.ndarray, s_current: np.ndarray) -> np.ndarray:
         """u = A⁺ (s* − s_t) (Eq. 5)."""
         return self.A_pinv @ (s_target - s_current)

@@ -229,7 +229,7 @@ class ExecutiveNode(Node):
         for name in changed:                      # an object moved: update its map entry only
             self.map.set_position(name, graph.cells[name])
             if self.ex.subgoal is not None and self.names[self.ex.subgoal] == name:
-                self.ex._set_subgoal(self.ex.subgoal)
+                self.ex.refresh_subgoal()
         if changed:
             self.publish_map()
 
@@ -533,7 +533,7 @@ class ExecutiveNode(Node):
         self.status('world_changed', message=f'door edit: {object_long_name(names[0])}')
         if ex.state == 'running' and ex.subgoal is not None and ex.names[ex.subgoal] == names[0]:
             # Heading for a door that just closed: replan from the last object reached.
-            ex.subgoal = ex.target_cell = None
+            ex.drop_subgoal()
             self.query_seq = 0
             self.status('replanning', message=f'{object_long_name(names[0])} closed')
             self.create_timer(0.05, self._drive_once)

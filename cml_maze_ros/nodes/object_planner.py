@@ -3,8 +3,9 @@ it answers with the next subgoal ô_{t+1} and the edge utilities. It owns the ga
 closing or opening a door is an edit here only; the object graph (objects and landmarks,
 edges and their lengths) comes from maze_sim's layout.
 
-With ``knowledge:=explore`` there is no given graph: C_O is learned online from the
-executive's ``discoveries`` (core/explore_log.py: each node found added, each traversal's
+C_O's decisions live in core.object_planner.ObjectPlannerModule; this node converts the
+messages and forwards them to it. With ``knowledge:=explore`` there is no given graph: C_O
+is learned online from the executive's ``discoveries`` (core/explore_log.py: each node found added, each traversal's
 edge trained by the delta rule with its measured length), in order, and saved in the
 state file after each one, so a respawned object_planner starts from what it learned and
 catches up on the rest from the latched topic. object_query is answered on it.
@@ -17,7 +18,8 @@ from .. import ros_io
 from ..core.cml import PlanningError
 from ..core.explore import check_knowledge
 from ..core.explore_log import DiscoveryLog
-from ..core.hierarchy import ObjectPlanner, build_symbols, parse_policy_names
+from ..core.hierarchy import build_symbols, parse_policy_names
+from ..core.object_planner import ObjectPlannerModule
 from .common import StateFile, agent_config, declare_parameters, spin
 
 
@@ -27,14 +29,14 @@ class ObjectPlannerNode(Node):
         super().__init__('object_planner')
         self.params = declare_parameters(self)
         self.config = agent_config(self.params)
-        self.planner = None
+        self.co = ObjectPlannerModule(lambda names: build_symbols(names, self.config),
+                                      self.config.theta, distance_aware=not self.config.paper)
         self.layout_seq = None
         self.answered = None                  # seq of the last query answered
         self.subgoal_pub = ros_io.make_publisher(self, 'subgoal')
         self.edge_pub = ros_io.make_publisher(self, 'edge_action')
         self.error_pub = ros_io.make_publisher(self, 'planner_error')
         self.last_query = None
-        self.learned = None                   # knowledge explore: the DiscoveryLog
         if check_knowledge(str(self.params['knowledge'])) == 'explore':
             self.start_learning()
             return
@@ -50,11 +52,11 @@ class ObjectPlannerNode(Node):
         events = saved.get('events', []) if saved.get('knowledge') == 'explore' and \
             saved.get('config') == self._config_key() else []
         try:
-            self.learned = DiscoveryLog(self.config, events)
+            self.co.learned = DiscoveryLog(self.config, events)
         except (KeyError, ValueError) as err:
             self.get_logger().warning(f'saved discoveries not used: {err}')
-            self.learned = DiscoveryLog(self.config)
-        if self.learned.events:
+            self.co.learned = DiscoveryLog(self.config)
+        if self.co.learned.events:
             self.get_logger().info(f'resumed the learned C_O: {self._size()}')
         ros_io.make_subscription(self, 'discoveries', self.on_discovery)
         ros_io.make_subscription(self, 'object_query', self.on_query)
@@ -63,33 +65,22 @@ class ObjectPlannerNode(Node):
         return [self.config.d, self.config.seed, self.config.theta, self.config.encoding]
 
     def _size(self) -> str:
-        graph = self.learned.graph
-        return (f'{len(graph.names)} nodes, {len(graph.edges)} edges '
-                f'({len(self.learned.events)} discoveries)')
+        learned = self.co.learned
+        return (f'{len(learned.graph.names)} nodes, {len(learned.graph.edges)} edges '
+                f'({len(learned.events)} discoveries)')
 
     def on_discovery(self, msg):
         try:
-            applied = self.learned.offer(ros_io.msg_to_discovery(msg))
+            applied = self.co.offer(ros_io.msg_to_discovery(msg))
         except (KeyError, ValueError) as err:
             self.get_logger().warning(f'rejected discovery: {err}')
             return
         if not applied:
             return                            # seen already, or waiting for an earlier one
-        self.planner = None                   # rebuilt on the next query
-        graph = self.learned.graph
+        graph = self.co.learned.graph
         self.store.save({'knowledge': 'explore', 'config': self._config_key(),
-                         'events': self.learned.events, 'learned': graph.to_json()})
+                         'events': self.co.learned.events, 'learned': graph.to_json()})
         self.get_logger().info(f'learned C_O: {self._size()}')
-
-    def learned_planner(self):
-        """C_O as learned: the learned edges with their lengths and delta-rule actions."""
-        if self.planner is None:
-            graph = self.learned.graph
-            if not graph.edges:
-                raise PlanningError('object planner: no edge learned yet')
-            self.planner = ObjectPlanner(graph.graph(), graph.symbols(), self.config.theta,
-                                         distance_aware=True, closed=(), actions=graph.actions)
-        return self.planner
 
     def on_layout(self, msg):
         try:
@@ -98,51 +89,37 @@ class ObjectPlannerNode(Node):
         except ValueError as err:
             self.get_logger().warning(f'rejected layout: {err}')
             return
-        if self.planner is None or self.planner.names != graph.names:
-            symbols = build_symbols(graph.names, self.config)
-            self.planner = ObjectPlanner(graph, symbols, self.config.theta,
-                                         distance_aware=not self.config.paper, closed=closed)
-            self.planner.goal_only = goal_only
-        else:
-            # Same nodes: keep states O and A; re-derive edges/weights, re-apply closures.
-            self.planner.closed = set(closed)
-            self.planner.goal_only = goal_only
-            self.planner.rebuild(graph)
+        self.co.take_graph(graph, closed, goal_only)
         self.layout_seq = layout['seq']
         if self.last_query is not None and self.answered != ros_io.msg_seq(self.last_query):
             self.on_query(self.last_query)
 
-    def _door(self, msg):
-        names = parse_policy_names(ros_io.msg_to_text(msg), self.planner.names)
-        if len(names) != 1:
-            raise ValueError('name exactly one door')
-        return names[0]
-
     def on_close_door(self, msg):
-        if self.planner is None:
-            return
-        try:
-            self.planner.close(self._door(msg))     # zero that door's edges in G
-        except ValueError as err:
-            self.get_logger().warning(f'rejected close_door {msg.data!r}: {err}')
+        self.on_door(msg, closing=True)
 
     def on_open_door(self, msg):
-        if self.planner is None:
+        self.on_door(msg, closing=False)
+
+    def on_door(self, msg, closing: bool):
+        if self.co.planner is None:
             return
         try:
-            self.planner.open(self._door(msg))
+            names = parse_policy_names(ros_io.msg_to_text(msg), self.co.planner.names)
+            if len(names) != 1:
+                raise ValueError('name exactly one door')
+            self.co.door(names[0], closing)
         except ValueError as err:
-            self.get_logger().warning(f'rejected open_door {msg.data!r}: {err}')
+            what = 'close_door' if closing else 'open_door'
+            self.get_logger().warning(f'rejected {what} {msg.data!r}: {err}')
 
     def on_query(self, msg):
         self.last_query = msg
-        if self.planner is None and self.learned is None:
+        if not self.co.ready:
             return
         seq = ros_io.msg_seq(msg)
         try:
             target, current = ros_io.msg_to_object_query(msg, self.config.d)
-            planner = self.planner if self.learned is None else self.learned_planner()
-            index, subgoal, edge = planner.plan(target, current)
+            _index, subgoal = self.co.answer(target, current)
         except (PlanningError, ValueError) as err:
             self.error_pub.publish(ros_io.json_to_msg({'seq': seq, 'error': str(err)}))
             self.answered = seq
@@ -152,8 +129,7 @@ class ObjectPlannerNode(Node):
         # is for watchers, and its utilities are computed after the answer is out.
         self.subgoal_pub.publish(ros_io.hv_to_int8_msg(subgoal, self.config.d, seq=seq,
                                                        name='subgoal'))
-        u = planner.cml._U[:, planner.cml.recover(target)] - \
-            planner.cml._U[:, planner.cml.recover(current)]
+        u = self.co.edge_utilities(target, current)
         self.edge_pub.publish(ros_io.float_to_msg(u, len(u), seq=seq, name='edge utilities',
                                                   label='a', allow_zero=True))
 

@@ -429,11 +429,9 @@ class MinigridEpisodeWorld(TurningWorld):
         if letter == agent.names[ex.goal]:
             if self.goal_verb() != 'pass':
                 return False
-            ex.goals_reached.append(letter)
-            ex.subgoal = ex.target_cell = None
-            ex._advance_goal()
+            ex.pass_goal()
         agent.planner.close(letter)
-        ex.subgoal = ex.target_cell = None
+        ex.drop_subgoal()
         return True
 
     def into_door(self, cell, f, target) -> bool:
