@@ -224,8 +224,8 @@ def inprocess_step_path(n: int = 2000) -> dict:
         t_step = t_sim = t_result = 0.0
         for _ in range(n):
             ms.robot = home
-            gp.pending, gp.cell, gp.visited = None, home, set()
-            gp.touch, gp.p_t, gp.immediate = ms.maze.touch(home), gp.grid.state(home), True
+            gp.pending, gp.cell, gp.leg = None, home, None   # the leg starts again at home
+            gp.touch, gp.immediate = ms.maze.touch(home), True
             a = time.perf_counter()
             gp.maybe_step()
             b = time.perf_counter()
