@@ -14,13 +14,13 @@ sensed is walked by C_P in the world exactly as it is simulated on the belief.
 """
 from __future__ import annotations
 
-import heapq
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
-from .world import DELTAS, MOVES, _flat_bfs, _padded
+from .paths import flat_bfs, flat_cell, flat_descend, flat_dijkstra, flat_index
+from .world import DELTAS, MOVES, _padded
 
 UNKNOWN, FREE, WALL = -1, 0, 1
 STEPS = tuple(DELTAS[m] for m in MOVES)
@@ -169,30 +169,19 @@ class Grid:
         self.free = _padded(mask)
 
     def flat(self, cell) -> int:
-        return (int(cell[0]) + 1) * self.width + int(cell[1]) + 1
+        return flat_index(cell, self.width)
 
     def cell(self, i: int):
-        return (i // self.width - 1, i % self.width - 1)
+        return flat_cell(i, self.width)
 
     def distances(self, cell) -> list:
         """BFS distances (flat, -1 unreached) from ``cell`` over the passable cells."""
-        return _flat_bfs(self.free, self.flat(cell), self.width)
+        return flat_bfs(self.free, self.flat(cell), self.width)
 
     def weighted_distances(self, cell, cost: list) -> list:
         """Dijkstra from ``cell`` over the passable cells, entering flat cell i costing
         ``cost[i]`` (flat, padded like the mask); unreached cells are -1."""
-        start = self.flat(cell)
-        dist = [-1.0] * len(self.free)
-        dist[start], heap = 0.0, [(0.0, start)]
-        while heap:
-            d, i = heapq.heappop(heap)
-            if d > dist[i]:
-                continue
-            for j in (i + 1, i + self.width, i - self.width, i - 1):
-                if self.free[j] and (dist[j] < 0 or d + cost[j] < dist[j]):
-                    dist[j] = d + cost[j]
-                    heapq.heappush(heap, (dist[j], j))
-        return dist
+        return flat_dijkstra(self.free, self.flat(cell), self.width, cost)
 
     def reach(self, dist: list, cell) -> int:
         """The distance to ``cell`` when it is entered from a reached passable neighbour
@@ -210,12 +199,8 @@ class Grid:
         order. None when there is none."""
         free = list(self.free)
         free[self.flat(goal)] = True
-        dist = _flat_bfs(free, self.flat(goal), self.width, self.flat(start))
         i = self.flat(start)
+        dist = flat_bfs(free, self.flat(goal), self.width, i)
         if dist[i] < 0:
             return None
-        out, offsets = [tuple(start)], (1, self.width, -self.width, -1)
-        while dist[i] > 0:
-            i = next(i + o for o in offsets if dist[i + o] == dist[i] - 1)
-            out.append(self.cell(i))
-        return out
+        return [tuple(start)] + [self.cell(j) for j in flat_descend(dist, i, self.width)[1:]]

@@ -15,6 +15,7 @@ from . import hdc
 from .grid import shared_grid
 from .hierarchy import Agent, AgentConfig, grid_only_walk
 from .mapping import decode_policy, encode_policy
+from .paths import dijkstra
 from .world import generate_paper_maze
 
 try:  # a progress bar on long runs, when tqdm is installed (it is in requirements.txt)
@@ -181,20 +182,12 @@ def route_cost(planner, route) -> float:
 
 def shortest_cost(planner, a: str, b: str) -> float:
     """Dijkstra over the planner's edge weights (hop counts when unweighted)."""
-    import heapq
     src, dst = planner.index(a), planner.index(b)
-    dist, heap = {src: 0.0}, [(0.0, src)]
-    while heap:
-        du, u = heapq.heappop(heap)
-        if u == dst:
-            return du
-        if du > dist.get(u, np.inf):
-            continue
-        for k, (i, j) in enumerate(planner.edges):
-            if i == u and du + planner.weights[k] < dist.get(j, np.inf):
-                dist[j] = du + planner.weights[k]
-                heapq.heappush(heap, (dist[j], j))
-    return np.inf
+
+    def out_edges(u):
+        return [(j, planner.weights[k]) for k, (i, j) in enumerate(planner.edges) if i == u]
+
+    return dijkstra([src], out_edges, target=dst).get(dst, np.inf)
 
 
 # --- policy capacity -----------------------------------------------------------------

@@ -34,7 +34,6 @@ baseline with the same sensors (nearest frontier, BFS over what has been seen).
 """
 from __future__ import annotations
 
-import heapq
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,6 +46,7 @@ from .hierarchy import (AgentConfig, ObjectPlanner, PolicyEncoder, build_map, bu
                         parse_policy_names)
 from .landmarks import Follower, ObjectGraph, cut_points, landmark_name
 from .mapping import decode_policy
+from .paths import dijkstra
 from .world import MOVES, Maze, object_long_name
 
 KNOWLEDGE = ('given', 'explore')
@@ -182,18 +182,7 @@ class LearnedGraph:
         for (x, y), w in zip(self.edges, self.weights):
             adj.setdefault(x, []).append((y, w))
             adj.setdefault(y, []).append((x, w))
-        dist, heap = {a: 0.0}, [(0.0, a)]
-        while heap:
-            d, u = heapq.heappop(heap)
-            if u == b:
-                return d
-            if d > dist[u]:
-                continue
-            for v, w in adj.get(u, ()):
-                if d + w < dist.get(v, np.inf):
-                    dist[v] = d + w
-                    heapq.heappush(heap, (d + w, v))
-        return float('inf')
+        return dijkstra([a], lambda u: adj.get(u, ()), target=b).get(b, float('inf'))
 
 
 # --- the agent -------------------------------------------------------------------------

@@ -23,10 +23,10 @@ from __future__ import annotations
 import operator
 import re
 import string
-from collections import deque
 
 import numpy as np
 
+from .paths import flat_components, pad, unpad, zero_one_bfs
 from .world import Maze, MazeError, generate_paper_maze
 
 KINDS = ('paper', 'rooms', 'labyrinth', 'braid', 'field', 'caves')
@@ -121,15 +121,11 @@ def _check_density(density) -> float:
 def _padded_flat(grid: np.ndarray, frame=False) -> tuple[list, int]:
     """``grid`` framed by ``frame`` cells, flattened to a list, and the framed row width:
     cell (r, c) is index (r + 1) * width + c + 1, its neighbours +-1 and +-width."""
-    rows, cols = grid.shape
-    out = np.full((rows + 2, cols + 2), frame, dtype=grid.dtype)
-    out[1:-1, 1:-1] = grid
-    return out.ravel().tolist(), cols + 2
+    return pad(grid, frame), grid.shape[1] + 2
 
 
 def _unframe(flat: list, shape) -> np.ndarray:
-    rows, cols = shape
-    return np.array(flat).reshape(rows + 2, cols + 2)[1:-1, 1:-1].copy()
+    return unpad(flat, shape)
 
 
 def components(free: np.ndarray) -> tuple[np.ndarray, list]:
@@ -137,23 +133,7 @@ def components(free: np.ndarray) -> tuple[np.ndarray, list]:
     ``free``), numbered in row-major order of each component's first cell, and the size
     of each component."""
     flat, width = _padded_flat(free)
-    label = [-1] * len(flat)
-    sizes = []
-    for i, is_free in enumerate(flat):
-        if not is_free or label[i] >= 0:
-            continue
-        n = len(sizes)
-        label[i], frontier, size = n, [i], 1
-        while frontier:
-            nxt = []
-            for f in frontier:
-                for j in (f + 1, f + width, f - width, f - 1):
-                    if flat[j] and label[j] < 0:
-                        label[j] = n
-                        nxt.append(j)
-            size += len(nxt)
-            frontier = nxt
-        sizes.append(size)
+    label, sizes = flat_components(flat, width)
     return _unframe(label, free.shape), sizes
 
 
@@ -390,17 +370,14 @@ def _wall_paths(walls: np.ndarray, sources: np.ndarray) -> tuple[list, list, int
     free, width = _padded_flat(~walls)
     inside, _ = _padded_flat(np.ones(walls.shape, dtype=bool))
     flat_sources, _ = _padded_flat(sources)
+
+    def steps(f):
+        return [(j, 0 if free[j] else 1) for j in (f + 1, f + width, f - width, f - 1) if inside[j]]
+
+    cost, prev, _ = zero_one_bfs([i for i, s in enumerate(flat_sources) if s], steps)
     unreached = len(free)
-    dist = [0 if s else unreached for s in flat_sources]
-    parent = [-1] * len(free)
-    queue = deque(i for i, s in enumerate(flat_sources) if s)
-    while queue:
-        f = queue.popleft()
-        for j in (f + 1, f + width, f - width, f - 1):
-            cost = 0 if free[j] else 1
-            if inside[j] and dist[f] + cost < dist[j]:
-                dist[j], parent[j] = dist[f] + cost, f
-                queue.appendleft(j) if cost == 0 else queue.append(j)
+    dist = [cost.get(i, unreached) for i in range(len(free))]
+    parent = [prev.get(i, -1) for i in range(len(free))]
     return dist, parent, width
 
 

@@ -41,13 +41,13 @@ BFS optimum: the object route over landmarks is optimal for every pair it was cu
 """
 from __future__ import annotations
 
-import heapq
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .belief import Grid
 from .grid import GridCML
+from .paths import dijkstra, flat_descend
 from .world import DELTAS, MOVES, OBJECT_NAMES, Maze
 
 
@@ -212,26 +212,14 @@ class _Space(Grid):
     def path(self, dist_to_goal: list, start):
         """A shortest path from ``start`` down the distance field of the goal; among equal
         steps the first in E, S, N, W order (the grid CML's own tie order)."""
-        i, out = self.flat(start), [tuple(start)]
-        offsets = (1, self.width, -self.width, -1)
-        while dist_to_goal[i] > 0:
-            i = next(i + o for o in offsets if dist_to_goal[i + o] == dist_to_goal[i] - 1)
-            out.append(self.cell(i))
-        return out
+        steps = flat_descend(dist_to_goal, self.flat(start), self.width)
+        return [tuple(start)] + [self.cell(i) for i in steps[1:]]
 
 
 def _dijkstra(adj: dict, source: str, closed=()) -> dict:
     """Route lengths from ``source`` over the graph, never through a ``closed`` node."""
-    dist, heap = {source: 0.0}, [(0.0, source)]
-    while heap:
-        d, u = heapq.heappop(heap)
-        if d > dist.get(u, np.inf):
-            continue
-        for v, w in adj.get(u, ()):
-            if v not in closed and d + w < dist.get(v, np.inf) - 1e-9:
-                dist[v] = d + w
-                heapq.heappush(heap, (d + w, v))
-    return dist
+    return dijkstra([source], lambda u: [(v, w) for v, w in adj.get(u, ()) if v not in closed],
+                    eps=1e-9)
 
 
 # --- the derivation -------------------------------------------------------------------

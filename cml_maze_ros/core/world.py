@@ -13,10 +13,11 @@ free cells on the other two) is a door; it belongs to both rooms it joins.
 """
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .paths import bfs, flat_bfs, flat_components, flat_index, pad, unpad
 
 # Touch sensor / move order of Eq. 15.
 MOVES = ('E', 'S', 'N', 'W')
@@ -30,30 +31,12 @@ _MOVE_DELTAS = tuple(DELTAS[m] for m in MOVES)
 
 def _padded(mask: np.ndarray) -> list:
     """A 2-D bool mask framed by one False cell on every side, flattened row-major to a
-    list: cell (r, c) is index (r + 1) * (cols + 2) + c + 1 and its four neighbours are
-    +-1 and +-(cols + 2), never wrapping around a row."""
-    rows, cols = mask.shape
-    out = np.zeros((rows + 2, cols + 2), dtype=bool)
-    out[1:-1, 1:-1] = mask
-    return out.ravel().tolist()
+    list (paths.pad): cell (r, c) is index (r + 1) * (cols + 2) + c + 1 and its four
+    neighbours are +-1 and +-(cols + 2), never wrapping around a row."""
+    return pad(np.asarray(mask, dtype=bool))
 
 
-def _flat_bfs(free: list, start: int, width: int, goal: int | None = None) -> list:
-    """BFS distances (-1: unreached) over the True cells of a _padded mask, from ``start``
-    (which counts as reached even when it is not free); stops early once ``goal`` is."""
-    dist = [-1] * len(free)
-    dist[start] = 0
-    frontier, level = [start], 0
-    while frontier and (goal is None or dist[goal] < 0):
-        level += 1
-        nxt = []
-        for f in frontier:
-            for j in (f + 1, f + width, f - width, f - 1):
-                if free[j] and dist[j] < 0:
-                    dist[j] = level
-                    nxt.append(j)
-        frontier = nxt
-    return dist
+_flat_bfs = flat_bfs        # the name other modules knew
 
 
 class MazeError(ValueError):
@@ -173,32 +156,14 @@ class Maze:
             if (ns_blocked and ew_open) or (ew_blocked and ns_open):
                 self.doors.append(name)
         # Rooms: connected open non-door cells, labelled in row-major order of their first
-        # cell (a flood fill on the flat padded grid, see _padded).
-        rows, cols = self.shape
-        width = cols + 2
+        # cell (a flood fill on the flat padded grid, see paths.flat_components).
+        width = self.cols + 2
         open_ = _padded(~self.walls)
         for d in self.doors:
-            r, c = self.objects[d]
-            open_[(r + 1) * width + c + 1] = False
-        label = [-1] * len(open_)
-        offsets = (1, width, -width, -1)
-        n_rooms = 0
-        for i, free in enumerate(open_):
-            if not free or label[i] >= 0:
-                continue
-            label[i] = n_rooms
-            frontier = [i]
-            while frontier:
-                nxt = []
-                for f in frontier:
-                    for j in (f + offsets[0], f + offsets[1], f + offsets[2], f + offsets[3]):
-                        if open_[j] and label[j] < 0:
-                            label[j] = n_rooms
-                            nxt.append(j)
-                frontier = nxt
-            n_rooms += 1
-        self.room_of = np.array(label, dtype=int).reshape(rows + 2, width)[1:-1, 1:-1].copy()
-        self.n_rooms = n_rooms
+            open_[flat_index(self.objects[d], width)] = False
+        label, sizes = flat_components(open_, width)
+        self.room_of = unpad(label, self.shape, int)
+        self.n_rooms = len(sizes)
         self.object_rooms = {}
         for name, cell in self.objects.items():
             if name in self.doors:
@@ -314,31 +279,31 @@ class Maze:
             raise
 
     # --- search ----------------------------------------------------------------
+    def _free_flat(self) -> list:
+        """The cells one can stand on (no wall, no closed door) as a padded flat grid."""
+        width = self.cols + 2
+        free = _padded(~self.walls)
+        for d in self.closed_doors:
+            free[flat_index(self.objects[d], width)] = False
+        return free
+
     def bfs_distances(self, start) -> np.ndarray:
         """Grid BFS distances from ``start`` over free cells (-1 where unreachable)."""
         r0, c0 = start
         if not self.in_bounds(r0, c0):
             return self._bfs_distances_cells(start)
-        rows, cols = self.shape
-        width = cols + 2
-        free = _padded(~self.walls)
-        for d in self.closed_doors:
-            r, c = self.objects[d]
-            free[(r + 1) * width + c + 1] = False
-        dist = _flat_bfs(free, (int(r0) + 1) * width + int(c0) + 1, width)
-        return np.array(dist, dtype=int).reshape(rows + 2, width)[1:-1, 1:-1].copy()
+        width = self.cols + 2
+        return unpad(flat_bfs(self._free_flat(), flat_index(start, width), width), self.shape, int)
 
     def _bfs_distances_cells(self, start) -> np.ndarray:
-        """bfs_distances cell by cell (kept for starts outside the grid)."""
+        """bfs_distances cell by cell over ``is_free`` (for starts outside the grid, and for
+        subclasses whose free cells are more than walls and closed doors say)."""
         dist = -np.ones(self.shape, dtype=int)
-        dist[start] = 0
-        queue = deque([tuple(start)])
-        while queue:
-            cell = queue.popleft()
-            for nr, nc in self.neighbours(cell):
-                if self.is_free(nr, nc) and dist[nr, nc] < 0:
-                    dist[nr, nc] = dist[cell] + 1
-                    queue.append((nr, nc))
+        dist[start] = 0          # numpy wraps a negative index: that cell counts as reached
+        hops = bfs([tuple(start)], lambda cell: [n for n in self.neighbours(cell)
+                                                 if self.is_free(*n) and dist[n] < 0])
+        for cell, d in hops.items():
+            dist[cell] = d
         return dist
 
     def optimal_moves(self, start, goal_cells) -> int | None:
@@ -348,14 +313,11 @@ class Maze:
         if all(len(c) == 2 and self.in_bounds(*c) for c in cells):
             # One free mask, and each BFS stops as soon as it reaches its goal.
             width = self.cols + 2
-            free = _padded(~self.walls)
-            for name in self.closed_doors:
-                r, c = self.objects[name]
-                free[(r + 1) * width + c + 1] = False
-            flat = [(int(r) + 1) * width + int(c) + 1 for r, c in cells]
+            free = self._free_flat()
+            flat = [flat_index(c, width) for c in cells]
             total = 0
             for here, goal in zip(flat, flat[1:]):
-                d = _flat_bfs(free, here, width, goal)[goal]
+                d = flat_bfs(free, here, width, goal)[goal]
                 if d < 0:
                     return None
                 total += d
@@ -374,13 +336,12 @@ class Maze:
         edge weight): BFS over that room's cells plus the two object cells."""
         best = None
         width = self.cols + 2
-        (ra, ca), (rb, cb) = self.objects[a], self.objects[b]
-        start, goal = (ra + 1) * width + ca + 1, (rb + 1) * width + cb + 1
+        start, goal = flat_index(self.objects[a], width), flat_index(self.objects[b], width)
         for room in self.object_rooms[a] & self.object_rooms[b]:
             allowed = (self.room_of == room) & ~self.walls   # room cells are open anyway
             for name in (a, b):
                 allowed[self.objects[name]] = not self.walls[self.objects[name]]
-            dist = _flat_bfs(_padded(allowed), start, width, goal)[goal]
+            dist = flat_bfs(_padded(allowed), start, width, goal)[goal]
             if dist >= 0 and (best is None or dist < best):
                 best = dist
         return best
