@@ -78,7 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f'comma-separated subset of {",".join(SECTIONS)} (default: '
                         f'{",".join(DEFAULT_SECTIONS)}; --quick leaves out ros and hosts unless '
                         f'named; {", ".join(NAMED_ONLY)} run only when named)')
-    p.add_argument('--out', help=f'markdown report to write (full run default: {DEFAULT_OUT.relative_to(REPO_ROOT)})')
+    p.add_argument('--out', help='markdown report to write (default of a full run with any default section: '
+                                 f'{DEFAULT_OUT.relative_to(REPO_ROOT)}; otherwise none)')
     p.add_argument('--no-write', action='store_true', help='print only, write no report')
     p.add_argument('--json', metavar='FILE', help='also write the raw results as JSON')
     p.add_argument('--mazes', type=int,
@@ -270,8 +271,11 @@ def _command(args) -> str:
         (f' --graph-seeds {args.graph_seeds}' if args.graph_seeds is not None else '')
 
 
-def _write(args, results) -> None:
-    out = args.out or (None if args.quick else str(DEFAULT_OUT))
+def _write(args, results, sections) -> None:
+    """The report to --out; a full run of any default section also writes DEFAULT_OUT,
+    a run of named-only sections alone writes nothing unless told."""
+    default = not args.quick and set(sections) & set(DEFAULT_SECTIONS)
+    out = args.out or (str(DEFAULT_OUT) if default else None)
     if out and not args.no_write:
         Path(out).parent.mkdir(parents=True, exist_ok=True)
         Path(out).write_text(render_markdown(results, args, _command(args)), encoding='utf-8')
@@ -311,5 +315,5 @@ def main(argv=None) -> int:
     results['seconds'] = time.perf_counter() - t_all
     print('\n' + summary_markdown(results), flush=True)
     log(f'[bench] done in {results["seconds"]:.1f} s')
-    _write(args, results)
+    _write(args, results, sections)
     return 0

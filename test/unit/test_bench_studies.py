@@ -108,3 +108,15 @@ def test_explore_graph_section(tmp_path):
     assert r['maze'] == 'paper 10x20 seed 0' and r['match'], r
     assert len(r['graph_policy_s']) == 2 and _finite(*r['graph_policy_s'], r['core_s'])
     assert '| paper 10x20 seed 0 | 0 |' in text and '| yes |' in text
+
+
+def test_a_full_run_of_named_only_sections_writes_no_default_report(monkeypatch):
+    from cml_maze_ros.bench import runner
+    ran, rendered = [], []
+    monkeypatch.setattr(runner, 'render_markdown', lambda *a: rendered.append(a) or '')
+    monkeypatch.setattr(runner, 'explore_choice_bench', lambda *a, **k: ran.append(a) or {
+        'weight': 0.05, 'radius': 3, 'seed0': 1000, 'cells': [], 'n': 0, 'failures': [],
+        'counts': {}, 'seconds': 0.0, **{k: {'mean': None, 'se': None, 'rows': []}
+                                         for k in ('ranked', 'nearest', 'paired')}})
+    assert bench.main(['--sections', 'explore_choice']) == 0
+    assert ran and not rendered            # docs/benchmarks.md is left alone
