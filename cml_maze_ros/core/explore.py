@@ -41,11 +41,13 @@ import numpy as np
 from . import explore_choice as choice
 from .belief import UNKNOWN, WALL, Belief, Grid, Sensors, check_view_radius
 from .cml import PlanningError, train_delta_rule
-from .grid import shared_grid, tracker_inhibit
-from .hierarchy import (AgentConfig, ObjectPlanner, PolicyEncoder, build_map, build_symbols,
+from .grid import shared_grid
+from .grid_planner import GridPlannerModule, SensedWorld
+from .hierarchy import (AgentConfig, PolicyEncoder, build_map, build_symbols,
                         parse_policy_names)
 from .landmarks import Follower, ObjectGraph, cut_points, landmark_name
 from .mapping import decode_policy
+from .object_planner import ObjectPlannerModule
 from .paths import dijkstra
 from .world import MOVES, Maze, object_long_name
 
@@ -201,7 +203,11 @@ class ExploringAgent:
         self.moves = self.explore_moves = 0
         self.path = [self.pos]
         self.exploring = False
-        self._built = {}                  # 'map' / 'planner' -> (version, object)
+        self._built = None                # (version, the map built at it)
+        self.cp = GridPlannerModule(self.grid, 'visited')        # C_P, as in every mode
+        self.sensed = SensedWorld()                              # its touch sensors
+        self.co = ObjectPlannerModule(theta=config.theta)        # C_O, learned online
+        self.co.learn_from(self.learned)
         self.max_moves = 0
         self.optimism = self.optimistic = optimistic
         self._sense()
@@ -222,39 +228,30 @@ class ExploringAgent:
             raise ExploreFailed(f'dithering: more than {self.max_moves} moves for this policy')
         self._sense()
 
-    # --- the learned map and C_O, built when asked for -------------------------------
-    def _current(self, what: str):
-        version = self.learned.version
-        hit = self._built.get(what)
-        if hit is None or hit[0] != version:
-            names, symbols = self.learned.names, self.learned.symbols()
-            if what == 'map':
-                obj = build_map(names, symbols, self.grid, self.learned.cells, self.config)
-            else:
-                obj = ObjectPlanner(self.learned.graph(), symbols, self.config.theta,
-                                    distance_aware=True, closed=(), actions=self.learned.actions)
-            hit = self._built[what] = (version, obj)
-        return hit[1]
-
+    # --- the learned map, built when asked for ----------------------------------------
     @property
     def object_map(self):
-        return self._current('map')
+        version = self.learned.version
+        if self._built is None or self._built[0] != version:
+            learned = self.learned
+            self._built = (version, build_map(learned.names, learned.symbols(), self.grid,
+                                              learned.cells, self.config))
+        return self._built[1]
 
     # --- C_P legs -------------------------------------------------------------------
     def _leg(self, target, expected: int, stop=None) -> bool:
         """C_P from here to ``target`` with the touch sensors as gating and the path tracker.
         False when ``stop()`` says so, or when the walk runs past twice the moves expected
         (it left the route simulated on the belief): the caller plans again from here."""
-        grid, target = self.grid, tuple(target)
-        p_star, p_t = np.ascontiguousarray(grid.state(target)), grid.state(self.pos)
-        visited, n = {self.pos}, 0
+        cp, target, n = self.cp, tuple(target), 0
+        cp.start_leg(self.pos, self.grid.state(target), target)
         while self.pos != target:
-            step = grid.step(p_star, p_t, self.touch, tracker_inhibit(self.pos, visited), bounded=True)
+            self.sensed.reading = self.touch
+            step = cp.choose(self.pos, self.sensed)
             if step is None:
                 raise ExploreFailed(f'robot at {self.pos} is boxed in: every touch sensor reads a wall')
             self._move(MOVES[step.move])
-            p_t = step.next_state                       # path integration s_t + a
-            visited.add(self.pos)
+            cp.moved(self.pos, step.next_state)         # path integration s_t + a
             n += 1
             if (stop is not None and stop()) or n > 2 * expected + 4:
                 return self.pos == target
@@ -280,7 +277,7 @@ class ExploringAgent:
         """C_O plans from node a to node b, the map gives each subgoal's cell, C_P walks
         there; every edge walked is re-measured. None when C_O or the map cannot serve the
         request (the caller cuts a route instead)."""
-        planner, object_map = self._current('planner'), self.object_map
+        planner, object_map = self.co.current(), self.object_map
         planner.forget_traversed()
         symbols = planner.symbols
         current = a

@@ -238,17 +238,18 @@ class ObjectPlannerModule:
     object query (o*, o_t) answered with the next subgoal ô_{t+1} (:meth:`answer`).
 
     Given knowledge, the graph comes with each layout (:meth:`take_graph`). Learning
-    (``knowledge: explore``), ``learned`` is a discovery log (core/explore_log.DiscoveryLog):
-    each discovery offered is merged in order, and C_O is the learned graph's, its edges
-    with their measured lengths and delta-rule actions.
+    (``knowledge: explore``), C_O is that of a learned graph (core/explore.LearnedGraph,
+    :meth:`learn_from`): its edges with their measured lengths and delta-rule actions,
+    rebuilt whenever the graph's ``version`` moved on (a node found, an edge trained: by
+    the exploring executive itself, or merged from its discoveries).
     """
 
-    def __init__(self, symbols_for, theta: float = 0.1, distance_aware: bool = True,
-                 learned=None):
+    def __init__(self, symbols_for=None, theta: float = 0.1, distance_aware: bool = True):
         self.symbols_for = symbols_for        # names -> their symbols (seeded by name)
         self.theta, self.distance_aware = theta, distance_aware
-        self.learned = learned
+        self.learned = None
         self.planner: ObjectPlanner | None = None
+        self._version = None                  # the learned graph's version C_O was built at
 
     def take_graph(self, graph: ObjectGraph, closed=(), goal_only=()):
         """A layout's object graph: the same nodes keep C_O's states O and actions A (its
@@ -262,13 +263,9 @@ class ObjectPlannerModule:
             self.planner.goal_only = set(goal_only)
             self.planner.rebuild(graph)
 
-    def offer(self, discovery: dict) -> bool:
-        """A discovery of the exploring executive (or a teammate): True when it changed
-        the learned C_O (else seen already, or held until the ones before it arrive)."""
-        if not self.learned.offer(discovery):
-            return False
-        self.planner = None                   # rebuilt on the next query
-        return True
+    def learn_from(self, graph):
+        """Plan on a learned graph from now on (it may grow between queries)."""
+        self.learned, self.planner, self._version = graph, None, None
 
     @property
     def ready(self) -> bool:
@@ -276,12 +273,13 @@ class ObjectPlannerModule:
 
     def current(self) -> ObjectPlanner:
         """C_O as it stands: the layout's, or the learned graph's."""
-        if self.planner is None and self.learned is not None:
-            graph = self.learned.graph
+        graph = self.learned
+        if graph is not None and self._version != graph.version:
             if not graph.edges:
                 raise PlanningError('object planner: no edge learned yet')
             self.planner = ObjectPlanner(graph.graph(), graph.symbols(), self.theta,
                                          distance_aware=True, closed=(), actions=graph.actions)
+            self._version = graph.version
         if self.planner is None:
             raise PlanningError('object planner: no object graph yet')
         return self.planner

@@ -52,11 +52,12 @@ class ObjectPlannerNode(Node):
         events = saved.get('events', []) if saved.get('knowledge') == 'explore' and \
             saved.get('config') == self._config_key() else []
         try:
-            self.co.learned = DiscoveryLog(self.config, events)
+            self.log = DiscoveryLog(self.config, events)
         except (KeyError, ValueError) as err:
             self.get_logger().warning(f'saved discoveries not used: {err}')
-            self.co.learned = DiscoveryLog(self.config)
-        if self.co.learned.events:
+            self.log = DiscoveryLog(self.config)
+        self.co.learn_from(self.log.graph)
+        if self.log.events:
             self.get_logger().info(f'resumed the learned C_O: {self._size()}')
         ros_io.make_subscription(self, 'discoveries', self.on_discovery)
         ros_io.make_subscription(self, 'object_query', self.on_query)
@@ -65,21 +66,20 @@ class ObjectPlannerNode(Node):
         return [self.config.d, self.config.seed, self.config.theta, self.config.encoding]
 
     def _size(self) -> str:
-        learned = self.co.learned
-        return (f'{len(learned.graph.names)} nodes, {len(learned.graph.edges)} edges '
-                f'({len(learned.events)} discoveries)')
+        graph = self.log.graph
+        return (f'{len(graph.names)} nodes, {len(graph.edges)} edges '
+                f'({len(self.log.events)} discoveries)')
 
     def on_discovery(self, msg):
         try:
-            applied = self.co.offer(ros_io.msg_to_discovery(msg))
+            applied = self.log.offer(ros_io.msg_to_discovery(msg))
         except (KeyError, ValueError) as err:
             self.get_logger().warning(f'rejected discovery: {err}')
             return
         if not applied:
             return                            # seen already, or waiting for an earlier one
-        graph = self.co.learned.graph
         self.store.save({'knowledge': 'explore', 'config': self._config_key(),
-                         'events': self.co.learned.events, 'learned': graph.to_json()})
+                         'events': self.log.events, 'learned': self.log.graph.to_json()})
         self.get_logger().info(f'learned C_O: {self._size()}')
 
     def on_layout(self, msg):
