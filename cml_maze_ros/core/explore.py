@@ -198,6 +198,7 @@ class ExploringAgent:
         rows, cols = sensors.rows, sensors.cols
         self.grid = grid or shared_grid(rows, cols, config.d, config.seed)
         self.belief = Belief(rows, cols)
+        self.co = ObjectPlannerModule(theta=config.theta)        # C_O, learned online
         self.learned = LearnedGraph(config)
         self.pos = (int(start[0]), int(start[1]))
         self.moves = self.explore_moves = 0
@@ -206,8 +207,6 @@ class ExploringAgent:
         self._built = None                # (version, the map built at it)
         self.cp = GridPlannerModule(self.grid, 'visited')        # C_P, as in every mode
         self.sensed = SensedWorld()                              # its touch sensors
-        self.co = ObjectPlannerModule(theta=config.theta)        # C_O, learned online
-        self.co.learn_from(self.learned)
         self.max_moves = 0
         self.optimism = self.optimistic = optimistic
         self._sense()
@@ -227,6 +226,16 @@ class ExploringAgent:
         if self.moves > self.max_moves:
             raise ExploreFailed(f'dithering: more than {self.max_moves} moves for this policy')
         self._sense()
+
+    @property
+    def learned(self):
+        """What the agent learned: C_O's nodes, edges and actions (a LearnedGraph)."""
+        return self._learned
+
+    @learned.setter
+    def learned(self, graph):
+        self._learned = graph
+        self.co.learn_from(graph)
 
     # --- the learned map, built when asked for ----------------------------------------
     @property
