@@ -246,8 +246,8 @@ def dijkstra_scan(sources, neighbours, prev: dict | None = None, zero=0, eps: fl
 def dijkstra(sources, neighbours, target=None, eps: float = 0.0, zero=0.0) -> dict:
     """Route costs {node: cost} from ``sources`` over ``neighbours(node)`` (an iterable of
     (next, weight)), counting a neighbour as nearer only when it is by more than ``eps``;
-    with ``target``, stops once it is settled (its cost is final, farther ones may be
-    missing or too high)."""
+    only settled nodes are in it. With ``target``, stops once that is settled (the nodes
+    farther than it are then missing)."""
     dist = {}
     for d, u in dijkstra_scan(sources, lambda u: ((v, w, None) for v, w in neighbours(u)),
                               zero=zero, eps=eps):

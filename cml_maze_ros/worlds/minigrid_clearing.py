@@ -12,10 +12,7 @@ are made from it in minigrid_grid / minigrid_policy.
 """
 from __future__ import annotations
 
-from collections import deque
-
-import numpy as np
-
+from ..core.paths import bfs_order, path_to, zero_one_bfs
 from ..core.world import DELTAS
 
 MOVABLE = ('ball', 'box', 'key')
@@ -38,32 +35,21 @@ def blocker_route(walls, items, start, target, shut=frozenset()):
     (it must be moved) and onto free floor or a door 0. Other objects at the target
     itself do not count; ``shut`` cells are not passed. Returns (blockers, route cells)
     or None when no route exists."""
-    target = tuple(target)
-    dist, prev = {tuple(start): 0}, {}
-    dq = deque([tuple(start)])
-    goal = None
-    while dq:
-        cell = dq.popleft()
-        if cell != tuple(start) and cell == target:
-            goal = cell
-            break
+    target, start = tuple(target), tuple(start)
+
+    def steps(cell):
         for n in _neighbours(cell, walls.shape):
             if walls[n] or n in shut:
                 continue
             obj = items.get(n)
             if n != target and obj is not None and not (obj.type == 'door' or movable(obj)):
                 continue
-            w = 1 if (n != target and movable(obj)) else 0
-            if dist[cell] + w < dist.get(n, np.inf):
-                dist[n], prev[n] = dist[cell] + w, cell
-                (dq.appendleft if w == 0 else dq.append)(n)
+            yield n, 1 if (n != target and movable(obj)) else 0
+
+    _, prev, goal = zero_one_bfs([start], steps, stop=lambda cell: cell != start and cell == target)
     if goal is None:
         return None
-    route, cell = [], goal
-    while cell in prev:
-        route.append(cell)
-        cell = prev[cell]
-    route.reverse()
+    route = path_to(prev, goal)[1:]
     blockers = [c for c in route[:-1] if movable(items.get(c))]
     return blockers, route
 
@@ -83,7 +69,7 @@ def drop_spot(walls, items, near, avoid: set, taken: set, through_objects: bool 
     ``through_doors`` lets the search (the agent carrying the object) pass doors that are
     not locked, for a room whose every free cell is on a way; ``cleared`` are cells of
     objects moved away before this one (free floor by then)."""
-    shape = walls.shape
+    shape, near = walls.shape, tuple(near)
     cleared = {tuple(c) for c in cleared}
 
     def free(c):
@@ -97,23 +83,18 @@ def drop_spot(walls, items, near, avoid: set, taken: set, through_objects: bool 
     def wall_or_edge(c):
         return not (0 <= c[0] < shape[0] and 0 <= c[1] < shape[1]) or walls[c]
 
-    seen, queue = {tuple(near)}, deque([tuple(near)])
-    items = {c: o for c, o in items.items() if c != tuple(near)}    # it is taken away
-    while queue:
-        cell = queue.popleft()
+    def fits(cell):
         r, c = cell
         doors_next = any(getattr(items.get(n), 'type', None) == 'door'
                          for n in _neighbours(cell, shape))
         gap = ((wall_or_edge((r - 1, c)) and wall_or_edge((r + 1, c)))
                or (wall_or_edge((r, c - 1)) and wall_or_edge((r, c + 1))))
-        if (cell != tuple(near) and free(cell) and cell not in avoid and cell not in taken
-                and not doors_next and not gap):
-            return cell
-        for n in _neighbours(cell, shape):
-            if n not in seen and passable(n):
-                seen.add(n)
-                queue.append(n)
-    return None
+        return (cell != near and free(cell) and cell not in avoid and cell not in taken
+                and not doors_next and not gap)
+
+    items = {c: o for c, o in items.items() if c != near}    # it is taken away
+    order = bfs_order([near], lambda cell: [n for n in _neighbours(cell, shape) if passable(n)])
+    return next((cell for cell in order if fits(cell)), None)
 
 
 def place_blocker(walls, items, blocker, avoid: set, taken: set, earlier=(), carry=True):
@@ -137,19 +118,17 @@ def cramped(walls, items, start, target) -> bool:
     side). A target that objects cut off altogether is not cramped: clearing the way to
     it reaches the floor next to it."""
     target, start = tuple(target), tuple(start)
-    seen, queue, from_door = {start}, deque([start]), False
-    while queue:
-        cell = queue.popleft()
+
+    def steps(cell):
+        return [n for n in _neighbours(cell, walls.shape) if n != target and not walls[n]
+                and (items.get(n) is None or items[n].type == 'door')]
+
+    from_door = False
+    for cell in bfs_order([start], steps):
         if abs(cell[0] - target[0]) + abs(cell[1] - target[1]) == 1:
             if items.get(cell) is None:
                 return False
             from_door = True
-        for n in _neighbours(cell, walls.shape):
-            obj = items.get(n)
-            if (n not in seen and n != target and not walls[n]
-                    and (obj is None or obj.type == 'door')):
-                seen.add(n)
-                queue.append(n)
     return from_door
 
 

@@ -18,13 +18,13 @@
 from __future__ import annotations
 
 import string
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..core.episode import adjacent as _adjacent
 from ..core.kinds import CYRILLIC_LETTERS, GREEK_LETTERS
+from ..core.paths import bfs, grid_components, grid_distances
 from ..core.world import DELTAS, Maze, MazeError
 from .minigrid_clearing import blocker_route, cramped, key_boxes, movable, place_blocker
 from .minigrid_env import DIR_DELTA, MinigridError
@@ -142,18 +142,9 @@ class MinigridMaze(Maze):
         for room in self.object_rooms[a] & self.object_rooms[b]:
             allowed = (self.room_of == room) & ~self.obstacles & ~self.walls
             allowed[start] = allowed[goal] = True
-            dist = {start: 0}
-            queue = deque([start])
-            while queue and goal not in dist:
-                cell = queue.popleft()
-                for dr, dc in DELTAS.values():
-                    n = (cell[0] + dr, cell[1] + dc)
-                    if (0 <= n[0] < self.rows and 0 <= n[1] < self.cols and allowed[n]
-                            and n not in dist):
-                        dist[n] = dist[cell] + 1
-                        queue.append(n)
-            if goal in dist and (best is None or dist[goal] < best):
-                best = dist[goal]
+            dist = int(grid_distances(allowed, start, goal)[goal])
+            if dist >= 0 and (best is None or dist < best):
+                best = dist
         return best
 
     def is_free(self, r: int, c: int) -> bool:
@@ -168,18 +159,8 @@ class MinigridMaze(Maze):
         return out
 
     def bfs_distances(self, start) -> np.ndarray:
-        """Grid BFS over the cells you can stand on now."""
-        dist = -np.ones(self.shape, dtype=int)
-        dist[tuple(start)] = 0
-        queue = deque([tuple(start)])
-        while queue:
-            cell = queue.popleft()
-            for dr, dc in DELTAS.values():
-                n = (cell[0] + dr, cell[1] + dc)
-                if self.is_free(*n) and dist[n] < 0:
-                    dist[n] = dist[cell] + 1
-                    queue.append(n)
-        return dist
+        """Grid BFS over the cells you can stand on now (this class's is_free)."""
+        return self._bfs_distances_cells(tuple(start))
 
     def copy(self) -> 'MinigridMaze':
         return MinigridMaze(self.walls.copy(), dict(self.objects), list(self.comments),
@@ -412,19 +393,18 @@ class MinigridWorld:
         them up and put them down elsewhere) let the search through, other objects stop
         it (they are reachable themselves)."""
         H, W = walls.shape
-        reach = np.zeros((H, W), dtype=bool)
-        reach[start] = True
-        queue = deque([start])
-        while queue:
-            cell = queue.popleft()
+
+        def steps(cell):
             obj = items.get(cell)
             if cell != start and obj is not None and not (obj.type == 'door' or movable(obj)):
-                continue
-            for dr, dc in DELTAS.values():
-                n = (cell[0] + dr, cell[1] + dc)
-                if 0 <= n[0] < H and 0 <= n[1] < W and not walls[n] and not reach[n]:
-                    reach[n] = True
-                    queue.append(n)
+                return []
+            return [n for n in ((cell[0] + dr, cell[1] + dc) for dr, dc in DELTAS.values())
+                    if 0 <= n[0] < H and 0 <= n[1] < W and not walls[n]]
+
+        reach = np.zeros((H, W), dtype=bool)
+        reach[start] = True
+        for cell in bfs([start], steps):
+            reach[cell] = True
         return reach
 
     @staticmethod
@@ -600,23 +580,11 @@ class MinigridWorld:
         isolated = [(g, sides) for g, sides in gaps if not any(s in gap_cells for s in sides)]
         # Regions with all candidate gaps and all doors cut out.
         cut = {g for g, _ in isolated} | {c for c, o in items.items() if o.type == 'door'}
-        region = -np.ones((H, W), dtype=int)
-        n = 0
-        for r in range(H):
-            for c in range(W):
-                if walls[r, c] or (r, c) in cut or region[r, c] >= 0:
-                    continue
-                region[r, c] = n
-                queue = deque([(r, c)])
-                while queue:
-                    cr, cc = queue.popleft()
-                    for dr, dc in DELTAS.values():
-                        nr, nc = cr + dr, cc + dc
-                        if open_(nr, nc) and (nr, nc) not in cut and region[nr, nc] < 0:
-                            region[nr, nc] = n
-                            queue.append((nr, nc))
-                n += 1
-        sizes = np.bincount(region[region >= 0], minlength=n)
+        inside = ~walls
+        for cell in cut:
+            inside[cell] = False
+        region, sizes = grid_components(inside)
+        sizes = np.array(sizes, dtype=np.int64)
         for cell in items:
             if region[cell] >= 0:
                 sizes[region[cell]] += 1          # a region holding an object counts

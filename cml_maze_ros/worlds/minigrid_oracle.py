@@ -1,10 +1,7 @@
 """The BFS oracle: shortest plans on the full grid with Minigrid's own step costs."""
 from __future__ import annotations
 
-import heapq
-
-import numpy as np
-
+from ..core.paths import dijkstra_scan, labels_to
 from .minigrid_driver import Driver, EpisodeOutcome
 from .minigrid_env import ACT_DONE, ACT_FORWARD, ACT_LEFT, ACT_RIGHT, ACT_TOGGLE, DIR_DELTA
 from .minigrid_grid import MinigridWorld
@@ -49,20 +46,8 @@ def _shortest(u, start, d0, verb, targets, carrying):
             return f if free and near else None
         return f if f in targets else None
 
-    s0 = (start[0], start[1], d0)
-    dist, prev = {s0: 0}, {}
-    heap = [(0, s0)]
-    while heap:
-        cost, s = heapq.heappop(heap)
-        if cost > dist[s]:
-            continue
-        hit = reached(*s)
-        if hit is not None:
-            acts = []
-            while s in prev:
-                s, a = prev[s]
-                acts[:0] = a
-            return acts, hit
+    def moves(s):
+        """(next state, cost, actions): turn left, turn right, step forward."""
         r, c, d = s
         nexts = [((r, c, (d - 1) % 4), 1, [ACT_LEFT]), ((r, c, (d + 1) % 4), 1, [ACT_RIGHT])]
         dr, dc = DIR_DELTA[d]
@@ -71,11 +56,13 @@ def _shortest(u, start, d0, verb, targets, carrying):
             w = passable(nr, nc)
             if w is not None:
                 nexts.append(((nr, nc, d), w, [ACT_FORWARD] if w == 1 else [ACT_TOGGLE, ACT_FORWARD]))
-        for t, w, a in nexts:
-            if cost + w < dist.get(t, np.inf):
-                dist[t] = cost + w
-                prev[t] = (s, a)
-                heapq.heappush(heap, (cost + w, t))
+        return nexts
+
+    prev = {}
+    for _cost, s in dijkstra_scan([(start[0], start[1], d0)], moves, prev):
+        hit = reached(*s)
+        if hit is not None:
+            return labels_to(prev, s), hit
     return None
 
 

@@ -24,13 +24,12 @@ is known:
 """
 from __future__ import annotations
 
-import heapq
-
 import numpy as np
 
 from ..core.episode import Episode
 from ..core.grid import shared_grid
 from ..core.hierarchy import Agent, AgentConfig
+from ..core.paths import dijkstra_scan, labels_to
 from .minigrid_actions import MinigridEpisodeWorld, clauses_done, hands_needed_first, idle_cells
 from .minigrid_belief import Belief, heading_vectors, visible
 from .minigrid_driver import Driver, EpisodeOutcome
@@ -225,12 +224,8 @@ def next_lookout(view: PartialView, skip=frozenset(), clear: bool = False):
     look = Lookouts(view, clear)
     x0, y0 = (int(v) for v in view.agent_pos)
     start = (x0, y0, int(view.agent_dir))
-    dist, back, heap = {start: 0}, {start: None}, [(0, start)]
-    best, first = None, None
-    while heap:
-        cost, (x, y, d) = heapq.heappop(heap)
-        if cost > dist[(x, y, d)]:
-            continue
+    back, best, first = {}, None, None
+    for cost, (x, y, d) in dijkstra_scan([start], lambda s: _moves(look, *s), back):
         if first is not None and cost > first + HORIZON:
             break
         obj = view.belief.grid.get(x, y)
@@ -241,11 +236,7 @@ def next_lookout(view: PartialView, skip=frozenset(), clear: bool = False):
             score = gain / (cost + OVERHEAD)
             if best is None or score > best[0]:
                 best = (score, (x, y, d))
-        for state, c, acts in _moves(look, x, y, d):
-            if cost + c < dist.get(state, 1 << 30):
-                dist[state], back[state] = cost + c, ((x, y, d), acts)
-                heapq.heappush(heap, (cost + c, state))
-    return None if best is None else (best[1], _actions(back, best[1]))
+    return None if best is None else (best[1], labels_to(back, best[1]))
 
 
 def _moves(look: Lookouts, x: int, y: int, d: int):
@@ -257,14 +248,6 @@ def _moves(look: Lookouts, x: int, y: int, d: int):
         obj = look.b.grid.get(x + dx, y + dy)
         first = ACT_TOGGLE if obj is not None and obj.type == 'door' else ACT_PICKUP
         out.append(((x + dx, y + dy, d), step, (first,) * (step - 1) + (ACT_FORWARD,)))
-    return out
-
-
-def _actions(back, state) -> list:
-    out = []
-    while back[state] is not None:
-        state, acts = back[state]
-        out[:0] = acts
     return out
 
 

@@ -1,11 +1,11 @@
 """The goal sequence: the mission's clauses plus the doors and keys on the way, by generic rules."""
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..core.paths import bfs
 from .minigrid_env import MinigridError
 from .minigrid_grid import MinigridWorld
 
@@ -44,30 +44,14 @@ def _graph(maze):
 
 
 def _connected(adj, a, b, removed=()):
-    seen, stack = {a}, [a]
-    while stack:
-        n = stack.pop()
-        if n == b:
-            return True
-        for m in adj[n]:
-            if m not in seen and m not in removed:
-                seen.add(m)
-                stack.append(m)
-    return False
+    return b in bfs([a], lambda n: [m for m in adj[n] if m not in removed], goal=b)
 
 
 def cut_doors(world: MinigridWorld, adj, a: str, b: str) -> list[str]:
     """Doors to open that every route a -> b in the object graph passes, in route order."""
     doors = [d for d in world.doors() if world.info[d].closed and d not in (a, b)]
     cuts = [d for d in doors if not _connected(adj, a, b, {d})]
-    hops = {a: 0}
-    queue = deque([a])
-    while queue:
-        n = queue.popleft()
-        for m in adj[n]:
-            if m not in hops:
-                hops[m] = hops[n] + 1
-                queue.append(m)
+    hops = bfs([a], adj.__getitem__)
     return sorted(cuts, key=lambda d: hops.get(d, 0))
 
 
