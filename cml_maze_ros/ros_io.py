@@ -17,7 +17,7 @@ of topics.yaml).
 The standard message types (OccupancyGrid, Path, MarkerArray, PoseStamped) and the
 cell <-> map-frame (x, y) convention are in ros_std, re-exported here.
 
-``python -m cml_maze_ros.ros_io --markdown`` prints the topic table for the README.
+``python -m cml_maze_ros.ros_io --markdown`` prints the topic table of docs/topics.md.
 """
 from __future__ import annotations
 

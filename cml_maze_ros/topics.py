@@ -6,7 +6,7 @@ subscriptions and executors from it; ``default_params`` reads config/params.yaml
 message <-> numpy conversions live in ros_io, which re-exports these names.
 
 ``python -m cml_maze_ros.ros_io --markdown`` (or ``-m cml_maze_ros.topics``) prints the
-topic table for the README.
+topic table of docs/topics.md.
 """
 from __future__ import annotations
 
@@ -392,7 +392,7 @@ def make_executor(kind: str = 'events', context=None):
 
 
 # --------------------------------------------------------------------------------------
-# Markdown table for the README
+# Markdown table for docs/topics.md
 # --------------------------------------------------------------------------------------
 
 def _md(text) -> str:
