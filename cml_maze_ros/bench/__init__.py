@@ -38,10 +38,13 @@ first three over processes):
   agent on eight mazes: the same moves, and the graph's seconds (needs rclpy).
 * ``minigrid_graph``  one Minigrid env per family through the real launcher, the twin and
   the in-process episode, seeds 100-102 (``--graph-seeds``: the launcher on some only).
+* ``twin``            the same runs in-process and through the node graph, the exact-match
+  rate per mode (``--twin-modes``): given knowledge on every kind, explore with two
+  policies, Minigrid full view (moves and path; success and steps), seeds 200 on.
 
 One module per section (quality, latency, scale, batch, ros + ros_runs + ros_trace,
 kinds, hosts, explore, explore_bound, explore_choice, causal, explore_graph,
-minigrid_graph), helpers in common, the markdown report in report, the command line in runner.
+minigrid_graph, twin), helpers in common, the markdown report in report, the command line in runner.
 
 Every time is wall-clock on the machine that runs it and is printed next to a baseline
 measured in the same process (networkx on the same maze, or a DDS ping), so the ratios
@@ -76,3 +79,4 @@ from .runner import DEFAULT_SECTIONS, FULL, NAMED_ONLY, QUICK, SECTIONS, _jsonab
 from .scale import (OBJECT_SCALES, SCALE_NOTES, curve_analysis, curve_markdown,  # noqa: F401
                     grid_training_cost, plot_step_cost, scale_d, scale_grid, scale_markdown,
                     scale_objects, step_cost_curve)
+from .twin import twin_bench, twin_markdown  # noqa: F401

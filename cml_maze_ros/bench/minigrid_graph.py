@@ -84,8 +84,9 @@ def twin(env_id: str, seed: int) -> dict:
         sim.close()
 
 
-def _launch(cmd: list, timeout: float) -> tuple:
-    """Run ``cmd`` on a ROS domain of its own; (exit code, output)."""
+def launch(cmd: list, timeout: float) -> tuple:
+    """Run ``cmd`` on a ROS domain of its own; (exit code, output: stdout, then stderr).
+    Also the twin section's launcher runs."""
     try:
         proc = subprocess.run(cmd, cwd=REPO_ROOT, env=_ros_env(), capture_output=True, text=True,
                               stdin=subprocess.DEVNULL, timeout=timeout + 30)
@@ -107,7 +108,7 @@ def graph(env_id: str, seed: int, timeout: float = MG_TIMEOUT) -> dict:
                '-p', f'world:=minigrid:{env_id}', '-p', f'world_seed:={seed}',
                '-p', 'policy:=mission', '-p', f'd:={d}', '-p', f'state_dir:={state}']
         t0 = time.monotonic()
-        rc, text = _launch(cmd, timeout)
+        rc, text = launch(cmd, timeout)
         seconds = time.monotonic() - t0
         episode = {}
         try:

@@ -29,10 +29,11 @@ from .report import environment, render_markdown, summary_markdown
 from .ros import ros_graph, ros_markdown
 from .scale import (OBJECT_SCALES, grid_training_cost, plot_step_cost, scale_d, scale_grid,
                     scale_markdown, scale_objects, step_cost_curve)
+from .twin import KINDS as TWIN_KINDS, SEED0 as TWIN_SEED0, parse_modes, twin_bench, twin_markdown
 
 # The sections a plain run runs, then the studies that run only when named.
 DEFAULT_SECTIONS = ('quality', 'latency', 'scale', 'batch', 'ros', 'kinds', 'hosts', 'explore')
-NAMED_ONLY = ('explore_bound', 'explore_choice', 'causal', 'explore_graph', 'minigrid_graph')
+NAMED_ONLY = ('explore_bound', 'explore_choice', 'causal', 'explore_graph', 'minigrid_graph', 'twin')
 SECTIONS = DEFAULT_SECTIONS + NAMED_ONLY
 
 QUICK = dict(quality_n=100, latency_seeds=(0,), latency_number=100, latency_repeat=3, episode_reps=5,
@@ -46,7 +47,9 @@ QUICK = dict(quality_n=100, latency_seeds=(0,), latency_number=100, latency_repe
              bound_sizes=EXPLORE_SIZES[:1], bound_mazes=(2,), bound_weights=WEIGHTS,
              choice_sizes=CHOICE_SIZES[:1], choice_mazes=(2,), causal_seeds=CAUSAL_SEEDS[:2],
              causal_envs=2, eg_cases=CASES[:1], eg_nostate=(), mg_seeds=MG_SEEDS[:1], mg_envs=1,
-             mg_timeout=MG_TIMEOUT)
+             mg_timeout=MG_TIMEOUT, twin_seed0=TWIN_SEED0 - 10, twin_seeds=1, twin_explore_seeds=1,
+             twin_mg_seeds=1, twin_given_kinds=('paper',), twin_explore_kinds=('paper',),
+             twin_mg_envs=1)
 # kinds: fewer mazes at 101x101, where one maze of each kind costs the most; the counts
 # were chosen from timed single episodes to keep the section under half an hour on two
 # cores, and the report prints the seconds each size took.
@@ -62,7 +65,11 @@ FULL = dict(quality_n=2000, latency_seeds=(0, 1, 2, 3, 4), latency_number=300, l
             bound_sizes=EXPLORE_SIZES, bound_mazes=EXPLORE_MAZES, bound_weights=WEIGHTS,
             choice_sizes=CHOICE_SIZES, choice_mazes=CHOICE_MAZES, causal_seeds=CAUSAL_SEEDS,
             causal_envs=None, eg_cases=CASES, eg_nostate=NOSTATE, mg_seeds=MG_SEEDS, mg_envs=None,
-            mg_timeout=MG_TIMEOUT)
+            mg_timeout=MG_TIMEOUT, twin_seed0=TWIN_SEED0, twin_seeds=3, twin_explore_seeds=2,
+            twin_mg_seeds=1, twin_given_kinds=TWIN_KINDS, twin_explore_kinds=TWIN_KINDS,
+            twin_mg_envs=None)
+# twin: --quick starts at seed 190, below the full sweep's 200 on (the tests use 0-6 and
+# 100-102), so that a quick run checks a seed the sweep does not report.
 
 
 def _package_doc() -> str:
@@ -85,15 +92,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--mazes', type=int,
                    help='number of mazes for the quality section; mazes per kind and size for '
                         'explore_bound and explore_choice; seeds per env (from the first) for causal '
-                        'and minigrid_graph; the first N cases of explore_graph')
+                        'and minigrid_graph; the first N cases of explore_graph; seeds per maze '
+                        'kind and per Minigrid env for twin')
     p.add_argument('--jobs', type=int, default=2, metavar='N',
                    help='worker processes for explore_bound, explore_choice and causal (default 2; '
                         '1: in this process)')
     p.add_argument('--graph-seeds', metavar='SEEDS',
                    help='minigrid_graph: run the launcher on these of its seeds only ("100", '
                         '"100-102"; "none": no launcher runs; default: every seed)')
+    p.add_argument('--twin-modes', metavar='MODES',
+                   help='twin: a comma-separated subset of given,door,explore,minigrid (default: all)')
     p.add_argument('--view-radius', type=int, default=VIEW_RADIUS, metavar='R',
                    help=f'view radius of the explore, explore_bound and explore_choice sections '
+                        f'and of twin\'s explore mode '
                         f'(default {VIEW_RADIUS})')
     p.add_argument('--figure', default=None,
                    help='cost-per-step figure (full run default: docs/figures/step_cost.png)')
@@ -243,12 +254,26 @@ def run_minigrid_graph(args, cfg, results):
     return '## Minigrid: the node graph', minigrid_graph_markdown(results['minigrid_graph'])
 
 
+def run_twin(args, cfg, results):
+    n = args.mazes
+    seeds = tuple(range(cfg['twin_seed0'], cfg['twin_seed0'] + (n or cfg['twin_seeds'])))
+    explore = tuple(range(cfg['twin_seed0'], cfg['twin_seed0'] + (n or cfg['twin_explore_seeds'])))
+    mg = tuple(range(cfg['twin_seed0'], cfg['twin_seed0'] + (n or cfg['twin_mg_seeds'])))
+    modes = parse_modes(args.twin_modes)
+    log(f'[bench] twin: {", ".join(modes)}; seeds {seeds[0]}..{seeds[-1]} (explore '
+        f'{explore[0]}..{explore[-1]}, minigrid {mg[0]}..{mg[-1]})')
+    results['twin'] = twin_bench(modes, seeds, cfg['twin_given_kinds'], cfg['twin_explore_kinds'],
+                                 explore, cfg['twin_mg_envs'], mg, args.view_radius)
+    return '## Twin: in-process against the node graph', twin_markdown(results['twin'])
+
+
 # The order the sections run in (not the order of SECTIONS, which is the --sections list).
 RUNNERS = (('quality', run_quality), ('latency', run_latency), ('ros', run_ros), ('scale', run_scale),
            ('batch', run_batch), ('kinds', run_kinds), ('hosts', run_hosts),
            ('explore', run_explore), ('explore_bound', run_explore_bound),
            ('explore_choice', run_explore_choice), ('causal', run_causal),
-           ('explore_graph', run_explore_graph), ('minigrid_graph', run_minigrid_graph))
+           ('explore_graph', run_explore_graph), ('minigrid_graph', run_minigrid_graph),
+           ('twin', run_twin))
 
 
 def _chosen_sections(args):
@@ -268,7 +293,8 @@ def _command(args) -> str:
         ('' if args.sections == ','.join(DEFAULT_SECTIONS) else f' --sections {args.sections}') + \
         (f' --mazes {args.mazes}' if args.mazes else '') + \
         (f' --view-radius {args.view_radius}' if args.view_radius != VIEW_RADIUS else '') + \
-        (f' --graph-seeds {args.graph_seeds}' if args.graph_seeds is not None else '')
+        (f' --graph-seeds {args.graph_seeds}' if args.graph_seeds is not None else '') + \
+        (f' --twin-modes {args.twin_modes}' if args.twin_modes is not None else '')
 
 
 def _write(args, results, sections) -> None:
@@ -297,6 +323,11 @@ def main(argv=None) -> int:
         _graph_seeds(args)
     except ValueError as err:
         print(f'cml-maze bench: --graph-seeds: {err}', file=sys.stderr)
+        return 2
+    try:
+        parse_modes(args.twin_modes)
+    except ValueError as err:
+        print(f'cml-maze bench: --twin-modes: {err}', file=sys.stderr)
         return 2
     cfg = QUICK if args.quick else FULL
     sections = _chosen_sections(args)
