@@ -31,6 +31,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from cml_maze_ros.core.executive_module import SEQ_MAX, next_seq  # noqa: F401  (re-exported)
 from cml_maze_ros.core.hdc import validate as _validate_hv
 from cml_maze_ros.topics import (  # noqa: F401  (re-exported: the nodes' one import)
     EXECUTORS, PACKAGE, PARAMS_RELPATH, TOPICS_RELPATH, TopicSpec, TopicTable, default_params,
@@ -45,7 +46,6 @@ from cml_maze_ros.ros_std import (  # noqa: F401  (re-exported: standard message
     pose_stamped_to_msg, stamp_of, xy_to_cell)
 
 MOVES = ('E', 'S', 'N', 'W')
-SEQ_MAX = 2 ** 32 - 1   # layout.data_offset is a uint32
 
 
 class MessageError(ValueError):
@@ -53,13 +53,8 @@ class MessageError(ValueError):
 
 
 # --------------------------------------------------------------------------------------
-# sequence numbers
+# sequence numbers (next_seq: core.executive_module)
 # --------------------------------------------------------------------------------------
-
-def next_seq(seq: int) -> int:
-    """The request counter after ``seq``: 1, 2, ..., 2**32-1, 1, ... (0 = no request)."""
-    return 1 if seq >= SEQ_MAX else int(seq) + 1
-
 
 def msg_seq(msg) -> int:
     """Sequence number of a MultiArray message (its layout.data_offset)."""
