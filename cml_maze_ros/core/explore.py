@@ -219,7 +219,8 @@ class ExploringAgent:
         self.touch = self.touch.touch
 
     def _move(self, move: str):
-        self.pos = tuple(self.sensors.move(self.pos, move))
+        """One move: asked for (yielded), the cell it led to sent back (see drive)."""
+        self.pos = tuple((yield move))
         self.moves += 1
         self.explore_moves += self.exploring
         self.path.append(self.pos)
@@ -259,7 +260,7 @@ class ExploringAgent:
             step = cp.choose(self.pos, self.sensed)
             if step is None:
                 raise ExploreFailed(f'robot at {self.pos} is boxed in: every touch sensor reads a wall')
-            self._move(MOVES[step.move])
+            yield from self._move(MOVES[step.move])
             cp.moved(self.pos, step.next_state)         # path integration s_t + a
             n += 1
             if (stop is not None and stop()) or n > 2 * expected + 4:
@@ -271,10 +272,10 @@ class ExploringAgent:
         a node, each stretch walked a traversal that trains its edge."""
         cuts = cut_points(Follower(self.belief, self.grid), path, self.learned.at)
         if len(cuts) == 2 and not (path[0] in self.learned.at and path[-1] in self.learned.at):
-            return self._leg(path[-1], len(path) - 1, stop)
+            return (yield from self._leg(path[-1], len(path) - 1, stop))
         for i, j in zip(cuts, cuts[1:]):
             before = self.moves
-            if not self._leg(path[j], j - i, stop):
+            if not (yield from self._leg(path[j], j - i, stop)):
                 return False                        # an interrupted stretch learns nothing
             # Its cells are all sensed now: is it an edge C_P walks both ways in the world?
             if Follower(self.belief, self.grid).follows(path, i, j):
@@ -299,7 +300,7 @@ class ExploringAgent:
             if found is None or found[0] != planner.names[nxt]:
                 return None
             before, weight = self.moves, self.learned.route_length(current, found[0])
-            if not self._leg(found[1], int(weight), stop):
+            if not (yield from self._leg(found[1], int(weight), stop)):
                 return False
             if object_map.object_at(self.pos) != found[0]:      # o_t = map ⊙ p_t
                 return None
@@ -321,9 +322,9 @@ class ExploringAgent:
             done = None
             if a and b and len(self.learned.edges) and \
                     self.learned.route_length(a, b) <= len(path) - 1 + 1e-9:
-                done = self._follow_co(a, b, stop)
+                done = yield from self._follow_co(a, b, stop)
             if done is None:
-                done = self._follow_chain(path, stop)
+                done = yield from self._follow_chain(path, stop)
             if not done and stop is not None and stop():
                 return False
         raise ExploreFailed(f'no arrival at {target}: every way planned was left')
@@ -397,7 +398,7 @@ class ExploringAgent:
             target = self.frontier(cell)
             if cell is not None and self.reachable(cell) and not self._shortcut(cell, target):
                 self.exploring = False
-                if self.go_to(cell):
+                if (yield from self.go_to(cell)):
                     return
                 continue
             if target is None:
@@ -405,13 +406,20 @@ class ExploringAgent:
                                     'cell the robot can reach is explored')
             self.exploring = True
             known = cell is not None
-            self.go_to(target, stop=lambda: (self.belief.objects.get(goal) is not None) != known
+            yield from self.go_to(target, stop=lambda: (self.belief.objects.get(goal) is not None) != known
                        or not self.belief.frontier_mask()[target])
 
     # --- policies ----------------------------------------------------------------
     def run(self, goals) -> ExploreResult:
-        """One policy (names in order, or a policy text) from where the robot stands: the
-        policy hypervector (Eq. 13) is decoded goal by goal and each goal found."""
+        """One policy (names in order, or a policy text) from where the robot stands, its
+        moves made on the agent's sensors (:func:`drive`)."""
+        return drive(self.policy(goals), self.sensors, self)
+
+    def policy(self, goals):
+        """One policy as a run of moves: yields each move, takes the cell it led to, and
+        returns the ExploreResult. The policy hypervector (Eq. 13) is decoded goal by goal
+        and each goal found. In-process :meth:`run` makes the moves; the node graph's
+        executive publishes each one and sends back the observation that answers it."""
         names = sorted(set(goals))
         encoder = PolicyEncoder(names, build_symbols(names, self.config), self.config)
         order = [names[i] for i in decode_policy(encoder(list(goals)), encoder.symbols,
@@ -420,7 +428,7 @@ class ExploringAgent:
         # a policy whose goals were all seen plans on what was learned and explores nothing;
         # one that must explore anyway is optimistic toward goals it has seen
         self.optimistic = self.optimism and any(g not in self.belief.objects for g in order)
-        reached, reason = find_in_turn(self, order)
+        reached, reason = yield from find_in_turn(self, order)
         optimal = optimal_moves(self.sensors.maze, start, order)
         return ExploreResult(reached == order and bool(order), order, reached, self.moves - moves0,
                              self.explore_moves - explore0, optimal, reason,
@@ -428,15 +436,27 @@ class ExploringAgent:
                              len(self.learned.names), len(self.learned.edges))
 
 
-def find_in_turn(robot, goals) -> tuple[list, str]:
-    """Find ``goals`` one after the other (``robot.find``), with a move budget for the
-    policy; returns the goals reached and why it stopped ('' when all were)."""
+def drive(steps, sensors, robot):
+    """Make the moves a run of moves asks for (``steps``: a generator yielding moves and
+    taking the cell each led to) on ``sensors`` from ``robot.pos``; returns its value."""
+    try:
+        move = next(steps)
+        while True:
+            move = steps.send(sensors.move(robot.pos, move))
+    except StopIteration as done:
+        return done.value
+
+
+def find_in_turn(robot, goals):
+    """Find ``goals`` one after the other (``robot.find``, a run of moves), with a move
+    budget for the policy; returns the goals reached and why it stopped ('' when all
+    were)."""
     belief = robot.belief
     robot.max_moves = robot.moves + 4 * belief.rows * belief.cols * (len(goals) + 1)
     reached, reason = [], ''
     try:
         for goal in goals:
-            robot.find(goal)
+            yield from robot.find(goal)
             reached.append(goal)
     except ExploreFailed as err:
         reason = str(err)

@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from .belief import Belief, Grid, Sensors, check_view_radius
-from .explore import ExploreFailed, ExploreResult, find_in_turn, optimal_moves, policy_goals
+from .explore import (ExploreFailed, ExploreResult, drive, find_in_turn, optimal_moves,
+                      policy_goals)
 from .world import DELTAS, Maze, object_long_name
 
 _MOVE_OF = {v: k for k, v in DELTAS.items()}
@@ -34,7 +35,7 @@ class FrontierBFS:
     def _walk(self, path, stop=None):
         for cell in path[1:]:
             move = _MOVE_OF[(cell[0] - self.pos[0], cell[1] - self.pos[1])]
-            self.pos = tuple(self.sensors.move(self.pos, move))
+            self.pos = tuple((yield move))
             self.moves += 1
             self.explore_moves += self.exploring
             if self.moves > self.max_moves:
@@ -57,7 +58,7 @@ class FrontierBFS:
             cell = self.belief.objects.get(goal)
             if cell is not None and grid.reach(grid.distances(self.pos), cell) >= 0:
                 self.exploring = False
-                self._walk(grid.path(self.pos, cell))
+                yield from self._walk(grid.path(self.pos, cell))
                 return
             target = self.nearest_frontier(grid, grid.distances(self.pos))
             if target is None:
@@ -65,14 +66,18 @@ class FrontierBFS:
                                     'cell the robot can reach is explored')
             self.exploring = True
             known = cell is not None
-            self._walk(grid.path(self.pos, target),
+            yield from self._walk(grid.path(self.pos, target),
                        stop=lambda: (self.belief.objects.get(goal) is not None) != known
                        or not self.belief.frontier_mask()[target])
 
     def run(self, goals) -> ExploreResult:
+        return drive(self.policy(goals), self.sensors, self)
+
+    def policy(self, goals):
+        """One policy as a run of moves (as ExploringAgent.policy)."""
         goals = list(goals)
         start, moves0, explore0 = self.pos, self.moves, self.explore_moves
-        reached, reason = find_in_turn(self, goals)
+        reached, reason = yield from find_in_turn(self, goals)
         return ExploreResult(reached == goals and bool(goals), goals, reached, self.moves - moves0,
                              self.explore_moves - explore0,
                              optimal_moves(self.sensors.maze, start, goals), reason)
