@@ -19,8 +19,11 @@ Modes (``--twin-modes``, default all):
 * **minigrid**: one env per family (minigrid_graph.sample), full view: the in-process
   episode (minigrid_graph.in_process, ``cml-maze minigrid``) against the real launcher
   (minigrid_graph.graph, ``-p world:=minigrid:ENV -p world_seed:=S -p policy:=mission``);
-  a case agrees when success and Minigrid steps are the same. An env that both sides refuse
-  (the in-process run says why, the launcher runs nothing) is listed, not counted.
+  a case agrees when success and Minigrid steps are the same; a mismatch also names what
+  minigrid_graph.twin (run_graph_semantics, the graph's steps in one process) gives, which
+  tells a graph that strays from its own semantics from semantics that differ from the
+  in-process episode. An env that both sides refuse (the in-process run says why, the
+  launcher runs nothing) is listed, not counted.
 
 Each launcher run has a ROS domain of its own (minigrid_graph.launch). Seeds from 200 by
 default (the tests use 0-6 and 100-102). Needs rclpy (skipped with a note otherwise); the
@@ -37,6 +40,7 @@ from .common import log, md_table
 from .minigrid_graph import graph as minigrid_launch
 from .minigrid_graph import in_process as minigrid_in_process
 from .minigrid_graph import launch, sample
+from .minigrid_graph import twin as minigrid_semantics
 from .ros_runs import ros_available
 
 MODES = ('given', 'door', 'explore', 'minigrid')
@@ -146,6 +150,7 @@ def explore_case(kind: str, seed: int, radius: int = EXPLORE_RADIUS) -> dict:
 def minigrid_case(env_id: str, seed: int, timeout: float = MG_TIMEOUT) -> dict:
     inproc = minigrid_in_process(env_id, seed)
     graph = minigrid_launch(env_id, seed, timeout)
+    semantics = minigrid_semantics(env_id, seed)      # the graph's steps in one process
     exact = (inproc['success'], inproc['steps']) == (graph['success'], graph['steps'])
     refused = (str(inproc.get('reason', '')).startswith('refused')
                and not graph['success'] and graph['steps'] == 0)
@@ -155,6 +160,7 @@ def minigrid_case(env_id: str, seed: int, timeout: float = MG_TIMEOUT) -> dict:
     return {'case': f'{env_id} seed {seed}', 'exact': exact, 'refused': refused,
             'inproc': {k: inproc[k] for k in ('success', 'steps', 'reason')},
             'graph': {k: graph[k] for k in ('success', 'steps', 'rc', 'reason')},
+            'semantics': {k: semantics[k] for k in ('success', 'steps')},
             'inproc_s': round(inproc['seconds'], 3), 'graph_s': round(graph['seconds'], 2)}
 
 
@@ -235,10 +241,12 @@ def _maze_mismatch(r) -> str:
 
 
 def _mg_mismatch(r) -> str:
-    p, g = r['inproc'], r['graph']
+    p, g, t = r['inproc'], r['graph'], r.get('semantics')
     return (f'{r["case"]}: in-process {"solved" if p["success"] else "failed"} in {p["steps"]} '
             f'steps, graph {"solved" if g["success"] else "failed"} in {g["steps"]} steps'
-            + (f' (graph: {g["reason"]})' if g['reason'] else ''))
+            + (f' (graph: {g["reason"]})' if g['reason'] else '')
+            + (f'; the graph\'s steps in one process (run_graph_semantics): '
+               f'{"solved" if t["success"] else "failed"} in {t["steps"]} steps' if t else ''))
 
 
 def twin_markdown(T: dict) -> str:
