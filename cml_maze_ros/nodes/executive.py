@@ -67,10 +67,6 @@ class ExecutiveNode(Node):
         self.logic.status('started', message='executive up, waiting for the layout')
         self.publish()
 
-    def before_shutdown(self):
-        if self.explorer is not None:
-            self.explorer.close()
-
     # --- what the module queued, published --------------------------------------------
     def publish(self):
         d = self.config.d
