@@ -502,7 +502,7 @@ class MinigridWorld:
         order = [i for i, cl in enumerate(clauses) if i >= skip
                  and not (cl.carried and held is not None and fits(held, cl.desc))]
         clauses = [clauses[i] for i in order]
-        cand_cells = [cls._match(u, items, cl, pose, (tracked or {}).get(i))
+        cand_cells = [cls.match_clause(u, items, cl, pose, (tracked or {}).get(i))
                       for i, cl in zip(order, clauses)]
         for cl, cells in zip(clauses, cand_cells):
             if not cells:
@@ -511,7 +511,7 @@ class MinigridWorld:
         return clauses, cand_cells, order
 
     @staticmethod
-    def _match(u, items, clause, pose, tracked=None):
+    def match_clause(u, items, clause, pose, tracked=None):
         """Cells of the reachable objects matching a clause's description (``tracked``:
         the ids of the objects it named when the mission was given)."""
         desc = clause.desc

@@ -144,9 +144,9 @@ class PartialWorld(MinigridWorld):
         return getattr(u, 'unknown', None)
 
     @staticmethod
-    def _match(u, items, clause, start, start_dir):
+    def match_clause(u, items, clause, start, start_dir):
         (x, y), d = u.start
-        return MinigridWorld._match(u, items, clause, ((y, x), d))
+        return MinigridWorld.match_clause(u, items, clause, ((y, x), d))
 
 
 # --- where to look from -------------------------------------------------------------------
