@@ -1,8 +1,9 @@
 """The node graph's modules wired by direct calls: the same objects the nodes forward to.
 
-``GraphModulesBus`` holds an ExecutiveModule, an ObjectPlannerModule and a
-GridPlannerModule, as the executive, object_planner and grid_planner nodes do, and a
-maze world that answers each move as maze_sim does (the touch sensors, the move count).
+``GraphModulesBus`` holds an ExecutiveModule, an ObjectPlannerModule, a
+GridPlannerModule and a WorldModule, as the executive, object_planner, grid_planner and
+maze_sim nodes do: the world module answers each move (its move_result) and takes the
+door edits (its layout, with C_O's graph derived again), as maze_sim does.
 Each module's queued messages are delivered in the order they were queued, as DDS
 delivers one topic's messages in order; C_P moves once every message is delivered (the
 graph's grid_planner waits on move_result). So this runs, in one process, the decisions
@@ -10,19 +11,20 @@ the node graph makes over DDS, and its path is compared with the in-process Epis
 (core/episode.py) on every maze kind: the two wirings make the same moves.
 
 Given knowledge on a maze world (no Minigrid world, no exploring): those are the modes
-whose every decision lives in these three modules.
+whose every decision lives in these four modules.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 from .cml import PlanningError
-from .executive_module import ExecutiveModule
+from .executive_module import ExecutiveModule, next_seq
 from .grid import shared_grid
 from .grid_planner import GridPlannerModule, SensedWorld
-from .hierarchy import AgentConfig, build_symbols, world_graph
+from .hierarchy import AgentConfig, build_symbols
 from .object_planner import ObjectPlannerModule
-from .world import MOVES, Maze
+from .world import MOVES, Maze, MazeError
+from .world_module import WorldModule
 
 
 @dataclass
@@ -38,12 +40,15 @@ class BusRun:
 
 
 class GraphModulesBus:
-    """The executive, C_O and C_P modules of the node graph over one maze world."""
+    """The executive, C_O, C_P and maze_sim (world) modules of the node graph over one
+    maze world."""
 
     def __init__(self, maze: Maze, config: AgentConfig = AgentConfig(), grid=None):
         self.maze, self.config = maze, config
         self.grid = grid or shared_grid(maze.rows, maze.cols, config.d, config.seed)
-        self.graph = world_graph(maze, self.grid, not config.paper)
+        # maze_sim's decisions over the maze: C_O's graph as its first layout carries it
+        self.world = WorldModule(maze, config=config, grid=self.grid)
+        self.graph = self.world.derive_graph()
         self.executive = ExecutiveModule(config, self.grid)
         self.co = ObjectPlannerModule(lambda names: build_symbols(names, config), config.theta,
                                       distance_aware=not config.paper)
@@ -56,6 +61,7 @@ class GraphModulesBus:
         self.on_move = None
         self.leg = None               # the grid_target seq C_P walks
         self.moves = 0
+        self.move_seq = 0             # grid_planner's move request counter
 
     def run(self, policy: str, start=None, max_moves: int | None = None,
             on_move=None) -> BusRun:
@@ -67,6 +73,7 @@ class GraphModulesBus:
         ex = self.executive
         if self.robot is None:
             self.robot = tuple(start or self.maze.objects['h'])
+            self.world.robot = self.robot
             ex.layout({'robot': list(self.robot), 'moves': 0}, self.maze, self.graph)
         out = BusRun([self.robot])
         moves0 = self.moves
@@ -82,17 +89,21 @@ class GraphModulesBus:
         return out
 
     def close_door(self, name: str):
-        """A door closed mid-run, as the graph takes it: maze_sim closes it and sends a
-        new layout (C_O's graph derived again, its landmarks kept), object_planner zeroes
-        its edges, the executive replans when it was heading for it."""
-        self.maze.close_door(name)
-        self.graph = world_graph(self.maze, self.grid, not self.config.paper,
-                                 self.graph.landmark_cells())
+        """A door closed mid-run, as the graph takes it: maze_sim's world module closes it
+        and sends a new layout (C_O's graph derived again, its landmarks kept),
+        object_planner zeroes its edges, the executive replans when it was heading for it.
+        MazeError when the world refuses the edit (its warning)."""
+        self.world.close_door(name)
+        queued = self.world.take()
+        refused = [msg[1] for msg in queued if msg[0] == 'warning']
+        if refused:
+            raise MazeError(refused[0])
+        layout = next(msg[1] for msg in queued if msg[0] == 'layout')
+        self.graph = self.world.graph
         self.executive.door_edit(name, closing=True)
         self.co.door(name, closing=True)
         self.co.take_graph(self.graph, self.maze.closed_doors)
-        self.executive.layout({'robot': list(self.robot), 'moves': self.moves}, self.maze,
-                              self.graph)
+        self.executive.layout(layout, self.maze, self.graph)
 
     def deliver(self, out: BusRun):
         """Every message the executive queued, to the module that subscribes to it, until
@@ -124,20 +135,24 @@ class GraphModulesBus:
         self.executive.subgoal(seq, subgoal)
 
     def step(self, out: BusRun) -> bool:
-        """grid_planner's next move and maze_sim's answer; False when C_P has none."""
+        """grid_planner's next move and maze_sim's answer (the world module's
+        move_result; MazeError if it refused the move); False when C_P has none."""
         if self.leg is None or self.cp.arrived():
             return False
         self.sensed.reading = self.maze.touch(self.robot)
         step = self.cp.choose(self.robot, self.sensed)
         if step is None:
             return False                       # boxed in: the graph's grid_planner waits
-        self.robot = self.maze.move(self.robot, MOVES[step.move])
-        self.moves += 1
+        self.move_seq = next_seq(self.move_seq)
+        self.world.move({'move': MOVES[step.move], 'seq': self.move_seq, 'session': 'bus'})
+        result = next(msg[1] for msg in self.world.take() if msg[0] == 'move_result')
+        if not result['accepted']:
+            raise MazeError(result['error'])
+        self.robot, self.moves = self.world.robot, self.world.moves
         out.path.append(self.robot)
         self.cp.moved(self.robot, step.next_state)
         if self.on_move is not None:
             self.on_move(self, self.robot)
-        self.executive.move_result({'row': self.robot[0], 'col': self.robot[1],
-                                    'moves': self.moves, 'accepted': True})
+        self.executive.move_result(result)
         self.deliver(out)
         return True
