@@ -280,13 +280,15 @@ class Agent:
 
     def world_edited(self) -> bool:
         """Re-derive the object graph after a world edit. The same nodes and edges: the edit
-        was pure gating (the paper's door closing) and nothing else changes. Otherwise the
+        was pure gating (the paper's door closing), and C_O plans on from where the robot
+        stands with no edge inhibited (as object_planner does on each new layout). Otherwise the
         new graph is installed (C_O, symbols, map), the run carried over by name (every
         landmark stays a node). Returns whether the graph changed."""
         ex = self.executive
         graph = self.derive_graph(self.graph.landmark_cells())
         if graph.structure() == self.graph.structure():
             self.graph = graph
+            self.planner.forget_traversed()
             return False
         self.graph, self.names = graph, graph.names
         self.symbols = build_symbols(self.names, self.config)
