@@ -33,6 +33,7 @@ import numpy as np
 
 from cml_maze_ros.core.executive_module import SEQ_MAX, next_seq  # noqa: F401  (re-exported)
 from cml_maze_ros.core.hdc import validate as _validate_hv
+from cml_maze_ros.core.world_module import parse_move_object  # noqa: F401  (re-exported)
 from cml_maze_ros.topics import (  # noqa: F401  (re-exported: the nodes' one import)
     EXECUTORS, PACKAGE, PARAMS_RELPATH, TOPICS_RELPATH, TopicSpec, TopicTable, default_params,
     find_params_file, find_share_file, full_name, import_msg_type, load_topics, main,
@@ -572,17 +573,6 @@ def discovery_text(event: Mapping) -> str:
         what = f'edge {event["a"]} -- {event["b"]}: {event["moves"]} moves (length {event["weight"]:g})'
     return (f'discovery {event["seq"]}: {what}; learned C_O {event["nodes"]} nodes, '
             f'{event["edges"]} edges')
-
-
-def parse_move_object(text: str) -> tuple[str, int, int]:
-    """'<name> <row> <col>' -> (name, row, col); raises MessageError saying what is wrong."""
-    parts = str(text).split()
-    if len(parts) != 3:
-        raise MessageError(f"move_object needs '<name> <row> <col>', got {text!r}")
-    try:
-        return parts[0], int(parts[1]), int(parts[2])
-    except ValueError:
-        raise MessageError(f'move_object row and col must be integers, got {text!r}') from None
 
 
 if __name__ == '__main__':

@@ -20,7 +20,7 @@ dict), ('walk', cell) (the robot walked onto ``cell``: the walked path grows),
 """
 from __future__ import annotations
 
-from ..retry import EXECUTE, REPLAY, MoveLedger
+from .retry import EXECUTE, REPLAY, MoveLedger
 from .belief import Sensors
 from .grid import shared_grid
 from .hierarchy import AgentConfig, parse_policy_names, world_graph
@@ -29,7 +29,7 @@ from .world import MazeError
 
 def parse_move_object(text: str) -> tuple[str, int, int]:
     """'<name> <row> <col>' -> (name, row, col); raises ValueError saying what is wrong
-    (the words of ros_io.parse_move_object)."""
+    (ros_io re-exports it)."""
     parts = str(text).split()
     if len(parts) != 3:
         raise ValueError(f"move_object needs '<name> <row> <col>', got {text!r}")

@@ -34,7 +34,7 @@ from ..core.episode import TurningWorld
 from ..core.grid import shared_grid
 from ..core.grid_planner import GridPlannerModule, SensedWorld
 from ..core.world import MOVES
-from ..retry import RetryTimer
+from ..core.retry import RetryTimer
 from .common import agent_config, declare_parameters, spin
 
 

@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cml_maze_ros.retry import EXECUTE, REPLAY, STALE, SEQ_MOD, MoveLedger, RetryTimer, seq_newer
+from cml_maze_ros.core.retry import EXECUTE, REPLAY, STALE, SEQ_MOD, MoveLedger, RetryTimer, seq_newer
 
 
 def test_timeout_starts_at_initial_then_follows_the_measured_round_trip():
