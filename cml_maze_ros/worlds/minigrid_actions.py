@@ -4,7 +4,8 @@ The robot drives the env through a :class:`~.minigrid_driver.Driver`.
 :class:`MinigridEpisodeWorld` is the core
 :class:`~cml_maze_ros.core.episode.World` of a Minigrid episode: the touch sensors
 weighted by the turns a move costs, the actions at an arrival (face and pick up a key,
-open a door, step through it, face a "go to" goal) and their cost in imagination. An
+open a door, step through it, face a "go to" goal); in imagination (the lookahead) an
+arrival is the core TurningWorld's, as the node graph's grid_planner imagines it. An
 episode (:func:`run_cml_episode`) is then the core's one loop
 (:class:`~cml_maze_ros.core.episode.Episode`): the executive decodes the policy and asks
 C_O for subgoals, the map gives their positions and C_P steps toward them.
@@ -17,7 +18,7 @@ import numpy as np
 
 from ..core.episode import ActionFailed, Episode, TurningWorld, adjacent, next_cell
 from ..core.world import MOVES
-from ..core.grid import shared_grid, turns_between
+from ..core.grid import shared_grid
 from ..core.hierarchy import Agent, AgentConfig
 from .minigrid_env import (ACT_DONE, ACT_FORWARD, ACT_LEFT, ACT_TOGGLE, COLOR_NAMES,
                            DIR_DELTA, MOVE_TO_DIR, MinigridError)
@@ -169,22 +170,23 @@ class MinigridEpisodeWorld(TurningWorld):
             return 'adjacent'
         return 'stand'
 
-    def arrived(self, cell, target) -> bool:
+    # The lookahead imagines the arrival as the node graph's grid_planner does (the core
+    # TurningWorld's arrived / arrival_cost, inherited: next to a cell one cannot stand on,
+    # facing it; onto any other), whatever the leg's mode: one rule for both sides, so the
+    # in-process episode and the graph choose the same moves. The world's own test of an
+    # arrival (:meth:`reached`) says where the action is made.
+
+    def reached(self, cell, target) -> bool:
+        """Is the robot at ``cell`` where the leg's subgoal at ``target`` is reached, its
+        mode (:meth:`mode`) taken into account: standing on it, next to it, or (putting
+        something down next to it) at a drop cell? The sim's test before its action at an
+        arrival (MinigridSim.arrive); :meth:`arrive` itself makes the same test."""
         mode = self.mode()
         if mode == 'stand' or (mode == 'pass' and self.maze.is_free(*target)):
             return tuple(cell) == tuple(target)
         if mode == 'dropnext':
             return bool(self.drop_cells(cell, target))
         return adjacent(cell, target)
-
-    def arrival_cost(self, cell, heading, target) -> float:
-        mode = self.mode()
-        if mode == 'adjacent' or tuple(cell) == tuple(target):
-            return 0.0
-        if mode == 'dropnext':
-            return float(min(self._drop_cost(cell, f, heading)
-                             for f in self.drop_cells(cell, target)))
-        return super().arrival_cost(cell, heading, target)
 
     def drop_cells(self, cell, target) -> list:
         """Empty floor cells next to both the robot's ``cell`` and ``target``: where what is
@@ -209,15 +211,14 @@ class MinigridEpisodeWorld(TurningWorld):
             return own + [far]
         return own
 
-    def _drop_cost(self, cell, f, heading=None) -> int:
-        """Turns (and steps) before putting something down on ``f`` from ``cell``, facing
-        ``heading`` (default: the robot as it stands, its first action counted)."""
+    def _drop_cost(self, cell, f) -> int:
+        """Turns (and steps) before putting something down on ``f`` from ``cell``, the robot
+        as it stands (its first action counted)."""
         if f == tuple(cell):
             return 3                               # into the door, face back
         if not adjacent(cell, f):
             return 1                               # into the door: the far doorstep ahead
-        d = DIR_DELTA.index((f[0] - cell[0], f[1] - cell[1]))
-        return self.drv.drop_turns(d) if heading is None else turns_between(heading, d)
+        return self.drv.drop_turns(DIR_DELTA.index((f[0] - cell[0], f[1] - cell[1])))
 
     def _drop_barred(self) -> set:
         """Maze objects' cells nothing is put down on (the start too, unless no goal after

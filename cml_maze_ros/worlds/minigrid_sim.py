@@ -309,12 +309,12 @@ class MinigridSim:
 
     def arrive(self):
         """The action at an arrival when the robot is where the leg's subgoal is reached
-        without standing on it (MinigridEpisodeWorld.arrived / arrive); returns the cell
+        without standing on it (MinigridEpisodeWorld.reached / arrive); returns the cell
         of the map query, or None when there is nothing to do here."""
         target, cell = self.leg.target, self.robot
         if target is None or self.done or cell == tuple(target):
             return None
-        if not self.side.arrived(cell, target):
+        if not self.side.reached(cell, target):
             return None
         done = self.side.arrive(cell, target)
         return None if done is None else tuple(done[1])

@@ -211,3 +211,50 @@ def test_the_world_ending_the_episode_completes_the_chain():
         assert sim.success and result.success and result.goals_reached == []
     finally:
         sim.close()
+
+
+def _in_process_actions(env_id, seed, config):
+    """The Minigrid actions of the in-process episode (run_cml_episode) on ``seed``."""
+    env = make_env(env_id)
+    acts, step = [], env.step
+
+    def recorded(action):
+        acts.append(int(action))
+        return step(action)
+    env.step = recorded
+    try:
+        reset_env(env, seed)
+        out = run_cml_episode(env, config=config)
+    finally:
+        env.close()
+    return out, acts
+
+
+@pytest.mark.parametrize('env_id,seed,steps', [('MiniGrid-BlockedUnlockPickup-v0', 200, 27),
+                                               ('BabyAI-MoveTwoAcrossS5N2-v0', 200, 28)])
+def test_the_lookahead_imagines_an_arrival_as_the_graph_does(env_id, seed, steps):
+    """C_P's lookahead imagines each arrival by one rule on both sides, the core
+    TurningWorld's the graph's grid_planner uses: next to an object one cannot stand on,
+    the turns to face it counted. In-process it was the leg's mode (a key or ball passed
+    on the way cost no turns, a drop next to an object was imagined at its drop cells),
+    so BlockedUnlockPickup seed 200 walked round to the key's far side (31 steps against
+    the graph's 27) and MoveTwoAcross seed 200 put the ball down elsewhere (30 against
+    28). Now both make the same actions."""
+    from cml_maze_ros.core.episode import TurningWorld
+    from cml_maze_ros.worlds.minigrid_actions import MinigridEpisodeWorld
+    assert MinigridEpisodeWorld.arrived is TurningWorld.arrived
+    assert MinigridEpisodeWorld.arrival_cost is TurningWorld.arrival_cost
+    env = make_env(env_id)
+    try:
+        reset_env(env, seed)
+        config = AgentConfig(d=capacity_dim(len(MinigridWorld.from_env(env).info)))
+    finally:
+        env.close()
+    inproc, acts = _in_process_actions(env_id, seed, config)
+    sim = MinigridSim(env_id, seed, config)
+    try:
+        result = run_graph_semantics(sim, config)
+        assert inproc.success and result.success and sim.success, result.reason
+        assert sim.actions == acts and sim.drv.steps == inproc.steps == steps
+    finally:
+        sim.close()
