@@ -226,6 +226,7 @@ def inprocess_step_path(n: int = 2000) -> dict:
             ms.robot = home
             gp.pending, gp.cell, gp.leg = None, home, None   # the leg starts again at home
             gp.touch, gp.immediate = ms.maze.touch(home), True
+            gp.start_leg()                       # (once a leg, not once a move: untimed)
             a = time.perf_counter()
             gp.maybe_step()
             b = time.perf_counter()

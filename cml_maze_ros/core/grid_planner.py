@@ -145,7 +145,7 @@ class GridPlannerModule:
             raise ValueError(f'unknown tracker {tracker!r}')
         self.grid, self.tracker, self.lookahead = grid, tracker, lookahead
         self.budget = budget or 2 * grid.rows * grid.cols
-        self.target = None          # the leg's target cell
+        self._target = None         # the leg's target cell (see target)
         self.p_star = None
         self.p_t = None
         self.visited: set = set()
@@ -158,10 +158,18 @@ class GridPlannerModule:
         p* when None)."""
         self.start = cell = tuple(cell)
         self.p_star = np.ascontiguousarray(p_star)
-        self.target = tuple(target) if target is not None else self.grid.cell_of(p_star)
+        self._target = None if target is None else tuple(target)
         self.p_t = self.grid.state(cell)
         self.visited, self.dead = {cell}, set()
         self.limit = None
+
+    @property
+    def target(self):
+        """The leg's target cell (the cleanup of p* over the lattice, made once a leg and
+        only when asked for: the lookahead and its limit need it, greedy C_P does not)."""
+        if self._target is None and self.p_star is not None:
+            self._target = self.grid.cell_of(self.p_star)
+        return self._target
 
     def leg_limit(self, maze) -> int:
         """How far this leg's routes are imagined (:func:`imagination_limit` from the leg's
