@@ -18,6 +18,29 @@ from .. import dds_profile, ros_io
 LISTENER_GRACE = 0.5   # s after a status subscriber appears before the first move
 
 
+def after_listeners(node, status_pub, params: dict, then):
+    """Call ``then()`` once ``wait_for_listeners`` subscribers watch ``status_pub`` (the
+    launcher's view, ``cml-maze echo``, a recorder), or after ``wait_for_listener``
+    seconds: DDS discovery takes a few seconds here, and a fast run would otherwise be
+    over before the view sees it."""
+    deadline = time.monotonic() + float(params.get('wait_for_listener', 0.0))
+    wanted = max(1, int(params.get('wait_for_listeners', 1)))
+    seen = []
+
+    def check():
+        now = time.monotonic()
+        if status_pub.get_subscription_count() >= wanted and not seen:
+            seen.append(now)
+        # Our writer matching the listener's reader is half of it: the reader matches
+        # our writer on its own schedule (0.1 s and more apart here) and drops what
+        # comes before, so a fast run could be past status's history by then.
+        if now < deadline and not (seen and now - seen[0] >= LISTENER_GRACE):
+            return
+        timer.cancel()
+        then()
+    timer = node.create_timer(0.05, check)
+
+
 def declare_parameters(node) -> dict:
     """Declare every parameter of config/params.yaml on ``node`` (values from --params-file
     or -p override the defaults) and return name -> value."""

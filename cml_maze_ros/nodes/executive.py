@@ -15,15 +15,13 @@ With ``knowledge:=explore`` none of this runs: the node hosts ExploreExecutive
 """
 from __future__ import annotations
 
-import time
-
 from rclpy.node import Node
 
 from .. import ros_io
 from ..core.executive_module import ExecutiveModule
 from ..core.explore import check_knowledge
 from ..core.grid import shared_grid
-from .common import LISTENER_GRACE, StateFile, agent_config, declare_parameters, spin
+from .common import StateFile, after_listeners, agent_config, declare_parameters, spin
 from .explore_executive import ExploreExecutive
 
 
@@ -140,27 +138,11 @@ class ExecutiveNode(Node):
         self.publish()
 
     def start_initial_policy(self):
-        """Accept the ``policy`` parameter once ``wait_for_listeners`` subscribers watch
-        status (the launcher's view, ``cml-maze echo``, a recorder), or after
-        ``wait_for_listener`` seconds: DDS discovery takes a few seconds here, and a fast
-        run would otherwise be over before the view sees it."""
-        deadline = time.monotonic() + float(self.params.get('wait_for_listener', 0.0))
-        wanted = max(1, int(self.params.get('wait_for_listeners', 1)))
-        seen = []
-
+        """Accept the ``policy`` parameter once the listeners watch (after_listeners)."""
         def start():
-            now = time.monotonic()
-            if self.status_pub.get_subscription_count() >= wanted and not seen:
-                seen.append(now)
-            # Our writer matching the listener's reader is half of it: the reader matches
-            # our writer on its own schedule (0.1 s and more apart here) and drops what
-            # comes before, so a fast run could be past status's history by then.
-            if now < deadline and not (seen and now - seen[0] >= LISTENER_GRACE):
-                return
-            timer.cancel()
             self.logic.initial_policy(self.params['policy'])
             self.publish()
-        timer = self.create_timer(0.05, start)
+        after_listeners(self, self.status_pub, self.params, start)
 
     def on_pose(self, msg):
         self.logic.pose(ros_io.msg_to_pose(msg))

@@ -19,7 +19,7 @@ import traceback
 from .. import ros_io
 from ..core.belief import check_view_radius
 from ..core.explore_module import ExploreExecutiveModule
-from .common import LISTENER_GRACE, AppendLog, StateFile
+from .common import AppendLog, StateFile, after_listeners
 
 
 class ExploreExecutive:
@@ -106,28 +106,11 @@ class ExploreExecutive:
         logic = self.logic
         if logic.start_agent(self.store.load(), self.log.read(), self.readings.read()):
             logic.resume()
-        elif str(self.params['policy']).strip():
-            self.wait_for_listeners()
+        elif str(self.params['policy']).strip():      # once the listeners watch
+            after_listeners(self.node, self.status_pub, self.params,
+                            lambda: self.forward(logic.go, self.params['policy']))
         else:
             logic.go()
-
-    def wait_for_listeners(self):
-        """As the given-mode executive: the ``policy`` parameter starts once
-        ``wait_for_listeners`` status subscribers watch (plus a grace), or after
-        ``wait_for_listener`` seconds."""
-        deadline = time.monotonic() + float(self.params.get('wait_for_listener', 0.0))
-        wanted = max(1, int(self.params.get('wait_for_listeners', 1)))
-        seen = []
-
-        def check():
-            now = time.monotonic()
-            if self.status_pub.get_subscription_count() >= wanted and not seen:
-                seen.append(now)
-            if now < deadline and not (seen and now - seen[0] >= LISTENER_GRACE):
-                return
-            timer.cancel()
-            self.forward(self.logic.go, self.params['policy'])
-        timer = self.node.create_timer(0.05, check)
 
     def on_policy_names(self, msg):
         self.forward(self.logic.policy_names, ros_io.msg_to_text(msg))
