@@ -60,8 +60,9 @@ class MinigridEpisodeWorld(TurningWorld):
         for inf in world.info.values():
             self.fixed_cells[inf.cell] = inf.kind not in ('start', 'doorway')
         # Spots are goals, never waypoints: closed in C_O's gating but while one is the goal
-        # or the robot stands on it.
-        agent.planner.goal_only = spot_names(world)
+        # or the robot stands on it (goal_only: the layout's in the graph, MinigridSim).
+        self.goal_only = spot_names(world)
+        agent.planner.goal_only = set(self.goal_only)
 
     @property
     def heading(self) -> int:
@@ -386,8 +387,16 @@ class MinigridEpisodeWorld(TurningWorld):
             raise ActionFailed(f'could not put the {self.drv.u.carrying.type} down at {f}')
         self.maze.obstacles[f] = True            # it is in the way now
         if f == self.world.start:                # and C_O routes no way through the start
-            self.agent.planner.close('h')
+            self.keep_off('h')
         return cell
+
+    def keep_off(self, letter):
+        """C_O plans no way through ``letter`` any more (what was put down on the start
+        fills it): a goal-only node, as in the graph, where it reaches C_O with the
+        layout's ``goal_only`` (a layout's closed doors name doors only). No goal after
+        this one is that node (_drop_barred)."""
+        self.goal_only.add(letter)
+        self.agent.planner.goal_only = set(self.goal_only)
 
     def next_goal_reachable(self, cell, shut) -> bool:
         """With the cell ``shut`` taken, is the goal after this one still in reach of the

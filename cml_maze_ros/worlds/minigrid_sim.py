@@ -37,7 +37,7 @@ from types import SimpleNamespace
 from ..core.episode import ActionFailed, TurningWorld
 from ..core.hierarchy import Agent, AgentConfig, ObjectPlanner, build_symbols
 from ..core.world import DELTAS, MOVES, parse_maze
-from .minigrid_actions import MinigridEpisodeWorld, idle_cells, spot_names
+from .minigrid_actions import MinigridEpisodeWorld, idle_cells
 from .minigrid_driver import Driver
 from .minigrid_env import ACT_DONE, MinigridError, make_env, reset_env
 from .minigrid_grid import MinigridWorld
@@ -235,8 +235,9 @@ class MinigridSim:
     def gating(self) -> tuple:
         """What the layout says of the gating, to compare before and after a step: (closed
         doors of C_O, a key of the cells the touch sensors read as closed, whether objects
-        move by themselves)."""
-        return self.layout_closed(), self.side.closed_key(), self.moving
+        move by themselves, C_O's goal-only nodes)."""
+        return (self.layout_closed(), self.side.closed_key(), self.moving,
+                frozenset(self.side.goal_only))
 
     def closed_cells(self) -> set:
         """The layout's 'blocked': cells off the walls the touch sensors read as closed."""
@@ -248,9 +249,11 @@ class MinigridSim:
         return self.side.moving
 
     def goal_only(self) -> set:
-        """C_O's goal-only nodes (the layout's 'goal_only'): the spots to put a blocker
-        down on are goals, never waypoints (MinigridEpisodeWorld does the same in-process)."""
-        return spot_names(self.world)
+        """C_O's goal-only nodes (the layout's 'goal_only'), the world side's as in-process
+        (MinigridEpisodeWorld.goal_only): the spots to put a blocker down on are goals,
+        never waypoints, and so is the start once something was put down on it
+        (MinigridEpisodeWorld.keep_off)."""
+        return set(self.side.goal_only)
 
     def layout_closed(self) -> set:
         """The closed doors of the layout (C_O's gating in the graph): the maze's, but a
@@ -407,6 +410,7 @@ class SimWorld(TurningWorld):
         maze.closed_doors = self.sim.layout_closed()
         self.blocked = self.sim.closed_cells()
         planner.closed = set(maze.closed_doors)
+        planner.goal_only = self.sim.goal_only()
         planner.rebuild(maze)
 
     def wait(self) -> bool:

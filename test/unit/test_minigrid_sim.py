@@ -258,3 +258,30 @@ def test_the_lookahead_imagines_an_arrival_as_the_graph_does(env_id, seed, steps
         assert sim.actions == acts and sim.drv.steps == inproc.steps == steps
     finally:
         sim.close()
+
+
+def test_the_start_put_something_down_on_is_goal_only_on_both_sides():
+    """MiniBossLevel seed 203 puts the box down on the start on its way. C_O must then
+    plan no way through the start: in-process the world closed it in C_O, in the graph
+    that closing went to maze_sim's own copy of the gating and never reached C_O (a
+    layout's closed doors name doors only), which routed the robot back over the start
+    and dithered 300 steps. Now the world side makes it a goal-only node on both sides
+    (MinigridEpisodeWorld.keep_off), which the layout carries (``goal_only``)."""
+    env_id, seed = 'BabyAI-MiniBossLevel-v0', 203
+    env = make_env(env_id)
+    try:
+        reset_env(env, seed)
+        config = AgentConfig(d=capacity_dim(len(MinigridWorld.from_env(env).info)))
+    finally:
+        env.close()
+    inproc, acts = _in_process_actions(env_id, seed, config)
+    sim = MinigridSim(env_id, seed, config)
+    try:
+        before = sim.goal_only()
+        assert 'h' not in before
+        result = run_graph_semantics(sim, config)
+        assert inproc.success and result.success and sim.success, result.reason
+        assert sim.goal_only() == before | {'h'}
+        assert sim.actions == acts and sim.drv.steps == inproc.steps
+    finally:
+        sim.close()
