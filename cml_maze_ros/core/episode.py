@@ -38,8 +38,7 @@ import numpy as np
 
 from .cml import PlanningError
 from .grid import HEADING_OF_MOVE, adjacent, heading_gating, next_cell, turns_between
-from .grid_planner import (GridPlannerModule, imagination_limit, imagined_leg,  # noqa: F401
-                           lookahead_step, path_tracker)
+from .grid_planner import GridPlannerModule
 from .world import DELTAS, MOVES
 
 

@@ -21,7 +21,7 @@ The adapter is split by concern; this module gathers their public names:
 from __future__ import annotations
 
 from ..core.episode import adjacent as _adjacent  # noqa: F401
-from ..core.episode import imagined_leg, lookahead_step, path_tracker  # noqa: F401
+from ..core.grid_planner import imagined_leg, lookahead_step, path_tracker  # noqa: F401
 from .minigrid_actions import (MinigridEpisodeWorld, render_episode,  # noqa: F401
                                run_cml_episode)
 from .minigrid_driver import Driver, EpisodeOutcome  # noqa: F401

@@ -4,9 +4,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cml_maze_ros.core.episode import (ActionFailed, Episode, TurningWorld, World,
-                                       imagined_leg, lookahead_step, next_cell, path_tracker)
-from cml_maze_ros.core.grid import shared_grid
+from cml_maze_ros.core.episode import ActionFailed, Episode, TurningWorld, World
+from cml_maze_ros.core.grid import next_cell, shared_grid
+from cml_maze_ros.core.grid_planner import imagined_leg, lookahead_step, path_tracker
 from cml_maze_ros.core.hierarchy import Agent, AgentConfig
 from cml_maze_ros.core.world import MOVES, generate_paper_maze, parse_maze
 
