@@ -162,9 +162,10 @@ class Episode:
 
     The bus of the in-process agent: the executive, C_O (``agent.planner``) and C_P
     (:class:`GridPlannerModule`, which takes ``tracker`` and ``lookahead``) called
-    directly, the world's sensors read from ``world``. ``on_move(agent, cell)`` is called after every move (world
-    edits mid-run go through it). ``leg_slack``: when set, a leg's move budget is that
-    many times its imagination limit (:func:`imagination_limit`, from the grid distance
+    directly, the world's sensors read from ``world``. ``on_move(agent, cell)`` is
+    called after every move (world edits mid-run go through it). ``leg_slack``: when
+    set, a leg's move budget is that many times its imagination limit
+    (grid_planner.imagination_limit, from the grid distance
     at the leg's start) instead of the executive's fixed one, so a leg that cannot arrive
     fails after a few times its length, not after twice the grid's cells; a leg with no
     way to its target at its start fails there (unless the world's objects move by
