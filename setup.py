@@ -25,11 +25,11 @@ setup(
     entry_points={
         'console_scripts': [
             'cml-maze = cml_maze_ros.cli:main',
-            'executive = cml_maze_ros.nodes.executive:main',
-            'maze_sim = cml_maze_ros.nodes.maze_sim:main',
-            'grid_planner = cml_maze_ros.nodes.grid_planner:main',
-            'object_planner = cml_maze_ros.nodes.object_planner:main',
-            'launcher = cml_maze_ros.launcher:main',
+            'executive = cml_maze_ros.ros.nodes.executive:main',
+            'maze_sim = cml_maze_ros.ros.nodes.maze_sim:main',
+            'grid_planner = cml_maze_ros.ros.nodes.grid_planner:main',
+            'object_planner = cml_maze_ros.ros.nodes.object_planner:main',
+            'launcher = cml_maze_ros.ros.launcher:main',
         ],
     },
 )

@@ -152,15 +152,15 @@ def _delegate(module: str, func: str = 'main'):
 # Sub-tools that parse their own arguments: `cml-maze NAME ARGS...` hands ARGS over as is
 # (argparse.REMAINDER alone would refuse ARGS that start with an option, e.g. --maze).
 DELEGATED = {
-    'launch': ('launcher', 'main', 'start the ROS node graph (same as `ros2 run cml_maze_ros launcher`)'),
+    'launch': ('ros.launcher', 'main', 'start the ROS node graph (same as `ros2 run cml_maze_ros launcher`)'),
     'policy': ('tools', 'policy_main', 'publish a new policy to a running graph'),
     'close-door': ('tools', 'close_door_main', 'close a door in a running graph'),
     'open-door': ('tools', 'open_door_main', 'open a door in a running graph'),
     'move-object': ('tools', 'move_object_main', 'move an object: NAME ROW COL'),
     'echo': ('tools', 'echo_main', 'echo a topic, decoding hypervectors to symbols'),
-    'record': ('recording', 'record_main', 'run the graph and record every topic into MCAP'),
-    'play': ('recording', 'play_main', 'republish a recorded run (--summary: what it holds)'),
-    'foxglove': ('foxglove_bridge', 'main', 'serve a running graph to Foxglove (WebSocket)'),
+    'record': ('ros.recording', 'record_main', 'run the graph and record every topic into MCAP'),
+    'play': ('ros.recording', 'play_main', 'republish a recorded run (--summary: what it holds)'),
+    'foxglove': ('ros.foxglove_bridge', 'main', 'serve a running graph to Foxglove (WebSocket)'),
     'bench': ('bench', 'main', 'benchmarks (see docs/benchmarks.md)'),
     'figures': ('figures', 'main', 'regenerate docs/figures/*.png'),
     'minigrid': ('worlds.minigrid_cli', 'main', 'solve Minigrid/BabyAI envs'),

@@ -454,7 +454,7 @@ def draw_map_frame(out: Path, occupancy, paths=(), planned=None, markers=None, p
     """What a 3D view of the map frame shows, top down, from the standard messages of a
     run (``cml-maze play run.mcap --draw out.png``): the OccupancyGrid, the executed Path,
     the last planned_path, the MarkerArray's labels and the robot's PoseStamped."""
-    from .ros_std import marker_namespaces, msg_to_marker_labels
+    from .ros.ros_std import marker_namespaces, msg_to_marker_labels
     plt = _plt()
     res = float(occupancy.info.resolution)
     w, h = int(occupancy.info.width), int(occupancy.info.height)

@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from . import dds_profile, ros_io
+from .ros import dds_profile, ros_io
 from .core import hdc
 from .core.grid import shared_grid
 from .core.hierarchy import AgentConfig, build_symbols

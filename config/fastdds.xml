@@ -4,7 +4,7 @@
   and reader profiles; the ROS QoS of each topic, from msg_defs/topics.yaml, still sets
   reliability, durability and history). Every node points Fast DDS at this file
   (FASTDDS_DEFAULT_PROFILES_FILE) unless that variable is set already or
-  CML_DDS_PROFILE=none (cml_maze_ros/dds_profile.py).
+  CML_DDS_PROFILE=none (cml_maze_ros/ros/dds_profile.py).
 
   A reliable reader learns that it missed a sample from the writer's next heartbeat (or
   the next sample); Fast DDS's default heartbeat period is 3 s, so one packet lost on a

@@ -1,5 +1,5 @@
 # Parameters of every cml_maze_ros node, in the ROS 2 params-file format:
-#   python -m cml_maze_ros.nodes.<node> --ros-args --params-file config/params.yaml
+#   python -m cml_maze_ros.ros.nodes.<node> --ros-args --params-file config/params.yaml
 # `/**` matches every node in every namespace. Keep the types as written (integers
 # without a decimal point, floats with one): rclpy rejects a YAML 0 for a parameter
 # declared with a float default.

@@ -1,7 +1,7 @@
 # The one machine-readable definition of every topic of the cml_maze_ros node graph.
 #
-# Read by cml_maze_ros/ros_io.py (qos_for, msg_type_for, full_name, make_publisher, ...);
-# `python -m cml_maze_ros.ros_io --markdown` renders it as the topic table of docs/topics.md.
+# Read by cml_maze_ros/ros/ros_io.py (qos_for, msg_type_for, full_name, make_publisher, ...);
+# `python -m cml_maze_ros.ros.ros_io --markdown` renders it as the topic table of docs/topics.md.
 # Nodes never spell a topic name, type or QoS themselves: they ask ros_io.
 #
 # Fields of a topic:

@@ -14,7 +14,7 @@ Sections (``--sections``, comma-separated; default the first eight):
   cost-per-step curve against d·e.
 * ``batch``    1000 full episodes in-process (maze generation + agent + run).
 * ``ros``      moves/s through the four node processes vs a DDS round trip (needs rclpy
-  and cml_maze_ros/launcher.py; skipped with a note otherwise).
+  and cml_maze_ros/ros/launcher.py; skipped with a note otherwise).
 * ``hosts``    the graph over three network namespaces (hosts) on a bridge, with loss,
   a bandwidth limit, link cuts and a remote kill -9 on one link, each row beside a DDS
   round trip over that link (needs root and ``ip netns``; skipped with a note otherwise;

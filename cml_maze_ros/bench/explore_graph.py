@@ -2,7 +2,7 @@
 agent, moves and time.
 
 For each case (kind, size, seed, view radius) it runs ``explore_policies`` in-process on
-the maze ("k t h", then "t k h") and the graph (``python -m cml_maze_ros.launcher
+the maze ("k t h", then "t k h") and the graph (``python -m cml_maze_ros.ros.launcher
 --knowledge explore ...`` with a fresh state_dir, then ``cml-maze policy t k h`` after the
 first "complete"), and reports success / moves / exploring moves of both policies on both
 sides, whether they match, and the graph's seconds from policy_accepted to complete. The
@@ -21,7 +21,7 @@ import time
 from ..core.explore import explore_policies
 from ..core.hierarchy import AgentConfig
 from ..core.kinds import generate_maze
-from ..supervisor import stop_process
+from ..ros.supervisor import stop_process
 from .common import REPO_ROOT, md_table
 from .ros_runs import _ros_env, ros_available
 
@@ -46,7 +46,7 @@ def _launch(kind, size, seed, radius, state: str) -> tuple:
     (policy_accepted statuses, [(state, status)] of complete/failed)."""
     env = _ros_env()
     proc = subprocess.Popen(
-        [sys.executable, '-m', 'cml_maze_ros.launcher', '--knowledge', 'explore',
+        [sys.executable, '-m', 'cml_maze_ros.ros.launcher', '--knowledge', 'explore',
          '--view-radius', str(radius), '--kind', kind, '--size', size, '--seed', str(seed),
          '--view', 'none', '--timeout', str(LAUNCH_TIMEOUT), '-p', f'state_dir:={state}',
          '-p', 'wait_for_listener:=0.0'],

@@ -56,7 +56,7 @@ def _reliable_qos():
 def _echo_main() -> int:
     import rclpy
     from std_msgs.msg import String
-    from .. import dds_profile, ros_io
+    from ..ros import dds_profile, ros_io
     dds_profile.apply()                  # the nodes' Fast DDS profile, both ends
     rclpy.init()
     node = rclpy.create_node('cml_hosts_echo')
@@ -78,7 +78,7 @@ def _ping_main(n: int, timeout: float, budget: float) -> int:
     ``budget`` s; prints one JSON line."""
     import rclpy
     from std_msgs.msg import String
-    from .. import dds_profile, ros_io
+    from ..ros import dds_profile, ros_io
     from .ros_runs import ping_pong, wait_for_echo
     dds_profile.apply()
     rclpy.init()
@@ -106,7 +106,7 @@ def round_trip(hosts, src: str, dst: str, domain_id: int, n: int = 100, timeout:
                budget: float = 30.0) -> dict:
     """The reliable DDS round trip (std_msgs/String of ~one move_result) from host ``src``
     to an echo on host ``dst``, over the link as it is set now."""
-    from ..hosts import ros_host_env
+    from ..ros.hosts import ros_host_env
     env = ros_host_env(domain_id)
     echo = hosts.popen(dst, [sys.executable, '-m', 'cml_maze_ros.bench.hosts', 'echo'], env=env,
                        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
@@ -150,7 +150,7 @@ def _during(hosts, fault):
             hosts.cut(FAULT_HOST)
             threading.Timer(fault[1], _restore, (hosts,)).start()
         else:
-            from ..hosts import kill_node
+            from ..ros.hosts import kill_node
             info['killed_pid'] = kill_node(launchers[FAULT_HOST].pid, fault[1])
     return on_status, info
 
@@ -164,7 +164,7 @@ def _restore(hosts) -> None:
 
 def host_row(label, layout, fault, domain_id: int, maze_seed: int = 0, policy: str = POLICY,
              rtt_n: int = 100, timeout: float = 150.0) -> dict:
-    from ..hosts import Hosts, graph_run
+    from ..ros.hosts import Hosts, graph_run
     names = list(layout) if len(layout) > 1 else ['a', 'b']
     with Hosts(names) as hosts:
         if fault and fault[0] == 'loss':
@@ -184,7 +184,7 @@ def host_row(label, layout, fault, domain_id: int, maze_seed: int = 0, policy: s
 
 def hosts_section(repeats: int = 3, rows=ROWS, maze_seed: int = 0, policy: str = POLICY,
                   rtt_n: int = 100, domain_base: int | None = None) -> dict:
-    from ..hosts import unavailable
+    from ..ros.hosts import unavailable
     why = unavailable()
     if why:
         return {'skipped': why}
@@ -228,7 +228,7 @@ def _median(values):
 def row_summary(row: dict, core_moves: int) -> dict:
     """Median moves/s, run s and stall over a row's runs; whether every run made exactly
     the core's moves; the median round trip."""
-    from ..hosts import summarize_statuses
+    from ..ros.hosts import summarize_statuses
     runs = [{**r, **summarize_statuses(r['statuses'])} if r.get('statuses') else r for r in row['runs']]
     ok = [r for r in runs if r.get('ok')]
     return {'label': row['label'], 'fault': row.get('fault'), 'runs': len(runs), 'ok': len(ok),

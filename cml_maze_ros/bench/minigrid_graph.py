@@ -5,7 +5,7 @@ For each family of the registered envs (minigrid_suite.family; its first env id,
 ids given) and each seed: the in-process episode (run_cml_episode, as ``cml-maze
 minigrid`` runs it), the twin (minigrid_sim.run_graph_semantics: the graph's steps in one
 process) and, on the graph seeds, the real launcher (four processes over DDS, ``python -m
-cml_maze_ros.launcher --exit-on-complete --view plain -p world:=minigrid:ENV -p
+cml_maze_ros.ros.launcher --exit-on-complete --view plain -p world:=minigrid:ENV -p
 world_seed:=S -p policy:=mission -p state_dir:=...``, each run on its own ROS domain),
 whose Minigrid verdict is read from maze_sim's saved run state. Needs the minigrid package;
 without rclpy the launcher runs are skipped with a note.
@@ -103,7 +103,7 @@ def graph(env_id: str, seed: int, timeout: float = MG_TIMEOUT) -> dict:
     except MinigridError:
         d = 1000                    # the launcher refuses the env: one line, exit 2
     with tempfile.TemporaryDirectory(prefix='cml-mg-') as state:
-        cmd = [sys.executable, '-m', 'cml_maze_ros.launcher', '--exit-on-complete',
+        cmd = [sys.executable, '-m', 'cml_maze_ros.ros.launcher', '--exit-on-complete',
                '--timeout', str(int(timeout)), '--view', 'plain',
                '-p', f'world:=minigrid:{env_id}', '-p', f'world_seed:={seed}',
                '-p', 'policy:=mission', '-p', f'd:={d}', '-p', f'state_dir:={state}']

@@ -1,5 +1,5 @@
 """Section ros: moves/s through the four node processes against a DDS round trip (needs
-rclpy and cml_maze_ros/launcher.py; skipped with a note otherwise)."""
+rclpy and cml_maze_ros/ros/launcher.py; skipped with a note otherwise)."""
 from __future__ import annotations
 
 import os
@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from .. import ros_io
+from ..ros import ros_io
 from ..core.hierarchy import Agent, AgentConfig
 from ..core.world import generate_paper_maze
 from .common import fmt, log, md_table

@@ -11,9 +11,9 @@ import time
 
 import numpy as np
 
-from .. import ros_io
+from ..ros import ros_io
 from ..core.world import MOVES
-from ..supervisor import stop_process
+from ..ros.supervisor import stop_process
 from .common import PACKAGE_DIR, REPO_ROOT
 
 _ECHO = r'''
@@ -38,9 +38,9 @@ except BaseException:
 
 def ros_available() -> str | None:
     """None if the ROS graph can be measured, else why not."""
-    nodes = sorted(p.name for p in (PACKAGE_DIR / 'nodes').glob('*.py') if p.name != '__init__.py')
-    if not (PACKAGE_DIR / 'launcher.py').exists() or not nodes:
-        return 'cml_maze_ros/launcher.py or cml_maze_ros/nodes/*.py missing'
+    nodes = sorted(p.name for p in (PACKAGE_DIR / 'ros' / 'nodes').glob('*.py') if p.name != '__init__.py')
+    if not (PACKAGE_DIR / 'ros' / 'launcher.py').exists() or not nodes:
+        return 'cml_maze_ros/ros/launcher.py or cml_maze_ros/ros/nodes/*.py missing'
     try:
         import rclpy  # noqa: F401
         import std_msgs  # noqa: F401
@@ -152,7 +152,7 @@ LONG_POLICY = ' '.join(['k t h'] * 8)       # 24 goals, 416 moves on maze seed 0
 
 def ros_episode(maze_seed: int, timeout: float = 120.0, policy: str | None = None,
                 env_extra: dict | None = None, prefix=(), launcher_args=(),
-                command=('-m', 'cml_maze_ros.launcher')) -> dict:
+                command=('-m', 'cml_maze_ros.ros.launcher')) -> dict:
     """One launcher run (four node processes) with --exit-on-complete; parse its status.
     ``command``: what runs the launcher (e.g. ``cml-maze record --out F``, which takes
     the launcher's options).
@@ -209,8 +209,8 @@ def inprocess_step_path(n: int = 2000) -> dict:
     grid_planner.on_result, on real node objects in this process (publishers matched by
     nobody, so a publish costs its serialisation only)."""
     import rclpy
-    from ..nodes.grid_planner import GridPlanner
-    from ..nodes.maze_sim import MazeSim
+    from ..ros.nodes.grid_planner import GridPlanner
+    from ..ros.nodes.maze_sim import MazeSim
     ctx_env = _ros_env()
     old = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
     os.environ['ROS_DOMAIN_ID'] = ctx_env['ROS_DOMAIN_ID']

@@ -175,12 +175,12 @@ def _node_spin_frame() -> str:
     end here are the wait plus the executor's own C++ work (take, deserialise, dispatch)."""
     try:
         import inspect
-        from ..nodes import common
+        from ..ros.nodes import common
         lines, first = inspect.getsourcelines(common.spin)
         k = next(i for i, line in enumerate(lines) if 'executor.spin_once(' in line)
-        return f'spin (cml_maze_ros/nodes/common.py:{first + k})'
+        return f'spin (cml_maze_ros/ros/nodes/common.py:{first + k})'
     except Exception:                                         # pragma: no cover
-        return 'spin (cml_maze_ros/nodes/common.py:?)'
+        return 'spin (cml_maze_ros/ros/nodes/common.py:?)'
 
 
 @functools.lru_cache(maxsize=None)
@@ -204,7 +204,7 @@ PROFILE_CATEGORIES = (
     ('publish (rclpy + DDS write)', lambda f: f.startswith('Publisher.publish (rclpy/')),
     ('message <-> numpy/JSON (ros_io)', lambda f: 'cml_maze_ros/ros_io.py' in f),
     ('core compute (cml_maze_ros/core)', lambda f: 'cml_maze_ros/core/' in f),
-    ('node callback code (cml_maze_ros/nodes)', lambda f: 'cml_maze_ros/nodes/' in f and 'common.py' not in f),
+    ('node callback code (cml_maze_ros/ros/nodes)', lambda f: 'cml_maze_ros/ros/nodes/' in f and 'common.py' not in f),
     ('rclpy executor (wait set, take, tasks)', lambda f: 'rclpy/' in f),
 )
 
@@ -233,8 +233,8 @@ def aggregate_pyspy(raw_text: str) -> dict:
         if not stack or not count.isdigit():
             continue
         frames = stack.split(';')
-        node = next((f.split('cml_maze_ros.nodes.')[1].split(' ')[0].split('"')[0]
-                     for f in frames[:3] if 'cml_maze_ros.nodes.' in f), None)
+        node = next((f.split('cml_maze_ros.ros.nodes.')[1].split(' ')[0].split('"')[0]
+                     for f in frames[:3] if 'cml_maze_ros.ros.nodes.' in f), None)
         if node is None or not any(f.startswith('spin (rclpy/') or
                                    (f.startswith('spin (') and f.endswith(spin_line)) for f in frames):
             continue

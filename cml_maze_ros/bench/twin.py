@@ -4,7 +4,7 @@ and how often they agree exactly.
 Modes (``--twin-modes``, default all):
 
 * **given**: ``Agent(maze, AgentConfig()).run('k t h')`` (what ``cml-maze solve`` runs)
-  against ``python -m cml_maze_ros.launcher --kind K --size RxC --seed N --policy 'k t h'
+  against ``python -m cml_maze_ros.ros.launcher --kind K --size RxC --seed N --policy 'k t h'
   --json --exit-on-complete`` on the paper maze (10x20) and every generated kind of
   core/kinds.KINDS (21x41); a case agrees when success, moves and the path are the same.
 * **door**: a door closed mid-run. Not run: the launcher has no way to script a door
@@ -73,7 +73,7 @@ def _run_json(r) -> dict:
 def graph_json(maze_args: list, policies, extra=(), timeout: float = LAUNCH_TIMEOUT) -> dict:
     """One launcher run with ``--json --exit-on-complete``: its JSON lines (one per policy),
     exit code and seconds."""
-    cmd = [sys.executable, '-m', 'cml_maze_ros.launcher', *maze_args, *extra,
+    cmd = [sys.executable, '-m', 'cml_maze_ros.ros.launcher', *maze_args, *extra,
            *[a for p in policies for a in ('--policy', p)], '--json', '--exit-on-complete',
            '--view', 'none', '--quiet-status', '--output', 'null', '--timeout', str(int(timeout))]
     t0 = time.monotonic()

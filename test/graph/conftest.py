@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from cml_maze_ros.supervisor import stop_process  # noqa: E402  (the launcher's escalation)
+from cml_maze_ros.ros.supervisor import stop_process  # noqa: E402  (the launcher's escalation)
 
 # Domain ids 1..100; a random start per pytest process so that two test runs on one
 # machine rarely share a domain, then one fresh id per test. CML_TEST_DOMAIN_BASE pins the
@@ -190,7 +190,7 @@ class Listener:
 
     @staticmethod
     def _resolve(topic, msg_type, qos):
-        from cml_maze_ros import ros_io
+        from cml_maze_ros.ros import ros_io
         if topic.startswith('/'):
             if msg_type is None or qos is None:
                 raise ValueError('an absolute topic name needs msg_type and qos')
@@ -242,7 +242,7 @@ class Listener:
                         f'{n} subscriber(s) on {publisher.topic_name}')
 
     def wait_for_publishers(self, topic: str, n: int = 1, timeout: float = 10.0) -> None:
-        from cml_maze_ros import ros_io
+        from cml_maze_ros.ros import ros_io
         name = topic if topic.startswith('/') else ros_io.full_name(topic)
         self.spin_until(lambda: self.node.count_publishers(name) >= n, timeout,
                         f'{n} publisher(s) on {name}')

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from cml_maze_ros import ros_io
+from cml_maze_ros.ros import ros_io
 
 pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
 ROOT = Path(__file__).resolve().parents[2]

@@ -12,7 +12,7 @@ import sys
 import numpy as np
 import pytest
 
-from cml_maze_ros import ros_io
+from cml_maze_ros.ros import ros_io
 from cml_maze_ros.core.explore import explore_policies
 from cml_maze_ros.core.hierarchy import AgentConfig, build_symbols
 from cml_maze_ros.core.world import generate_paper_maze
@@ -39,7 +39,7 @@ class ExploreRun:
         self.discoveries = listener.subscribe('discoveries')
         self.maps = listener.subscribe('map')
         self.names = listener.publisher('policy_names')
-        self.proc = start_node('-m cml_maze_ros.launcher', *args, name='launcher')
+        self.proc = start_node('-m cml_maze_ros.ros.launcher', *args, name='launcher')
         self.wait_state('started', timeout=30)
         listener.spin_until(lambda: self.maps, 30, "the executive's first map (an observation)")
 

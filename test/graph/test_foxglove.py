@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from cml_maze_ros import ros_io
+from cml_maze_ros.ros import ros_io
 from cml_maze_ros.core.world import generate_paper_maze
 
 pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
@@ -80,7 +80,7 @@ def test_foxglove_client_receives_poses_live_and_latched_topics_late(ros_env, tm
         live = Client(port)
         live.pump(lambda r: len(live.channels) == len(ros_io.load_topics()), 10)
         launch = subprocess.Popen(
-            [sys.executable, '-m', 'cml_maze_ros.launcher', '--seed', str(SEED), '--policy',
+            [sys.executable, '-m', 'cml_maze_ros.ros.launcher', '--seed', str(SEED), '--policy',
              'k t h', '--exit-on-complete', '--view', 'none', '--output', 'null', '--timeout',
              '90', '-p', 'step_period:=0.02'], env=ros_env.env)
         maze = generate_paper_maze(SEED)
@@ -110,8 +110,8 @@ def test_foxglove_client_receives_poses_live_and_latched_topics_late(ros_env, tm
 
 
 def test_shipped_foxglove_layout_is_the_generated_one():
-    from cml_maze_ros.foxglove_bridge import foxglove_layout
-    from cml_maze_ros.topics import find_share_file
+    from cml_maze_ros.ros.foxglove_bridge import foxglove_layout
+    from cml_maze_ros.ros.topics import find_share_file
     shipped = find_share_file('config/foxglove_layout.json').read_text().strip()
     assert json.loads(shipped) == json.loads(foxglove_layout())
     for topic in ('occupancy', 'path', 'planned_path', 'markers', 'pose_stamped', 'status'):

@@ -11,7 +11,7 @@ import threading
 
 import pytest
 
-from cml_maze_ros import hosts as H
+from cml_maze_ros.ros import hosts as H
 from cml_maze_ros.core.hierarchy import Agent, AgentConfig
 from cml_maze_ros.core.world import generate_paper_maze
 

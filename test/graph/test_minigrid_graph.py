@@ -26,7 +26,7 @@ def test_launcher_solves_doorkey_on_the_minigrid_env(start_node, tmp_path):
         sim.close()
     assert kinds == ['key', 'door', 'goal']
 
-    proc = start_node('-m cml_maze_ros.launcher', '--exit-on-complete', '--timeout', '60',
+    proc = start_node('-m cml_maze_ros.ros.launcher', '--exit-on-complete', '--timeout', '60',
                       '--view', 'plain', '--respawn-delay', '0.2',
                       '-p', f'state_dir:={tmp_path / "state"}',
                       '-p', f'world:=minigrid:{ENV_ID}', '-p', f'world_seed:={SEED}',
@@ -78,7 +78,7 @@ def test_launcher_acts_at_arrivals_on_the_minigrid_env(start_node, tmp_path, env
                                                        verbs):
     letters, plan_verbs, moves, ok, steps = _twin(env_id, seed)
     assert plan_verbs == verbs and ok
-    proc = start_node('-m cml_maze_ros.launcher', '--exit-on-complete', '--timeout', '60',
+    proc = start_node('-m cml_maze_ros.ros.launcher', '--exit-on-complete', '--timeout', '60',
                       '--view', 'plain', '-p', f'state_dir:={tmp_path / "state"}',
                       '-p', f'world:=minigrid:{env_id}', '-p', f'world_seed:={seed}',
                       '-p', 'policy:=mission', name='launcher')
@@ -95,7 +95,7 @@ def test_launcher_acts_at_arrivals_on_the_minigrid_env(start_node, tmp_path, env
 def test_the_world_ending_the_episode_completes_the_run(start_node, tmp_path):
     """"Go to the purple key" is met when the agent faces it on its way (seed 100):
     Minigrid ends the episode, and the executive completes with the world's verdict."""
-    proc = start_node('-m cml_maze_ros.launcher', '--exit-on-complete', '--timeout', '60',
+    proc = start_node('-m cml_maze_ros.ros.launcher', '--exit-on-complete', '--timeout', '60',
                       '--view', 'plain', '-p', f'state_dir:={tmp_path / "state"}',
                       '-p', 'world:=minigrid:BabyAI-GoToObj-v0', '-p', 'world_seed:=100',
                       '-p', 'policy:=mission', name='launcher')

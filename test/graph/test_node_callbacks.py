@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from cml_maze_ros import ros_io
+from cml_maze_ros.ros import ros_io
 from cml_maze_ros.core.world import MOVES
 
 pytestmark = pytest.mark.graph
@@ -13,8 +13,8 @@ pytestmark = pytest.mark.graph
 @pytest.fixture
 def nodes(ros_env):
     import rclpy
-    from cml_maze_ros.nodes.grid_planner import GridPlanner
-    from cml_maze_ros.nodes.maze_sim import MazeSim
+    from cml_maze_ros.ros.nodes.grid_planner import GridPlanner
+    from cml_maze_ros.ros.nodes.maze_sim import MazeSim
     # The node classes take no context argument: build them in this process's default
     # context, isolated by the test's ROS_DOMAIN_ID.
     rclpy.init(args=['test', '--ros-args', '--log-level', 'error'])
@@ -69,7 +69,7 @@ def test_a_new_target_between_moves_starts_the_leg_at_the_robot(nodes):
 
 
 def test_a_bad_executor_parameter_stops_the_node_with_a_clear_error(start_node):
-    proc = start_node('-m cml_maze_ros.nodes.grid_planner', '--ros-args', '-p', 'executor:=threads',
+    proc = start_node('-m cml_maze_ros.ros.nodes.grid_planner', '--ros-args', '-p', 'executor:=threads',
                       name='grid_planner_bad_executor')
     assert proc.proc.wait(timeout=30) == 2
     assert "executor must be one of events, single; got 'threads'" in proc.output

@@ -11,7 +11,7 @@ import time
 import numpy as np
 import pytest
 
-from cml_maze_ros import ros_io
+from cml_maze_ros.ros import ros_io
 from cml_maze_ros.core.hierarchy import Agent, AgentConfig
 from cml_maze_ros.core.world import generate_paper_maze
 
@@ -31,7 +31,7 @@ def node_pids(domain_id: int, name: str) -> list[int]:
         try:
             with open(f'/proc/{pid}/cmdline', 'rb') as fh:
                 cmd = fh.read().decode(errors='replace')
-            if f'cml_maze_ros.nodes.{name}' not in cmd:
+            if f'cml_maze_ros.ros.nodes.{name}' not in cmd:
                 continue
             with open(f'/proc/{pid}/environ', 'rb') as fh:
                 env = fh.read().split(b'\0')
@@ -47,7 +47,7 @@ class Run:
 
     def __init__(self, start_node, listener, tmp_path, *params, policy='k t h', seed=0,
                  exit_on_complete=True):
-        args = ['-m', 'cml_maze_ros.launcher', '--timeout', '120',
+        args = ['-m', 'cml_maze_ros.ros.launcher', '--timeout', '120',
                 '--respawn-delay', '0.2', '-p', f'state_dir:={tmp_path / "state"}',
                 '-p', f'maze_seed:={seed}', '-p', "policy:=''"]
         if exit_on_complete:

@@ -17,8 +17,8 @@ import pytest
 
 from conftest import pid_alive, wait_until
 
-from cml_maze_ros import ros_io
-from cml_maze_ros.supervisor import ChildSpec, ProcessSupervisor
+from cml_maze_ros.ros import ros_io
+from cml_maze_ros.ros.supervisor import ChildSpec, ProcessSupervisor
 
 # Discovery on a loaded 2-core machine can still lose a race the tests guard against; a
 # rerun is reported by -rR, so a flake shows in the log rather than passing silently.
@@ -431,7 +431,7 @@ def _status_lines(output: str) -> list[dict]:
 
 def test_launcher_exit_on_complete_with_respawn_and_params(start_node, fake_nodes):
     env, pids, cleans = fake_nodes
-    proc = start_node('-m cml_maze_ros.launcher', *LAUNCH_ARGS, '--exit-on-complete',
+    proc = start_node('-m cml_maze_ros.ros.launcher', *LAUNCH_ARGS, '--exit-on-complete',
                       '-p', 'd:=2000', name='launcher',
                       env=env(FAKE_RESULT='complete', FAKE_CRASH_ONCE='maze_sim'))
     rc = proc.proc.wait(timeout=40)
@@ -455,7 +455,7 @@ def test_launcher_exit_on_complete_with_respawn_and_params(start_node, fake_node
 
 def test_launcher_exit_code_on_failed(start_node, fake_nodes):
     env, pids, _ = fake_nodes
-    proc = start_node('-m cml_maze_ros.launcher', *LAUNCH_ARGS, '--exit-on-complete',
+    proc = start_node('-m cml_maze_ros.ros.launcher', *LAUNCH_ARGS, '--exit-on-complete',
                       '--output', 'null', name='launcher', env=env(FAKE_RESULT='failed'))
     assert proc.proc.wait(timeout=40) == 1, proc.output
     assert '[status] failed' in proc.output
@@ -470,7 +470,7 @@ def _wait_all_up(proc, pids):
 
 def test_launcher_sigint_stops_every_node(start_node, fake_nodes):
     env, pids, cleans = fake_nodes
-    proc = start_node('-m cml_maze_ros.launcher', *LAUNCH_ARGS, name='launcher', env=env())
+    proc = start_node('-m cml_maze_ros.ros.launcher', *LAUNCH_ARGS, name='launcher', env=env())
     started = _wait_all_up(proc, pids)
     os.kill(proc.pid, signal.SIGINT)
     assert proc.proc.wait(timeout=15) == 0, proc.output
@@ -486,7 +486,7 @@ def test_killed_launcher_leaves_no_node_behind(start_node, fake_nodes):
     /dev/shm (its own and the ports it had open); without one, the nodes clean up fully.
     """
     env, pids, cleans = fake_nodes
-    proc = start_node('-m cml_maze_ros.launcher', *LAUNCH_ARGS, '--no-status', name='launcher',
+    proc = start_node('-m cml_maze_ros.ros.launcher', *LAUNCH_ARGS, '--no-status', name='launcher',
                       env=env())
     # Every node must be spinning (its SIGINT/SIGTERM handling installed by rclpy.init)
     # before the launcher dies; a pid file alone is written before rclpy.init.
@@ -501,7 +501,7 @@ def test_killed_launcher_leaves_no_node_behind(start_node, fake_nodes):
 
 
 def test_launcher_usage_errors(ros_env, tmp_path):
-    cmd = [sys.executable, '-m', 'cml_maze_ros.launcher']
+    cmd = [sys.executable, '-m', 'cml_maze_ros.ros.launcher']
     run = subprocess.run(cmd + ['--params-file', str(tmp_path / 'missing.yaml')],
                          env=ros_env.env, capture_output=True, text=True, timeout=30)
     assert run.returncode == 2 and 'does not exist' in run.stderr

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from cml_maze_ros import ros_io
+from cml_maze_ros.ros import ros_io
 from cml_maze_ros.core.hierarchy import Agent, AgentConfig
 from cml_maze_ros.core.world import generate_paper_maze
 

@@ -58,15 +58,15 @@ def test_analyse_trace_cuts_moves_into_segments():
 
 def test_aggregate_pyspy_splits_spinning_samples_by_category():
     wait = bench._rcl_wait_frame()
-    head = ('process 1:"python -m cml_maze_ros.launcher";process 2:"python -m cml_maze_ros.nodes.maze_sim '
-            '--ros-args";<module> (cml_maze_ros/nodes/maze_sim.py:1);spin (rclpy/__init__.py:324)')
+    head = ('process 1:"python -m cml_maze_ros.ros.launcher";process 2:"python -m cml_maze_ros.ros.nodes.maze_sim '
+            '--ros-args";<module> (cml_maze_ros/ros/nodes/maze_sim.py:1);spin (rclpy/__init__.py:324)')
     raw = '\n'.join([
         f'{head};SingleThreadedExecutor.spin_once (rclpy/executors.py:941);{wait} 30',
         f'{head};SingleThreadedExecutor.spin_once (rclpy/executors.py:941);Task.__call__ (rclpy/task.py:304);'
-        'MazeSim.on_move (cml_maze_ros/nodes/maze_sim.py:120);Publisher.publish (rclpy/publisher.py:72) 5',
-        f'{head};MazeSim.on_move (cml_maze_ros/nodes/maze_sim.py:120);touch_to_msg (cml_maze_ros/ros_io.py:572) 2',
-        'process 1:"python -m cml_maze_ros.launcher";process 2:"python -m cml_maze_ros.nodes.maze_sim";'
-        '<module> (cml_maze_ros/nodes/maze_sim.py:1);import_module (importlib/__init__.py:1) 40',
+        'MazeSim.on_move (cml_maze_ros/ros/nodes/maze_sim.py:120);Publisher.publish (rclpy/publisher.py:72) 5',
+        f'{head};MazeSim.on_move (cml_maze_ros/ros/nodes/maze_sim.py:120);touch_to_msg (cml_maze_ros/ros/ros_io.py:572) 2',
+        'process 1:"python -m cml_maze_ros.ros.launcher";process 2:"python -m cml_maze_ros.ros.nodes.maze_sim";'
+        '<module> (cml_maze_ros/ros/nodes/maze_sim.py:1);import_module (importlib/__init__.py:1) 40',
     ])
     agg = bench.aggregate_pyspy(raw)
     assert set(agg) == {'maze_sim'}                     # start-up samples (no spin) left out
@@ -77,13 +77,13 @@ def test_aggregate_pyspy_splits_spinning_samples_by_category():
 
 def test_aggregate_pyspy_counts_the_events_executor_wait():
     spin = bench._node_spin_frame()
-    head = ('process 1:"python -m cml_maze_ros.launcher";process 2:"python -m cml_maze_ros.nodes.grid_planner '
-            f'--ros-args";<module> (cml_maze_ros/nodes/grid_planner.py:1);main (x);{spin}')
+    head = ('process 1:"python -m cml_maze_ros.ros.launcher";process 2:"python -m cml_maze_ros.ros.nodes.grid_planner '
+            f'--ros-args";<module> (cml_maze_ros/ros/nodes/grid_planner.py:1);main (x);{spin}')
     raw = '\n'.join([f'{head} 40',
-                     f'{head};GridPlanner.on_result (cml_maze_ros/nodes/grid_planner.py:110) 3'])
+                     f'{head};GridPlanner.on_result (cml_maze_ros/ros/nodes/grid_planner.py:110) 3'])
     agg = bench.aggregate_pyspy(raw)
     assert agg['grid_planner']['wait + C++ EventsExecutor (idle, take, dispatch)'] == 40
-    assert agg['grid_planner']['node callback code (cml_maze_ros/nodes)'] == 3
+    assert agg['grid_planner']['node callback code (cml_maze_ros/ros/nodes)'] == 3
 
 
 def test_kinds_section_reports_every_kind_and_the_goal_change():

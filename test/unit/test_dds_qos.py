@@ -5,8 +5,8 @@ import xml.etree.ElementTree as ET
 
 import pytest
 
-from cml_maze_ros import dds_profile
-from cml_maze_ros.topics import load_topics, parse_topics, qos_for
+from cml_maze_ros.ros import dds_profile
+from cml_maze_ros.ros.topics import load_topics, parse_topics, qos_for
 
 
 def _raw(**qos):

@@ -7,7 +7,7 @@ import json
 import pytest
 
 from cml_maze_ros.bench.hosts import hosts_markdown, hosts_targets, row_summary
-from cml_maze_ros.hosts import Hosts, parse_status_line, summarize_statuses
+from cml_maze_ros.ros.hosts import Hosts, parse_status_line, summarize_statuses
 
 
 def _status(state, stamp, moves, **extra):

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from cml_maze_ros import cli, ros_io
+from cml_maze_ros import cli
+from cml_maze_ros.ros import ros_io
 from cml_maze_ros.core import kinds
 from cml_maze_ros.core.kinds import KINDS, generate_maze, min_size, parse_size
 from cml_maze_ros.core.world import MazeError, generate_paper_maze
-from cml_maze_ros.nodes.common import load_world, open_world
+from cml_maze_ros.ros.nodes.common import load_world, open_world
 
 SEEDS = st.integers(0, 2 ** 32 - 1)
 MAX_SIDE = 31

@@ -2,7 +2,7 @@
 import io
 
 from cml_maze_ros.core.world import generate_paper_maze
-from cml_maze_ros.live_view import CLEAR, LiveView, TerminalView
+from cml_maze_ros.ros.live_view import CLEAR, LiveView, TerminalView
 
 
 def layout_of(maze, seq=1, robot=None):

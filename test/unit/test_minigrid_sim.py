@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cml_maze_ros.core.hierarchy import AgentConfig
-from cml_maze_ros.nodes.common import open_world
+from cml_maze_ros.ros.nodes.common import open_world
 from cml_maze_ros.worlds.minigrid_actions import run_cml_episode
 from cml_maze_ros.worlds.minigrid_adapter import MinigridError
 from cml_maze_ros.worlds.minigrid_env import make_env, reset_env
@@ -168,7 +168,7 @@ def test_layout_gating_opens_a_door_to_go_to_and_closes_spots():
 
 
 def test_launcher_checks_the_world_before_any_node_starts(capsys):
-    from cml_maze_ros import launcher
+    from cml_maze_ros.ros import launcher
     for world, says in [('minigrid:MiniGrid-Playground-v0', 'no reachable goal'),
                         ('minigrid:MiniGrid-NoSuchMaze-v0', 'unknown environment id'),
                         ('gazebo:x', 'unknown world')]:

@@ -1,4 +1,4 @@
-"""Pure conversion tests of cml_maze_ros.ros_io (message types, no ROS graph)."""
+"""Pure conversion tests of cml_maze_ros.ros.ros_io (message types, no ROS graph)."""
 import array
 import json
 import sys
@@ -16,7 +16,7 @@ from geometry_msgs.msg import Point  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float32MultiArray, Int8MultiArray, String  # noqa: E402
 
-from cml_maze_ros import ros_io  # noqa: E402
+from cml_maze_ros.ros import ros_io  # noqa: E402
 
 D = 1000
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from cml_maze_ros import ros_io
+from cml_maze_ros.ros import ros_io
 from cml_maze_ros.core.kinds import generate_maze
 from cml_maze_ros.core.world import generate_paper_maze
-from cml_maze_ros.recording import msgdef_text
+from cml_maze_ros.ros.recording import msgdef_text
 
 STAMP = ros_io.stamp_of(1.7e9 + 0.125)
 

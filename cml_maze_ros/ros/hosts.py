@@ -104,7 +104,7 @@ def ros_host_env(domain_id: int, extra: Mapping[str, str] | None = None) -> dict
     env = os.environ.copy()
     for key in ('ROS_LOCALHOST_ONLY', 'ROS_STATIC_PEERS'):
         env.pop(key, None)
-    root = str(Path(__file__).resolve().parents[1])
+    root = str(Path(__file__).resolve().parents[2])
     env.update({'ROS_DOMAIN_ID': str(domain_id), 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'SUBNET',
                 'PYTHONUNBUFFERED': '1',
                 'PYTHONPATH': os.pathsep.join([root] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p])})
@@ -210,7 +210,7 @@ class Hosts:
     def launch(self, name: str, nodes: Sequence[str], domain_id: int, args: Sequence[str] = (),
                env: Mapping[str, str] | None = None, **kwargs) -> subprocess.Popen:
         """``cml-maze launch --nodes <nodes> <args>`` on host ``name``."""
-        cmd = [sys.executable, '-m', 'cml_maze_ros.launcher', '--nodes', ','.join(nodes), *args]
+        cmd = [sys.executable, '-m', 'cml_maze_ros.ros.launcher', '--nodes', ','.join(nodes), *args]
         return self.popen(name, cmd, env=ros_host_env(domain_id, env), **kwargs)
 
     def stop(self, proc: subprocess.Popen, sigint_timeout: float = 8.0) -> int:
@@ -279,7 +279,7 @@ class Hosts:
 
 
 def node_pids(launcher_pid: int, node: str) -> list[int]:
-    """Pids of the node processes ``cml_maze_ros.nodes.<node>`` that the launcher
+    """Pids of the node processes ``cml_maze_ros.ros.nodes.<node>`` that the launcher
     ``launcher_pid`` runs (its direct children), for a kill -9 from outside."""
     try:
         children = Path(f'/proc/{launcher_pid}/task/{launcher_pid}/children').read_text().split()
@@ -291,7 +291,7 @@ def node_pids(launcher_pid: int, node: str) -> list[int]:
             cmdline = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
         except OSError:
             continue
-        if f'cml_maze_ros.nodes.{node}'.encode() in cmdline:
+        if f'cml_maze_ros.ros.nodes.{node}'.encode() in cmdline:
             out.append(int(pid))
     return out
 

@@ -12,7 +12,7 @@ There is no ``launch`` / ``launch_ros`` here, so this module does their job for 
 
       launcher [--params-file config/params.yaml] [--exit-on-complete] [-p d:=2000] ...
 
-  Each node is started as ``[sys.executable, '-m', 'cml_maze_ros.nodes.<name>',
+  Each node is started as ``[sys.executable, '-m', 'cml_maze_ros.ros.nodes.<name>',
   '--ros-args', '--params-file', <params>, '-r', '__ns:=/cml_maze', <-p ...>]`` with the
   launcher's full environment.
 * ``PolicySequence`` runs ``--policy P --policy Q ...`` one after the other, each from
@@ -43,19 +43,19 @@ from typing import Callable, Iterable, Mapping, Sequence
 
 from cml_maze_ros.core.kinds import KINDS, generate_maze, parse_size  # noqa: F401
 from cml_maze_ros.core.world import MazeError  # noqa: F401
-from cml_maze_ros.launcher_args import (  # noqa: F401  (re-exported)
+from cml_maze_ros.ros.launcher_args import (  # noqa: F401  (re-exported)
     _PARAM_NAME, _ROS_PARAMS, EXIT_FAILED, EXIT_GAVE_UP, EXIT_OK, EXIT_TIMEOUT, EXIT_USAGE,
     NODE_MODULE_PREFIX, NODE_NAMES, UsageError, _generated_maze_params, _knowledge_params,
     _type_name, _yaml_string, build_parser, check_param_overrides, check_world,
     checked_nodes, checked_params, checked_params_file, file_params, param_values)
-from cml_maze_ros.launcher_run import (  # noqa: F401  (re-exported)
+from cml_maze_ros.ros.launcher_run import (  # noqa: F401  (re-exported)
     Launcher, _chain_hooks, executive_after, node_command, node_specs)
-from cml_maze_ros.launcher_sequence import (  # noqa: F401  (re-exported)
+from cml_maze_ros.ros.launcher_sequence import (  # noqa: F401  (re-exported)
     _RANK_LAYOUT, _RANK_MOVE, _RANK_PATH, _RANK_STATUS, FINISH_WAIT, PolicyRun, PolicySequence,
     policy_sequence, sequence_for_args)
-from cml_maze_ros.launcher_status import (  # noqa: F401  (re-exported)
+from cml_maze_ros.ros.launcher_status import (  # noqa: F401  (re-exported)
     StatusListener, ViewSetup, _add_view_topic_hooks, format_status, print_status, setup_view)
-from cml_maze_ros.supervisor import ChildSpec, ProcessSupervisor, default_log  # noqa: F401
+from cml_maze_ros.ros.supervisor import ChildSpec, ProcessSupervisor, default_log  # noqa: F401
 
 
 def main(argv: Sequence[str] | None = None, *,

@@ -123,7 +123,7 @@ class RawTap:
     its latest value) and a deeper history, so that a busy sink loses nothing."""
 
     def __init__(self, sink, namespace: str | None = None, node_name: str = 'cml_maze_tap'):
-        from cml_maze_ros import ros_io
+        from cml_maze_ros.ros import ros_io
         self.table = ros_io.load_topics()
         self.namespace = namespace or self.table.namespace
         self.topics = {spec.name: ros_io.full_name(spec.name, self.namespace)
@@ -138,7 +138,7 @@ class RawTap:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         from rclpy.qos import QoSProfile
-        from cml_maze_ros import dds_profile, ros_io
+        from cml_maze_ros.ros import dds_profile, ros_io
         dds_profile.apply()                  # the nodes' Fast DDS profile, LOCALHOST unless told
         self._context = Context()
         rclpy.init(context=self._context)
@@ -248,7 +248,7 @@ def record_main(argv=None) -> int:
         print(f'cml-maze record: error: {args.out} exists (--overwrite replaces it)',
               file=sys.stderr)
         return EXIT_USAGE
-    from cml_maze_ros import launcher
+    from cml_maze_ros.ros import launcher
     if not dds_settings('cml-maze record'):
         return EXIT_USAGE
     namespace = _namespace_of(launch_args)
@@ -285,7 +285,7 @@ def record_main(argv=None) -> int:
 def dds_settings(prog: str) -> bool:
     """The project's DDS settings for this process (dds_profile.apply); False after one
     line saying why they cannot be had (a CLI then exits 2)."""
-    from cml_maze_ros import dds_profile
+    from cml_maze_ros.ros import dds_profile
     try:
         dds_profile.apply()
     except ValueError as err:
@@ -358,7 +358,7 @@ def draw(path: str, out: str) -> str:
     """A PNG of the recording's map-frame topics at the end of the run (figures.draw_map_frame)."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
-    from .figures import draw_map_frame
+    from ..figures import draw_map_frame
     f, _reader, summary = _open_reader(path)
     last = {}
     try:
@@ -404,8 +404,8 @@ def play(path: str, rate: float = 1.0, topics=None, delay: float = 1.0,
     import rclpy
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
-    from cml_maze_ros import ros_io
-    from cml_maze_ros import dds_profile
+    from cml_maze_ros.ros import ros_io
+    from cml_maze_ros.ros import dds_profile
     f, reader, summary = _open_reader(path)
     chosen = _choose_topics(summary, topics)
     table = ros_io.load_topics()

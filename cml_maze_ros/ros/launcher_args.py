@@ -12,7 +12,7 @@ from cml_maze_ros.core.kinds import KINDS, generate_maze, parse_size
 from cml_maze_ros.core.world import MazeError
 
 NODE_NAMES = ('maze_sim', 'grid_planner', 'object_planner', 'executive')
-NODE_MODULE_PREFIX = 'cml_maze_ros.nodes'
+NODE_MODULE_PREFIX = 'cml_maze_ros.ros.nodes'
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -94,7 +94,7 @@ def checked_nodes(args) -> list[str]:
 
 def checked_params_file(args) -> str:
     """Apply the DDS profile and find the params file (``--params-file`` or the package's)."""
-    from cml_maze_ros import dds_profile, ros_io
+    from cml_maze_ros.ros import dds_profile, ros_io
     try:
         dds_profile.apply()      # nodes and listener: LOCALHOST unless told, the Fast DDS profile
         params_file = args.params_file or str(ros_io.find_params_file())
@@ -108,7 +108,7 @@ def checked_params_file(args) -> str:
 def checked_params(args, params_file: str) -> tuple[list[str], str]:
     """The ``-p`` items for every node (the user's, checked, then those of --policy,
     --knowledge/--view-radius and the maze options) and the namespace."""
-    from cml_maze_ros import ros_io
+    from cml_maze_ros.ros import ros_io
     try:
         params = check_param_overrides(args.param, params_file)
     except ValueError as err:
@@ -226,7 +226,7 @@ def check_world(items: Sequence[str], params_file: str):
     values = param_values(items, params_file)
     if not str(values.get('world', '') or '').strip():
         return
-    from cml_maze_ros.nodes.common import open_world
+    from cml_maze_ros.ros.nodes.common import open_world
     open_world(values).close()
 
 

@@ -30,11 +30,11 @@ import numpy as np
 from rclpy.node import Node
 
 from .. import ros_io
-from ..core.episode import TurningWorld
-from ..core.grid import shared_grid
-from ..core.grid_planner import GridPlannerModule, SensedWorld
-from ..core.world import MOVES
-from ..core.retry import RetryTimer
+from ...core.episode import TurningWorld
+from ...core.grid import shared_grid
+from ...core.grid_planner import GridPlannerModule, SensedWorld
+from ...core.world import MOVES
+from ...core.retry import RetryTimer
 from .common import agent_config, declare_parameters, spin
 
 

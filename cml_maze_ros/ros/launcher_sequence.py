@@ -7,8 +7,8 @@ from __future__ import annotations
 import re
 from typing import Callable, Mapping, Sequence
 
-from cml_maze_ros.launcher_args import EXIT_FAILED, EXIT_OK, UsageError, param_values
-from cml_maze_ros.supervisor import default_log
+from cml_maze_ros.ros.launcher_args import EXIT_FAILED, EXIT_OK, UsageError, param_values
+from cml_maze_ros.ros.supervisor import default_log
 
 FINISH_WAIT = 3.0        # s: after the last policy, wait this long at most for its last cells
 _RANK_STATUS, _RANK_LAYOUT, _RANK_PATH, _RANK_MOVE = 1, 2, 3, 4   # which source a cell came from
@@ -101,7 +101,7 @@ class PolicySequence:
         self.last_moves = max(self.last_moves, moves)
 
     def on_move_result(self, msg) -> None:
-        from cml_maze_ros import ros_io
+        from cml_maze_ros.ros import ros_io
         try:
             result = ros_io.msg_to_move_result(msg)
         except ValueError:
@@ -112,7 +112,7 @@ class PolicySequence:
                 self._summary(result['minigrid'], int(result['moves']))
 
     def on_layout(self, msg) -> None:
-        from cml_maze_ros import ros_io
+        from cml_maze_ros.ros import ros_io
         try:
             layout = ros_io.msg_to_json(msg, 'layout')
         except ValueError:
@@ -125,7 +125,7 @@ class PolicySequence:
 
     def on_path(self, msg) -> None:
         """maze_sim's walked path (one cell per move since the start: index = move count)."""
-        from cml_maze_ros import ros_io
+        from cml_maze_ros.ros import ros_io
         rows = self._rows()
         if rows is None or self.world is not None:
             return
@@ -190,7 +190,7 @@ class PolicySequence:
     def tick(self) -> None:
         """Send the next policy once the previous one has ended (and the executive
         subscribes to policy_names: it may be respawning)."""
-        from cml_maze_ros import ros_io
+        from cml_maze_ros.ros import ros_io
         if self.current >= len(self.runs) or self._publisher is None:
             return
         run = self.runs[self.current]
@@ -217,7 +217,7 @@ class PolicySequence:
         """The maze as the latest layout has it (doors closed, objects moved), else as
         launched."""
         if self.layout is not None:
-            from cml_maze_ros import ros_io
+            from cml_maze_ros.ros import ros_io
             try:
                 return ros_io.layout_world(self.layout)[0]
             except (ValueError, KeyError):
@@ -301,7 +301,7 @@ def policy_sequence(policies: Sequence[str] | None, items: Sequence[str], params
     against the maze as ``cml-maze solve`` checks it (an unknown object raises
     SymbolError, a ValueError, before any node starts)."""
     from cml_maze_ros.core.explore import check_knowledge, policy_goals
-    from cml_maze_ros.nodes.common import load_world, open_world
+    from cml_maze_ros.ros.nodes.common import load_world, open_world
     values = param_values(items, params_file)
     knowledge = check_knowledge(str(values.get('knowledge', 'given')))
     world = str(values.get('world', '') or '').strip() or None

@@ -7,7 +7,7 @@ import json
 from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
-from cml_maze_ros.supervisor import default_log
+from cml_maze_ros.ros.supervisor import default_log
 
 
 
@@ -33,7 +33,7 @@ class StatusListener:
         import rclpy
         from rclpy.signals import SignalHandlerOptions
 
-        from cml_maze_ros import ros_io
+        from cml_maze_ros.ros import ros_io
 
         self._ros_io = ros_io
         self.log = log or default_log
@@ -107,7 +107,7 @@ def setup_view(args, screen, specs, nodes, status_hooks=(), topic_hooks=None) ->
     """The view of ``args.view`` on ``screen`` (stdout, or stderr with --json), with the
     user's ``status_hooks`` / ``topic_hooks`` and the view's own; the executive of
     ``specs`` then waits for the view's layout."""
-    from cml_maze_ros import ros_io
+    from cml_maze_ros.ros import ros_io
     view_mode = args.view
     if view_mode == 'auto':
         view_mode = 'live' if screen.isatty() else 'plain'
@@ -117,7 +117,7 @@ def setup_view(args, screen, specs, nodes, status_hooks=(), topic_hooks=None) ->
                     log_dir=args.log_dir, print_statuses=not args.quiet_status)
     if view_mode == 'none':
         return out
-    from cml_maze_ros.live_view import TerminalView
+    from cml_maze_ros.ros.live_view import TerminalView
     view = out.view = TerminalView(live=view_mode == 'live', stream=screen)
     out.status_hooks.append(view.on_status)
     _add_view_topic_hooks(out.topic_hooks, view, ros_io)

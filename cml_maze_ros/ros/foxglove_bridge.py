@@ -82,7 +82,7 @@ def foxglove_layout() -> str:
     occupancy, executed and planned path, markers and the robot's pose in frame map, the
     raw status next to it and the log below."""
     import foxglove.layouts as fl
-    from cml_maze_ros import ros_io
+    from cml_maze_ros.ros import ros_io
 
     def t(name):
         return ros_io.full_name(name)

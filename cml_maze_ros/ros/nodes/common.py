@@ -9,9 +9,9 @@ import sys
 import tempfile
 import time
 
-from ..core.hierarchy import AgentConfig
-from ..core.kinds import generate_maze, parse_size
-from ..core.world import load_maze
+from ...core.hierarchy import AgentConfig
+from ...core.kinds import generate_maze, parse_size
+from ...core.world import load_maze
 from .. import dds_profile, ros_io
 
 
@@ -67,7 +67,7 @@ def minigrid_sim(params: dict):
     world = str(params.get('world', '') or '').strip()
     if not world:
         return None
-    from ..worlds.minigrid_sim import MinigridSim, minigrid_env_id
+    from ...worlds.minigrid_sim import MinigridSim, minigrid_env_id
     config = agent_config(params) if 'd' in params else None
     return MinigridSim(minigrid_env_id(world), int(params.get('world_seed', 0)), config)
 

@@ -15,11 +15,11 @@ from __future__ import annotations
 from rclpy.node import Node
 
 from .. import ros_io
-from ..core.cml import PlanningError
-from ..core.explore import check_knowledge
-from ..core.explore_log import DiscoveryLog
-from ..core.hierarchy import build_symbols, parse_policy_names
-from ..core.object_planner import ObjectPlannerModule
+from ...core.cml import PlanningError
+from ...core.explore import check_knowledge
+from ...core.explore_log import DiscoveryLog
+from ...core.hierarchy import build_symbols, parse_policy_names
+from ...core.object_planner import ObjectPlannerModule
 from .common import StateFile, agent_config, declare_parameters, spin
 
 

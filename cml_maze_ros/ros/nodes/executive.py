@@ -18,9 +18,9 @@ from __future__ import annotations
 from rclpy.node import Node
 
 from .. import ros_io
-from ..core.executive_module import ExecutiveModule
-from ..core.explore import check_knowledge
-from ..core.grid import shared_grid
+from ...core.executive_module import ExecutiveModule
+from ...core.explore import check_knowledge
+from ...core.grid import shared_grid
 from .common import StateFile, after_listeners, agent_config, declare_parameters, spin
 from .explore_executive import ExploreExecutive
 

@@ -34,9 +34,9 @@ import time
 from rclpy.node import Node
 
 from .. import ros_io
-from ..core.belief import check_view_radius
-from ..core.explore import check_knowledge
-from ..core.world_module import WorldModule, resume_walked
+from ...core.belief import check_view_radius
+from ...core.explore import check_knowledge
+from ...core.world_module import WorldModule, resume_walked
 from .common import AppendLog, StateFile, agent_config, declare_world, load_world, spin
 
 

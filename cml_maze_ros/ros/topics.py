@@ -5,7 +5,7 @@ fields), finds the package's data files where it is installed, and makes publish
 subscriptions and executors from it; ``default_params`` reads config/params.yaml. The
 message <-> numpy conversions live in ros_io, which re-exports these names.
 
-``python -m cml_maze_ros.ros_io --markdown`` (or ``-m cml_maze_ros.topics``) prints the
+``python -m cml_maze_ros.ros.ros_io --markdown`` (or ``-m cml_maze_ros.ros.topics``) prints the
 topic table of docs/topics.md.
 """
 from __future__ import annotations
@@ -42,7 +42,7 @@ _ARRAY_TYPES = {'std_msgs/msg/Int8MultiArray': np.int8,
 # --------------------------------------------------------------------------------------
 
 def _share_candidates(relpath: str) -> list[Path]:
-    here = Path(__file__).resolve().parent          # .../cml_maze_ros (the python package)
+    here = Path(__file__).resolve().parents[1]      # .../cml_maze_ros (the python package)
     out = [here.parent / relpath]                   # source checkout: repo/msg_defs/...
     # installed layouts: <prefix>/lib/pythonX.Y/site-packages/cml_maze_ros/ros_io.py with
     # data in <prefix>/share/cml_maze_ros/ (colcon install/<pkg>, pip into a venv/prefix)
@@ -413,7 +413,7 @@ def markdown_table(table: TopicTable | None = None) -> str:
     """The topic table as Markdown (one row per topic)."""
     table = table or load_topics()
     lines = [f'Topics live under `{table.namespace}` (names below are relative). '
-             'Generated from `msg_defs/topics.yaml` by `python -m cml_maze_ros.ros_io --markdown`.',
+             'Generated from `msg_defs/topics.yaml` by `python -m cml_maze_ros.ros.ros_io --markdown`.',
              '',
              '| Topic | Type | QoS | Layout / fields | Seq | Publisher → subscribers | Meaning |',
              '| --- | --- | --- | --- | --- | --- | --- |']
@@ -429,7 +429,7 @@ def markdown_table(table: TopicTable | None = None) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='python -m cml_maze_ros.ros_io',
+    parser = argparse.ArgumentParser(prog='python -m cml_maze_ros.ros.ros_io',
                                      description='The topic table of cml_maze_ros.')
     parser.add_argument('--markdown', action='store_true', help='print the topic table as Markdown')
     parser.add_argument('--check', action='store_true',

@@ -17,7 +17,7 @@ of topics.yaml).
 The standard message types (OccupancyGrid, Path, MarkerArray, PoseStamped) and the
 cell <-> map-frame (x, y) convention are in ros_std, re-exported here.
 
-``python -m cml_maze_ros.ros_io --markdown`` prints the topic table of docs/topics.md.
+``python -m cml_maze_ros.ros.ros_io --markdown`` prints the topic table of docs/topics.md.
 """
 from __future__ import annotations
 
@@ -34,14 +34,14 @@ import numpy as np
 from cml_maze_ros.core.executive_module import SEQ_MAX, next_seq  # noqa: F401  (re-exported)
 from cml_maze_ros.core.hdc import validate as _validate_hv
 from cml_maze_ros.core.world_module import parse_move_object  # noqa: F401  (re-exported)
-from cml_maze_ros.topics import (  # noqa: F401  (re-exported: the nodes' one import)
+from cml_maze_ros.ros.topics import (  # noqa: F401  (re-exported: the nodes' one import)
     EXECUTORS, PACKAGE, PARAMS_RELPATH, TOPICS_RELPATH, TopicSpec, TopicTable, default_params,
     find_params_file, find_share_file, full_name, import_msg_type, load_topics, main,
     make_executor, make_publisher, make_subscription, make_watched_publisher, markdown_table,
     msg_type_for, namespace,
     node_topic_name, parse_topics, qos_for, topic_spec)
 
-from cml_maze_ros.ros_std import (  # noqa: F401  (re-exported: standard message types)
+from cml_maze_ros.ros.ros_std import (  # noqa: F401  (re-exported: standard message types)
     MAP_FRAME, StdMessageError, cell_to_xy, marker_namespaces, markers_to_msg, msg_to_marker_labels,
     msg_to_occupancy, msg_to_path, msg_to_pose_cell, occupancy_to_msg, path_to_msg,
     pose_stamped_to_msg, stamp_of, xy_to_cell)

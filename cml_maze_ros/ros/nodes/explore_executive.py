@@ -17,8 +17,8 @@ import time
 import traceback
 
 from .. import ros_io
-from ..core.belief import check_view_radius
-from ..core.explore_module import ExploreExecutiveModule
+from ...core.belief import check_view_radius
+from ...core.explore_module import ExploreExecutiveModule
 from .common import AppendLog, StateFile, after_listeners
 
 

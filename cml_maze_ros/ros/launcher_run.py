@@ -9,11 +9,11 @@ import threading
 import time
 from typing import Callable, Iterable, Mapping, Sequence
 
-from cml_maze_ros.launcher_args import (EXIT_FAILED, EXIT_GAVE_UP, EXIT_OK, EXIT_TIMEOUT,
+from cml_maze_ros.ros.launcher_args import (EXIT_FAILED, EXIT_GAVE_UP, EXIT_OK, EXIT_TIMEOUT,
                                         NODE_MODULE_PREFIX)
-from cml_maze_ros.launcher_sequence import FINISH_WAIT, PolicySequence
-from cml_maze_ros.launcher_status import StatusListener, print_status
-from cml_maze_ros.supervisor import ChildSpec, ProcessSupervisor, default_log
+from cml_maze_ros.ros.launcher_sequence import FINISH_WAIT, PolicySequence
+from cml_maze_ros.ros.launcher_status import StatusListener, print_status
+from cml_maze_ros.ros.supervisor import ChildSpec, ProcessSupervisor, default_log
 
 
 def node_command(name: str, params_file: str, *, namespace: str | None = '/cml_maze',
