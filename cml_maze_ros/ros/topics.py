@@ -345,6 +345,25 @@ def make_subscription(node, topic: str, callback: Callable, namespace: str | Non
                                     callback, qos_for(topic, node.get_name()))
 
 
+def make_droppable_subscription(node, topic: str, callback: Callable,
+                                namespace: str | None = None):
+    """make_subscription for a subscription the node destroys while it spins (a latched
+    start value read until something else carries it): one with no QoS event handlers.
+
+    rclpy gives every subscription two event handlers by default (incompatible QoS, and
+    incompatible type), and the events executor queues an event the moment the
+    middleware raises it. ``destroy_subscription`` marks those handlers for destruction at
+    once, so an event queued but not yet run (a volatile publisher of a latched topic
+    appearing: requested-incompatible QoS) then takes its data from a destroyed handle,
+    and ``EventHandler.take_data`` raises InvalidHandle out of ``spin_once``: the node
+    dies. Without handlers nothing is left for the executor to call once it is gone."""
+    from rclpy.event_handler import SubscriptionEventCallbacks
+    return node.create_subscription(
+        msg_type_for(topic), node_topic_name(node, topic, namespace), callback,
+        qos_for(topic, node.get_name()),
+        event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
+
+
 # --------------------------------------------------------------------------------------
 # parameters file
 # --------------------------------------------------------------------------------------

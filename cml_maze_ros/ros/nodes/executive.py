@@ -53,7 +53,7 @@ class ExecutiveNode(Node):
         if self.params['standard_topics']:
             self.markers_pub = ros_io.make_watched_publisher(self, 'markers')
         ros_io.make_subscription(self, 'layout', self.on_layout)
-        self.pose_sub = ros_io.make_subscription(self, 'pose', self.on_pose)
+        self.pose_sub = ros_io.make_droppable_subscription(self, 'pose', self.on_pose)
         ros_io.make_subscription(self, 'move_result', self.on_move_result)
         ros_io.make_subscription(self, 'subgoal', self.on_subgoal)
         ros_io.make_subscription(self, 'planner_error', self.on_planner_error)
@@ -118,7 +118,7 @@ class ExecutiveNode(Node):
         here would cost the graph more than the whole callback), and again after each new
         layout."""
         if on and self.pose_sub is None:
-            self.pose_sub = ros_io.make_subscription(self, 'pose', self.on_pose)
+            self.pose_sub = ros_io.make_droppable_subscription(self, 'pose', self.on_pose)
         elif not on and self.pose_sub is not None:
             self.destroy_subscription(self.pose_sub)
             self.pose_sub = None

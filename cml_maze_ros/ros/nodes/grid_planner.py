@@ -68,8 +68,8 @@ class GridPlanner(Node):
         # pose and touch give the start (latched); from the first answered move on,
         # move_result carries both and the two subscriptions are dropped (see on_result).
         ros_io.make_subscription(self, 'grid_target', self.on_target)
-        self.pose_sub = ros_io.make_subscription(self, 'pose', self.on_pose)
-        self.touch_sub = ros_io.make_subscription(self, 'touch', self.on_touch)
+        self.pose_sub = ros_io.make_droppable_subscription(self, 'pose', self.on_pose)
+        self.touch_sub = ros_io.make_droppable_subscription(self, 'touch', self.on_touch)
         ros_io.make_subscription(self, 'move_result', self.on_result)
         # A world edit (door, object) can change the touch sensors without a move: each new
         # layout re-subscribes to the latched touch until the next answered move.
@@ -135,7 +135,7 @@ class GridPlanner(Node):
                 self.heading = layout.get('heading')
             self.read_maze(layout)
             if self.touch_sub is None:
-                self.touch_sub = ros_io.make_subscription(self, 'touch', self.on_touch)
+                self.touch_sub = ros_io.make_droppable_subscription(self, 'touch', self.on_touch)
             self.maybe_step()                      # the layout may be the last thing we waited on
 
     def read_maze(self, layout):
