@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Create/refresh the project venv (.venv) with the pinned requirements and the package itself.
-# Idempotent: re-installs only when requirements.txt or setup.py changed.
+# Idempotent: re-installs only when requirements.txt or setup.py changed, and rebuilds the
+# cml_maze_interfaces package (action + messages, cmake/g++) into the venv only when it changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PYTHON:-python3}
@@ -15,3 +16,4 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
   .venv/bin/python -m pip install --quiet --no-deps -e .
   echo "$want" > "$stamp"
 fi
+.venv/bin/python scripts/build_interfaces.py

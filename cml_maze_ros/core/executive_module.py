@@ -428,6 +428,26 @@ class ExecutiveModule:
         if ex.state == 'running' and ex.subgoal is not None and not self.query_seq:
             self.prefetch_next()                    # heading on: ask for the next leg again
 
+    def halt(self, reason: str):
+        """Stop the run where the robot stands (a RunPolicy goal canceled): the policy is
+        dropped, the executive idles at its last object, and C_P's target becomes the
+        robot's own cell (a move already on its way lands and is walked back). A new
+        policy starts from here as any policy does."""
+        ex = self.ex
+        if ex is None or ex.state != 'running':
+            return
+        ex.policy, ex.state, ex.reason = None, 'idle', reason
+        ex.goal = ex.subgoal = ex.target_cell = None
+        self.prefetch, self.query_seq = None, 0
+        if self.cell is not None:
+            self.sent_target = self.cell
+            self.target_seq = next_seq(self.target_seq)
+            if self.legs:
+                self.out.append(('leg', {'seq': self.target_seq, 'subgoal': None, 'goal': None,
+                                         'reached': list(ex.goals_reached), 'cell': self.cell}))
+            self.out.append(('grid_target', self.grid.state(self.cell), self.target_seq))
+        self.status('canceled', message=reason)
+
     def policy(self, hv, error=None):
         """A policy hypervector (or why the message could not be read as one)."""
         if self.ex is None:

@@ -23,6 +23,7 @@ from ...core.explore import check_knowledge
 from ...core.grid import shared_grid
 from .common import StateFile, after_listeners, agent_config, declare_parameters, spin
 from .explore_executive import ExploreExecutive
+from ..action_server import ExecutiveInterfaces, interfaces_available
 
 
 class ExecutiveNode(Node):
@@ -62,13 +63,18 @@ class ExecutiveNode(Node):
         ros_io.make_subscription(self, 'close_door', self.on_close_door)
         ros_io.make_subscription(self, 'open_door', self.on_open_door)
         ros_io.make_subscription(self, 'move_object', self.on_move_object)
+        # the RunPolicy action, status_msg, get_map and get_plan (action_server.py)
+        self.interfaces = ExecutiveInterfaces(self) if interfaces_available() else None
         self.logic.status('started', message='executive up, waiting for the layout')
         self.publish()
 
     # --- what the module queued, published --------------------------------------------
     def publish(self):
         d = self.config.d
-        for out in self.logic.take():
+        outputs = self.logic.take()
+        if self.interfaces is not None:
+            self.interfaces.observe(outputs)
+        for out in outputs:
             kind = out[0]
             if kind == 'status':
                 self.status_pub.publish(ros_io.status_to_msg(out[1], out[2], **out[3]))
