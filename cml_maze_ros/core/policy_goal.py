@@ -135,29 +135,26 @@ class PolicyGoals:
 
     # --- what the executive reported ----------------------------------------------------
     def observe(self, outputs, now: float):
-        """The ExecutiveModule's outputs as the node publishes them: ends or feeds back the
-        running goal on its statuses."""
+        """The ExecutiveModule's outputs as the node publishes them: ends the running goal
+        on its statuses, or sends one feedback for the events among them."""
+        event = None
         for out in outputs:
-            if out[0] != 'status' or self.active is None:
-                continue
-            state, extra = out[1], out[3]
             run = self.active
-            if run.canceling:
-                continue                              # tick() ends it
+            if out[0] != 'status' or run is None or run.canceling:
+                continue                              # (canceling: tick() ends it)
+            state, extra = out[1], out[3]
             if state == 'policy_accepted' and extra.get('source') != 'run_policy':
                 self._end('aborted', f"preempted by a policy on the topics ({extra.get('source')})")
             elif state == 'complete':
                 self._end('succeeded', '')
             elif state == 'failed':
                 self._end('aborted', str(extra.get('error') or 'the run failed'))
-            elif state in ('input_rejected', 'canceled'):
-                continue
             elif state in EVENT_STATES:
-                run.state = state
-                if state in ('subgoal', 'goal_reached', 'policy_accepted', 'replanning',
-                             'graph_changed'):
-                    run.remaining = self.estimate()
-                self._feedback(now)
+                event = state
+        if event is not None and self.active is not None and not self.active.canceling:
+            self.active.state = event
+            self.active.remaining = self.estimate()
+            self._feedback(now)
 
     def tick(self, now: float):
         """Every ``period``: feedback of new moves, and the end of a canceled goal once the

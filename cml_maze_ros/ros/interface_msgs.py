@@ -8,7 +8,14 @@ import time
 
 import numpy as np
 
-from . import ros_std
+from . import ros_std, topics
+
+
+def full_name(name: str, namespace: str | None = None) -> str:
+    """The absolute name of an action, service or typed topic of the graph (under
+    ``namespace``, default topics.yaml's /cml_maze)."""
+    ns = topics.namespace() if namespace is None else namespace
+    return '/' + '/'.join(p for p in (ns.strip('/'), name) if p)
 
 
 def run_policy_type():
