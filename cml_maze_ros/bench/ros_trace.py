@@ -202,7 +202,7 @@ PROFILE_CATEGORIES = (
     ('wait + C++ EventsExecutor (idle, take, dispatch)',
      lambda f: f.startswith('spin (') and f.endswith(_node_spin_frame()[len('spin ('):])),
     ('publish (rclpy + DDS write)', lambda f: f.startswith('Publisher.publish (rclpy/')),
-    ('message <-> numpy/JSON (ros_io)', lambda f: 'cml_maze_ros/ros_io.py' in f),
+    ('message <-> numpy/JSON (ros_io)', lambda f: 'cml_maze_ros/ros/ros_io.py' in f),
     ('core compute (cml_maze_ros/core)', lambda f: 'cml_maze_ros/core/' in f),
     ('node callback code (cml_maze_ros/ros/nodes)', lambda f: 'cml_maze_ros/ros/nodes/' in f and 'common.py' not in f),
     ('rclpy executor (wait set, take, tasks)', lambda f: 'rclpy/' in f),
