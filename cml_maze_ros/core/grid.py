@@ -162,6 +162,15 @@ class GridCML:
         s = dr * self._unit2 + min(max(dc * x, -half), half)
         return [e, s, -s, -e]
 
+    def lattice_utilities_array(self, dr, dc) -> np.ndarray:
+        """lattice_utilities over arrays of ``dr`` and ``dc`` (same shape): (..., 4), the
+        same IEEE arithmetic element by element."""
+        half, x, unit2 = 0.5 * self._unit2, self._cross, self._unit2
+        dr, dc = np.asarray(dr, dtype=float), np.asarray(dc, dtype=float)
+        e = dc * unit2 + np.clip(dr * x, -half, half)
+        s = dr * unit2 + np.clip(dc * x, -half, half)
+        return np.stack([e, s, -s, -e], axis=-1)
+
     def lattice_step(self, dr: int, dc: int, gating, inhibit=None) -> int | None:
         """The move of ``step(..., bounded=True)`` for a state on the lattice with the
         target ``dr`` rows and ``dc`` columns away, from lattice_utilities on Python

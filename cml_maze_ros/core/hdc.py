@@ -62,11 +62,42 @@ def validate(x, d: int, *, bipolar: bool = False, name: str = 'hypervector') -> 
     return arr
 
 
+_BIPOLAR = np.array([-1, 1], dtype=np.int8)
+_FAST_BIPOLAR_MIN = 1 << 15       # values past which the raw-bits path pays for its setup
+
+
 def random_bipolar(rng: np.random.Generator, n: int | None, d: int) -> np.ndarray:
-    """Random bipolar hypervectors in {-1, +1}: one of shape (d,), or n stacked as (n, d)."""
+    """Random bipolar hypervectors in {-1, +1}: one of shape (d,), or n stacked as (n, d).
+
+    The values (and the generator's state after them) are those of
+    ``rng.choice([-1, 1], size)``. For large draws on a PCG64 generator they are read off
+    its raw 64-bit words instead (:func:`_bipolar_from_raw`), about three times faster:
+    the position keys of a 101 x 101 map are ten million values."""
     check_dim(d)
     shape = (d,) if n is None else (n, d)
-    return rng.choice(np.array([-1, 1], dtype=np.int8), size=shape)
+    total = d if n is None else int(n) * d
+    if total >= _FAST_BIPOLAR_MIN and isinstance(rng.bit_generator, np.random.PCG64):
+        state = rng.bit_generator.state
+        if not state['has_uint32']:
+            return _bipolar_from_raw(rng.bit_generator, total).reshape(shape)
+    return rng.choice(_BIPOLAR, size=shape)
+
+
+def _bipolar_from_raw(bit_generator, total: int) -> np.ndarray:
+    """``choice([-1, 1], total)`` of a PCG64 generator with no 32-bit half buffered: choice
+    draws integers(0, 2), one 32-bit half of a 64-bit word each (low half first, the high
+    half buffered), and Lemire's method for a range of 2 returns the half's top bit without
+    rejection. So value i is +1 when bit 31 of 32-bit half i is set. An odd count leaves
+    the last word's high half buffered, as choice does."""
+    raw = bit_generator.random_raw((total + 1) // 2)
+    out = (raw.view(np.int32)[:total] < 0).view(np.int8)
+    out *= 2
+    out -= 1
+    if total % 2:
+        state = bit_generator.state
+        state['has_uint32'], state['uinteger'] = 1, int(raw[-1] >> np.uint64(32))
+        bit_generator.state = state
+    return out
 
 
 def sgn(x: np.ndarray) -> np.ndarray:
@@ -150,6 +181,21 @@ class Codebook:
         norms = self.norms * np.sqrt(x.dot(x))
         out = np.zeros(self.D.shape[0])
         np.divide(self.D @ x, norms, out=out, where=norms > 0)
+        return out
+
+    def similarities_rows(self, X: np.ndarray) -> np.ndarray:
+        """similarities for every row of X at once: (len(X), n). Equal to the row by row
+        values when X and the dictionary hold whole numbers (bipolar vectors and their
+        binds: every dot product and squared norm is an exact integer in float64);
+        otherwise a matrix product may round differently in the last bit."""
+        X = np.asarray(X)
+        if self.complex or np.iscomplexobj(X):
+            return np.stack([similarities(x, self.D) for x in X]) if len(X) else \
+                np.zeros((0, self.D.shape[0]))
+        X = X.astype(np.float64, copy=False)
+        norms = self.norms[None, :] * np.sqrt(np.add.reduce(X * X, axis=1))[:, None]
+        out = np.zeros((X.shape[0], self.D.shape[0]))
+        np.divide(X @ self.D.T, norms, out=out, where=norms > 0)
         return out
 
     def recover(self, x: np.ndarray, theta: float) -> int | None:

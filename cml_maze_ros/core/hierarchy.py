@@ -160,7 +160,7 @@ def build_map(names, symbols, grid: GridCML, positions, config: AgentConfig,
 # the same keys for every maze, so the keys and the rng state after drawing them are kept.
 _KEYS_CACHE: OrderedDict = OrderedDict()
 _KEYS_CACHE_SIZE = 8
-_KEYS_CACHE_MAX_BYTES = 8 << 20
+_KEYS_CACHE_MAX_BYTES = 16 << 20       # a 101 x 101 grid's keys at d = 1000 are 10 MB
 
 
 def _cached_position_keys(encoding: str, grid: GridCML, seed, rng: np.random.Generator):

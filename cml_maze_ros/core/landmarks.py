@@ -130,15 +130,23 @@ class Follower:
 
     def __init__(self, maze: Maze, grid: GridCML):
         self.grid = grid
-        touch = maze.touch_all().tolist()
-        # per cell: the open moves as (move index, cell it leads to), in E, S, N, W order
-        self.open = [[[(k, (r + dr, c + dc)) for k, (dr, dc) in enumerate(_STEPS) if t[k]]
-                      for c, t in enumerate(row)] for r, row in enumerate(touch)]
+        self.touch = np.asarray(maze.touch_all(), dtype=bool)     # (rows, cols, 4) E S N W
+        self._open: dict = {}
+
+    def open_moves(self, r: int, c: int) -> list:
+        """The open moves at (r, c) as (move index, cell it leads to), in E, S, N, W order."""
+        key = (r, c)
+        got = self._open.get(key)
+        if got is None:
+            t = self.touch[r, c]
+            got = self._open[key] = [(k, (r + dr, c + dc)) for k, (dr, dc) in enumerate(_STEPS)
+                                     if t[k]]
+        return got
 
     def move(self, cell, target, visited):
         """The cell C_P's next move leads to (None when boxed in)."""
         r, c = cell
-        legal = self.open[r][c]
+        legal = self.open_moves(r, c)
         fresh = [m for m in legal if m[1] not in visited]
         legal = fresh or legal
         if not legal:
@@ -161,18 +169,87 @@ class Follower:
             cells.append(pos)
         return cells
 
+    def along(self, path) -> 'PathWalks':
+        """The walks of C_P along stretches of one path (PathWalks)."""
+        return PathWalks(self, path)
+
     def follows(self, path, s: int, e: int) -> bool:
         """Does C_P walk from path[s] to path[e] along exactly path[s..e], and back along
         the same cells? (An edge of C_O is taken both ways.)"""
-        return self._walks(path, s, e, 1) and self._walks(path, e, s, -1)
+        return self.along(path).follows(s, e)
 
-    def _walks(self, path, s: int, e: int, step: int) -> bool:
-        visited, target = {path[s]}, path[e]
-        for i in range(s, e, step):
-            if self.move(path[i], target, visited) != path[i + step]:
-                return False
-            visited.add(path[i + step])
-        return True
+
+def _first_choice(u: np.ndarray, legal: np.ndarray) -> np.ndarray:
+    """Follower.move's choice over arrays: u (..., 4) utilities, legal (..., 4) the moves it
+    may take; the index of the first legal move within 1e-6 of the best, -1 when none."""
+    scores = np.where(legal, u, -np.inf)
+    top = scores.max(axis=-1)
+    floor = top - 1e-6 * np.maximum(np.abs(top), 1e-12)
+    pick = legal & (u >= floor[..., None])
+    return np.where(pick.any(axis=-1), pick.argmax(axis=-1), -1)
+
+
+class PathWalks:
+    """Follower.follows for every stretch of one path that starts at ``s``, decided for a
+    block of ends at once on arrays. A walk that has followed path[s..i] so far has
+    visited exactly those cells (a shortest path visits a cell once), so the move from
+    path[i] is known without walking: Follower.move on the lattice utilities toward the
+    end, the cells of path[s..i] not fresh. Rows are kept per start, grown on demand."""
+
+    BLOCK = 32
+
+    def __init__(self, follower: Follower, path):
+        self.grid = follower.grid
+        self.P = np.array(path, dtype=np.int64).reshape(-1, 2)
+        n = len(self.P)
+        index = {tuple(c): i for i, c in enumerate(path)}
+        self.open = follower.touch[self.P[:, 0], self.P[:, 1]] if n else np.zeros((0, 4), bool)
+        steps = np.array(_STEPS)
+        self.nbr = np.array([[index.get((int(r) + dr, int(c) + dc), -1) for dr, dc in steps]
+                             for r, c in self.P], dtype=np.int64).reshape(n, 4)
+        self.rows: dict = {}            # s -> bool array, ok[e - s - 1] for e = s+1 .. s+len
+
+    def follows(self, s: int, e: int) -> bool:
+        """Follower.follows(path, s, e); s < e (an empty stretch is walked, e == s)."""
+        if e <= s:
+            if e == s:
+                return True
+            raise ValueError('PathWalks.follows takes s <= e (the walks go both ways)')
+        row = self.rows.get(s)
+        if row is None or len(row) < e - s:
+            need = max(e - s, 2 * len(row) if row is not None else self.BLOCK)
+            row = self.rows[s] = self._row(s, min(s + need, len(self.P) - 1))
+        return bool(row[e - s - 1])
+
+    def _row(self, s: int, last: int) -> np.ndarray:
+        """ok for every end e in s+1 .. last: forward from path[s] and back from path[e]."""
+        P, nbr, opened = self.P, self.nbr, self.open
+        ends = np.arange(s + 1, last + 1)
+        at = np.arange(s, last + 1)                       # cells of the stretch
+        # forward: from path[i] (s <= i < e) toward path[e], path[s..i] visited
+        vis = (nbr[at] >= s) & (nbr[at] <= at[:, None])
+        fresh = opened[at] & ~vis
+        legal = np.where(fresh.any(axis=1)[:, None], fresh, opened[at])
+        d = P[ends][:, None, :] - P[at][None, :, :]       # (ends, cells, 2)
+        k = _first_choice(self.grid.lattice_utilities_array(d[..., 0], d[..., 1]), legal[None])
+        went = np.take_along_axis(nbr[at][None].repeat(len(ends), 0),
+                                  np.maximum(k, 0)[..., None], axis=-1)[..., 0]
+        good = (k >= 0) & (went == at[None, :] + 1)
+        before_end = at[None, :] < ends[:, None]
+        forward = np.all(good | ~before_end, axis=1)
+        # back: from path[i] (s < i <= e) toward path[s], path[i..e] visited
+        vis_b = (nbr[at][None] >= at[None, :, None]) & (nbr[at][None] <= ends[:, None, None])
+        fresh_b = opened[at][None] & ~vis_b
+        legal_b = np.where(fresh_b.any(axis=-1)[..., None], fresh_b, opened[at][None])
+        d0 = P[s][None, :] - P[at]
+        u0 = self.grid.lattice_utilities_array(d0[:, 0], d0[:, 1])
+        kb = _first_choice(np.broadcast_to(u0[None], legal_b.shape), legal_b)
+        went_b = np.take_along_axis(nbr[at][None].repeat(len(ends), 0),
+                                    np.maximum(kb, 0)[..., None], axis=-1)[..., 0]
+        good_b = (kb >= 0) & (went_b == at[None, :] - 1)
+        inside = (at[None, :] > s) & (at[None, :] <= ends[:, None])
+        back = np.all(good_b | ~inside, axis=1)
+        return forward & back
 
 
 def cut_points(follower: Follower, path, nodes_at: dict, lookahead: int = 6):
@@ -183,17 +260,18 @@ def cut_points(follower: Follower, path, nodes_at: dict, lookahead: int = 6):
     cell -> name) in the second half of that reach is taken instead, so chains share
     landmarks. Returns [0, ..., len(path) - 1].
     """
+    walks = follower.along(path)
     cuts, s, last = [0], 0, len(path) - 1
     while s < last:
         best, fails, e = s + 1, 0, s + 1
         while e <= last and fails < lookahead:
-            if follower.follows(path, s, e):
+            if walks.follows(s, e):
                 best, fails = e, 0
             else:
                 fails += 1
             e += 1
         shared = [i for i in range(best, s + (best - s) // 2, -1) if path[i] in nodes_at
-                  and (i == best or follower.follows(path, s, i))]
+                  and (i == best or walks.follows(s, i))]
         s = shared[0] if shared else best
         cuts.append(s)
     return cuts

@@ -112,17 +112,24 @@ class ObjectMap:
         # can sum to 0: η breaks the tie (2·acc + η has acc's sign wherever acc ≠ 0), so the
         # map stays bipolar; the paper's single bundle of 8 objects + η never ties.
         self.vectors[j] = hdc.sgn(2 * self.accumulators[j] + self._etas[j])
-        placed = [n for n in self._members[j] if n in self.positions]   # only bundle j changed
-        self._PO[j] = hdc.Codebook(np.stack([self.key(self.positions[n]) for n in placed]))
-        self._PO_names[j] = placed
+        self._PO[j] = None                  # only bundle j changed: its P_O is made anew
+        self._PO_names[j] = [n for n in self._members[j] if n in self.positions]
+
+    def _codebook(self, j: int):
+        """P_O of bundle j: the keys of its placed objects (made when first queried)."""
+        if self._PO[j] is None and self._PO_names[j]:
+            self._PO[j] = hdc.Codebook(np.stack([self.key(self.positions[n])
+                                                 for n in self._PO_names[j]]))
+        return self._PO[j]
 
     def query_position(self, symbol: np.ndarray):
         """p* = rec(o ⊙ map, P_O, θ) (Eq. 18-19): the recovered (name, cell) or None."""
         best = None
         for j, vector in enumerate(self.vectors):
-            if self._PO[j] is None:
+            codebook = self._codebook(j)
+            if codebook is None:
                 continue
-            sims = self._PO[j].similarities(hdc.bind(symbol, vector))
+            sims = codebook.similarities(hdc.bind(symbol, vector))
             i = int(np.argmax(sims))
             if sims[i] >= self.theta and (best is None or sims[i] > best[0]):
                 best = (sims[i], self._PO_names[j][i])
@@ -145,8 +152,40 @@ class ObjectMap:
 
     def consistent(self) -> bool:
         """Viable, and every object's position recovers that object (o_t = map ⊙ p_t): the
-        two queries the executive makes of the map."""
-        return self.viable() and all(self.object_at(self.positions[n]) == n for n in self.names)
+        two queries the executive makes of the map. Every query at once per bundle when the
+        vectors hold whole numbers (the similarities are then exactly the ones the queries
+        compute one by one), else query by query."""
+        whole = all(np.issubdtype(a.dtype, np.integer)
+                    for a in (self.symbols, self.keys, self.vectors))
+        if not whole or len(self.positions) != len(self.names):
+            return self.viable() and all(self.object_at(self.positions[n]) == n
+                                         for n in self.names)
+        keys = np.stack([self.key(self.positions[n]) for n in self.names])
+        queries, answers = [], []
+        for j, vector in enumerate(self.vectors):
+            codebook = self._codebook(j)
+            if codebook is not None:                 # query_position of every symbol
+                queries.append((codebook.similarities_rows(self.symbols * vector),
+                                self._PO_names[j]))
+            answers.append((self._member_symbols[j].similarities_rows(keys * vector),
+                            self._members[j]))       # object_at of every position
+        return (_best_of(queries, len(self.names), self.theta) == self.names
+                and _best_of(answers, len(self.names), self.theta) == self.names)
+
+
+def _best_of(bundles, n: int, theta: float) -> list:
+    """Per query row, the name query_position / object_at recover from per-bundle
+    similarities [(sims (n, m), names)]: the best entry of each bundle that clears θ, the
+    first bundle kept on a tie."""
+    best, out = np.full(n, -np.inf), [None] * n
+    for sims, names in bundles:
+        if sims.shape[1] == 0:
+            continue
+        i = np.argmax(sims, axis=1)
+        v = sims[np.arange(n), i]
+        for r in np.flatnonzero((v >= theta) & (v > best)):
+            best[r], out[r] = v[r], names[i[r]]
+    return out
 
 
 def encode_policy(symbols, rng: np.random.Generator, end: np.ndarray | None = None) -> np.ndarray:

@@ -237,3 +237,21 @@ def test_check_threshold_rejects_values_outside_open_unit_interval(theta):
 def test_check_threshold_accepts_values_inside():
     assert hdc.check_threshold(0.1) == 0.1
     assert hdc.check_threshold('0.5') == 0.5
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2 ** 32 - 1), st.one_of(st.none(), st.integers(1, 70)),
+       st.integers(hdc.MIN_DIM, 1200), st.booleans())
+def test_random_bipolar_draws_what_choice_draws_and_leaves_the_same_state(seed, n, d, half):
+    """Every size, below and past the raw-bits path's threshold, with or without a 32-bit
+    half buffered before: the values and every draw after them are choice's."""
+    if n is not None and n * d < hdc._FAST_BIPOLAR_MIN:
+        n = n * (hdc._FAST_BIPOLAR_MIN // (n * d) + 1)          # most examples past it
+    ours, ref = np.random.default_rng(seed), np.random.default_rng(seed)
+    if half:                                                     # a 32-bit half buffered
+        ours.integers(0, 2), ref.integers(0, 2)
+    got = hdc.random_bipolar(ours, n, d)
+    want = ref.choice(np.array([-1, 1], dtype=np.int8), size=(d,) if n is None else (n, d))
+    assert got.dtype == want.dtype and got.shape == want.shape and np.array_equal(got, want)
+    assert np.array_equal(ours.integers(0, 1000, 9), ref.integers(0, 1000, 9))
+    assert np.array_equal(ours.random(3), ref.random(3))

@@ -11,7 +11,9 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from cml_maze_ros.core.grid import GridCML, shared_grid
 from cml_maze_ros.core.hierarchy import Agent, AgentConfig, ObjectPlanner, build_symbols
 from cml_maze_ros.core.kinds import KINDS, generate_maze, min_size
-from cml_maze_ros.core.landmarks import ObjectGraph, derive_graph, line_of_sight_graph, walk
+from cml_maze_ros.core.belief import Grid
+from cml_maze_ros.core.landmarks import (Follower, ObjectGraph, derive_graph, line_of_sight_graph,
+                                         walk)
 from cml_maze_ros.core.world import Maze, generate_paper_maze, load_maze, parse_maze
 
 CONFIG = AgentConfig()
@@ -254,3 +256,32 @@ def test_a_door_does_not_close_on_the_robot():
     with pytest.raises(ValueError, match='robot stands in it'):
         agent.close_door('h')
     assert not maze.closed_doors
+
+
+def _walks_one_by_one(follower: Follower, path, s: int, e: int, step: int) -> bool:
+    """C_P's walk along path[s..e] move by move (Follower.move with its visited cells)."""
+    visited, target = {path[s]}, path[e]
+    for i in range(s, e, step):
+        if follower.move(path[i], target, visited) != path[i + step]:
+            return False
+        visited.add(path[i + step])
+    return True
+
+
+@SLOW
+@given(maze_kinds(), st.integers(0, 2 ** 31 - 1))
+def test_path_walks_decide_each_stretch_as_walking_it_move_by_move(maze, seed):
+    follower = Follower(maze, lattice(*maze.shape))
+    free = np.argwhere(~maze.walls)
+    rng = np.random.default_rng(seed)
+    space = Grid(~maze.walls)
+    for _ in range(3):
+        a, b = (tuple(int(v) for v in free[rng.integers(len(free))]) for _ in range(2))
+        path = space.path(a, b)
+        if not path or len(path) < 2:
+            continue
+        walks = follower.along(path)
+        for s in range(len(path) - 1):
+            for e in range(s + 1, len(path)):
+                assert walks.follows(s, e) == (_walks_one_by_one(follower, path, s, e, 1)
+                                               and _walks_one_by_one(follower, path, e, s, -1))

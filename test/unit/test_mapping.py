@@ -322,3 +322,26 @@ def test_sixty_four_object_mazes_complete_at_d_1000():
     assert agent.map.viable()
     result = agent.run('k t h')
     assert result.success, result.reason
+
+
+@pytest.mark.parametrize('encoding', ['ours', 'phasor'])
+def test_consistent_answers_as_every_query_one_by_one(encoding):
+    """consistent() checks all queries per bundle at once; on maps full enough to miss now
+    and then (small d, bundles past their capacity) it says what the queries say."""
+    from cml_maze_ros.core.grid import GridCML
+    rng0, verdicts = np.random.default_rng(3), set()
+    for trial in range(24):
+        n, d = int(rng0.integers(6, 40)), int(rng0.choice([200, 400, 1000]))
+        grid = GridCML(12, 20, d, seed=0, trained=False)
+        cells = rng0.choice(12 * 20, size=n, replace=False)
+        names = [f'o{i}' for i in range(n)]
+        rng = np.random.default_rng(trial)
+        keys = position_keys(encoding, grid, rng)
+        syms = np.stack([object_symbol(x, d, 0) for x in names])
+        capacity = int(rng0.integers(2, 30))
+        m = ObjectMap(names, syms, keys, 20, {x: divmod(int(c), 20) for x, c in zip(names, cells)},
+                      rng, 0.1, capacity)
+        one_by_one = m.viable() and all(m.object_at(m.positions[x]) == x for x in names)
+        assert m.consistent() == one_by_one
+        verdicts.add(one_by_one)
+    assert verdicts == {True, False}           # both answers were put to the test
