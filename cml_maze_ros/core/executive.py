@@ -88,13 +88,35 @@ class Executive:
         decoded = decode_next(policy_hv, self.goal_codebook, self.theta, self.end_symbol)
         if decoded[1] is None:
             raise SymbolError('policy names no known object: its first goal matches nothing')
+        fresh = self.state != 'running'
         self.policy = policy_hv
         self.goals_reached = []
         self.state = 'running'
         self.reason = ''
+        if fresh:
+            self._start_clean()
         self._advance_goal(decoded)
         if self.subgoal is not None and self.cell is not None and self.subgoal != self.goal:
             self._reanchor()
+
+    def _start_clean(self):
+        """A policy after a run that ended (failed, cancelled, complete) or before any: it
+        starts from where the robot stands, not from what the last run had under way. The
+        robot on an object: that is o_t. Elsewhere (a failed run's robot walked on): back
+        to the last object it stood on first, as a run re-anchored mid-leg does."""
+        self.subgoal = self.target_cell = None
+        self.leg_cells, self.leg_moves = set(), 0
+        if self.cell is None or self.current is None:
+            return
+        if tuple(self.map.positions[self.names[self.current]]) != tuple(self.cell):
+            self._set_subgoal(self.current)
+
+    def starts_from(self) -> dict:
+        """Where a run stands: the robot's cell, o_t and the goals counted reached."""
+        return {'cell': None if self.cell is None else list(self.cell),
+                'object': None if self.current is None else self.names[self.current],
+                'subgoal': None if self.subgoal is None else self.names[self.subgoal],
+                'goals_completed': list(self.goals_reached)}
 
     def _reanchor(self):
         """New policy mid-leg: head for the nearer of the two objects the robot is between."""
@@ -149,6 +171,17 @@ class Executive:
             if goal is None:
                 return None
         return self.symbols[goal], self.symbols[self.subgoal]
+
+    def unknown_subgoal(self, subgoal_hv) -> str | None:
+        """Why ``subgoal_hv`` cannot be C_O's answer (the wrong shape, or it recovers no
+        node of the graph), or None when accept_subgoal would take it."""
+        try:
+            hdc.validate(subgoal_hv, self.symbols.shape[1], bipolar=True, name='subgoal')
+        except ValueError as err:
+            return str(err)
+        if self._codebook.recover(subgoal_hv, self.theta) is None:
+            return 'subgoal hypervector matches no known object'
+        return None
 
     def accept_subgoal(self, subgoal_hv: np.ndarray):
         """Take C_O's ô_{t+1}; its position p* = rec(ô ⊙ map, P_O) becomes the grid target."""
@@ -220,6 +253,11 @@ class Executive:
         self.cell = (int(cell[0]), int(cell[1]))
         events = []
         if self.state not in ('running', 'idle'):
+            # a run that ended: o_t still follows the robot (a failed run's last leg may
+            # go on), so that the next policy starts from where it really is
+            found = self.map.object_at(self.cell)
+            if found is not None:
+                self.current = self.names.index(found)
             return events
         if moved and self.target_cell is not None and self.cell != tuple(self.target_cell):
             self.leg_moves += 1

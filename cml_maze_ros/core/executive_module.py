@@ -43,7 +43,16 @@ class ExecutiveModule:
     ('object_query', target, current, seq), ('grid_target', p*, seq), ('leg', dict),
     ('markers', dict), ('save', state dict), ('warning', text), ('watch_pose', bool),
     ('drive_soon',): call :meth:`drive` again in a moment (a door edit reaches
-    object_planner too)."""
+    object_planner too), ('dropped', topic, why): an input dropped as malformed or forged
+    (counted in ``dropped``, reported on every status; the node rate-limits the warning).
+
+    Inputs that do not fit (a subgoal of the wrong shape or matching no node, an answer
+    to a query not asked, a move_result with a cell off the maze or out of reach of the
+    moves it counts, a stale move count) are dropped and counted, never acted on: only
+    the answer the module waits for moves a run on. :meth:`tick` is the progress
+    watchdog: a running policy with no move and no event for ``timeout`` seconds is
+    re-planned from the robot's cell, and failed with the reason when that does not
+    help either."""
 
     def __init__(self, config, grid, legs: bool = False, markers: bool = False):
         self.config, self.grid = config, grid
@@ -63,6 +72,10 @@ class ExecutiveModule:
         self.world = None           # (maze, C_O's graph) of the latest layout
         self.markers_key = None     # what the published markers show
         self.saved = None           # a saved run to resume once the layout is in
+        self.dropped: dict = {}     # topic -> inputs dropped as malformed or forged
+        self.progress = 0           # counts what moves a run on (events, subgoals, moves)
+        self._watch = None          # (progress mark, since, re-plans made) while running
+        self.last_result = None     # (moves, cell) of the last move_result taken
 
     def take(self) -> list:
         out, self.out = self.out, []
@@ -81,6 +94,8 @@ class ExecutiveModule:
             extra.setdefault('row', self.cell[0])
             extra.setdefault('col', self.cell[1])
         extra.setdefault('moves', self.moves)
+        if self.dropped:
+            extra.setdefault('dropped', dict(self.dropped))
         self.out.append(('status', state, self.status_seq, extra))
         if state != 'started' and self.ex is not None:
             self.out.append(('save', self.state()))
@@ -106,6 +121,16 @@ class ExecutiveModule:
     def reject(self, what, err):
         self.out.append(('warning', f'rejected {what}: {err}'))
         self.status('input_rejected', input=what, error=str(err))
+
+    def count_drop(self, topic: str):
+        """Count an input the node dropped before it reached the module."""
+        self.dropped[topic] = self.dropped.get(topic, 0) + 1
+
+    def drop(self, topic: str, why):
+        """An internal message that does not fit (malformed, forged, stale): counted and
+        dropped; the run goes on as if it had never come."""
+        self.dropped[topic] = self.dropped.get(topic, 0) + 1
+        self.out.append(('dropped', topic, str(why)))
 
     # --- persistence ------------------------------------------------------------------
     def state(self) -> dict:
@@ -225,8 +250,22 @@ class ExecutiveModule:
         # (k, d): one row per map bundle (one unless the objects exceed map_capacity)
         self.out.append(('map', self.map.vectors, next_seq(self.policy_rev)))
 
+    def off_maze(self, cell) -> str | None:
+        """Why ``cell`` cannot be where the robot stands (None when it can)."""
+        if self.world is None:
+            return None
+        maze = self.world[0]
+        if not maze.in_bounds(*cell):
+            return f'cell {tuple(cell)} is outside the {maze.rows}x{maze.cols} maze'
+        if maze.walls[cell[0], cell[1]]:
+            return f'cell {tuple(cell)} is a wall'
+        return None
+
     def pose(self, cell):
         """The latched pose: the start cell, or where the robot is after a maze_sim respawn."""
+        why = self.off_maze(cell)
+        if why is not None:
+            return self.drop('pose', why)
         if self.cell is None:
             self.cell = cell
             if self.ex is not None:
@@ -259,10 +298,16 @@ class ExecutiveModule:
     def move_result(self, result: dict):
         """maze_sim's answer to a move: where the robot is, and what the world did."""
         cell = (int(result['row']), int(result['col']))
+        why = self.implausible(result, cell)
+        if why is not None:
+            return self.drop('move_result', why)
+        self.last_result = (int(result.get('moves', self.moves)), cell)
         moved = int(result.get('moves', self.moves)) > self.moves
         self.moves = int(result.get('moves', self.moves))
         if self.ex is None:
             return
+        if moved or cell != self.cell:
+            self.progress += 1
         self.out.append(('watch_pose', False))   # move_result reaches us: pose not needed
         if result.get('failed') and self.ex.state == 'running':
             self.cell = cell                       # an action that did not do what it should
@@ -275,6 +320,26 @@ class ExecutiveModule:
             self.cell = cell
             self.observe(moved=True)
         self.world_verdict(result.get('minigrid'))
+
+    def implausible(self, result: dict, cell) -> str | None:
+        """Why ``result`` cannot be maze_sim's answer to a move (None when it can): a cell
+        off the maze, a move count behind ours, or a cell farther from the robot than the
+        moves it counts could take it (each move goes one cell at most)."""
+        why = self.off_maze(cell)
+        if why is not None:
+            return why
+        moves = result.get('moves', self.moves)
+        if isinstance(moves, bool) or not isinstance(moves, int) or moves < 0:
+            return f'moves must be a count, got {moves!r}'
+        if self.last_result is None:
+            return None
+        last_moves, last_cell = self.last_result
+        if moves < last_moves:
+            return f'stale: {moves} moves, {last_moves} seen'
+        if moves - last_moves < abs(cell[0] - last_cell[0]) + abs(cell[1] - last_cell[1]):
+            return (f'cell {cell} is {moves - last_moves} move(s) on from {last_cell}: '
+                    'out of reach')
+        return None
 
     def world_verdict(self, summary):
         """A Minigrid world that ended the episode before the policy did (the mission met
@@ -294,6 +359,7 @@ class ExecutiveModule:
 
     def report(self, event):
         kind = event.kind
+        self.progress += 1
         if kind == 'failed':
             self.status('failed', error=event.detail.get('reason', self.ex.reason))
         elif kind == 'complete':
@@ -367,11 +433,18 @@ class ExecutiveModule:
         """C_O's answer to query ``seq``: ô_{t+1} (``hv``), or why it could not be read."""
         if self.ex is None:
             return
-        if self.prefetch is not None and seq == self.prefetch['seq'] and seq != self.query_seq:
+        waited = seq and (seq == self.query_seq or (
+            self.prefetch is not None and seq == self.prefetch['seq']))
+        if not waited:
+            if not 0 < seq <= self.last_query_seq:  # never asked: forged
+                self.drop('subgoal', f'seq {seq}: no query of that seq was sent')
+            return                                 # a late answer to a dropped query
+        why = error if error is not None else self.ex.unknown_subgoal(hv)
+        if why is not None:                        # still waiting for the real answer
+            return self.drop('subgoal', f'seq {seq}: {why}')
+        if seq != self.query_seq:
             self.prefetch['answer'] = (hv, error)  # kept for the arrival it was asked for
             return
-        if seq != self.query_seq:
-            return                                 # stale or duplicate answer
         self.query_seq = 0
         self.take_subgoal(hv, error)
 
@@ -385,6 +458,7 @@ class ExecutiveModule:
             self.ex.fail(f'bad subgoal: {err}')
             self.status('failed', error=self.ex.reason)
             return
+        self.progress += 1
         if self.ex.state == 'failed':
             self.status('failed', error=self.ex.reason)
             return
@@ -395,13 +469,21 @@ class ExecutiveModule:
             self._deferred.append(extra)
         else:
             self.status('subgoal', **extra)
-        if self.legs and self.cell is not None and \
+        if self.cell is not None and self.ex.target_cell is not None and \
                 tuple(self.ex.target_cell) == tuple(self.cell):
-            # a Minigrid world: after an arrival next to an object the robot may stand on
-            # the next subgoal already (Episode observes it at once)
+            # the robot stands on the subgoal already (after an arrival next to an object
+            # in a Minigrid world; a run started or re-planned there): an arrival, as
+            # Episode observes it at once. No move would come to tell it.
             self._report(self.ex.observe(self.cell))
 
     def planner_error(self, seq, error):
+        if isinstance(seq, bool) or not isinstance(seq, int) or not isinstance(error, str):
+            return self.drop('planner_error', f'seq {seq!r}, error {error!r}: malformed')
+        if not seq or not (seq in (self.query_seq, self.last_query_seq) or (
+                self.prefetch is not None and seq == self.prefetch['seq'])):
+            if not 0 < seq <= self.last_query_seq:
+                self.drop('planner_error', f'seq {seq}: no query of that seq was sent')
+            return
         if self.prefetch is not None and seq == self.prefetch['seq']:
             self.prefetch = None                   # the arrival asks again and reports it
         if self.ex is None or seq != self.query_seq:
@@ -410,18 +492,64 @@ class ExecutiveModule:
         self.ex.fail(str(error))
         self.status('failed', error=self.ex.reason)
 
+    # --- the progress watchdog ----------------------------------------------------------
+    def tick(self, now: float, timeout: float):
+        """The progress watchdog, called every so often with the time ``now`` (s): a
+        running policy with no move and no event for ``timeout`` seconds is re-planned from
+        the robot's cell (a lost query, answer or target, a planner that restarted); when
+        another ``timeout`` passes with none, the run fails with the reason. ``timeout``
+        <= 0 turns it off."""
+        ex = self.ex
+        if ex is None or ex.state != 'running' or timeout <= 0:
+            self._watch = None
+            return
+        if self._watch is None or self._watch[0] != self.progress:
+            self._watch = (self.progress, now, 0)
+            return
+        mark, since, replans = self._watch
+        if now - since < timeout:
+            return
+        if replans:
+            ex.fail(f'no progress: no move and no event for {timeout:g} s, and none after '
+                    f're-planning from {self.cell}')
+            self.status('failed', error=ex.reason)
+            return
+        self.status('stalled', message=f'no move and no event for {timeout:g} s: '
+                    f're-planning from {self.cell}')
+        self.replan()
+        self._watch = (self.progress, now, 1)
+
+    def replan(self):
+        """Plan afresh from the robot's cell: an arrival if it stands on the subgoal, else
+        C_O asked again from the last object (new seqs, so nothing late is taken for the
+        answer) and the leg sent to C_P again."""
+        ex = self.ex
+        self.query_seq, self.prefetch, self.sent_target = 0, None, None
+        if self.cell is not None and ex.target_cell is not None and \
+                tuple(ex.target_cell) == tuple(self.cell):
+            self._report(ex.observe(self.cell))
+            return
+        ex.drop_subgoal()
+        self.drive()
+
     # --- user input -------------------------------------------------------------------
     def accept_policy(self, hv, source):
         ex = self.ex
         before = (ex.subgoal, ex.target_cell)
+        fresh = ex.state != 'running'
         ex.set_policy(hv)                           # validates; raises on a bad policy
         self.prefetch = None
+        if fresh:                                   # nothing of the last run is under way
+            self.query_seq, self.sent_target = 0, None
         self.policy_rev = next_seq(self.policy_rev)
         self.out.append(('accepted_policy', hv, self.policy_rev))
         if (ex.subgoal, ex.target_cell) != before:
             self.query_seq = 0                      # abandon an answer still on its way
+        self.progress += 1
+        self._watch = None
         self.status('policy_accepted', source=source,
-                    goals=None if ex.goal is None else ex.names[ex.goal])
+                    goals=None if ex.goal is None else ex.names[ex.goal],
+                    starts_from=ex.starts_from())
         if ex.state == 'complete':
             self.status('complete', message='policy complete')
         self.drive()

@@ -37,7 +37,7 @@ from cml_maze_ros.core.world_module import parse_move_object  # noqa: F401  (re-
 from cml_maze_ros.ros.topics import (  # noqa: F401  (re-exported: the nodes' one import)
     EXECUTORS, PACKAGE, PARAMS_RELPATH, TOPICS_RELPATH, TopicSpec, TopicTable, default_params,
     find_params_file, find_share_file, full_name, import_msg_type, load_topics, main,
-    make_droppable_subscription, make_executor, make_publisher, make_subscription,
+    input_guard, make_droppable_subscription, make_executor, make_publisher, make_subscription,
     make_watched_publisher, markdown_table,
     msg_type_for, namespace,
     node_topic_name, parse_topics, qos_for, topic_spec)

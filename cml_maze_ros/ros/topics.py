@@ -15,6 +15,7 @@ import functools
 import importlib
 import os
 import sys
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -338,11 +339,68 @@ def make_watched_publisher(node, topic: str, namespace: str | None = None) -> Wa
     return WatchedPublisher(node, topic, namespace)
 
 
+class InputGuard:
+    """What a node drops of its input: counted per topic, one warning per topic at most
+    every ``WARN_EVERY`` seconds (a flood of forged messages cannot flood the log), and
+    a callback that raises on a message (malformed past what its decoder checks) is a
+    dropped message, never a traceback that ends the node. ``on_drop(topic, why)``, when
+    set, hears every drop (the executive counts them on its status)."""
+
+    WARN_EVERY = 5.0
+
+    def __init__(self, node):
+        self._node = weakref.ref(node)  # (the guards are kept by node, weakly)
+        self.counts: dict = {}
+        self.on_drop = None
+        self._warned: dict = {}         # topic -> (monotonic time of the warning, count then)
+
+    def note(self, topic: str, why, count: bool = True) -> None:
+        """One message of ``topic`` dropped because ``why`` (``count`` False: counted by
+        the caller already, only the rate-limited warning)."""
+        import time
+        if count:
+            self.counts[topic] = self.counts.get(topic, 0) + 1
+            if self.on_drop is not None:
+                self.on_drop(topic, why)
+        now = time.monotonic()
+        last = self._warned.get(topic)
+        if last is not None and now - last[0] < self.WARN_EVERY:
+            return
+        total = self.counts.get(topic, 0)
+        since = total - (last[1] if last else 0)
+        more = f' ({since} dropped since the last warning)' if last and since > 1 else ''
+        self._warned[topic] = (now, total)
+        node = self._node()
+        if node is not None:
+            node.get_logger().warning(f'dropped {topic}: {str(why)[:300]}{more}')
+
+    def wrap(self, topic: str, callback: Callable) -> Callable:
+        def guarded(msg):
+            try:
+                callback(msg)
+            except Exception as err:   # noqa: BLE001 - any bad input is a dropped message
+                self.note(topic, f'{type(err).__name__}: {err}')
+        return guarded
+
+
+_GUARDS: 'weakref.WeakKeyDictionary' = weakref.WeakKeyDictionary()
+
+
+def input_guard(node) -> InputGuard:
+    """The node's InputGuard (made on first use)."""
+    guard = _GUARDS.get(node)
+    if guard is None:
+        guard = _GUARDS[node] = InputGuard(node)
+    return guard
+
+
 def make_subscription(node, topic: str, callback: Callable, namespace: str | None = None):
     """``node.create_subscription`` with the type, name and QoS of ``topic`` (best-effort
-    where the table's ``best_effort_for`` names this node)."""
+    where the table's ``best_effort_for`` names this node); the callback runs under the
+    node's InputGuard."""
     return node.create_subscription(msg_type_for(topic), node_topic_name(node, topic, namespace),
-                                    callback, qos_for(topic, node.get_name()))
+                                    input_guard(node).wrap(topic, callback),
+                                    qos_for(topic, node.get_name()))
 
 
 def make_droppable_subscription(node, topic: str, callback: Callable,
@@ -359,7 +417,8 @@ def make_droppable_subscription(node, topic: str, callback: Callable,
     dies. Without handlers nothing is left for the executor to call once it is gone."""
     from rclpy.event_handler import SubscriptionEventCallbacks
     return node.create_subscription(
-        msg_type_for(topic), node_topic_name(node, topic, namespace), callback,
+        msg_type_for(topic), node_topic_name(node, topic, namespace),
+        input_guard(node).wrap(topic, callback),
         qos_for(topic, node.get_name()),
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
 

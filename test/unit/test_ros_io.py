@@ -356,7 +356,7 @@ def test_topics_yaml_names_exactly_the_publishers_and_subscribers_of_each_node()
         src = (nodes / f'{name}.py').read_text()
         if name == 'executive':                 # its knowledge:=explore half
             src += (nodes / 'explore_executive.py').read_text()
-        subs = set(re.findall(r"make_subscription\((?:self|node), '(\w+)'", src))
+        subs = set(re.findall(r"make_(?:droppable_)?subscription\((?:self|node), '(\w+)'", src))
         pubs = set(re.findall(r"make_(?:watched_)?publisher\((?:self|node), '(\w+)'", src))
         assert subs == {t for t in table.topics if name in table[t].subscribers}, name
         assert pubs == {t for t in table.topics if table[t].publisher == name}, name

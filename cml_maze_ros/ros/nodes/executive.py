@@ -65,7 +65,16 @@ class ExecutiveNode(Node):
         ros_io.make_subscription(self, 'move_object', self.on_move_object)
         # the RunPolicy action, status_msg, get_map and get_plan (action_server.py)
         self.interfaces = ExecutiveInterfaces(self) if interfaces_available() else None
+        self.guard = ros_io.input_guard(self)
+        self.guard.on_drop = lambda topic, why: self.logic.count_drop(topic)
+        self.progress_timeout = float(self.params['progress_timeout'])
+        if self.progress_timeout > 0:             # the progress watchdog (ExecutiveModule.tick)
+            self.create_timer(min(1.0, self.progress_timeout / 4), self.on_watchdog)
         self.logic.status('started', message='executive up, waiting for the layout')
+        self.publish()
+
+    def on_watchdog(self):
+        self.logic.tick(self.get_clock().now().nanoseconds * 1e-9, self.progress_timeout)
         self.publish()
 
     # --- what the module queued, published --------------------------------------------
@@ -98,6 +107,8 @@ class ExecutiveNode(Node):
                 self.publish_markers(out[1])
             elif kind == 'warning':
                 self.get_logger().warning(out[1])
+            elif kind == 'dropped':
+                self.guard.note(out[1], out[2], count=False)
             elif kind == 'watch_pose':
                 self._watch_pose(out[1])
             elif kind == 'drive_soon':
@@ -151,15 +162,21 @@ class ExecutiveNode(Node):
         after_listeners(self, self.status_pub, self.params, start)
 
     def on_pose(self, msg):
-        self.logic.pose(ros_io.msg_to_pose(msg))
+        try:
+            cell = ros_io.msg_to_pose(msg)
+        except ValueError as err:
+            self.logic.drop('pose', err)
+        else:
+            self.logic.pose(cell)
         self.publish()
 
     def on_move_result(self, msg):
         try:
             result = ros_io.msg_to_move_result(msg)
-        except ValueError:
-            return
-        self.logic.move_result(result)
+        except ValueError as err:
+            self.logic.drop('move_result', err)
+        else:
+            self.logic.move_result(result)
         self.publish()
 
     def on_subgoal(self, msg):
@@ -174,9 +191,10 @@ class ExecutiveNode(Node):
     def on_planner_error(self, msg):
         try:
             answer = ros_io.msg_to_json(msg)
-        except ValueError:
-            return
-        self.logic.planner_error(answer.get('seq'), answer.get('error'))
+        except ValueError as err:
+            self.logic.drop('planner_error', err)
+        else:
+            self.logic.planner_error(answer.get('seq'), answer.get('error'))
         self.publish()
 
     def on_policy(self, msg):

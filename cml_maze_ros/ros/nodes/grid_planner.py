@@ -96,7 +96,7 @@ class GridPlanner(Node):
             # p* may be all zeros: the lattice's origin, the centre cell of an odd-sized maze
             p_star = ros_io.msg_to_float(msg, self.config.d, name='grid_target p*', allow_zero=True)
         except ValueError as err:
-            self.get_logger().warning(f'rejected grid_target: {err}')
+            ros_io.input_guard(self).note('grid_target', err)
             return
         seq = ros_io.msg_seq(msg)
         if self.target is not None and self.target[0] == seq:
@@ -117,6 +117,9 @@ class GridPlanner(Node):
 
     def on_pose(self, msg):
         cell = ros_io.msg_to_pose(msg)
+        if not self.on_grid(cell):
+            ros_io.input_guard(self).note('pose', f'cell {cell} is outside the grid')
+            return
         if self.pending is None and cell != self.cell:
             self.cell = cell
             self.cp.moved(cell)                   # (re)synchronise path integration
@@ -126,7 +129,7 @@ class GridPlanner(Node):
         try:
             layout = ros_io.msg_to_json(msg, 'layout')
         except ValueError as err:
-            self.get_logger().warning(f'rejected layout: {err}')
+            ros_io.input_guard(self).note('layout', err)
             return
         seq = layout['seq']
         if seq != self.layout_seq:
@@ -148,7 +151,7 @@ class GridPlanner(Node):
             maze = ros_io.layout_world(layout)[0]
             blocked = ros_io.layout_blocked(layout, maze)
         except ValueError as err:
-            self.get_logger().warning(f'rejected layout maze: {err}')
+            ros_io.input_guard(self).note('layout', err)
             return
         if want_plan:
             self.world = maze
@@ -164,7 +167,7 @@ class GridPlanner(Node):
         try:
             self.touch = ros_io.msg_to_touch(msg)
         except ValueError as err:
-            self.get_logger().warning(f'rejected touch: {err}')
+            ros_io.input_guard(self).note('touch', err)
             return
         self.maybe_step()
 
@@ -172,10 +175,14 @@ class GridPlanner(Node):
         try:
             result = ros_io.msg_to_move_result(msg)
         except ValueError as err:
-            self.get_logger().warning(f'rejected move_result: {err}')
+            ros_io.input_guard(self).note('move_result', err)
             return
         if self.pending is None or result['seq'] != self.pending[0] or \
                 result.get('session', self.session) != self.session:
+            return
+        if not self.on_grid((result['row'], result['col'])):
+            ros_io.input_guard(self).note('move_result', f'cell ({result["row"]}, '
+                                          f'{result["col"]}) is outside the grid')
             return
         _seq, _move, predicted = self.pending
         self.pending = None
@@ -292,6 +299,11 @@ class GridPlanner(Node):
             + ('not measured' if r.srtt is None else
                f'{r.srtt * 1e3:.2f} ms ± {r.rttvar * 1e3:.2f} ms, re-send after {r.base * 1e3:.1f} ms'))
         return super().destroy_node()
+
+    def on_grid(self, cell) -> bool:
+        r, c = cell
+        return all(isinstance(v, int) and not isinstance(v, bool) for v in (r, c)) and \
+            0 <= r < self.grid.rows and 0 <= c < self.grid.cols
 
     def _now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9

@@ -74,7 +74,7 @@ class ObjectPlannerNode(Node):
         try:
             applied = self.log.offer(ros_io.msg_to_discovery(msg))
         except (KeyError, ValueError) as err:
-            self.get_logger().warning(f'rejected discovery: {err}')
+            ros_io.input_guard(self).note('discoveries', err)
             return
         if not applied:
             return                            # seen already, or waiting for an earlier one
@@ -87,7 +87,7 @@ class ObjectPlannerNode(Node):
             layout = ros_io.msg_to_json(msg, 'layout')
             graph, closed, goal_only = ros_io.layout_graph(layout)
         except ValueError as err:
-            self.get_logger().warning(f'rejected layout: {err}')
+            ros_io.input_guard(self).note('layout', err)
             return
         self.co.take_graph(graph, closed, goal_only)
         self.layout_seq = layout['seq']
@@ -110,7 +110,7 @@ class ObjectPlannerNode(Node):
             self.co.door(names[0], closing)
         except ValueError as err:
             what = 'close_door' if closing else 'open_door'
-            self.get_logger().warning(f'rejected {what} {msg.data!r}: {err}')
+            ros_io.input_guard(self).note(what, f'{msg.data!r:.100}: {err}')
 
     def on_query(self, msg):
         self.last_query = msg
@@ -119,6 +119,10 @@ class ObjectPlannerNode(Node):
         seq = ros_io.msg_seq(msg)
         try:
             target, current = ros_io.msg_to_object_query(msg, self.config.d)
+        except ValueError as err:      # not the executive's: no answer (it waits for its own)
+            ros_io.input_guard(self).note('object_query', err)
+            return
+        try:
             _index, subgoal = self.co.answer(target, current)
         except (PlanningError, ValueError) as err:
             self.error_pub.publish(ros_io.json_to_msg({'seq': seq, 'error': str(err)}))
