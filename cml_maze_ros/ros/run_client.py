@@ -45,7 +45,7 @@ class Progress:
     """One line per change of goal or subgoal (redrawn in place on a terminal)."""
 
     def __init__(self, stream=sys.stderr):
-        self.stream, self.last = stream, None
+        self.stream, self.last, self.fed = stream, None, None
         self.tty = stream.isatty()
 
     def show(self, fb: dict):
@@ -56,6 +56,7 @@ class Progress:
         line = (f"[{bar}] {done}/{fb['goals_total']} goals  moves {fb['moves']}  "
                 f"goal {fb['goal'] or '-'}  subgoal {fb['subgoal'] or '-'}{left}")
         key = (done, fb['goal'], fb['subgoal'])
+        self.fed = fb
         if self.tty:
             self.stream.write('\r' + line.ljust(79)[:200])
             self.stream.flush()
@@ -63,7 +64,12 @@ class Progress:
             print(line, file=self.stream)
         self.last = key
 
-    def end(self):
+    def end(self, result: dict | None = None):
+        """The last line: the result's goals and moves over the goals of the feedback."""
+        if result is not None and self.fed is not None:
+            self.show(dict(self.fed, goals_completed=result['goals_reached'], goal='',
+                           subgoal='', moves=result['moves'],
+                           moves_remaining=0 if result['success'] else -1))
         if self.tty and self.last is not None:
             self.stream.write('\n')
 
@@ -144,10 +150,10 @@ def run_goal(client: RunClient, goal, args, interrupted) -> tuple[int, dict | No
             start = int(accepted[0].moves) if accepted else 0
             out = follow_resumed(client, start, len(client.statuses))
             return (0 if out['success'] else 1), out
-    progress.end()
     wrapped = result.result()
     out = interface_msgs.msg_to_result(wrapped.result)
     out['outcome'] = OUTCOMES.get(wrapped.status, str(wrapped.status))
+    progress.end(out)
     if interrupted:
         return 130, out
     return (0 if out['success'] else 1), out
