@@ -246,6 +246,25 @@ def _check_real_vector(arr, d, name, allow_zero):
         raise MessageError(f'{name} is all zeros')
 
 
+_LATTICE_NORMS: dict = {}     # id(lattice) -> (lattice, its columns' squared norms)
+
+
+def lattice_cell(states: np.ndarray, p, tol: float = 1e-3) -> int | None:
+    """The column of ``states`` (a (d, cells) lattice, GridCML.P) that ``p`` is, within
+    float32 rounding, or None when ``p`` is no cell's state (a grid_target that names no
+    cell: forged or corrupted). One mat-vec over the lattice."""
+    p = np.asarray(p, dtype=np.float64)
+    if p.ndim != 1 or p.shape[0] != states.shape[0]:
+        return None
+    norms = _LATTICE_NORMS.get(id(states))
+    if norms is None or norms[0] is not states:
+        norms = _LATTICE_NORMS[id(states)] = (states, np.einsum('ij,ij->j', states, states))
+    k = int(np.argmin(norms[1] - 2.0 * (p @ states)))
+    if np.abs(states[:, k] - p).max() > tol * (1.0 + np.abs(states[:, k]).max()):
+        return None
+    return k
+
+
 def hvs_to_int8_msg(rows, d: int | None = None, *, seq: int = 0, bipolar: bool = True,
                     labels: Sequence[str] = ('query', 'd'), name: str = 'hypervectors'):
     """An (n, d) stack of hypervectors -> one Int8MultiArray, dims [labels[0]: n, labels[1]: d]."""
@@ -476,13 +495,19 @@ def msg_to_pose(msg) -> tuple[int, int]:
     return int(row), int(col)
 
 
-def layout_world(layout: Mapping):
+def layout_world(layout: Mapping, shape: tuple[int, int] | None = None):
     """A layout dict -> (Maze with its closed doors, C_O's ObjectGraph): the graph the
     layout carries (``graph``: landmarks, edges, lengths), or the line-of-sight graph over
-    the world's own ``edges`` (a Minigrid world). Raises ValueError naming what is wrong."""
+    the world's own ``edges`` (a Minigrid world). Raises ValueError naming what is wrong,
+    and with ``shape`` (the grid every node was started with) a maze of another shape."""
     from cml_maze_ros.core.landmarks import ObjectGraph, line_of_sight_graph
     from cml_maze_ros.core.world import parse_maze
-    maze = parse_maze(str(layout['maze']).lower(), source='layout')
+    if not isinstance(layout.get('maze'), str):
+        raise MessageError(f'layout maze must be the maze text, got {layout.get("maze")!r:.80}')
+    maze = parse_maze(layout['maze'].lower(), source='layout')
+    if shape is not None and tuple(maze.shape) != tuple(shape):
+        raise MessageError(f'layout maze is {maze.shape[0]}x{maze.shape[1]}, the grid '
+                           f'{shape[0]}x{shape[1]}')
     for door in layout.get('closed_doors', []):
         maze.close_door(door)
     if isinstance(layout.get('graph'), Mapping):
@@ -494,10 +519,10 @@ def layout_world(layout: Mapping):
     return maze, line_of_sight_graph(maze)
 
 
-def layout_graph(layout: Mapping):
+def layout_graph(layout: Mapping, shape: tuple[int, int] | None = None):
     """A layout dict -> (C_O's ObjectGraph, its closed doors, its goal-only nodes: the
     layout's ``goal_only``, objects C_O plans to but never through): see layout_world."""
-    maze, graph = layout_world(layout)
+    maze, graph = layout_world(layout, shape)
     nodes = layout.get('goal_only') or []
     if not isinstance(nodes, list) or any(n not in maze.objects for n in nodes):
         raise MessageError(f'layout goal_only must name objects, got {nodes!r}')

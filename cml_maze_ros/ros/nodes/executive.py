@@ -144,9 +144,10 @@ class ExecutiveNode(Node):
     def on_layout(self, msg):
         try:
             layout = ros_io.msg_to_json(msg, 'layout')
-            maze, graph = ros_io.layout_world(layout)
+            maze, graph = ros_io.layout_world(layout, (self.grid.rows, self.grid.cols))
         except ValueError as err:
-            self.get_logger().error(f'bad layout: {err}')
+            self.logic.drop('layout', err)
+            self.publish()
             return
         if self.logic.ex is None:
             self.logic.saved = self.store.load()

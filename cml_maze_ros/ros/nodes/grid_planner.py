@@ -101,6 +101,10 @@ class GridPlanner(Node):
         seq = ros_io.msg_seq(msg)
         if self.target is not None and self.target[0] == seq:
             return
+        if ros_io.lattice_cell(self.grid.P, p_star) is None:
+            # the executive sends a cell's own state p*: anything else names no cell
+            ros_io.input_guard(self).note('grid_target', f'seq {seq}: p* is no cell\'s state')
+            return
         self.target = (seq, p_star.astype(float))
         if self.pending is None:
             self.start_leg()
@@ -128,6 +132,11 @@ class GridPlanner(Node):
     def on_layout(self, msg):
         try:
             layout = ros_io.msg_to_json(msg, 'layout')
+            maze = ros_io.layout_world(layout, (self.grid.rows, self.grid.cols))[0]
+            blocked = ros_io.layout_blocked(layout, maze)
+            heading = layout.get('heading')
+            if heading is not None and heading not in (0, 1, 2, 3):
+                raise ros_io.MessageError(f'layout heading must be 0-3, got {heading!r:.40}')
         except ValueError as err:
             ros_io.input_guard(self).note('layout', err)
             return
@@ -135,23 +144,17 @@ class GridPlanner(Node):
         if seq != self.layout_seq:
             self.layout_seq = seq
             if self.heading is None:               # then every move_result carries it
-                self.heading = layout.get('heading')
-            self.read_maze(layout)
+                self.heading = heading
+            self.read_maze(layout, maze, blocked)
             if self.touch_sub is None:
                 self.touch_sub = ros_io.make_droppable_subscription(self, 'touch', self.on_touch)
             self.maybe_step()                      # the layout may be the last thing we waited on
 
-    def read_maze(self, layout):
+    def read_maze(self, layout, maze, blocked):
         """The layout's maze: planned_path imagines on it, and in a heading world the
         lookahead (with the cells the sensors read as closed, ``blocked``)."""
         want_plan = self.plan_pub is not None and not self.explore
         if not (want_plan or (self.heading is not None and self.tracker)):
-            return
-        try:
-            maze = ros_io.layout_world(layout)[0]
-            blocked = ros_io.layout_blocked(layout, maze)
-        except ValueError as err:
-            ros_io.input_guard(self).note('layout', err)
             return
         if want_plan:
             self.world = maze

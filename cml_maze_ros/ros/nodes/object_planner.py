@@ -85,7 +85,8 @@ class ObjectPlannerNode(Node):
     def on_layout(self, msg):
         try:
             layout = ros_io.msg_to_json(msg, 'layout')
-            graph, closed, goal_only = ros_io.layout_graph(layout)
+            graph, closed, goal_only = ros_io.layout_graph(
+                layout, (int(self.params['rows']), int(self.params['cols'])))
         except ValueError as err:
             ros_io.input_guard(self).note('layout', err)
             return
