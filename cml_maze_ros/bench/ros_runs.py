@@ -20,7 +20,7 @@ _ECHO = r'''
 import sys, rclpy
 from rclpy.node import Node
 from std_msgs.msg import String
-from cml_maze_ros import ros_io
+from cml_maze_ros.ros import ros_io
 rclpy.init()
 node = Node('cml_bench_echo')
 pub = node.create_publisher(String, 'cml_bench_pong', 10)

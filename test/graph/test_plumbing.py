@@ -40,7 +40,7 @@ import sys
 import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from cml_maze_ros import ros_io
+from cml_maze_ros.ros import ros_io
 
 def spin(node):
     try:
@@ -320,7 +320,7 @@ FAKE_COMMON = '''
 import os, sys
 import rclpy
 from rclpy.executors import ExternalShutdownException
-from cml_maze_ros import ros_io
+from cml_maze_ros.ros import ros_io
 
 FAKE_DIR = os.environ['FAKE_DIR']
 
