@@ -7,7 +7,6 @@ g = [E, S, N, W] (Eq. 15).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -81,12 +80,24 @@ def compute_grid_states(a_s: np.ndarray, a_e: np.ndarray, rows: int, cols: int) 
     return np.outer(a_s, coeff_r) + np.outer(a_e, coeff_c)
 
 
-@dataclass
 class GridStep:
-    move: int              # index into MOVES (E, S, N, W)
-    next_state: np.ndarray  # p_{t+1} = p_t + a (path integration)
-    utilities: np.ndarray   # u = Aᵀ(p* − p_t) (Eq. 20)
-    gating: np.ndarray      # touch sensors g = [E, S, N, W] (Eq. 15), possibly inhibited
+    """One move of C_P: ``move`` (index into MOVES: E, S, N, W), ``next_state`` p_{t+1} =
+    p_t + a (path integration), the utilities u = Aᵀ(p* − p_t) (Eq. 20) and the gating g
+    (touch sensors [E, S, N, W], Eq. 15, possibly inhibited) it was chosen from: as Python
+    floats in ``u`` and ``g``, as arrays in ``utilities`` and ``gating``."""
+
+    __slots__ = ('move', 'next_state', 'u', 'g')
+
+    def __init__(self, move: int, next_state: np.ndarray, u: list, g: list):
+        self.move, self.next_state, self.u, self.g = move, next_state, u, g
+
+    @property
+    def utilities(self) -> np.ndarray:
+        return np.array(self.u, dtype=float)
+
+    @property
+    def gating(self) -> np.ndarray:
+        return np.array(self.g, dtype=float)
 
 
 class GridCML:
@@ -109,6 +120,7 @@ class GridCML:
         # leg start, and a strided column of a 101 x 101 grid costs a cache miss per element).
         self.P = np.asfortranarray(self.P)
         self._AT = self.A.T.copy()
+        self._moves = [self.A[:, k].copy() for k in range(4)]   # a per move, contiguous
         self._unit = float(np.linalg.norm(self.a_s))
         # For bounded_utilities: Aᵀ stacked with the pseudo-inverse of [a_e, a_s], so one
         # matvec gives both Aᵀ(p* − p_t) and the lattice coefficients (Δcol, Δrow).
@@ -203,23 +215,20 @@ class GridCML:
         would leave no legal move. ``bounded`` uses bounded_utilities (ours) instead of
         Eq. 20 as written (the paper). Returns None when there is no open move at all.
         """
-        g = np.array(touch, dtype=float)
+        # Four moves: the gating, WTA and tie rule run on Python floats (the same IEEE
+        # arithmetic as on arrays and winner_take_all, without numpy's per-call overhead).
+        gl = [float(x) for x in touch]
         if inhibit is not None:
-            g2 = g * (1 - np.asarray(inhibit, dtype=float))
-            if g2.any():
-                g = g2
-        # Four moves: the gating, WTA and tie rule run on Python floats (same IEEE
-        # arithmetic as winner_take_all on arrays, without numpy's per-call overhead).
-        gl = g.tolist()
+            g2 = [x * (1.0 - float(i)) for x, i in zip(gl, inhibit)]
+            if any(x != 0 for x in g2):
+                gl = g2
         legal = [k for k, x in enumerate(gl) if x > 0]
         if not legal:
             return None
         if bounded:
             ul = self._bounded_list(p_target - p_current)
-            u = np.array(ul)
         else:
-            u = self.utilities(p_target, p_current)
-            ul = u.tolist()
+            ul = self.utilities(p_target, p_current).tolist()
         scores = [gl[k] * ul[k] for k in legal]
         top = max(scores)
         if any(x != x for x in scores):              # NaN: keep numpy's max semantics
@@ -227,7 +236,7 @@ class GridCML:
         else:
             floor = top - 1e-6 * max(abs(top), 1e-12)
             m = legal[next(i for i, x in enumerate(scores) if x >= floor)]
-        return GridStep(m, p_current + self.A[:, m], u, g)
+        return GridStep(m, p_current + self._moves[m], ul, gl)
 
     def imagine(self, p_target, start, touch_at, *, tracker: bool = True,
                 heading: int | None = None, max_moves: int | None = None) -> list:

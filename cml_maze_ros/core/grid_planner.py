@@ -97,10 +97,10 @@ def lookahead_step(grid, world, p_star, p_t, pos, heading, visited, dead, target
     greedy = grid.step(p_star, p_t, gating, inhibit, bounded=True)
     if greedy is None:
         return None
-    legal = [m for m in range(4) if greedy.gating[m] > 0]
+    legal = [m for m in range(4) if greedy.g[m] > 0]
     if len(legal) == 1:
         return greedy
-    score = {m: greedy.gating[m] * greedy.utilities[m] for m in legal}
+    score = {m: greedy.g[m] * greedy.u[m] for m in legal}
     order = [greedy.move] + sorted((m for m in legal if m != greedy.move), key=lambda m: -score[m])
     best, best_cost, memo = greedy.move, float('inf'), {}
     for m in order:
