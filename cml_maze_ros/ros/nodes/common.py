@@ -12,7 +12,7 @@ import time
 from ...core.hierarchy import AgentConfig
 from ...core.kinds import generate_maze, parse_size
 from ...core.world import load_maze
-from .. import dds_profile, ros_io
+from .. import auth, dds_profile, params, ros_io
 
 
 LISTENER_GRACE = 0.5   # s after a status subscriber appears before the first move
@@ -54,10 +54,8 @@ def declare_world(node):
     """declare_parameters for the node that owns the world (maze_sim): also returns the
     Minigrid world it was resolved with, still open (None for a maze world), so that the
     env is built once at start-up."""
-    values = {}
-    for name, default in ros_io.default_params().items():
-        node.declare_parameter(name, default)
-        values[name] = node.get_parameter(name).value
+    values = params.declare_all(node, ros_io.default_params())   # with their descriptors
+    auth.attach_from_params(node, values)     # auth_key_file: sign and verify (auth.py)
     return values, open_world(values)
 
 
@@ -184,6 +182,7 @@ def spin(node_class, args=None):
     try:
         try:
             node = node_class()
+            params.attach(node)               # the parameters it takes at run time
             executor = ros_io.make_executor(getattr(node, 'params', {}).get('executor', 'events'))
         except ValueError as err:             # a bad parameter: say which, exit non-zero
             (node.get_logger().fatal if node is not None else print)(str(err))
