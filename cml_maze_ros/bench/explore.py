@@ -3,10 +3,13 @@
 Per kind and size, on maze seeds none of the development runs used: the exploring CML
 agent (core/explore.py) and the classic baseline (core/frontier.py: nearest frontier,
 BFS over what has been seen), same sensors, same view radius, same start (home), each
-running POLICY and then SECOND with what it learned. Reported: success, total moves of
-POLICY (exploring included) over the full-knowledge BFS optimum, ours over the baseline,
-the second policy over its optimum (and whether it explored), and what the learned C_O
-looks like: nodes, edges, and its routes between the objects over the BFS optimum.
+running POLICY and then SECOND with what it learned; beside them the searcher that is given
+every wall (bench/walls_known.py, the ranking of core/explore_choice at GAIN_WEIGHT) on
+POLICY. Reported: success, total moves of POLICY (exploring included) for ours / the
+baseline / the walls-known searcher / the full-knowledge BFS optimum, ours over the
+baseline and over the walls-known searcher (total moves of the row), the second policy
+over its optimum (and whether it explored), and what the learned C_O looks like: nodes,
+edges, and its routes between the objects over the BFS optimum.
 An exception is a failed episode with its reason, never a crash of the bench.
 """
 from __future__ import annotations
@@ -16,20 +19,23 @@ from itertools import combinations
 
 import numpy as np
 
-from ..core.explore import explore_policies
+from ..core.explore import explore_policies, policy_goals
+from ..core.explore_choice import GAIN_WEIGHT
 from ..core.frontier import frontier_policies
 from ..core.kinds import KINDS, generate_maze
-from .common import fmt, mark, md_table, progress, stats
+from .common import fmt, mark, md_table, pool_map, progress, stats
+from .walls_known import walls_known_moves
 
-EXPLORE_SIZES = ((10, 20), (21, 41))
-EXPLORE_SEED0 = 5000            # development used seeds 0..9
+EXPLORE_SIZES = ((10, 20), (21, 41), (41, 81))
+EXPLORE_SEED0 = 5000            # development used seeds 0..9, 1000 on and 7000 on
 # Mazes per kind at each size. A 21x41 row of 10 mazes moved by +-1 between seed sets
-# (a small change in which frontier comes first sends the robot elsewhere), so each
-# size has 30.
-EXPLORE_MAZES = (30, 30)
+# (a small change in which frontier comes first sends the robot elsewhere), so the two
+# smaller sizes have 30; a 41x81 maze costs ours about 4 s and the walls-known searcher
+# as much, so that size has 10.
+EXPLORE_MAZES = (30, 30, 10)
 VIEW_RADIUS = 3
 POLICY, SECOND = 'k t h', 't k h'
-TARGETS = {'success': 1.0, 'of_optimal': 2.0, 'of_baseline': 1.0, 'second': 1.10}
+TARGETS = {'success': 1.0, 'of_optimal': 2.0, 'of_baseline': 1.0, 'of_bound': 1.05, 'second': 1.10}
 
 
 def learned_routes(agent, maze) -> list:
@@ -55,6 +61,7 @@ def explore_episode(kind: str, rows: int, cols: int, seed: int, radius: int) -> 
         t0 = time.perf_counter()
         _, (base, base2) = frontier_policies(maze, [POLICY, SECOND], radius)
         rec['base_s'] = time.perf_counter() - t0
+        rec['bound'] = walls_known_moves(maze, policy_goals(POLICY, maze), radius, GAIN_WEIGHT)
     except Exception as err:
         rec['reason'] = f'{type(err).__name__}: {err}'[:200]
         return rec
@@ -69,10 +76,16 @@ def explore_episode(kind: str, rows: int, cols: int, seed: int, radius: int) -> 
     return rec
 
 
-def explore_row(kind: str, rows: int, cols: int, n: int, radius: int, seed0: int) -> dict:
+def _episode(job) -> dict:
+    return explore_episode(*job)
+
+
+def explore_row(kind: str, rows: int, cols: int, n: int, radius: int, seed0: int,
+                jobs: int = 1) -> dict:
     t0 = time.perf_counter()
-    recs = [explore_episode(kind, rows, cols, s, radius)
-            for s in progress(range(seed0, seed0 + n), f'explore {kind} {rows}x{cols}')]
+    seeds = range(seed0, seed0 + n)
+    recs = pool_map(_episode, [(kind, rows, cols, s, radius) for s in
+                               progress(seeds, f'explore {kind} {rows}x{cols}')], jobs)
     ok = [r for r in recs if r['success'] and r['base_success']]
 
     def mean(key, over=None):
@@ -82,9 +95,11 @@ def explore_row(kind: str, rows: int, cols: int, n: int, radius: int, seed0: int
     return {'kind': kind, 'rows': rows, 'cols': cols, 'n': n, 'seconds': time.perf_counter() - t0,
             'success': sum(r['success'] for r in recs) / max(1, n),
             'base_success': sum(r['base_success'] for r in recs) / max(1, n),
-            'moves': mean('moves'), 'base': mean('base'), 'optimal': mean('optimal'),
-            'of_optimal': mean('moves', 'optimal'), 'base_of_optimal': mean('base', 'optimal'),
+            'moves': mean('moves'), 'base': mean('base'), 'bound': mean('bound'),
+            'optimal': mean('optimal'), 'of_optimal': mean('moves', 'optimal'),
+            'base_of_optimal': mean('base', 'optimal'), 'bound_of_optimal': mean('bound', 'optimal'),
             'of_baseline': (sum(r['moves'] for r in ok) / sum(r['base'] for r in ok)) if ok else None,
+            'of_bound': (sum(r['moves'] for r in ok) / sum(r['bound'] for r in ok)) if ok else None,
             'explore_share': (sum(r['explore'] for r in ok) / max(1, sum(r['moves'] for r in ok))),
             'second': mean('second', 'second_optimal'),
             'base_second': mean('base_second', 'second_optimal'),
@@ -96,9 +111,9 @@ def explore_row(kind: str, rows: int, cols: int, n: int, radius: int, seed0: int
 
 
 def explore_bench(sizes=EXPLORE_SIZES, n_mazes=EXPLORE_MAZES, radius: int = VIEW_RADIUS,
-                  seed0: int = EXPLORE_SEED0, kind_names=KINDS) -> dict:
+                  seed0: int = EXPLORE_SEED0, kind_names=KINDS, jobs: int = 1) -> dict:
     t0 = time.perf_counter()
-    rows = [explore_row(kind, r, c, n, radius, seed0)
+    rows = [explore_row(kind, r, c, n, radius, seed0, jobs)
             for (r, c), n in zip(sizes, n_mazes) for kind in kind_names]
     return {'rows': rows, 'radius': radius, 'seed0': seed0, 'seconds': time.perf_counter() - t0,
             'counts': {f'{r}x{c}': n for (r, c), n in zip(sizes, n_mazes)}}
@@ -108,6 +123,8 @@ def _overall(X: dict) -> dict:
     rows = [r for r in X['rows'] if r['of_optimal']['mean'] is not None]
     return {'of_optimal': float(np.mean([r['of_optimal']['mean'] for r in rows])) if rows else None,
             'of_baseline': float(np.mean([r['of_baseline'] for r in rows])) if rows else None,
+            'of_baseline_max': max((r['of_baseline'] for r in rows), default=None),
+            'of_bound': float(np.mean([r['of_bound'] for r in rows])) if rows else None,
             'second': float(np.mean([r['second']['mean'] for r in rows])) if rows else None,
             'second_max': max((r['second']['max'] for r in rows), default=None),
             'success': min((r['success'] for r in X['rows']), default=None)}
@@ -116,18 +133,21 @@ def _overall(X: dict) -> dict:
 def explore_markdown(X: dict) -> str:
     counts = ', '.join(f'{n} per kind at {s}' for s, n in X['counts'].items())
     head = (f'`generate_maze(kind, rows, cols, seed)`, maze seeds {X["seed0"]} on ({counts}; '
-            f'development used seeds 0..9), view radius {X["radius"]}, start at home. Ours: '
-            f'`explore_policies(maze, ["{POLICY}", "{SECOND}"], {X["radius"]})`; baseline: '
-            f'`frontier_policies` on the same. Moves of "{POLICY}" include exploring; the '
-            f'optimum is the full-knowledge BFS from home. "2nd" is "{SECOND}" run next by the same '
+            f'development used seeds 0..9, 1000 on and 7000 on), view radius {X["radius"]}, start '
+            f'at home. Ours: `explore_policies(maze, ["{POLICY}", "{SECOND}"], {X["radius"]})`; '
+            f'baseline: `frontier_policies` on the same; walls known: the searcher given every '
+            f'wall (bench/walls_known.py, ranking weight {GAIN_WEIGHT}) on "{POLICY}". Moves of '
+            f'"{POLICY}" include exploring; the optimum is the full-knowledge BFS from home. "2nd" is "{SECOND}" run next by the same '
             f'agent, over its own optimum. Learned C_O routes: Dijkstra over the learned edges '
             f'between every two objects found, over their BFS distance. Section {X["seconds"]:.0f} s.')
     rows = [[f'`{r["kind"]}`', f'{r["rows"]}x{r["cols"]}', r['n'],
              f'{r["success"] * 100:.0f} % / {r["base_success"] * 100:.0f} %',
              f'{fmt(r["moves"]["mean"], ".1f")} / {fmt(r["base"]["mean"], ".1f")} / '
-             f'{fmt(r["optimal"]["mean"], ".1f")}',
-             f'{fmt(r["of_optimal"]["mean"], ".2f")} / {fmt(r["base_of_optimal"]["mean"], ".2f")}',
-             fmt(r['of_baseline'], '.3f'), f'{r["explore_share"] * 100:.0f} %',
+             f'{fmt(r["bound"]["mean"], ".1f")} / {fmt(r["optimal"]["mean"], ".1f")}',
+             f'{fmt(r["of_optimal"]["mean"], ".2f")} / {fmt(r["base_of_optimal"]["mean"], ".2f")}'
+             f' / {fmt(r["bound_of_optimal"]["mean"], ".2f")}',
+             fmt(r['of_baseline'], '.3f'), fmt(r['of_bound'], '.3f'),
+             f'{r["explore_share"] * 100:.0f} %',
              f'{fmt(r["second"]["mean"], ".3f")} / {fmt(r["second"]["max"], ".2f")}',
              fmt(r['base_second']['mean'], '.3f'), r['second_explore'],
              f'{fmt(r["nodes"]["mean"], ".1f")} / {fmt(r["edges"]["mean"], ".1f")}',
@@ -136,8 +156,9 @@ def explore_markdown(X: dict) -> str:
              f'{fmt(r["ours_s"]["mean"], ".2f")} / {fmt(r["base_s"]["mean"], ".2f")}',
              '; '.join(r['failures']) or '-'] for r in X['rows']]
     table = md_table(['kind', 'grid', 'mazes', 'success ours / baseline',
-                      f'moves "{POLICY}" ours / baseline / optimum (mean)',
-                      'ours / optimum, baseline / optimum', 'ours / baseline (total moves)',
+                      f'moves "{POLICY}" ours / baseline / walls known / optimum (mean)',
+                      'ours, baseline, walls known / optimum', 'ours / baseline (total moves)',
+                      'ours / walls known (total moves)',
                       'exploring share', '2nd / optimum mean / max', 'baseline 2nd / optimum',
                       '2nd exploring moves', 'learned C_O nodes / edges',
                       'learned routes / BFS mean / max', 's per maze ours / baseline', 'failures'], rows)
@@ -154,9 +175,13 @@ def explore_targets(X: dict) -> list:
         [f'explore: moves of "{POLICY}" / full-knowledge optimum, mean over the rows',
          f'<= {TARGETS["of_optimal"]}', fmt(o['of_optimal'], '.3f'),
          mark(o['of_optimal'] is not None and o['of_optimal'] <= TARGETS['of_optimal'])],
-        ['explore: ours / frontier+BFS moves, mean over the rows', f'<= {TARGETS["of_baseline"]}',
-         fmt(o['of_baseline'], '.3f'),
-         mark(o['of_baseline'] is not None and o['of_baseline'] <= TARGETS['of_baseline'])],
+        ['explore: ours / frontier+BFS moves, every row (mean over the rows)',
+         f'<= {TARGETS["of_baseline"]}',
+         f'highest {fmt(o["of_baseline_max"], ".3f")} ({fmt(o["of_baseline"], ".3f")})',
+         mark(o['of_baseline_max'] is not None and o['of_baseline_max'] <= TARGETS['of_baseline'])],
+        ['explore: ours / walls-known searcher moves, mean over the rows',
+         f'<= {TARGETS["of_bound"]}', fmt(o['of_bound'], '.3f'),
+         mark(o['of_bound'] is not None and o['of_bound'] <= TARGETS['of_bound'])],
         ['explore: second policy / its optimum, mean (max)', f'<= {TARGETS["second"]}',
          f'{fmt(o["second"], ".3f")} ({fmt(o["second_max"], ".2f")})',
          mark(o['second'] is not None and o['second'] <= TARGETS['second'])]]

@@ -20,13 +20,16 @@ no object graph and no map. Everything else is learned as it goes:
   traversal that trains its edge. A route that C_P walks in one stretch needs no node.
 * **Exploring.** While the current goal has not been seen, it goes to a frontier (a known
   free cell with an unknown neighbour: core/belief.py) by C_P steps, ranked by its way
-  over sensed cells less a small weight per cell its view would newly take in
-  (core/explore_choice.py: the nearest first, and among frontiers about as near the one
-  that looks into the most unobserved space); once the goal has been seen but is not yet
-  reachable over known cells, the frontier that minimises the way there plus the
-  optimistic way on to the goal (unknown cells counted free). A leg toward a frontier
-  ends early when the frontier is seen into or the goal is found. Goal-directed: as soon
-  as the goal's cell is known and reachable, it goes there.
+  over sensed cells less a small weight per cell its view would newly take in, that
+  weight set from how open the maze seen so far is (core/explore_choice.py: in open
+  space the nearest first, and among frontiers about as near the one that looks into the
+  most unobserved space; in corridors the nearest frontier); once the goal has been
+  seen but is not yet reachable over known cells, the frontier that minimises the way
+  there plus the optimistic way on to the goal (unknown cells counted free). A leg
+  toward a frontier ends early, at the next step or cut, when the frontier is seen into
+  or the goal is found. Goal-directed: as soon as the goal's cell is known and reachable,
+  it goes there, unless an optimistic way through unknown cells is shorter and the known
+  maze has loops or open space (a tree of corridors bets on no unknown passage).
 
 What was learned stays: the next policy of the same agent plans on the learned C_O and
 map, and explores only for a goal it has never seen. ``core/frontier.py`` is the classic
@@ -281,6 +284,8 @@ class ExploringAgent:
             if Follower(self.belief, self.grid).follows(path, i, j):
                 self.learned.learn(self.learned.landmark(path[i]),
                                    self.learned.landmark(path[j]), self.moves - before)
+            if j < cuts[-1] and stop is not None and stop():
+                return False                        # told to stop on a cut: no next stretch
         return True
 
     def _follow_co(self, a: str, b: str, stop=None):
@@ -306,6 +311,8 @@ class ExploringAgent:
                 return None
             self.learned.learn(current, found[0], self.moves - before)
             current = found[0]
+            if current != b and stop is not None and stop():
+                return False
         return True
 
     def go_to(self, target, stop=None) -> bool:
@@ -332,16 +339,17 @@ class ExploringAgent:
     # --- exploring ----------------------------------------------------------------
     def frontier(self, goal_cell=None):
         """The frontier to explore next: by its way over sensed cells less a small weight
-        per cell its view would newly observe (explore_choice.rank); with the goal's cell
-        known, the one with the shortest way there plus the optimistic way on."""
+        per cell its view would newly observe (explore_choice.rank, the weight from
+        explore_choice.gain_weight: none in corridors); with the goal's cell known, the one
+        with the shortest way there plus the optimistic way on."""
         frontier = np.argwhere(self.belief.frontier_mask())
         if not len(frontier):
             return None
         sensed = Grid(self.belief.sensed_mask())
         dist = sensed.distances(self.pos)
         onward = None if goal_cell is None else self._onward(goal_cell)
-        gain = None if goal_cell is not None else choice.gain_map(self.belief,
-                                                                  self.sensors.view_radius)
+        weight = 0.0 if goal_cell is not None else choice.gain_weight(self.belief)
+        gain = choice.gain_map(self.belief, self.sensors.view_radius) if weight else None
         best, best_key = None, None
         for r, c in frontier.tolist():
             d = sensed.reach(dist, (r, c))
@@ -350,15 +358,16 @@ class ExploringAgent:
             extra = 0 if onward is None else onward[sensed.flat((r, c))]
             if extra < 0:
                 continue
-            key = (d + extra, d) if gain is None else choice.rank(d, int(gain[r, c]))
+            key = (d + extra, d) if gain is None else choice.rank(d, int(gain[r, c]), weight)
             if best_key is None or key < best_key:
                 best, best_key = (r, c), key
         return best
 
     def _shortcut(self, cell, frontier) -> bool:
-        """Optimism (while the policy still explores): does the way to the goal's ``cell``
-        through ``frontier``, unknown cells counted free, beat the known way there?"""
-        if frontier is None or not self.optimistic:
+        """Optimism (while the policy still explores and the known maze says it pays,
+        explore_choice.optimism_pays): does the way to the goal's ``cell`` through
+        ``frontier``, unknown cells costed as in _onward, beat the known way there?"""
+        if frontier is None or not self.optimistic or not choice.optimism_pays(self.belief):
             return False
         sensed = Grid(self.belief.sensed_mask())
         dist = sensed.distances(self.pos)

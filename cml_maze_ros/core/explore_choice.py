@@ -20,9 +20,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .belief import WALL, view_rays
+from .belief import FREE, WALL, view_rays
+from .paths import flat_components, pad
 
-GAIN_WEIGHT = 0.05      # moves one newly observed cell is worth
+GAIN_WEIGHT = 0.05      # moves one newly observed cell is worth, in open space
+OPEN_LO, OPEN_HI = 0.2, 0.5     # openness below which the view counts nothing, above which fully
+PRIOR_CELLS = 20        # corridor cells assumed before any is sensed
 
 
 def gain_map(belief, radius: int) -> np.ndarray:
@@ -46,8 +49,58 @@ def gain_map(belief, radius: int) -> np.ndarray:
     return gain
 
 
-def rank(moves: int, gain: int) -> tuple:
-    """The rank of a frontier ``moves`` away whose view takes in ``gain`` new cells (lowest
-    first; the nearer one among equals)."""
-    return (moves - GAIN_WEIGHT * gain, moves)
+def _free_neighbours(free: np.ndarray) -> np.ndarray:
+    pad = np.zeros((free.shape[0] + 2, free.shape[1] + 2), dtype=np.int8)
+    pad[1:-1, 1:-1] = free
+    return pad[:-2, 1:-1] + pad[2:, 1:-1] + pad[1:-1, :-2] + pad[1:-1, 2:]
+
+
+def openness(belief) -> float:
+    """How open the maze seen so far is: the share of sensed cells (known free, every
+    neighbour known) with three or four free neighbours, counting PRIOR_CELLS corridor
+    cells besides. A corridor or a dead end has at most two free neighbours, a room or a
+    field mostly more; the prior keeps the first junction or two of a labyrinth from
+    reading as open space, where a view of open space soon outweighs it."""
+    free = belief.known == FREE
+    sensed = belief.sensed_mask()
+    return float((sensed & (_free_neighbours(free) >= 3)).sum()) / (int(sensed.sum()) + PRIOR_CELLS)
+
+
+def gain_weight(belief) -> float:
+    """The weight of a newly observed cell for this belief: GAIN_WEIGHT where the known
+    maze is open (openness >= OPEN_HI), nothing where it is corridors (<= OPEN_LO), linear
+    between. In corridors the nearest frontier is the end of the corridor one is in, and a
+    frontier left for one that shows more must be walked back to; in the open, views
+    overlap and a frontier left behind is often seen from elsewhere."""
+    share = (openness(belief) - OPEN_LO) / (OPEN_HI - OPEN_LO)
+    return GAIN_WEIGHT * min(1.0, max(0.0, share))
+
+
+def loops(belief) -> int:
+    """Loops of the known free cells around something not free (a wall or unknown cells):
+    bounded faces of the grid graph of known free cells (edges - vertices + components,
+    Euler) less its 2x2 blocks of free cells. Zero while what is known is a tree of
+    corridors, as in a labyrinth."""
+    free = belief.known == FREE
+    edges = int((free[1:, :] & free[:-1, :]).sum() + (free[:, 1:] & free[:, :-1]).sum())
+    blocks = int((free[1:, 1:] & free[:-1, 1:] & free[1:, :-1] & free[:-1, :-1]).sum())
+    return edges - int(free.sum()) + _components(free) - blocks
+
+
+def optimism_pays(belief) -> bool:
+    """Whether a way through unknown cells is worth betting on: the known maze has a loop,
+    or is open (openness above OPEN_LO). A tree of corridors (no loop in what is known, as
+    in a labyrinth) says an unknown passage most likely ends in a dead end."""
+    return openness(belief) > OPEN_LO or loops(belief) > 0
+
+
+def _components(free: np.ndarray) -> int:
+    _, sizes = flat_components(pad(free, False), free.shape[1] + 2)
+    return len(sizes)
+
+
+def rank(moves: int, gain: int, weight: float | None = None) -> tuple:
+    """The rank of a frontier ``moves`` away whose view takes in ``gain`` new cells, each
+    worth ``weight`` moves (None: GAIN_WEIGHT); lowest first, the nearer one among equals."""
+    return (moves - (GAIN_WEIGHT if weight is None else weight) * gain, moves)
 

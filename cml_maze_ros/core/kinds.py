@@ -13,6 +13,9 @@
 * ``field``     - an open grid with random wall cells at a density (default 0.15).
 * ``caves``     - a cellular-automaton cave: the largest open region of a smoothed random
   fill.
+* ``corridors`` - rooms of random sizes placed at random, not touching, joined by
+  one-cell corridors (a spanning tree of the rooms plus a few more, so there are loops),
+  as many indoor floor plans are.
 
 Every kind gives free space that is one connected component, with home ``h``, key ``k``
 and treasure ``t`` on three distinct random free cells of it, so every maze is solvable.
@@ -29,13 +32,13 @@ import numpy as np
 from .paths import flat_components, pad, unpad, zero_one_bfs
 from .world import Maze, MazeError, generate_paper_maze
 
-KINDS = ('paper', 'rooms', 'labyrinth', 'braid', 'field', 'caves')
+KINDS = ('paper', 'rooms', 'labyrinth', 'braid', 'field', 'caves', 'corridors')
 
 # Smallest (rows, cols) per kind. paper: its two vertical walls and one horizontal wall
 # need room around them; rooms: 2x2 rooms of 2x2 cells; labyrinth / braid: 3x3 passage
-# cells; field / caves: small, but at least 5x5 like the others.
+# cells; field / caves / corridors: small, but at least 5x5 like the others.
 MIN_SIZES = {'paper': (7, 9), 'rooms': (5, 5), 'labyrinth': (5, 5), 'braid': (5, 5),
-             'field': (5, 5), 'caves': (5, 5)}
+             'field': (5, 5), 'caves': (5, 5), 'corridors': (5, 5)}
 MAX_CELLS = 1000 * 1000   # a 1000x1000 maze takes seconds; far bigger ones would not fit in memory
 MAX_DENSITY = 0.6
 DEFAULT_DENSITY = 0.15
@@ -459,5 +462,86 @@ def _build_caves(rng, rows, cols, density):
     return best, {}, [f'cave of {int((~best).sum())} open cells (try {best_try} of {CAVE_TRIES})']
 
 
+# ======================================================================================
+# corridors: rooms placed at random, joined by one-cell corridors
+# ======================================================================================
+
+CORRIDOR_ROOM_SIDE = (2, 8)     # room sides drawn from 2 to min(8, a third of the grid side)
+CORRIDOR_ROOM_AREA = 0.35       # rooms are placed until they cover this share of the grid
+CORRIDOR_TRIES = 200            # placements tried (one that touches a room is dropped)
+CORRIDOR_LOOPS = 0.25           # share of the rooms joined once more, to their nearest other
+
+
+def _place_rooms(rng, rows, cols) -> list:
+    """Rooms (r, c, h, w) of random sides at random places, each with at least one wall
+    cell between it and every other room, until CORRIDOR_ROOM_AREA of the grid is room or
+    CORRIDOR_TRIES placements were tried."""
+    lo = CORRIDOR_ROOM_SIDE[0]
+    hi_r = max(lo, min(CORRIDOR_ROOM_SIDE[1], rows // 3))
+    hi_c = max(lo, min(CORRIDOR_ROOM_SIDE[1], cols // 3))
+    taken = np.zeros((rows, cols), dtype=bool)
+    rooms, area = [], 0
+    for _ in range(CORRIDOR_TRIES):
+        h, w = int(rng.integers(lo, hi_r + 1)), int(rng.integers(lo, hi_c + 1))
+        r, c = int(rng.integers(rows - h + 1)), int(rng.integers(cols - w + 1))
+        if taken[max(r - 1, 0):r + h + 1, max(c - 1, 0):c + w + 1].any():
+            continue
+        taken[r:r + h, c:c + w] = True
+        rooms.append((r, c, h, w))
+        area += h * w
+        if area >= CORRIDOR_ROOM_AREA * rows * cols:
+            break
+    return rooms
+
+
+def _room_links(rng, centres) -> list:
+    """Pairs of rooms to join: a minimum spanning tree of the room centres (Manhattan
+    distance, grown from room 0), then CORRIDOR_LOOPS of the rooms joined to the nearest
+    room they are not joined to yet."""
+    n = len(centres)
+    dist = np.abs(centres[:, None, :] - centres[None, :, :]).sum(-1)
+    links, inside = set(), {0}
+    while len(inside) < n:
+        a, b = min(((a, b) for a in inside for b in range(n) if b not in inside),
+                   key=lambda ab: dist[ab])
+        links.add((min(a, b), max(a, b)))
+        inside.add(b)
+    extra = rng.permutation(n)[:int(round(CORRIDOR_LOOPS * n))].tolist() if n > 2 else []
+    for a in extra:
+        others = [b for b in np.argsort(dist[a], kind='stable').tolist()
+                  if b != a and (min(a, b), max(a, b)) not in links]
+        if others:
+            links.add((min(a, others[0]), max(a, others[0])))
+    return sorted(links)
+
+
+def _carve_corridor(walls, rng, a, b):
+    """A one-cell corridor from a random cell of room ``a`` to one of room ``b``: straight
+    along one axis, then along the other (which one first drawn at random)."""
+    (ra, ca, ha, wa), (rb, cb, hb, wb) = a, b
+    r0, c0 = ra + int(rng.integers(ha)), ca + int(rng.integers(wa))
+    r1, c1 = rb + int(rng.integers(hb)), cb + int(rng.integers(wb))
+    if rng.random() < 0.5:
+        walls[min(r0, r1):max(r0, r1) + 1, c0] = False
+        walls[r1, min(c0, c1):max(c0, c1) + 1] = False
+    else:
+        walls[r0, min(c0, c1):max(c0, c1) + 1] = False
+        walls[min(r0, r1):max(r0, r1) + 1, c1] = False
+
+
+def _build_corridors(rng, rows, cols, density):
+    """Rooms placed at random (_place_rooms), joined by one-cell corridors along the links
+    of _room_links; the free space is one component, as the links span the rooms."""
+    rooms = _place_rooms(rng, rows, cols)
+    walls = np.ones((rows, cols), dtype=bool)
+    for r, c, h, w in rooms:
+        walls[r:r + h, c:c + w] = False
+    centres = np.array([(r + h / 2, c + w / 2) for r, c, h, w in rooms])
+    links = _room_links(rng, centres)
+    for i, j in links:
+        _carve_corridor(walls, rng, rooms[i], rooms[j])
+    return walls, {}, [f'{len(rooms)} rooms, {len(links)} corridors']
+
+
 BUILDERS = {'rooms': _build_rooms, 'labyrinth': _build_labyrinth, 'braid': _build_braid,
-            'field': _build_field, 'caves': _build_caves}
+            'field': _build_field, 'caves': _build_caves, 'corridors': _build_corridors}
