@@ -194,7 +194,8 @@ def run_hosts(args, cfg, results):
 
 def run_explore(args, cfg, results):
     log(f'[bench] explore: mazes per kind {cfg["explore_mazes"]} at {cfg["explore_sizes"]}')
-    results['explore'] = explore_bench(cfg['explore_sizes'], cfg['explore_mazes'], args.view_radius)
+    results['explore'] = explore_bench(cfg['explore_sizes'], cfg['explore_mazes'], args.view_radius,
+                                       jobs=args.jobs)
     return '## Explore', explore_markdown(results['explore'])
 
 

@@ -11,6 +11,7 @@ import pytest
 
 from cml_maze_ros import bench
 from cml_maze_ros.bench.ros_runs import ros_available
+from cml_maze_ros.core.kinds import KINDS
 
 
 def _run(tmp_path, *args) -> tuple:
@@ -34,10 +35,10 @@ def test_explore_bound_section(tmp_path):
     X = data['explore_bound']
     assert [w['weight'] for w in X['weights']] == [0.05, 0.5]
     for w in X['weights']:
-        assert len(w['rows']) == 6 and all(r['n'] == 2 for r in w['rows'])
+        assert len(w['rows']) == len(KINDS) and all(r['n'] == 2 for r in w['rows'])
         assert _finite(w['mean'], w['se']) and w['mean'] >= 1.0       # never below the optimum
         assert all(x >= 1.0 for r in w['rows'] for x in r['ratios'])
-        assert w['mean'] == pytest.approx(sum(r['mean'] for r in w['rows']) / 6)
+        assert w['mean'] == pytest.approx(sum(r['mean'] for r in w['rows']) / len(KINDS))
     assert '## Unknown maze: the search with the walls known' in text and 'weight 0.05' in text
 
 
@@ -54,7 +55,7 @@ def test_explore_choice_section_restores_the_gain_weight(tmp_path):
     data, text = _run(tmp_path, '--sections', 'explore_choice', '--mazes', '3')
     X = data['explore_choice']
     assert explore_choice.GAIN_WEIGHT == weight and X['weight'] == weight
-    assert X['n'] == 18 and not X['failures']
+    assert X['n'] == 3 * len(KINDS) and not X['failures']
     for key in ('ranked', 'nearest', 'paired'):
         assert _finite(X[key]['mean'], X[key]['se'])
     assert X['paired']['mean'] == pytest.approx(X['ranked']['mean'] - X['nearest']['mean'])
