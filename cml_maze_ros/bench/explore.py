@@ -28,11 +28,11 @@ from .walls_known import walls_known_moves
 
 EXPLORE_SIZES = ((10, 20), (21, 41), (41, 81))
 EXPLORE_SEED0 = 5000            # development used seeds 0..9, 1000 on and 7000 on
-# Mazes per kind at each size. A 21x41 row of 10 mazes moved by +-1 between seed sets
-# (a small change in which frontier comes first sends the robot elsewhere), so the two
-# smaller sizes have 30; a 41x81 maze costs ours about 4 s and the walls-known searcher
-# as much, so that size has 10.
-EXPLORE_MAZES = (30, 30, 10)
+# Mazes per kind at each size. One maze's ours / baseline ranges from 0.3 to 5 (which way
+# the robot turns first decides much), so a row of 30 mazes still moves by about +-0.05
+# between seed sets: 10x20 has 60 (cheap), 21x41 40; a 41x81 maze costs ours about 4 s
+# and the walls-known searcher as much, so that size has 10.
+EXPLORE_MAZES = (60, 40, 10)
 VIEW_RADIUS = 3
 POLICY, SECOND = 'k t h', 't k h'
 TARGETS = {'success': 1.0, 'of_optimal': 2.0, 'of_baseline': 1.0, 'of_bound': 1.05, 'second': 1.10}
@@ -100,6 +100,7 @@ def explore_row(kind: str, rows: int, cols: int, n: int, radius: int, seed0: int
             'base_of_optimal': mean('base', 'optimal'), 'bound_of_optimal': mean('bound', 'optimal'),
             'of_baseline': (sum(r['moves'] for r in ok) / sum(r['base'] for r in ok)) if ok else None,
             'of_bound': (sum(r['moves'] for r in ok) / sum(r['bound'] for r in ok)) if ok else None,
+            'of_baseline_se': ratio_se([r['moves'] for r in ok], [r['base'] for r in ok]),
             'explore_share': (sum(r['explore'] for r in ok) / max(1, sum(r['moves'] for r in ok))),
             'second': mean('second', 'second_optimal'),
             'base_second': mean('base_second', 'second_optimal'),
@@ -108,6 +109,16 @@ def explore_row(kind: str, rows: int, cols: int, n: int, radius: int, seed0: int
             'routes': stats(x for r in ok for x in r['routes']),
             'missing_routes': sum(r['missing'] for r in ok), 'failures': fails[:3],
             'ours_s': mean('ours_s'), 'base_s': mean('base_s')}
+
+
+def ratio_se(a, b) -> float | None:
+    """The standard error of sum(a) / sum(b) over paired mazes (the delta method: the
+    spread of a_i - R b_i); None under two mazes."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if len(a) < 2 or not b.sum():
+        return None
+    ratio = a.sum() / b.sum()
+    return float(np.sqrt(len(a) / (len(a) - 1) * ((a - ratio * b) ** 2).sum()) / b.sum())
 
 
 def explore_bench(sizes=EXPLORE_SIZES, n_mazes=EXPLORE_MAZES, radius: int = VIEW_RADIUS,
@@ -138,15 +149,18 @@ def explore_markdown(X: dict) -> str:
             f'baseline: `frontier_policies` on the same; walls known: the searcher given every '
             f'wall (bench/walls_known.py, ranking weight {GAIN_WEIGHT}) on "{POLICY}". Moves of '
             f'"{POLICY}" include exploring; the optimum is the full-knowledge BFS from home. "2nd" is "{SECOND}" run next by the same '
-            f'agent, over its own optimum. Learned C_O routes: Dijkstra over the learned edges '
-            f'between every two objects found, over their BFS distance. Section {X["seconds"]:.0f} s.')
+            f'agent, over its own optimum. Ours / baseline: total moves of the row over the '
+            f'baseline\'s, ± its standard error over the paired mazes (delta method). Learned C_O '
+            f'routes: Dijkstra over the learned edges between every two objects found, over their '
+            f'BFS distance. Section {X["seconds"]:.0f} s.')
     rows = [[f'`{r["kind"]}`', f'{r["rows"]}x{r["cols"]}', r['n'],
              f'{r["success"] * 100:.0f} % / {r["base_success"] * 100:.0f} %',
              f'{fmt(r["moves"]["mean"], ".1f")} / {fmt(r["base"]["mean"], ".1f")} / '
              f'{fmt(r["bound"]["mean"], ".1f")} / {fmt(r["optimal"]["mean"], ".1f")}',
              f'{fmt(r["of_optimal"]["mean"], ".2f")} / {fmt(r["base_of_optimal"]["mean"], ".2f")}'
              f' / {fmt(r["bound_of_optimal"]["mean"], ".2f")}',
-             fmt(r['of_baseline'], '.3f'), fmt(r['of_bound'], '.3f'),
+             f'{fmt(r["of_baseline"], ".3f")} ± {fmt(r.get("of_baseline_se"), ".3f")}',
+             fmt(r['of_bound'], '.3f'),
              f'{r["explore_share"] * 100:.0f} %',
              f'{fmt(r["second"]["mean"], ".3f")} / {fmt(r["second"]["max"], ".2f")}',
              fmt(r['base_second']['mean'], '.3f'), r['second_explore'],
@@ -157,7 +171,7 @@ def explore_markdown(X: dict) -> str:
              '; '.join(r['failures']) or '-'] for r in X['rows']]
     table = md_table(['kind', 'grid', 'mazes', 'success ours / baseline',
                       f'moves "{POLICY}" ours / baseline / walls known / optimum (mean)',
-                      'ours, baseline, walls known / optimum', 'ours / baseline (total moves)',
+                      'ours, baseline, walls known / optimum', 'ours / baseline (total moves ± SE)',
                       'ours / walls known (total moves)',
                       'exploring share', '2nd / optimum mean / max', 'baseline 2nd / optimum',
                       '2nd exploring moves', 'learned C_O nodes / edges',

@@ -95,7 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
                         'and minigrid_graph; the first N cases of explore_graph; seeds per maze '
                         'kind and per Minigrid env for twin')
     p.add_argument('--jobs', type=int, default=2, metavar='N',
-                   help='worker processes for explore_bound, explore_choice and causal (default 2; '
+                   help='worker processes for explore, explore_bound, explore_choice and causal (default 2; '
                         '1: in this process)')
     p.add_argument('--graph-seeds', metavar='SEEDS',
                    help='minigrid_graph: run the launcher on these of its seeds only ("100", '
