@@ -166,6 +166,7 @@ class WorldModule:
             'robot': self.robot, 'moves': self.moves}
         if sim is not None:
             layout['edges'] = sim.layout_edges()
+            layout['graph'] = sim.layout_graph()
             layout['minigrid'] = sim.summary()
             layout['heading'] = sim.heading
             layout['goal_only'] = sorted(sim.goal_only())

@@ -36,6 +36,7 @@ from types import SimpleNamespace
 
 from ..core.episode import ActionFailed, TurningWorld
 from ..core.hierarchy import Agent, AgentConfig, ObjectPlanner, build_symbols
+from ..core.landmarks import ObjectGraph, line_of_sight_graph
 from ..core.world import DELTAS, MOVES, parse_maze
 from .minigrid_actions import MinigridEpisodeWorld, idle_cells
 from .minigrid_driver import Driver
@@ -155,6 +156,10 @@ class MinigridSim:
         reset_env(self.env, self.seed)
         self.world, self.plan = episode_world(self.env, self.config)
         self.maze = self.world.maze
+        # C_O's object graph as the in-process agent builds it at the episode's start: its
+        # edge lengths measured once, around the objects in the way then (the layout's
+        # 'graph': C_O keeps them whatever is picked up or moved later)
+        self.graph = line_of_sight_graph(self.maze)
         self.actions: list[int] = []
         self.drv = _RecordingDriver(self.env, self.actions)
         self.leg = LegView(self.maze.object_names)
@@ -216,6 +221,10 @@ class MinigridSim:
 
     def touch(self, cell=None):
         return self.side.touch(self.robot if cell is None else tuple(cell))
+
+    def layout_graph(self) -> dict:
+        """C_O's object graph for the layout ('graph'): the episode's, from its start."""
+        return self.graph.to_json()
 
     def layout_edges(self) -> list[list[str]]:
         """The object graph for the layout ('edges'): the adapter's graph, which adds to the
@@ -368,11 +377,11 @@ def run_graph_semantics(sim: MinigridSim, config: AgentConfig | None = None,
     maze.closed_doors = sim.layout_closed()
     maze.edges = [tuple(e) for e in sim.layout_edges()]      # the layout's 'edges'
     agent = Agent(maze, config, landmarks=False)             # the env's own object graph
+    world = SimWorld(sim, agent)
     agent.planner.closed = set(maze.closed_doors)
     agent.planner.goal_only = sim.goal_only()
-    agent.planner.rebuild(maze)
-    return agent.run(letters, max_moves=max_moves or None, world=SimWorld(sim, agent),
-                     lookahead=True)
+    agent.planner.rebuild(world.graph)
+    return agent.run(letters, max_moves=max_moves or None, world=world, lookahead=True)
 
 
 class SimWorld(TurningWorld):
@@ -385,6 +394,7 @@ class SimWorld(TurningWorld):
     def __init__(self, sim: MinigridSim, agent: Agent):
         super().__init__(agent.maze, sim.closed_cells())
         self.sim, self.agent = sim, agent
+        self.graph = ObjectGraph.from_json(sim.layout_graph(), agent.maze.objects)  # the layout's
 
     @property
     def heading(self) -> int:
@@ -411,7 +421,7 @@ class SimWorld(TurningWorld):
         self.blocked = self.sim.closed_cells()
         planner.closed = set(maze.closed_doors)
         planner.goal_only = self.sim.goal_only()
-        planner.rebuild(maze)
+        planner.rebuild(self.graph)
 
     def wait(self) -> bool:
         """Every move blocked: grid_planner's null move (wait a step for objects that
