@@ -52,6 +52,25 @@ def _publish(topic: str, msg, namespace=None, wait: float = 1.0) -> int:
 def _common(parser):
     parser.add_argument('--namespace', default=None, help='graph namespace (default /cml_maze)')
     parser.add_argument('--wait', type=float, default=2.0, help='seconds to wait for a subscriber')
+    _auth_option(parser)
+
+
+def _auth_option(parser):
+    parser.add_argument('--auth', metavar='KEYFILE',
+                        help="the graph's key file (launch --auth): sign what is published, "
+                             'verify what is read (docs/security.md)')
+
+
+def _parse(parser, argv):
+    """``parser.parse_args`` and the --auth key (a bad key file: one line, exit 2)."""
+    args = parser.parse_args(argv)
+    if getattr(args, 'auth', None):
+        from .ros import auth
+        try:
+            auth.use_key_file(args.auth)
+        except auth.AuthError as err:
+            parser.exit(2, f'{parser.prog}: {err}\n')
+    return args
 
 
 def policy_main(argv=None) -> int:
@@ -59,7 +78,7 @@ def policy_main(argv=None) -> int:
     p.add_argument('names', nargs='*', help='goal objects in order, e.g. k t h')
     p.add_argument('--hv', help='a .npy file holding a bipolar policy hypervector')
     _common(p)
-    args = p.parse_args(argv)
+    args = _parse(p, argv)
     if args.hv:
         hv = np.load(args.hv)
         return _publish('policy', ros_io.hv_to_int8_msg(hv, None, name='policy'),
@@ -75,7 +94,7 @@ def _text_tool(topic, prog, nargs):
         p = argparse.ArgumentParser(prog=prog)
         p.add_argument('words', nargs=nargs)
         _common(p)
-        args = p.parse_args(argv)
+        args = _parse(p, argv)
         return _publish(topic, ros_io.text_to_msg(' '.join(args.words)), args.namespace,
                         args.wait)
     return run
@@ -136,7 +155,8 @@ def echo_main(argv=None) -> int:
     p.add_argument('--timeout', type=float, default=0.0, help='stop after N seconds (0: never)')
     p.add_argument('--namespace', default=None)
     p.add_argument('--params-file', default=None)
-    args = p.parse_args(argv)
+    _auth_option(p)
+    args = _parse(p, argv)
     name = args.topic.rsplit('/', 1)[-1]
     if name not in ros_io.load_topics():
         print(f'unknown topic {args.topic!r}: known are {", ".join(ros_io.load_topics().names())}',
@@ -160,8 +180,9 @@ def echo_main(argv=None) -> int:
                 print(f'{name}: {ros_io.discovery_text(ros_io.msg_to_discovery(msg))}', flush=True)
             except ValueError as err:
                 print(f'{name}: malformed ({err}): {msg.data}', flush=True)
-        elif spec.type.endswith('Point'):
-            print(f'{name}: row {int(msg.y)}, col {int(msg.x)}', flush=True)
+        elif spec.type.endswith('Point') or spec.type.endswith('PointStamped'):
+            row, col = ros_io.msg_to_pose(msg)
+            print(f'{name}: row {row}, col {col}', flush=True)
         else:
             print(f'{name}: {msg.data}', flush=True)
 

@@ -146,13 +146,15 @@ topics:
       0 / 1 on them). Latched with depth 50 so a late listener sees the recent history.
 
   - name: pose
-    type: geometry_msgs/msg/Point
+    type: geometry_msgs/msg/PointStamped
     qos: {durability: transient_local, reliability: reliable, depth: 1}
     values: point
     seq: none
     publisher: maze_sim
     subscribers: [executive, grid_planner, launcher, user]
-    meaning: Agent position after every move and at start, x = column, y = row, z = 0.
+    meaning: >-
+      Agent position after every move and at start, point x = column, y = row, z = 0
+      (frame map, stamped when published; with --auth the tag follows frame_id).
 
   # ---- state owned by the executive (latched) ---------------------------------------
 

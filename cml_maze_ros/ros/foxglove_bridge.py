@@ -113,6 +113,8 @@ def main(argv=None) -> int:
     parser.add_argument('--timeout', type=float, help='stop after this many seconds')
     parser.add_argument('--write-layout', metavar='FILE',
                         help=f'write the Foxglove layout (as shipped in {LAYOUT_RELPATH}) and exit')
+    parser.add_argument('--auth', metavar='KEYFILE',
+                        help="the graph's key file: forward only what verifies, tags removed")
     args = parser.parse_args(argv)
     if args.write_layout:
         Path(args.write_layout).write_text(foxglove_layout() + '\n', encoding='utf-8')
@@ -124,6 +126,13 @@ def main(argv=None) -> int:
     from .recording import dds_settings
     if not dds_settings('cml-maze foxglove'):
         return EXIT_USAGE
+    if args.auth:
+        from . import auth
+        try:
+            auth.use_key_file(args.auth)      # the tap verifies and strips (RawTap)
+        except auth.AuthError as err:
+            print(f'cml-maze foxglove: error: {err}', file=sys.stderr)
+            return EXIT_USAGE
     try:
         bridge = FoxgloveBridge(args.host, args.port, args.namespace)
     except Exception as err:  # noqa: BLE001 - the server could not bind: say why

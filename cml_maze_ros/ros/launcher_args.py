@@ -67,6 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--no-status', action='store_true', help='do not subscribe to the status topic')
     p.add_argument('--quiet-status', action='store_true', help='do not print status lines')
     p.add_argument('--timeout', type=float, default=None, help='stop after this many seconds (exit 124)')
+    p.add_argument('--auth', metavar='KEYFILE',
+                   help='authenticated topics: sign every message with the key in KEYFILE '
+                        '(mode 0600, >= 32 bytes) and drop unsigned ones (docs/security.md)')
     p.add_argument('--no-respawn', action='store_true', help='do not respawn nodes that die')
     p.add_argument('--max-respawns', type=int, default=5, help='respawns per node before giving up (-1: no limit)')
     p.add_argument('--respawn-delay', type=float, default=1.0, help='first respawn delay, doubled each time (s)')
@@ -124,7 +127,23 @@ def checked_params(args, params_file: str) -> tuple[list[str], str]:
     except ValueError as err:
         raise UsageError(str(err)) from None
     params += _maze_params(args)
+    params += _auth_params(args, params, params_file)
     return params, ns
+
+
+def _auth_params(args, params: Sequence[str], params_file: str) -> list:
+    """--auth KEYFILE (or -p auth_key_file:=KEYFILE): the key is checked here, before any
+    node starts (mode 0600, >= 32 bytes); the launcher's own listener and publishers use
+    it, and every node gets the file's path (never the key) as auth_key_file."""
+    from cml_maze_ros.ros import auth
+    path = args.auth or str(param_values(params, params_file).get('auth_key_file') or '')
+    if not path:
+        return []
+    try:
+        auth.use_key_file(path)
+    except auth.AuthError as err:
+        raise UsageError(str(err)) from None
+    return [f'auth_key_file:={_yaml_string(os.path.abspath(path))}'] if args.auth else []
 
 
 def _maze_params(args) -> list:

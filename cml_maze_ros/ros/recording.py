@@ -26,6 +26,8 @@ import threading
 import time
 from pathlib import Path
 
+from cml_maze_ros.ros import auth
+
 EXIT_USAGE = 2
 SEPARATOR = '=' * 80
 _PRIMITIVES = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
@@ -131,6 +133,7 @@ class RawTap:
         self.sink, self.node_name = sink, node_name
         self._thread = self._context = self._node = self._executor = None
         self._watch, self._seen = (), set()
+        self.dropped: dict = {}              # topic -> messages that failed authentication
 
     def start(self):
         import rclpy
@@ -175,7 +178,21 @@ class RawTap:
 
     def _on_message(self, spec, data, info):
         now = time.time_ns()
-        self.sink(spec, self.topics[spec.name], bytes(data), now,
+        data = bytes(data)
+        keys = auth.of(self._node)
+        if keys is not None and auth.signed_topic(spec):
+            # authenticated topics (--auth): what is passed on is verified, its tag removed
+            from rclpy.serialization import deserialize_message, serialize_message
+            from cml_maze_ros.ros import ros_io
+            try:
+                msg = deserialize_message(data, ros_io.msg_type_for(spec.name))
+                keys.verifier.check(self.topics[spec.name], msg,
+                                    spec.durability == 'transient_local')
+            except (auth.AuthError, ValueError, TypeError):
+                self.dropped[spec.name] = self.dropped.get(spec.name, 0) + 1
+                return
+            data = serialize_message(msg)
+        self.sink(spec, self.topics[spec.name], data, now,
                   int(info.get('source_timestamp') or now))
 
     def stop(self, drain: float = 0.5):
@@ -251,6 +268,13 @@ def record_main(argv=None) -> int:
     from cml_maze_ros.ros import launcher
     if not dds_settings('cml-maze record'):
         return EXIT_USAGE
+    key_file = _auth_of(launch_args)
+    if key_file:
+        try:                                 # the tap verifies what it records (--auth)
+            auth.use_key_file(key_file)
+        except auth.AuthError as err:
+            print(f'cml-maze record: error: {err}', file=sys.stderr)
+            return EXIT_USAGE
     namespace = _namespace_of(launch_args)
     partial = str(out) + '.part'
     recorder = McapRecorder(partial, namespace)
@@ -292,6 +316,16 @@ def dds_settings(prog: str) -> bool:
         print(f'{prog}: error: {err}', file=sys.stderr)
         return False
     return True
+
+
+def _auth_of(launch_args) -> str | None:
+    """The KEYFILE of ``--auth KEYFILE`` (or ``--auth=KEYFILE``) among the launch options."""
+    for i, arg in enumerate(launch_args):
+        if arg == '--auth' and i + 1 < len(launch_args):
+            return launch_args[i + 1]
+        if arg.startswith('--auth='):
+            return arg.split('=', 1)[1]
+    return None
 
 
 def _namespace_of(launch_args) -> str | None:
@@ -435,7 +469,7 @@ def play(path: str, rate: float = 1.0, topics=None, delay: float = 1.0,
             wait = start + (message.log_time - first) / 1e9 / rate - time.monotonic()
             if wait > 0:
                 time.sleep(wait)
-            pubs[channel.topic].publish(bytes(message.data))
+            pubs[channel.topic].publish(_resigned(node, channel.topic, message.data))
             counts[channel.topic] += 1
         log(f'[play] {sum(counts.values())} messages on {len(chosen)} topics in '
             f'{time.monotonic() - start:.2f} s')
@@ -445,6 +479,20 @@ def play(path: str, rate: float = 1.0, topics=None, delay: float = 1.0,
         rclpy.try_shutdown()
         f.close()
     return counts
+
+
+def _resigned(node, topic: str, data: bytes):
+    """A recorded message as play publishes it: its bytes as recorded, or with --auth
+    (a topic that is signed) the message signed afresh by this process, so that a graph
+    with the key takes it; a recorded tag alone would be a replay, dropped."""
+    from cml_maze_ros.ros import ros_io
+    keys = auth.of(node)
+    name = topic.rsplit('/', 1)[-1]
+    if keys is None or name not in ros_io.load_topics() or \
+            not auth.signed_topic(ros_io.topic_spec(name)):
+        return bytes(data)
+    from rclpy.serialization import deserialize_message
+    return keys.signer.sign(topic, deserialize_message(bytes(data), ros_io.msg_type_for(name)))
 
 
 def _choose_topics(summary, topics) -> set:
@@ -474,11 +522,15 @@ def play_main(argv=None) -> int:
     parser.add_argument('--summary', action='store_true',
                         help='print topics, counts, duration and outcome; publish nothing')
     parser.add_argument('--json', action='store_true', help='with --summary: one JSON object')
+    parser.add_argument('--auth', metavar='KEYFILE',
+                        help="the graph's key file: sign each message afresh as it is played")
     parser.add_argument('--draw', metavar='PNG',
                         help='draw the map-frame topics at the end of the run (top down: '
                              'occupancy, path, planned path, markers, pose); publish nothing')
     args = parser.parse_args(argv)
     try:
+        if args.auth:
+            auth.use_key_file(args.auth)
         if not args.rate > 0 or args.rate == float('inf'):
             raise RecordingError(f'--rate must be a positive number, got {args.rate}')
         if args.delay < 0:
@@ -492,7 +544,7 @@ def play_main(argv=None) -> int:
             return 0
         play(args.file, args.rate, args.topics, args.delay,
              log=lambda line: print(line, file=sys.stderr))
-    except RecordingError as err:
+    except (RecordingError, auth.AuthError) as err:
         print(f'cml-maze play: error: {err}', file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

@@ -482,14 +482,20 @@ def msg_to_status(msg) -> dict:
 
 
 def pose_to_msg(row: int, col: int):
-    """pose: Point(x=col, y=row, z=0)."""
-    from geometry_msgs.msg import Point
-    return Point(x=float(col), y=float(row), z=0.0)
+    """pose: PointStamped(point x=col, y=row, z=0) in frame map, stamped now."""
+    from geometry_msgs.msg import Point, PointStamped
+    msg = PointStamped(point=Point(x=float(col), y=float(row), z=0.0))
+    msg.header.frame_id = MAP_FRAME
+    now = time.time_ns()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = now // 10 ** 9, now % 10 ** 9
+    return msg
 
 
 def msg_to_pose(msg) -> tuple[int, int]:
-    """pose message -> (row, col) as ints; rejects non-integral or non-finite coordinates."""
-    row, col = msg.y, msg.x
+    """pose message (PointStamped, or a bare Point) -> (row, col) as ints; rejects
+    non-integral or non-finite coordinates."""
+    point = getattr(msg, 'point', msg)
+    row, col = point.y, point.x
     if not (math.isfinite(row) and math.isfinite(col)) or row != int(row) or col != int(col):
         raise MessageError(f'pose must be integral (x=col, y=row), got x={col}, y={row}')
     return int(row), int(col)

@@ -298,9 +298,32 @@ def msg_type_for(topic: str):
 
 
 def make_publisher(node, topic: str, namespace: str | None = None):
-    """``node.create_publisher`` with the type, name and QoS of ``topic``."""
-    return node.create_publisher(msg_type_for(topic), node_topic_name(node, topic, namespace),
-                                 qos_for(topic))
+    """``node.create_publisher`` with the type, name and QoS of ``topic``; on a node with
+    authentication (auth.attach) a SignedPublisher that tags each message."""
+    from . import auth
+    pub = node.create_publisher(msg_type_for(topic), node_topic_name(node, topic, namespace),
+                                qos_for(topic))
+    keys = auth.of(node)
+    if keys is not None and auth.signed_topic(topic_spec(topic)):
+        return auth.SignedPublisher(pub, keys.signer)
+    return pub
+
+
+def _checked(node, topic: str, name: str, callback: Callable) -> Callable:
+    """``callback`` behind the node's Verifier when it has authentication (auth.attach):
+    an unsigned, wrongly signed or replayed message raises AuthError (the InputGuard drops
+    it, counted) and the callback gets the message with its tag removed. ``name``: the
+    full topic name, as the publisher signed it."""
+    from . import auth
+    keys = auth.of(node)
+    spec = topic_spec(topic)
+    if keys is None or not auth.signed_topic(spec):
+        return callback
+    check, latched = keys.verifier.check, spec.durability == 'transient_local'
+
+    def verified(msg):
+        callback(check(name, msg, latched))
+    return verified
 
 
 class WatchedPublisher:
@@ -398,8 +421,10 @@ def make_subscription(node, topic: str, callback: Callable, namespace: str | Non
     """``node.create_subscription`` with the type, name and QoS of ``topic`` (best-effort
     where the table's ``best_effort_for`` names this node); the callback runs under the
     node's InputGuard."""
-    return node.create_subscription(msg_type_for(topic), node_topic_name(node, topic, namespace),
-                                    input_guard(node).wrap(topic, callback),
+    name = node_topic_name(node, topic, namespace)
+    return node.create_subscription(msg_type_for(topic), name,
+                                    input_guard(node).wrap(topic, _checked(node, topic, name,
+                                                                           callback)),
                                     qos_for(topic, node.get_name()))
 
 
@@ -416,9 +441,10 @@ def make_droppable_subscription(node, topic: str, callback: Callable,
     and ``EventHandler.take_data`` raises InvalidHandle out of ``spin_once``: the node
     dies. Without handlers nothing is left for the executor to call once it is gone."""
     from rclpy.event_handler import SubscriptionEventCallbacks
+    name = node_topic_name(node, topic, namespace)
     return node.create_subscription(
-        msg_type_for(topic), node_topic_name(node, topic, namespace),
-        input_guard(node).wrap(topic, callback),
+        msg_type_for(topic), name, input_guard(node).wrap(topic, _checked(node, topic, name,
+                                                                          callback)),
         qos_for(topic, node.get_name()),
         event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
 

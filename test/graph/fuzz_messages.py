@@ -108,7 +108,7 @@ def _json_text(rng, spec) -> str:
 
 
 def _point(rng):
-    from geometry_msgs.msg import Point
+    from geometry_msgs.msg import Point, PointStamped
     kind = int(rng.integers(0, 3))
     if kind == 0:
         vals = rng.choice([np.nan, np.inf, -np.inf], 2)
@@ -116,7 +116,9 @@ def _point(rng):
         vals = rng.normal(0, 5, 2) + 0.5                 # not integral
     else:
         vals = rng.integers(1000, 10 ** 6, 2) * rng.choice([-1, 1], 2)   # off the maze
-    return Point(x=float(vals[0]), y=float(vals[1]), z=float(rng.normal()))
+    msg = PointStamped(point=Point(x=float(vals[0]), y=float(vals[1]), z=float(rng.normal())))
+    msg.header.frame_id = _junk_text(rng, 4)
+    return msg
 
 
 def _standard(rng, spec):
@@ -151,7 +153,7 @@ def malformed(spec, rng, d: int = 1000):
         if spec.name == 'move_object' and rng.random() < 0.5:
             words = ['zz', str(int(rng.integers(-99, -1))), str(int(rng.integers(999, 9999)))]
         return String(data=' '.join(words))
-    if spec.type == 'geometry_msgs/msg/Point':
+    if spec.type == 'geometry_msgs/msg/PointStamped':
         return _point(rng)
     return _standard(rng, spec)
 

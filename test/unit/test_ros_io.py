@@ -12,7 +12,7 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from geometry_msgs.msg import Point  # noqa: E402
+from geometry_msgs.msg import Point, PointStamped  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Float32MultiArray, Int8MultiArray, String  # noqa: E402
 
@@ -44,7 +44,7 @@ def test_required_topics_present_with_types():
         'policy': 'std_msgs/msg/Int8MultiArray', 'policy_names': 'std_msgs/msg/String',
         'close_door': 'std_msgs/msg/String', 'open_door': 'std_msgs/msg/String',
         'move_object': 'std_msgs/msg/String', 'status': 'std_msgs/msg/String',
-        'pose': 'geometry_msgs/msg/Point', 'accepted_policy': 'std_msgs/msg/Int8MultiArray',
+        'pose': 'geometry_msgs/msg/PointStamped', 'accepted_policy': 'std_msgs/msg/Int8MultiArray',
         'map': 'std_msgs/msg/Int8MultiArray', 'touch': 'std_msgs/msg/Int8MultiArray',
         'layout': 'std_msgs/msg/String', 'move': 'std_msgs/msg/String',
         'move_result': 'std_msgs/msg/String', 'grid_target': 'std_msgs/msg/Float32MultiArray',
@@ -80,7 +80,7 @@ def test_qos_profiles():
 
 def test_types_names_and_unknown_topic():
     assert ros_io.msg_type_for('policy') is Int8MultiArray
-    assert ros_io.msg_type_for('pose') is Point
+    assert ros_io.msg_type_for('pose') is PointStamped
     assert ros_io.msg_type_for('grid_target') is Float32MultiArray
     assert ros_io.full_name('policy') == '/cml_maze/policy'
     assert ros_io.full_name('policy', '/other/') == '/other/policy'
@@ -318,7 +318,8 @@ def test_layout_goal_only_nodes_and_blocked_cells():
 
 def test_pose_and_move_object():
     msg = ros_io.pose_to_msg(3, 7)
-    assert (msg.x, msg.y, msg.z) == (7.0, 3.0, 0.0)
+    assert (msg.point.x, msg.point.y, msg.point.z) == (7.0, 3.0, 0.0)
+    assert msg.header.frame_id == 'map' and msg.header.stamp.sec > 0
     assert ros_io.msg_to_pose(msg) == (3, 7)
     with pytest.raises(ValueError, match='integral'):
         ros_io.msg_to_pose(Point(x=1.5, y=2.0))

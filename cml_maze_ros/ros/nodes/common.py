@@ -12,7 +12,7 @@ import time
 from ...core.hierarchy import AgentConfig
 from ...core.kinds import generate_maze, parse_size
 from ...core.world import load_maze
-from .. import dds_profile, params, ros_io
+from .. import auth, dds_profile, params, ros_io
 
 
 LISTENER_GRACE = 0.5   # s after a status subscriber appears before the first move
@@ -55,6 +55,7 @@ def declare_world(node):
     Minigrid world it was resolved with, still open (None for a maze world), so that the
     env is built once at start-up."""
     values = params.declare_all(node, ros_io.default_params())   # with their descriptors
+    auth.attach_from_params(node, values)     # auth_key_file: sign and verify (auth.py)
     return values, open_world(values)
 
 
