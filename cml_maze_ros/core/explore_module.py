@@ -16,7 +16,9 @@ object_planner learns the same C_O. Each move queues the reading the agent took 
 (:meth:`start_agent` from the saved state, discoveries and readings). Outputs, as
 ExecutiveModule's: ('status', state, seq, extra), ('grid_target', p*, seq), ('map', vectors,
 seq), ('discovery', event), ('reading', dict), ('reset_logs',), ('save', dict),
-('warning', text).
+('warning', text), and with ``markers`` ('markers', dict): the learned C_O's nodes (the
+objects found, the landmarks cut) with the policy's goal, as the given-knowledge executive
+draws its C_O.
 """
 from __future__ import annotations
 
@@ -49,8 +51,10 @@ class ObservedSensors:
 class ExploreExecutiveModule:
     """See the module docstring."""
 
-    def __init__(self, config, grid, rows: int, cols: int, view_radius: int):
+    def __init__(self, config, grid, rows: int, cols: int, view_radius: int,
+                 markers: bool = False):
         self.config, self.grid = config, grid
+        self.markers, self.markers_key = markers, None
         self.rows, self.cols, self.view_radius = rows, cols, view_radius
         self.out: list = []
         self.observation = None
@@ -146,6 +150,7 @@ class ExploreExecutiveModule:
         self.agent = agent
         self.save()
         self.publish_map()
+        self.publish_markers()
         return resumed
 
     def _resume_counters(self, agent, saved, readings):
@@ -179,6 +184,26 @@ class ExploreExecutiveModule:
             self.run_policy()
         else:
             self.next_policy()
+
+    def publish_markers(self):
+        """markers: the nodes of the learned C_O, objects and landmarks, and the goal the
+        policy heads for; only when one of those changed."""
+        if not self.markers or self.agent is None:
+            return
+        learned, policy = self.agent.learned, self.policy
+        goal = None
+        if policy is not None and len(policy['reached']) < len(policy['goals']):
+            goal = policy['goals'][len(policy['reached'])]
+        key = (learned.version, goal)
+        if key == self.markers_key:
+            return
+        self.markers_key = key
+        nodes = {n: learned.cells[n] for n in learned.names}
+        landmarks = {n: c for n, c in nodes.items() if n == landmark_name(c)}
+        self.out.append(('markers', {
+            'objects': {n: c for n, c in nodes.items() if n not in landmarks},
+            'rows': self.rows, 'landmarks': landmarks, 'doors': [], 'closed_doors': [],
+            'goal': goal, 'subgoal': None}))
 
     def publish_map(self):
         if self.agent.learned.names:
@@ -240,6 +265,7 @@ class ExploreExecutiveModule:
                                      'target_seq': self.target_seq,
                                      'observation': observation_to_json(self.observation)}))
         self.check_goals()
+        self.publish_markers()
         self.awaiting = (self.meta['moves'], tuple(cell))
 
     def check_goals(self):
@@ -268,6 +294,7 @@ class ExploreExecutiveModule:
         self.policy = None
         self.save()
         self.publish_map()
+        self.publish_markers()
         if result is None or result.success:
             self.status('complete', message='policy complete', **done)
         else:

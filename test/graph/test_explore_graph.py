@@ -38,6 +38,7 @@ class ExploreRun:
         self.status = listener.subscribe('status')
         self.discoveries = listener.subscribe('discoveries')
         self.maps = listener.subscribe('map')
+        self.markers = listener.subscribe('markers')
         self.names = listener.publisher('policy_names')
         self.proc = start_node('-m cml_maze_ros.ros.launcher', *args, name='launcher')
         self.wait_state('started', timeout=30)
@@ -97,6 +98,9 @@ def test_explore_run_completes_like_in_process_then_a_second_policy_explores_not
     assert second['explore_moves'] == 0                   # planned on the learned maps
     assert second['policy_moves'] == expected[1].moves
     assert second['learned_nodes'] == len(agent.learned.names)
+    # markers draw the learned C_O: every node the agent learned, by name
+    labels = set().union(*(ros_io.msg_to_marker_labels(m) for m in run.markers))
+    assert set(agent.learned.names) <= labels
 
     # object_planner learned the same C_O and saved it
     saved = run.listener.spin_until(

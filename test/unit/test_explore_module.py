@@ -14,12 +14,12 @@ CONFIG = AgentConfig()
 MOVE_OF = {delta: move for move, delta in DELTAS.items()}
 
 
-def run_module(maze, policies, radius, saved=None):
+def run_module(maze, policies, radius, saved=None, markers=False):
     """The module's policies on ``maze``: each grid_target (one cell away) made as a move,
     each reading sent back. Returns (path, statuses, outputs)."""
     grid = shared_grid(maze.rows, maze.cols, CONFIG.d, CONFIG.seed)
     sensors = Sensors(maze, radius)
-    module = ExploreExecutiveModule(CONFIG, grid, maze.rows, maze.cols, radius)
+    module = ExploreExecutiveModule(CONFIG, grid, maze.rows, maze.cols, radius, markers=markers)
     cell, moves = tuple(maze.objects['h']), 0
     module.observe(sensors.sense(cell), {'seq': 0, 'moves': 0})
     module.start_agent(saved, [], [])
@@ -72,3 +72,19 @@ def test_a_bad_policy_is_rejected_and_the_next_one_runs():
     assert kinds[0] == 'input_rejected' and kinds[-1] == 'complete'
     rejected = statuses[0][1]
     assert rejected['input'] == 'policy_names' and "'!'" in rejected['error']
+
+
+def test_markers_draw_the_learned_nodes_and_the_goal_as_they_are_found():
+    maze = generate_maze('rooms', 10, 20, 11)
+    path, _statuses, outputs = run_module(maze, ['k t h'], 3, markers=True)
+    drawn = [o[1] for o in outputs if o[0] == 'markers']
+    goals = [m['goal'] for m in drawn]
+    assert [g for g in goals if g][:1] == ['k'] and goals[-1] is None   # the goals in turn
+    assert [g for i, g in enumerate(goals) if g and g != goals[i - 1]] == ['k', 't', 'h']
+    last = drawn[-1]
+    assert {n: tuple(c) for n, c in last['objects'].items()} == \
+        {n: tuple(maze.objects[n]) for n in last['objects']}     # objects where they are
+    assert {'k', 't', 'h'} <= set(last['objects'])
+    assert all(n.startswith('lm') for n in last['landmarks'])
+    assert len({(len(m['objects']) + len(m['landmarks']), m['goal']) for m in drawn}) > 2
+    assert [o for o in run_module(maze, ['k t h'], 3)[2] if o[0] == 'markers'] == []

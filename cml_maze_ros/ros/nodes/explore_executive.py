@@ -32,7 +32,8 @@ class ExploreExecutive:
         if str(self.params.get('world', '') or '').strip():
             raise ValueError('knowledge explore is for maze worlds, not a Minigrid world')
         self.logic = ExploreExecutiveModule(self.config, node.grid, rows, cols,
-                                            check_view_radius(self.params['view_radius']))
+                                            check_view_radius(self.params['view_radius']),
+                                            markers=bool(self.params['standard_topics']))
         self.store = StateFile(self.params['state_dir'], 'executive')
         self.log = AppendLog(self.params['state_dir'], 'executive_discoveries')
         self.readings = AppendLog(self.params['state_dir'], 'executive_readings')
@@ -40,6 +41,8 @@ class ExploreExecutive:
         self.map_pub = ros_io.make_publisher(node, 'map')
         self.target_pub = ros_io.make_publisher(node, 'grid_target')
         self.discovery_pub = ros_io.make_publisher(node, 'discoveries')
+        self.markers_pub = (ros_io.make_watched_publisher(node, 'markers')
+                            if self.params['standard_topics'] else None)
         ros_io.make_subscription(node, 'observation', self.on_observation)
         ros_io.make_subscription(node, 'policy_names', self.on_policy_names)
         ros_io.make_subscription(node, 'policy', self.on_policy)
@@ -86,6 +89,10 @@ class ExploreExecutive:
             elif kind == 'reset_logs':
                 self.log.rewrite([])
                 self.readings.rewrite([])
+            elif kind == 'markers':
+                stamp, m = self.node.get_clock().now().to_msg(), out[1]
+                self.markers_pub.offer(lambda: ros_io.markers_to_msg(
+                    stamp=stamp, resolution=float(self.params['resolution']), **m))
             elif kind == 'warning':
                 self.node.get_logger().warning(out[1])
 
