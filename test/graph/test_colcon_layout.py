@@ -12,7 +12,7 @@ import pytest
 
 from cml_maze_ros.ros import ros_io
 
-pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
+pytestmark = pytest.mark.graph
 ROOT = Path(__file__).resolve().parents[2]
 EXECUTABLES = ('executive', 'maze_sim', 'grid_planner', 'object_planner', 'launcher')
 

@@ -19,7 +19,7 @@ from cml_maze_ros.core.world import generate_paper_maze
 
 from test_node_graph import NODES, node_pids
 
-pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
+pytestmark = pytest.mark.graph
 
 SEED, RADIUS = 3, 2          # the paper-class 10x20 maze of seed 3, view radius 2
 

@@ -14,7 +14,7 @@ import pytest
 from cml_maze_ros.ros import ros_io
 from cml_maze_ros.core.world import generate_paper_maze
 
-pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
+pytestmark = pytest.mark.graph
 
 SUBPROTOCOL = 'foxglove.sdk.v1'
 SEED = 5
@@ -88,8 +88,13 @@ def test_foxglove_client_receives_poses_live_and_latched_topics_late(ros_env, tm
                                       for m in r.get(ros_io.full_name('status'), [])), 90)
         poses = got[ros_io.full_name('pose_stamped')]
         cells = [ros_io.msg_to_pose_cell(p, maze.rows) for p in poses]
-        assert cells[0] == maze.objects['h'] and len(cells) > 10
+        # maze_sim publishes pose_stamped once the bridge's reader has matched its writer
+        # (WatchedPublisher), and the executive's first move waits for the launcher's status
+        # reader only: the live stream may begin a few moves in. What it shows is the walk
+        # itself, cell by cell, to the run's end at home.
+        assert cells[-1] == maze.objects['h'] and len(cells) > 10
         assert all(maze.is_free(*c) for c in cells)
+        assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) <= 1 for a, b in zip(cells, cells[1:]))
         live.close()
         assert launch.wait(timeout=30) == 0
         # a client that connects after the run gets the latched map and last pose at once

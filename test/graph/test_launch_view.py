@@ -15,7 +15,7 @@ import pytest
 from cml_maze_ros.core.hierarchy import Agent
 from cml_maze_ros.core.world import load_maze
 
-pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
+pytestmark = pytest.mark.graph
 MAZE = os.path.join(os.path.dirname(__file__), '..', '..', 'mazes', 'offset_rooms.txt')
 ANSI = re.compile(r'\x1b\[[0-9;?]*[A-Za-z]')
 

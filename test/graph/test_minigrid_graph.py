@@ -9,7 +9,7 @@ import pytest
 
 from cml_maze_ros.worlds.minigrid_sim import MinigridSim, run_graph_semantics
 
-pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
+pytestmark = pytest.mark.graph
 
 ENV_ID, SEED = 'MiniGrid-DoorKey-8x8-v0', 1
 
