@@ -33,7 +33,8 @@ from .twin import KINDS as TWIN_KINDS, SEED0 as TWIN_SEED0, parse_modes, twin_be
 
 # The sections a plain run runs, then the studies that run only when named.
 DEFAULT_SECTIONS = ('quality', 'latency', 'scale', 'batch', 'ros', 'kinds', 'hosts', 'explore')
-NAMED_ONLY = ('explore_bound', 'explore_choice', 'causal', 'explore_graph', 'minigrid_graph', 'twin')
+NAMED_ONLY = ('explore_bound', 'explore_choice', 'causal', 'explore_graph', 'minigrid_graph', 'twin',
+              'auth')
 SECTIONS = DEFAULT_SECTIONS + NAMED_ONLY
 
 QUICK = dict(quality_n=100, latency_seeds=(0,), latency_number=100, latency_repeat=3, episode_reps=5,
@@ -268,13 +269,19 @@ def run_twin(args, cfg, results):
     return '## Twin: in-process against the node graph', twin_markdown(results['twin'])
 
 
+def run_auth(args, cfg, results):
+    from .auth_cost import auth_bench, auth_markdown
+    results['auth'] = auth_bench()
+    return '## Authenticated topics: the cost', auth_markdown(results['auth'])
+
+
 # The order the sections run in (not the order of SECTIONS, which is the --sections list).
 RUNNERS = (('quality', run_quality), ('latency', run_latency), ('ros', run_ros), ('scale', run_scale),
            ('batch', run_batch), ('kinds', run_kinds), ('hosts', run_hosts),
            ('explore', run_explore), ('explore_bound', run_explore_bound),
            ('explore_choice', run_explore_choice), ('causal', run_causal),
            ('explore_graph', run_explore_graph), ('minigrid_graph', run_minigrid_graph),
-           ('twin', run_twin))
+           ('twin', run_twin), ('auth', run_auth))
 
 
 def _chosen_sections(args):

@@ -27,7 +27,6 @@ on the domain do: forge a message on an internal topic, or replay one it recorde
 from __future__ import annotations
 
 import base64
-import hashlib
 import hmac
 import os
 import stat
@@ -149,7 +148,7 @@ def _put_tag(msg, tag: str):
 
 def _mac(key: bytes, topic: str, session: str, counter: int, stamp: int, content: bytes) -> str:
     head = f'cml-auth/1\0{topic}\0{session}\0{counter}\0{stamp}\0'.encode()
-    digest = hmac.new(key, head + content, hashlib.sha256).digest()
+    digest = hmac.digest(key, head + content, 'sha256')     # one-shot: ~10x hmac.new's speed
     return base64.urlsafe_b64encode(digest).rstrip(b'=').decode()
 
 

@@ -7,6 +7,7 @@ in progress during the fuzz must make exactly the in-process moves."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import time
@@ -22,6 +23,7 @@ from fuzz_messages import malformed
 
 pytestmark = pytest.mark.graph
 SEED = 7
+FUZZ_SEED = int(os.environ.get('CML_FUZZ_SEED', SEED))    # another fuzz: CML_FUZZ_SEED=N
 FUZZ_SECONDS = 6.0
 RATE = 150                     # messages per second, over all topics
 
@@ -116,7 +118,7 @@ def test_fuzz_every_topic_then_a_valid_policy_makes_the_in_process_moves(
         policy = listener.publisher('policy_names')
         listener.wait_for('layout', timeout=60)
         listener.wait_for_subscribers(policy, timeout=30)
-        sent = fuzz(listener, np.random.default_rng(SEED), FUZZ_SECONDS,
+        sent = fuzz(listener, np.random.default_rng(FUZZ_SEED), FUZZ_SECONDS,
                     lambda spec, rng: malformed(spec, rng))
         assert sent > 300
         listener.spin(1.0)
@@ -204,7 +206,7 @@ def test_with_auth_forged_and_replayed_messages_leave_a_run_as_in_process(
                 return forged(spec, rng, world) or malformed(spec, rng)
             topic, msg = replays[int(rng.integers(0, len(replays)))]
             return msg if topic == spec.name else malformed(spec, rng)
-        sent = fuzz(listener, np.random.default_rng(SEED + 1), FUZZ_SECONDS, hostile)
+        sent = fuzz(listener, np.random.default_rng(FUZZ_SEED + 1), FUZZ_SECONDS, hostile)
         assert sent > 300
         listener.spin_until(lambda: len(walked(results)) >= len(first.path) - 1, 60,
                             'the first run to end')
