@@ -79,6 +79,9 @@ class ObjectMap:
         self._etas = np.stack(etas).astype(np.int32)
         self.accumulators = self._etas.copy()
         self.vectors = hdc.sgn(self.accumulators)
+        self._fused = None
+        self._whole_map = all(np.issubdtype(a.dtype, np.integer)
+                              for a in (self.symbols, self.keys))
         for name in self.names:
             self.set_position(name, positions[name])
 
@@ -114,6 +117,7 @@ class ObjectMap:
         self.vectors[j] = hdc.sgn(2 * self.accumulators[j] + self._etas[j])
         self._PO[j] = None                  # only bundle j changed: its P_O is made anew
         self._PO_names[j] = [n for n in self._members[j] if n in self.positions]
+        self._fused = None
 
     def _codebook(self, j: int):
         """P_O of bundle j: the keys of its placed objects (made when first queried)."""
@@ -122,8 +126,65 @@ class ObjectMap:
                                                  for n in self._PO_names[j]]))
         return self._PO[j]
 
+    # Both queries bind one vector with every bundle and compare against that bundle's
+    # entries: sims_j = P_O,j (o ⊙ map_j) = (P_O,j ⊙ map_j) o, and likewise O_j (map_j ⊙ key)
+    # = (O_j ⊙ map_j) key. With the entries bound to their bundle's vector once (after each
+    # change of the map), a query is one matrix-vector product over all entries. On whole
+    # numbers (bipolar keys, symbols and maps) every dot product is an exact integer, so the
+    # similarities are the bundle-by-bundle ones exactly; otherwise the queries go bundle by
+    # bundle.
+
+    def _bound(self):
+        """(entries bound to their bundle's vector, their norms, each bundle's row span)
+        for query_position and for object_at, made once per state of the map."""
+        if self._fused is None:
+            out = []
+            for books in ([self._codebook(j) for j in range(len(self.vectors))],
+                          self._member_symbols):
+                rows, norms, spans, at = [], [], [], 0
+                for book, vector in zip(books, self.vectors):
+                    n = 0 if book is None else book.D.shape[0]
+                    if n:          # ±1 entries: float32 holds their dot products exactly
+                        rows.append((book.D * vector).astype(np.float32))
+                        norms.append(book.norms)
+                    spans.append((at, at + n))
+                    at += n
+                out.append((np.concatenate(rows), np.concatenate(norms), spans) if rows
+                           else None)
+            self._fused = tuple(out)
+        return self._fused
+
+    def _fused_best(self, which: int, x: np.ndarray, names_of) -> str | None:
+        """The entry query ``which`` (0: query_position, 1: object_at) recovers for ``x``."""
+        bound = self._bound()[which]
+        if bound is None:
+            return None
+        rows, norms, spans = bound
+        x = x.astype(np.float64)
+        scale = norms * np.sqrt(x.dot(x))
+        sims = np.zeros(rows.shape[0])
+        dots = (rows @ x.astype(np.float32)).astype(np.float64)   # exact integers
+        np.divide(dots, scale, out=sims, where=scale > 0)
+        best = None
+        for j, (a, b) in enumerate(spans):
+            if b > a:
+                i = a + int(np.argmax(sims[a:b]))
+                if sims[i] >= self.theta and (best is None or sims[i] > best[0]):
+                    best = (sims[i], names_of(j)[i - a])
+        return None if best is None else best[1]
+
+    def _whole(self, x) -> bool:
+        """One product answers exactly: whole-number keys and symbols, a bipolar map."""
+        if self._fused is None:
+            self._bipolar = bool(np.all(self.vectors != 0))
+        return (self._whole_map and self._bipolar
+                and np.issubdtype(np.asarray(x).dtype, np.integer))
+
     def query_position(self, symbol: np.ndarray):
         """p* = rec(o ⊙ map, P_O, θ) (Eq. 18-19): the recovered (name, cell) or None."""
+        if self._whole(symbol):
+            name = self._fused_best(0, np.asarray(symbol), lambda j: self._PO_names[j])
+            return None if name is None else (name, self.positions[name])
         best = None
         for j, vector in enumerate(self.vectors):
             codebook = self._codebook(j)
@@ -138,6 +199,8 @@ class ObjectMap:
     def object_at(self, cell) -> str | None:
         """o_t = rec(map ⊙ key(p_t), O, θ): the object at a position, or None (Alg. A.2)."""
         key, best = self.key(cell), None
+        if self._whole(key):
+            return self._fused_best(1, key, lambda j: self._members[j])
         for j, vector in enumerate(self.vectors):
             sims = self._member_symbols[j].similarities(hdc.bind(vector, key))
             i = int(np.argmax(sims))

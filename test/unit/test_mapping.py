@@ -345,3 +345,52 @@ def test_consistent_answers_as_every_query_one_by_one(encoding):
         assert m.consistent() == one_by_one
         verdicts.add(one_by_one)
     assert verdicts == {True, False}           # both answers were put to the test
+
+
+def _reference_query(m, x, entries_of):
+    """Bundle by bundle, as Eq. 18-19 read: bind x with each bundle, recover over that
+    bundle's entries (entries_of(j) -> (names, rows)); the best that clears θ."""
+    best = None
+    for j, vector in enumerate(m.vectors):
+        names, rows = entries_of(j)
+        if not names:
+            continue
+        sims = hdc.similarities(hdc.bind(x, vector), np.stack(rows))
+        i = int(np.argmax(sims))
+        if sims[i] >= m.theta and (best is None or sims[i] > best[0]):
+            best = (sims[i], names[i])
+    return None if best is None else best[1]
+
+
+@pytest.mark.parametrize('encoding', ['ours', 'phasor', 'paper'])
+def test_map_queries_answer_as_bundle_by_bundle_recovery(encoding):
+    """query_position and object_at (one product over every entry on bipolar maps) name
+    what recovering bundle by bundle names, on maps full enough to miss, for every object
+    and for cells with and without one."""
+    from cml_maze_ros.core.grid import GridCML
+    rng0 = np.random.default_rng(5)
+    for trial in range(12):
+        n, d = int(rng0.integers(6, 40)), int(rng0.choice([200, 1000]))
+        grid = GridCML(12, 20, d, seed=0, trained=False)
+        cells = rng0.choice(12 * 20, size=n, replace=False)
+        names = [f'o{i}' for i in range(n)]
+        rng = np.random.default_rng(trial)
+        syms = np.stack([object_symbol(x, d, 0) for x in names])
+        m = ObjectMap(names, syms, position_keys(encoding, grid, rng), 20,
+                      {x: divmod(int(c), 20) for x, c in zip(names, cells)}, rng, 0.1,
+                      int(rng0.integers(2, 30)))
+        def members(j):
+            return [y for y in names if m.bundle_of[y] == j]
+        for x, sym in zip(names, syms):
+            want = _reference_query(m, sym, lambda j: (
+                members(j), [m.key(m.positions[y]) for y in members(j)]))
+            got = m.query_position(sym)
+            assert (got and got[0]) == want
+        for c in list(cells[:8]) + list(rng0.integers(0, 240, 8)):
+            cell = divmod(int(c), 20)
+            want = _reference_query(m, m.key(cell), lambda j: (
+                members(j), [syms[names.index(y)] for y in members(j)]))
+            assert m.object_at(cell) == want
+        m.set_position(names[0], divmod(int(cells[1]), 20) if n > 1 else (0, 0))
+        assert (m.query_position(syms[0]) or (None,))[0] == _reference_query(
+            m, syms[0], lambda j: (members(j), [m.key(m.positions[y]) for y in members(j)]))
