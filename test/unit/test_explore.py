@@ -8,12 +8,12 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from cml_maze_ros import cli
-from cml_maze_ros.core.belief import FREE, UNKNOWN, WALL, Belief, Sensors, check_view_radius
-from cml_maze_ros.core.explore import (ExploringAgent, check_knowledge, explore_policies)
-from cml_maze_ros.core.frontier import frontier_policies
+from cml_maze_ros.core.belief import FREE, UNKNOWN, WALL, Belief, Grid, Sensors, check_view_radius
+from cml_maze_ros.core.explore import ExploringAgent, check_knowledge, drive, explore_policies
+from cml_maze_ros.core.frontier import FrontierBFS, frontier_policies
 from cml_maze_ros.core.hierarchy import build_symbols
 from cml_maze_ros.core.kinds import KINDS, generate_maze, min_size
-from cml_maze_ros.core.landmarks import walk
+from cml_maze_ros.core.landmarks import Follower, cut_points, walk
 from cml_maze_ros.core.world import generate_paper_maze, parse_maze
 
 CORRIDOR = parse_maze('\n'.join([
@@ -120,6 +120,51 @@ def test_the_baseline_completes_the_same_policies():
         maze = generate_maze(kind, 10, 20, 11)
         _, results = frontier_policies(maze, ['k t h', 't k h'], 2)
         assert all(r.success and r.moves >= r.optimal_moves for r in results)
+
+
+def _baseline_path(maze, goals, radius) -> list:
+    """The cells the frontier+BFS baseline walks on ``goals`` from home."""
+    robot = FrontierBFS(Sensors(maze, radius), maze.objects['h'])
+    path, steps = [robot.pos], robot.policy(goals)
+    try:
+        move = next(steps)
+        while True:
+            cell = robot.sensors.move(robot.pos, move)
+            path.append(tuple(cell))
+            move = steps.send(cell)
+    except StopIteration:
+        return path
+
+
+@pytest.mark.parametrize('size, seed', [((10, 20), s) for s in range(4)] + [((21, 41), 1)])
+def test_in_a_labyrinth_the_agent_walks_the_baselines_way(size, seed):
+    """A tree of corridors: the view counts nothing (the nearest frontier) and no unknown
+    shortcut is bet on, so the learned-map explorer walks the baseline's cells exactly."""
+    maze = generate_maze('labyrinth', *size, seed)
+    agent, (ours,) = explore_policies(maze, ['k t h'], 3)
+    assert ours.success and ours.path == _baseline_path(maze, ['k', 't', 'h'], 3)
+
+
+def test_a_way_told_to_stop_on_a_cut_walks_no_further_stretch():
+    """stop() is asked after every move, on a cut between two stretches too: a way told to
+    stop when it reaches its first cut stops there."""
+    cut_ways = 0
+    for kind in KINDS:
+        maze = generate_maze(kind, 10, 20, 3)
+        agent, _ = explore_policies(maze, ['k t'], 3)           # a learned map to walk on
+        sensed = Grid(agent.belief.sensed_mask())
+        dist = np.array(sensed.distances(agent.pos))
+        far = sensed.cell(int(np.argmax(dist)))
+        path = sensed.path(agent.pos, far)
+        cuts = cut_points(Follower(agent.belief, agent.grid), path, agent.learned.at)
+        if len(cuts) < 3 or far in agent.learned.at:
+            continue
+        cut_ways += 1
+        before = agent.moves
+        done = drive(agent.go_to(far, stop=lambda: agent.moves - before >= cuts[1]),
+                     agent.sensors, agent)
+        assert done is False and agent.moves == before + cuts[1] and agent.pos == path[cuts[1]]
+    assert cut_ways >= 3
 
 
 def test_explore_mode_on_the_command_line(capsys):

@@ -2,6 +2,8 @@
 Generation only: whether the planner solves these mazes is not asked here."""
 from __future__ import annotations
 
+import hashlib
+import re
 from pathlib import Path
 
 import numpy as np
@@ -149,6 +151,58 @@ def test_caves_fall_back_to_a_field_when_no_cave_opens(monkeypatch):
     maze = generate_maze('caves', 9, 9, 0)
     assert maze.comments[1] == 'no cave opened: an open field instead'
     assert ((maze.bfs_distances(maze.objects['h']) >= 0) == ~maze.walls).all()
+
+
+def _digest(kind) -> str:
+    h = hashlib.sha256()
+    for seed in (0, 1, 2):
+        for rows, cols in ((10, 20), (21, 41), (12, 17)):
+            maze = generate_maze(kind, rows, cols, seed)
+            h.update(np.asarray(maze.walls, dtype=np.uint8).tobytes())
+            h.update(repr(sorted(maze.objects.items())).encode())
+            h.update(repr(maze.comments).encode())
+    return h.hexdigest()[:16]
+
+
+# the digests of the kinds' mazes before corridors was added (a new kind changes no other)
+DIGESTS = {'paper': '049c49cdbc3bc45f', 'rooms': '73c3bf76110861d2',
+           'labyrinth': 'd795d729a874784a', 'braid': '85953b665cde1f42',
+           'field': '470c0319330bf7c5', 'caves': '560cd51ea91f5299'}
+
+
+@pytest.mark.parametrize('kind', sorted(DIGESTS))
+def test_every_earlier_kind_still_makes_the_same_mazes(kind):
+    assert _digest(kind) == DIGESTS[kind]
+
+
+def _corridor_cells(free: np.ndarray) -> np.ndarray:
+    """Free cells with walls (or the edge) on two opposite sides and free on the others."""
+    pad = np.zeros((free.shape[0] + 2, free.shape[1] + 2), dtype=bool)
+    pad[1:-1, 1:-1] = free
+    n, s, w, e = pad[:-2, 1:-1], pad[2:, 1:-1], pad[1:-1, :-2], pad[1:-1, 2:]
+    return free & (((n & s) & ~w & ~e) | ((w & e) & ~n & ~s))
+
+
+@settings(max_examples=40, deadline=None)
+@given(data=st.data(), seed=SEEDS)
+def test_corridors_are_rooms_joined_by_one_cell_corridors(data, seed):
+    rows, cols = sized(data, 'corridors')
+    maze = generate_maze('corridors', rows, cols, seed)
+    n_rooms, n_links = map(int, re.fullmatch(r'(\d+) rooms, (\d+) corridors',
+                                             maze.comments[1]).groups())
+    assert n_rooms >= 1 and n_links >= n_rooms - 1 and n_links <= 2 * n_rooms
+    assert not set(maze.objects) - set('hkt')                    # no doors: plain openings
+
+
+def test_a_corridors_floor_plan_has_rooms_and_corridors():
+    for seed in range(5):
+        maze = generate_maze('corridors', 21, 41, seed)
+        free = ~maze.walls
+        n_rooms = int(maze.comments[1].split()[0])
+        assert n_rooms >= 8
+        assert _corridor_cells(free).sum() >= 20                  # one-cell corridors
+        assert (free[1:, 1:] & free[:-1, 1:] & free[1:, :-1] & free[:-1, :-1]).sum() >= 30  # rooms
+        assert 0.3 <= free.mean() <= 0.8
 
 
 # --- bad input -------------------------------------------------------------------------
