@@ -3,8 +3,8 @@ sample of development mazes.
 
 For each maze (kinds x sizes; seeds 1000-1119 at 10x20, 1000-1059 at 21x41 in full, none
 of the explore section's 5000 on) the exploring agent runs "k t h" at the bench's view
-radius twice: with the ranking of core/explore_choice (GAIN_WEIGHT as it is) and with the
-nearest frontier (weight 0). Reported: the mean over the rows (kind x size) of moves /
+radius twice: with the ranking of core/explore_choice (GAIN_WEIGHT as it is, scaled by
+the openness of the known maze) and with the nearest frontier (GAIN_WEIGHT 0). Reported: the mean over the rows (kind x size) of moves /
 full-knowledge optimum for each, with its standard error (rows independent:
 sqrt(sum of row variances of the mean) / rows), and the paired difference. A failed
 episode counts as NaN (the means then read n/a) and is listed with its reason.

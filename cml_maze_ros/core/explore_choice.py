@@ -1,20 +1,30 @@
-"""Which frontier an exploring agent goes to next while its goal has not been seen.
+"""Which frontier an exploring agent goes to next while its goal has not been seen, and
+when it bets on a way through unknown cells.
 
 The goal (and every goal after it) stands on a free cell the robot has not observed yet,
 any such cell alike. A frontier is ranked by the moves to it over sensed cells less what
 its view would reveal: ``gain_map`` counts, for every cell, the cells not yet observed
 (and not known to be walls) that the view (core/belief.view_rays: radius, Euclidean,
 line of sight through cells not known to be walls, unknown ones counted clear) would take
-in from there. GAIN_WEIGHT is small: the nearest frontiers come first, and among those
-about as near the one that looks into the most unobserved space.
+in from there, each worth ``gain_weight`` moves.
 
-Measured on 1080 development mazes ("k t h", view radius 3, 120 per kind at 10×20 and 60
-at 21×41, seeds 1000 on): moves ÷ full-knowledge optimum 2.106 ± 0.036 against 2.253 ±
-0.036 for the nearest frontier (paired difference -0.147 ± 0.037;
-scripts/explore_choice_measure.py), nearly all of it at 21×41 (open fields and paper
-mazes the most). Variants not kept measured no better: a weight of 0.15 the same, and a
-tour over frontier regions weighted by their gain (nearest-neighbour, then 2-opt) less
-(-0.099 ± 0.043, at three times the compute).
+That weight is chosen online from what the robot has seen, not per kind of maze:
+``openness`` is the share of sensed cells with three or four free neighbours (a corridor
+or dead end has two or fewer). In open space (rooms, fields, caves) views overlap and a
+frontier left for one that shows more is often seen later from elsewhere: there the
+weight is GAIN_WEIGHT, the nearest frontiers first and among those about as near the one
+that looks into the most unobserved space. In corridors (labyrinths, braids) a frontier
+left behind must be walked back to: there the weight is nothing, the nearest frontier,
+the classic baseline's choice. ``optimism_pays`` says whether a way to a seen goal
+through unknown cells is worth trying: where the known maze is open or has a loop
+(``loops``, the holes of the known free cells); a known tree of corridors, as in a
+labyrinth, says an unknown passage most likely ends in a dead end.
+
+Measured in docs/unknown_maze.md (`cml-maze bench --sections explore`). The fixed weight
+0.05 before it measured, on 1080 development mazes (seeds 1000 on, six kinds, 10x20 and
+21x41), 2.106 ± 0.036 x the optimum against 2.253 ± 0.036 for the nearest frontier, but
+lost to the baseline in labyrinths (1.09-1.14x on seeds 7000-7019), where the openness
+weight walks the baseline's cells exactly.
 """
 from __future__ import annotations
 
