@@ -160,6 +160,7 @@ DELEGATED = {
     'echo': ('tools', 'echo_main', 'echo a topic, decoding hypervectors to symbols'),
     'run': ('ros.run_client', 'main', 'run a policy through the RunPolicy action (progress; Ctrl-C cancels)'),
     'param': ('ros.param_client', 'main', 'get, set or list a running node\'s parameters (with descriptors)'),
+    'lifecycle': ('ros.lifecycle_client', 'main', 'a running node\'s lifecycle state, or one transition'),
     'record': ('ros.recording', 'record_main', 'run the graph and record every topic into MCAP'),
     'play': ('ros.recording', 'play_main', 'republish a recorded run (--summary: what it holds)'),
     'foxglove': ('ros.foxglove_bridge', 'main', 'serve a running graph to Foxglove (WebSocket)'),

@@ -51,6 +51,11 @@ class ExecutiveInterfaces:
         self.status_pub = node.create_publisher(interface_msgs.status_type(), STATUS_TOPIC,
                                                 ros_io.qos_for('status'))
         self.server = None                 # served from the first layout on (serve)
+        if hasattr(node, 'on_active'):     # a managed node: and once it is active
+            node.on_active.append(lambda: self.observe([]))
+
+    def active(self) -> bool:
+        return getattr(self.node, 'active', True)
 
     def serve(self):
         """The action and the services, once the executive has its maze: a client's
@@ -71,7 +76,7 @@ class ExecutiveInterfaces:
         for out in outputs:
             if out[0] == 'status':
                 self.status_pub.publish(interface_msgs.status_to_typed_msg(out[1], out[2], out[3]))
-        if self.server is None and self.node.logic.ex is not None:
+        if self.server is None and self.node.logic.ex is not None and self.active():
             self.serve()
         if self.goals.active is not None:
             self.goals.observe(outputs, time.monotonic())
@@ -114,6 +119,8 @@ class ExecutiveInterfaces:
         """Accept a goal whose policy the executive can run; refuse one it cannot, with the
         reason on status (input_rejected) and in the log."""
         try:
+            if not self.active():
+                raise ValueError('the executive is not active (cml-maze lifecycle executive)')
             self.goals.check(*interface_msgs.goal_to_args(request))
         except ValueError as err:
             self.node.logic.reject('run_policy goal', err)

@@ -55,6 +55,7 @@ from cml_maze_ros.ros.launcher_sequence import (  # noqa: F401  (re-exported)
     policy_sequence, sequence_for_args)
 from cml_maze_ros.ros.launcher_status import (  # noqa: F401  (re-exported)
     StatusListener, ViewSetup, _add_view_topic_hooks, format_status, print_status, setup_view)
+from cml_maze_ros.ros import lifecycle
 from cml_maze_ros.ros.supervisor import ChildSpec, ProcessSupervisor, default_log  # noqa: F401
 
 
@@ -75,6 +76,7 @@ def main(argv: Sequence[str] | None = None, *,
         print(f'launcher: {err}', file=sys.stderr)
         return EXIT_USAGE
     specs = node_specs(args, nodes, params_file, params, ns)
+    managed = lifecycle.start_unconfigured(specs)
     # --json: stdout holds the JSON lines alone; the view and the status lines use stderr
     screen = sys.stderr if args.json else sys.stdout
     out = setup_view(args, screen, specs, nodes, status_hooks, topic_hooks)
@@ -86,8 +88,15 @@ def main(argv: Sequence[str] | None = None, *,
                         loop_hooks=out.loop_hooks, log=out.log,
                         output=args.output, log_dir=out.log_dir, sequence=sequence,
                         sigint_timeout=args.sigint_timeout, sigterm_timeout=args.sigterm_timeout)
+    # managed nodes: started unconfigured, configured all, then activated in order, a
+    # respawned one brought back to active (as nav2_lifecycle_manager)
+    manager = lifecycle.LauncherManager(managed, launcher.supervisor.pids, ns, log=out.log)
+    launcher.loop_hooks.append(manager)
     out.log(f'starting {", ".join(nodes)} with {params_file}')
-    return _run(launcher, out, sequence if args.json else None)
+    try:
+        return _run(launcher, out, sequence if args.json else None)
+    finally:
+        manager.close()
 
 
 def _run(launcher: Launcher, out: ViewSetup, json_sequence: PolicySequence | None) -> int:

@@ -84,6 +84,8 @@ def on_change(node, appliers: dict):
     """Apply run-time changes: ``appliers[name](value)`` after a set of ``name`` on ``node``
     succeeded (rclpy has checked its type, range and read-only flag)."""
     def applied(parameters):
+        if not getattr(node, 'configured', True):     # a managed node declaring them
+            return
         for p in parameters:
             if p.name in appliers:
                 appliers[p.name](p.value)

@@ -12,7 +12,7 @@ import time
 from ...core.hierarchy import AgentConfig
 from ...core.kinds import generate_maze, parse_size
 from ...core.world import load_maze
-from .. import auth, dds_profile, params, ros_io
+from .. import auth, dds_profile, lifecycle, params, ros_io
 
 
 LISTENER_GRACE = 0.5   # s after a status subscriber appears before the first move
@@ -181,7 +181,7 @@ def spin(node_class, args=None):
     node = executor = None
     try:
         try:
-            node = node_class()
+            node = lifecycle.make(node_class)   # a managed node (ros/lifecycle.py)
             params.attach(node)               # the parameters it takes at run time
             executor = ros_io.make_executor(getattr(node, 'params', {}).get('executor', 'events'))
         except ValueError as err:             # a bad parameter: say which, exit non-zero
@@ -196,7 +196,7 @@ def spin(node_class, args=None):
         # spin_once in a loop, not spin(): rclpy 9.1's EventsExecutor.spin() busy-waits at
         # 100 % CPU; spin_once sleeps in the middleware until there is work (or 0.25 s, so
         # a signal is seen soon).
-        while rclpy.ok() and not stop:
+        while rclpy.ok() and not stop and not getattr(node, 'finalized', False):
             executor.spin_once(timeout_sec=0.25)
         if stop and hasattr(node, 'before_shutdown') and rclpy.ok():
             node.before_shutdown()            # e.g. maze_sim's last path, held back by a timer
