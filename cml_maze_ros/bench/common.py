@@ -5,12 +5,14 @@ from __future__ import annotations
 import statistics
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from ..core.hierarchy import Agent
 from ..core.world import Maze
+from ..workers import Workers
 
 try:  # progress bars on long sweeps (tqdm is in requirements.txt)
     from tqdm import tqdm as _tqdm
@@ -77,15 +79,26 @@ def rows_mean_se(rows) -> tuple:
             float(np.sqrt(sum(r.var(ddof=1) / len(r) for r in rows)) / len(rows)))
 
 
+_SWEEPS = []          # the workers.Workers of ``cml-maze bench --cluster`` while it runs
+
+
+@contextmanager
+def sweeps_on(workers):
+    """Every pool_map inside runs on ``workers`` (a workers.Workers: a Dask cluster)."""
+    _SWEEPS.append(workers)
+    try:
+        yield workers
+    finally:
+        _SWEEPS.remove(workers)
+
+
 def pool_map(fn, items, jobs: int = 1) -> list:
     """``[fn(x) for x in items]``, in this process when ``jobs`` <= 1, else spread over
-    ``jobs`` worker processes (results in the order of ``items``)."""
-    items = list(items)
-    if jobs <= 1 or len(items) <= 1:
-        return [fn(x) for x in items]
-    from concurrent.futures import ProcessPoolExecutor
-    with ProcessPoolExecutor(min(jobs, len(items))) as pool:
-        return list(pool.map(fn, items))
+    ``jobs`` worker processes, or on the cluster of sweeps_on (results in the order of
+    ``items`` whichever runs them)."""
+    if _SWEEPS and _SWEEPS[-1].client is not None:
+        return _SWEEPS[-1].map(fn, items)
+    return Workers(max(1, int(jobs))).map(fn, items)
 
 
 def fmt(x, spec: str = '.3f', none: str = 'n/a') -> str:

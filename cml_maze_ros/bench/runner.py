@@ -15,7 +15,8 @@ from ..core.grid import shared_grid
 from ..core.mapping import ENCODINGS
 from .batch import batch, batch_markdown
 from .causal import CAUSAL_SEEDS, causal_bench, causal_markdown, locked_envs
-from .common import DEFAULT_OUT, REPO_ROOT, log
+from ..workers import ClusterError, Workers
+from .common import DEFAULT_OUT, REPO_ROOT, log, sweeps_on
 from .explore import EXPLORE_MAZES, EXPLORE_SIZES, VIEW_RADIUS, explore_bench, explore_markdown
 from .explore_bound import WEIGHTS, explore_bound, explore_bound_markdown
 from .explore_choice import CHOICE_MAZES, CHOICE_SIZES, explore_choice_bench, explore_choice_markdown
@@ -98,6 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--jobs', type=int, default=2, metavar='N',
                    help='worker processes for explore, explore_bound, explore_choice and causal (default 2; '
                         '1: in this process)')
+    p.add_argument('--cluster', default=None, metavar='ADDRESS',
+                   help='run those sections\' sweeps on the Dask cluster whose scheduler is '
+                        'ADDRESS (tcp://HOST:PORT or a scheduler file) instead of --jobs processes')
     p.add_argument('--graph-seeds', metavar='SEEDS',
                    help='minigrid_graph: run the launcher on these of its seeds only ("100", '
                         '"100-102"; "none": no launcher runs; default: every seed)')
@@ -344,13 +348,21 @@ def main(argv=None) -> int:
     results = {'environment': environment(), 'section_seconds': {}}
     t_all = time.perf_counter()
     shared_grid(10, 20, 1000, 0)
-    for name, run in RUNNERS:
-        if name in sections:
-            t0 = time.perf_counter()
-            title, text = run(args, cfg, results)
-            results['section_seconds'][name] = time.perf_counter() - t0
-            print(f'\n{title}\n\n{text}', flush=True)
-            log(f'[bench] {name}: {results["section_seconds"][name]:.1f} s')
+    try:
+        workers = Workers(args.jobs, args.cluster)
+    except ClusterError as err:
+        print(f'cml-maze bench: {err}', file=sys.stderr)
+        return 2
+    with workers, sweeps_on(workers):
+        if args.cluster:
+            log(f'[bench] sweeps on the {workers.describe()}')
+        for name, run in RUNNERS:
+            if name in sections:
+                t0 = time.perf_counter()
+                title, text = run(args, cfg, results)
+                results['section_seconds'][name] = time.perf_counter() - t0
+                print(f'\n{title}\n\n{text}', flush=True)
+                log(f'[bench] {name}: {results["section_seconds"][name]:.1f} s')
     results['seconds'] = time.perf_counter() - t_all
     print('\n' + summary_markdown(results), flush=True)
     log(f'[bench] done in {results["seconds"]:.1f} s')

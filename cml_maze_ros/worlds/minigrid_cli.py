@@ -62,6 +62,9 @@ def add_arguments(parser: argparse.ArgumentParser):
     parser.add_argument('--time-limit', type=float, default=120.0, metavar='S',
                         help='with --all: seconds per env before its row says "timed out" (default 120)')
     parser.add_argument('--jobs', type=int, default=2, help='with --all: worker processes (default 2)')
+    parser.add_argument('--cluster', default=None, metavar='ADDRESS',
+                        help='with --all: run on the Dask cluster whose scheduler is ADDRESS '
+                             '(tcp://HOST:PORT or a scheduler file) instead of --jobs processes')
     parser.add_argument('--envs', default=None, metavar='REGEX',
                         help='with --all: only the registered ids this regular expression matches')
     parser.add_argument('--render', metavar='PNG', default=None,
@@ -266,6 +269,7 @@ def run_all(args) -> int:
     import re
     from pathlib import Path
 
+    from ..workers import ClusterError
     from .minigrid_suite import markdown, registered_envs, run_suite, summarize
     try:
         seeds = parse_seeds(args.seeds)
@@ -283,12 +287,18 @@ def run_all(args) -> int:
         print(f'error: --envs {args.envs!r} matches no registered env', file=sys.stderr)
         return 2
     t0 = time.time()
-    rows = run_suite(envs, seeds, args.time_limit, args.jobs, view=args.view)
+    try:
+        rows = run_suite(envs, seeds, args.time_limit, args.jobs, view=args.view,
+                         cluster=args.cluster)
+    except ClusterError as err:
+        print(f'error: {err}', file=sys.stderr)
+        return 2
     meta = {'command': 'cml-maze minigrid ' + ' '.join(getattr(args, 'argv', []) or
                                                       ['--all', '--seeds', args.seeds]),
             'when': time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime()),
             'seconds': time.time() - t0, 'jobs': args.jobs, 'time_limit': args.time_limit,
-            'seeds': args.seeds, 'view': args.view}
+            'seeds': args.seeds, 'view': args.view,
+            **({'cluster': args.cluster} if args.cluster else {})}
     try:
         if args.out:
             Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import re
 import signal
+import threading
 import time
 from dataclasses import asdict, dataclass, field
 
@@ -189,8 +190,11 @@ def run_env(env_id: str, seeds, time_limit: float = 60.0, view: str = 'full') ->
     row = EnvRow(env_id, family(env_id), seeds=len(seeds))
     agents, both = (Agents(), Agents(), Agents(), Agents()), []
     t0 = time.time()
-    old = signal.signal(signal.SIGALRM, _alarm) if time_limit else None
-    if time_limit:
+    # the alarm interrupts a seed past the limit; a worker thread (a Dask worker's) has no
+    # signals: the limit is then checked between seeds
+    alarm = bool(time_limit) and threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGALRM, _alarm) if alarm else None
+    if alarm:
         signal.setitimer(signal.ITIMER_REAL, time_limit)
     env = None
     try:
@@ -211,7 +215,7 @@ def run_env(env_id: str, seeds, time_limit: float = 60.0, view: str = 'full') ->
     except Exception as err:                        # a bug: one line, the table goes on
         row.status, row.reason = 'error', f'{type(err).__name__}: {err}'.splitlines()[0]
     finally:
-        if time_limit:
+        if alarm:
             signal.setitimer(signal.ITIMER_REAL, 0)
             signal.signal(signal.SIGALRM, old)
         if env is not None:
@@ -244,30 +248,24 @@ def _work(job):
 
 
 def run_suite(env_ids, seeds, time_limit: float = 60.0, jobs: int = 0, progress=True,
-              view: str = 'full'):
+              view: str = 'full', cluster: str | None = None):
     """Every env of ``env_ids`` over ``seeds``, in ``jobs`` worker processes (0: one per
-    CPU), with a tqdm progress bar. Returns the rows in the order of ``env_ids``."""
+    CPU) or on the Dask cluster at ``cluster`` (workers.Workers), with a tqdm progress bar.
+    Returns the rows in the order of ``env_ids``. ClusterError when the cluster cannot be
+    reached."""
     from tqdm import tqdm
-    jobs = jobs or mp.cpu_count()
+    from ..workers import Workers
     work = [(e, list(seeds), time_limit, view) for e in env_ids]
     rows = {}
-    bar = tqdm(total=len(work), unit='env', disable=not progress, dynamic_ncols=True)
-    try:
-        if jobs == 1:
-            results = map(_work, work)
-            for row in results:
+    with Workers(jobs or mp.cpu_count(), cluster) as workers:
+        bar = tqdm(total=len(work), unit='env', disable=not progress, dynamic_ncols=True)
+        try:
+            for row in workers.as_completed(_work, work):
                 rows[row.env_id] = row
                 bar.set_postfix_str(row.env_id, refresh=False)
                 bar.update()
-        else:
-            ctx = mp.get_context('fork')
-            with ctx.Pool(jobs, maxtasksperchild=8) as pool:
-                for row in pool.imap_unordered(_work, work):
-                    rows[row.env_id] = row
-                    bar.set_postfix_str(row.env_id, refresh=False)
-                    bar.update()
-    finally:
-        bar.close()
+        finally:
+            bar.close()
     return [rows[e] for e in env_ids]
 
 
