@@ -128,7 +128,13 @@ def _reproduce(args) -> int:
         rows = paper_explore_rows(max(10, min(100, args.trials // 20)), args.seed, args.view_radius)
     else:
         from .core.experiments import reproduce
-        rows = reproduce(trials=args.trials, seed=args.seed)
+        from .workers import ClusterError, Workers
+        try:
+            with Workers(args.jobs, args.cluster) as workers:
+                rows = reproduce(trials=args.trials, seed=args.seed, map_fn=workers.map)
+        except (ClusterError, ValueError) as err:
+            print(f'cml-maze reproduce: {err}', file=sys.stderr)
+            return 2
     width = max(len(r.result) for r in rows)
     print(f'{"result":<{width}} | {"encoding":<8} | paper | measured | condition')
     for r in rows:
@@ -212,6 +218,11 @@ def build_parser() -> argparse.ArgumentParser:
                           'on mazes it does not know, against frontier+BFS)')
     rep.add_argument('--view-radius', type=int, default=3, metavar='R',
                      help='--knowledge explore: the view radius (default 3)')
+    rep.add_argument('--jobs', type=int, default=1, metavar='N',
+                     help='run its measurements on N local processes (default 1: this one)')
+    rep.add_argument('--cluster', default=None, metavar='ADDRESS',
+                     help='run its measurements on the Dask cluster whose scheduler is ADDRESS '
+                          '(tcp://HOST:PORT or a scheduler file); the same rows')
     rep.set_defaults(func=_reproduce)
 
     for name, (module, func, text) in DELEGATED.items():

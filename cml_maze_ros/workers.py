@@ -8,8 +8,8 @@ sweep writes the same rows; a worker that dies mid-sweep loses nothing (the sche
 its tasks again on the others). The workers import the project as the caller does (the
 same checkout or install on every worker machine, on their PYTHONPATH).
 
-``cml-maze minigrid --all --cluster ADDRESS`` and ``cml-maze bench --cluster ADDRESS``
-take it; e.g. on one machine::
+``cml-maze minigrid --all``, ``cml-maze bench`` and ``cml-maze reproduce`` take
+``--cluster ADDRESS``; e.g. on one machine::
 
     dask scheduler --scheduler-file /tmp/sched.json &
     dask worker --scheduler-file /tmp/sched.json --nworkers 4 --nthreads 1 &

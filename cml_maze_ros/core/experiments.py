@@ -229,68 +229,97 @@ def longest_exact_sequence(seed: int, d: int, theta: float, alphabet: int = 8,
 
 
 # --- the table -----------------------------------------------------------------------
-def reproduce(trials: int = 2000, seed: int = 0) -> list[Row]:
-    """Measure every result of the paper in both encodings; ``trials`` sizes the big runs."""
-    rows = []
-    sims, smax = random_similarity(seed)
-    rows.append(Row('(1) similarity of random hypervectors, d=1000', '0.00 ± 0.031, |max| < 0.1',
-                    f'{sims.mean():.3f} ± {sims.std():.3f}, |max| = {smax:.3f} '
-                    f'(n={sims.size} pairs)', '200 random bipolar vectors', value=float(sims.std())))
-
+def reproduce(trials: int = 2000, seed: int = 0, map_fn=map) -> list[Row]:
+    """Measure every result of the paper in both encodings; ``trials`` sizes the big runs.
+    The measurements are independent blocks (each its own seeds), run by ``map_fn`` (the
+    builtin map; workers.Workers.map spreads them over processes or a cluster) and put
+    together in order: the same rows however they ran."""
     arrangements = 100 if trials >= 2000 else max(5, trials // 20)
-    for enc in ('paper', 'ours'):
-        per_layout, per_object = viability(enc, 20, arrangements, seed)
-        rows.append(Row('(2) map viability', '0.21 ± 0.03', mean_sd(per_layout),
-                        f'20 layouts x {arrangements} arrangements; objects recovered to '
-                        f'their own cell: {per_object:.2f}', enc, value=float(np.mean(per_layout))))
+    blocks = [('similarity', seed)]
+    blocks += [('viability', enc, arrangements, seed) for enc in ('paper', 'ours')]
+    blocks += [('grid_alone', tracker, seed) for tracker in (False, True)]
+    blocks += [('full_system', close, enc, trials, seed)
+               for close in (False, True) for enc in ('paper', 'ours')]
+    blocks += [('object_paths', enc, seed) for enc in ('paper', 'ours')]
+    blocks += [('decoding', enc, end, seed) for enc, end in (('paper', False), ('ours', True))]
+    return [row for rows in map_fn(measure_block, blocks) for row in rows]
 
-    per_layout, reasons = grid_alone(100, seed)
-    rows.append(Row('(3) grid CML + touch alone, k -> t', '0.43 ± 0.09 (failures: dithering)',
-                    mean_sd(per_layout), f'100 trials; failures: {dict(reasons)}', 'paper',
-                    value=float(np.mean(per_layout))))
-    per_layout, reasons = grid_alone(100, seed, tracker=True)
-    rows.append(Row('(3) grid CML + touch alone, k -> t', '0.43 ± 0.09',
+
+def measure_block(block) -> list[Row]:
+    """The rows of one block of :func:`reproduce` (a tuple: its name, then its arguments)."""
+    name, *args = block
+    return _BLOCKS[name](*args)
+
+
+def _similarity_rows(seed):
+    sims, smax = random_similarity(seed)
+    return [Row('(1) similarity of random hypervectors, d=1000', '0.00 ± 0.031, |max| < 0.1',
+                f'{sims.mean():.3f} ± {sims.std():.3f}, |max| = {smax:.3f} '
+                f'(n={sims.size} pairs)', '200 random bipolar vectors', value=float(sims.std()))]
+
+
+def _viability_rows(enc, arrangements, seed):
+    per_layout, per_object = viability(enc, 20, arrangements, seed)
+    return [Row('(2) map viability', '0.21 ± 0.03', mean_sd(per_layout),
+                f'20 layouts x {arrangements} arrangements; objects recovered to '
+                f'their own cell: {per_object:.2f}', enc, value=float(np.mean(per_layout)))]
+
+
+def _grid_alone_rows(tracker, seed):
+    per_layout, reasons = grid_alone(100, seed, tracker=tracker)
+    if tracker:
+        return [Row('(3) grid CML + touch alone, k -> t', '0.43 ± 0.09',
                     mean_sd(per_layout), f'100 trials, with a path tracker; failures: '
-                    f'{dict(reasons)}', 'ours', value=float(np.mean(per_layout))))
+                    f'{dict(reasons)}', 'ours', value=float(np.mean(per_layout)))]
+    return [Row('(3) grid CML + touch alone, k -> t', '0.43 ± 0.09 (failures: dithering)',
+                mean_sd(per_layout), f'100 trials; failures: {dict(reasons)}', 'paper',
+                value=float(np.mean(per_layout)))]
 
-    for close in (False, True):
-        label = '(5) one random door closed' if close else '(4) full system h -> k -> t -> h'
-        for enc in ('paper', 'ours'):
-            wanted = 50 if enc == 'paper' else max(50, trials)
-            results, tries = full_system(enc, wanted, seed, close_door=close,
-                                         max_tries=2000 if enc == 'paper' else None)
-            n_ok = sum(r.success for r in results)
-            ratios = [r.ratio for r in results if r.success and r.ratio]
-            fails = Counter(r.reason.split(':')[0] for r in results if not r.success)
-            if results:
-                measured = (f'{n_ok}/{len(results)} solved; moves/BFS-optimal mean '
-                            f'{np.mean(ratios) if ratios else float("nan"):.3f}, max '
-                            f'{max(ratios) if ratios else float("nan"):.3f}')
-            else:
-                measured = f'no viable maze in {tries} generated'
-            rows.append(Row(label, '50/50', measured,
-                            f'{len(results)} viable mazes of {tries} generated; failures: '
-                            f'{dict(fails)}', enc, value=n_ok / max(1, len(results))))
 
-    for enc in ('paper', 'ours'):
-        legs, ok, total = object_paths(enc, 50, seed)
-        rows.append(Row('(6) object-CML paths alone', '{h,k}; {k,a,e,t}|{k,b,d,t}; {t,e,a,h}|{t,d,b,h}',
-                        ', '.join(f'{a}->{b}: {v:.2f}' for (a, b), v in legs.items()),
-                        'fraction of 50 mazes whose route is one of the paper\'s', enc))
-        rows.append(Row('(7) every ordered pair planned correctly', 'all pairs "reasonable"',
-                        f'{ok}/{total} shortest', '56 ordered pairs x 50 mazes; shortest = BFS hops'
-                        ' (paper) / Dijkstra on room distances (ours)', enc, value=ok / total))
+def _full_system_rows(close, enc, trials, seed):
+    label = '(5) one random door closed' if close else '(4) full system h -> k -> t -> h'
+    wanted = 50 if enc == 'paper' else max(50, trials)
+    results, tries = full_system(enc, wanted, seed, close_door=close,
+                                 max_tries=2000 if enc == 'paper' else None)
+    n_ok = sum(r.success for r in results)
+    ratios = [r.ratio for r in results if r.success and r.ratio]
+    fails = Counter(r.reason.split(':')[0] for r in results if not r.success)
+    if results:
+        measured = (f'{n_ok}/{len(results)} solved; moves/BFS-optimal mean '
+                    f'{np.mean(ratios) if ratios else float("nan"):.3f}, max '
+                    f'{max(ratios) if ratios else float("nan"):.3f}')
+    else:
+        measured = f'no viable maze in {tries} generated'
+    return [Row(label, '50/50', measured,
+                f'{len(results)} viable mazes of {tries} generated; failures: '
+                f'{dict(fails)}', enc, value=n_ok / max(1, len(results)))]
 
-    for enc, end_marker in (('paper', False), ('ours', True)):
-        how = 'end-of-policy symbol after the last goal' if end_marker else 'Eq. 13, stop by θ'
-        exact, spurious = policy_decoding(10000, seed, end_marker=end_marker)
-        rows.append(Row('policy decoding, length 1-10', 'decodes; no invented goals',
-                        f'{exact}/10000 exact, {spurious} spurious goals',
-                        f'd=1000, θ=0.1, {how}', enc, value=exact / 10000))
-        for d in (1000, 4000):
-            for theta in sorted({0.1, round(3.2 / np.sqrt(d), 3)}):
-                n = longest_exact_sequence(seed, d, theta, end_marker=end_marker)
-                rows.append(Row('longest policy decoding exactly', '(not given)', f'{n} goals',
-                                f'd={d}, θ={theta}, 20 random sequences per length; {how}',
-                                enc, value=n))
+
+def _object_path_rows(enc, seed):
+    legs, ok, total = object_paths(enc, 50, seed)
+    return [Row('(6) object-CML paths alone', '{h,k}; {k,a,e,t}|{k,b,d,t}; {t,e,a,h}|{t,d,b,h}',
+                ', '.join(f'{a}->{b}: {v:.2f}' for (a, b), v in legs.items()),
+                'fraction of 50 mazes whose route is one of the paper\'s', enc),
+            Row('(7) every ordered pair planned correctly', 'all pairs "reasonable"',
+                f'{ok}/{total} shortest', '56 ordered pairs x 50 mazes; shortest = BFS hops'
+                ' (paper) / Dijkstra on room distances (ours)', enc, value=ok / total)]
+
+
+def _decoding_rows(enc, end_marker, seed):
+    how = 'end-of-policy symbol after the last goal' if end_marker else 'Eq. 13, stop by θ'
+    exact, spurious = policy_decoding(10000, seed, end_marker=end_marker)
+    rows = [Row('policy decoding, length 1-10', 'decodes; no invented goals',
+                f'{exact}/10000 exact, {spurious} spurious goals',
+                f'd=1000, θ=0.1, {how}', enc, value=exact / 10000)]
+    for d in (1000, 4000):
+        for theta in sorted({0.1, round(3.2 / np.sqrt(d), 3)}):
+            n = longest_exact_sequence(seed, d, theta, end_marker=end_marker)
+            rows.append(Row('longest policy decoding exactly', '(not given)', f'{n} goals',
+                            f'd={d}, θ={theta}, 20 random sequences per length; {how}',
+                            enc, value=n))
     return rows
+
+
+_BLOCKS = {'similarity': _similarity_rows, 'viability': _viability_rows,
+           'grid_alone': _grid_alone_rows, 'full_system': _full_system_rows,
+           'object_paths': _object_path_rows, 'decoding': _decoding_rows}

@@ -107,3 +107,27 @@ def test_rows_are_the_same_on_a_cluster_and_a_killed_worker_loses_none(cluster):
             got.append(row)
     assert workers[0].wait(timeout=20) != 0
     assert sorted(got, key=json.dumps) == sorted(here * 2, key=json.dumps)
+
+
+def test_reproduce_is_the_same_rows_on_worker_processes():
+    from cml_maze_ros.core.experiments import measure_block, reproduce
+    blocks = [('similarity', 3), ('viability', 'ours', 5, 3), ('grid_alone', True, 3),
+              ('object_paths', 'ours', 3)]
+    with Workers(2) as w:
+        spread = w.map(measure_block, blocks)
+    assert [[r.to_json() for r in rows] for rows in spread] == \
+        [[r.to_json() for r in measure_block(b)] for b in blocks]
+    seen = []
+
+    def record(fn, blocks):                  # the blocks reproduce hands over, in order
+        seen.extend(blocks)
+        return [[] for _ in blocks]
+    assert reproduce(trials=20, seed=3, map_fn=record) == []
+    assert [b[0] for b in seen] == ['similarity', 'viability', 'viability', 'grid_alone',
+                                    'grid_alone'] + ['full_system'] * 4 + ['object_paths'] * 2 \
+        + ['decoding'] * 2
+    assert all(b[-1] == 3 for b in seen)
+    run = subprocess.run([sys.executable, '-m', 'cml_maze_ros.cli', 'reproduce', '--jobs', '0'],
+                         cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2 and run.stderr.strip() == \
+        'cml-maze reproduce: jobs must be >= 1, got 0'
