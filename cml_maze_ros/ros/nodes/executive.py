@@ -81,8 +81,6 @@ class ExecutiveNode(Node):
     def publish(self):
         d = self.config.d
         outputs = self.logic.take()
-        if self.interfaces is not None:
-            self.interfaces.observe(outputs)
         for out in outputs:
             kind = out[0]
             if kind == 'status':
@@ -114,6 +112,8 @@ class ExecutiveNode(Node):
             elif kind == 'drive_soon':
                 # one-shot: give object_planner a moment to apply the same door edit first
                 self.create_timer(0.05, self._drive_once)
+        if self.interfaces is not None:           # after the planners' messages: off the step path
+            self.interfaces.observe(outputs)
 
     def publish_markers(self, m):
         stamp = self.get_clock().now().to_msg()
