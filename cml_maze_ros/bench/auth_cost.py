@@ -1,7 +1,7 @@
 """``cml-maze bench --sections auth``: what authenticated topics cost (docs/security.md).
 
 Graph runs of the long policy (24 goals, 416 moves on maze 0) through the launcher,
-alternately without and with ``--auth``, in the same process one after the other; the
+without and with ``--auth`` in turn (either first, by round), from this one process; the
 executive's own status stamps give moves/s (ros_runs.ros_episode). Beside them, the
 cost of one sign + verify per message kind in this process (auth.Signer, auth.Verifier),
 against building the message alone.
@@ -57,7 +57,7 @@ def _per_message(n: int = 2000) -> dict:
     return out
 
 
-def auth_bench(rounds: int = 3) -> dict:
+def auth_bench(rounds: int = 6) -> dict:
     why = ros_available()
     if why:
         return {'skipped': why}
@@ -68,7 +68,8 @@ def auth_bench(rounds: int = 3) -> dict:
     try:
         for i in range(rounds):
             log(f'[bench] auth: round {i + 1}/{rounds}')
-            for key, extra in (('plain', ()), ('auth', ('--auth', key_file))):
+            pair = (('plain', ()), ('auth', ('--auth', key_file)))
+            for key, extra in (pair if i % 2 == 0 else pair[::-1]):   # either goes first
                 runs[key].append(ros_episode(0, timeout=90.0, policy=LONG_POLICY,
                                              launcher_args=QUIET + extra))
     finally:
@@ -104,5 +105,5 @@ def auth_markdown(R: dict) -> str:
 
 
 if __name__ == '__main__':
-    result = auth_bench(int(sys.argv[1]) if len(sys.argv) > 1 else 3)
+    result = auth_bench(int(sys.argv[1]) if len(sys.argv) > 1 else 6)
     print(auth_markdown(result))
