@@ -28,6 +28,6 @@
     resolution: 1.0       # metres per cell of the map-frame topics
     knowledge: 'given'    # 'given' = the layout's object graph and positions; 'explore' = sensors only, C_O and map learned online
     view_radius: 0        # knowledge explore: cells in line of sight within this radius are seen (0 = touch and own cell)
-    progress_timeout: 10.0  # executive: a running policy with no move and no event this long (s) is re-planned from the robot's cell, then failed; 0.0 = off
+    progress_timeout: 30.0  # executive: a running policy with no move and no event this long (s) is re-planned from the robot's cell, then failed; 0.0 = off
     auth_key_file: ''     # a key file (mode 0600, >= 32 bytes): sign every message, drop unsigned / wrongly signed / replayed ones (docs/security.md); '' = off
     executor: 'events'    # rclpy executor of each node: 'events' (C++ EventsExecutor) or 'single' (SingleThreadedExecutor)
