@@ -25,35 +25,46 @@ QUIET = ('--view', 'none')
 
 
 def _per_message(n: int = 2000) -> dict:
-    """Sign + verify of one message, µs, per kind (the move hop's JSON, a hypervector,
-    a grid target, a pose), against building it."""
+    """Sign and verify of one message, CPU µs (best of 3: the least a busy machine adds),
+    per kind, and what one move costs on the step path: grid_planner signs the move,
+    maze_sim verifies it and signs its move_result, pose and touch, grid_planner verifies
+    the move_result (the executive's verify runs beside it)."""
     from ..ros import auth, ros_io
     key = os.urandom(32)
-    signer, verifier = auth.Signer(key), auth.Verifier(key)
     makers = {
-        'move (JSON)': lambda: ros_io.json_to_msg({'move': 'E', 'seq': 7, 'target_seq': 2,
-                                                   'session': 'abcd1234'}, 'move'),
-        'subgoal (1000 int8)': lambda: ros_io.hv_to_int8_msg(np.ones(1000, np.int8), seq=3),
-        'grid_target (1000 float32)': lambda: ros_io.float_to_msg(np.ones(1000), seq=3),
-        'pose (PointStamped)': lambda: ros_io.pose_to_msg(3, 4),
+        'move': lambda: ros_io.json_to_msg({'move': 'E', 'seq': 7, 'target_seq': 2,
+                                            'session': 'abcd1234'}, 'move'),
+        'move_result': lambda: ros_io.move_result_to_msg(7, 3, 4, [1, 0, 0, 1], True),
+        'pose': lambda: ros_io.pose_to_msg(3, 4),
+        'touch': lambda: ros_io.touch_to_msg([1, 0, 0, 1]),
+        'subgoal': lambda: ros_io.hv_to_int8_msg(np.ones(1000, np.int8), seq=3),
+        'grid_target': lambda: ros_io.float_to_msg(np.ones(1000), seq=3),
     }
     out = {}
     for name, make in makers.items():
-        topic = '/cml_maze/' + name.split()[0]
-        msgs = [make() for _ in range(n)]
-        t0 = time.perf_counter()
-        for _ in range(n):
-            make()
-        build = (time.perf_counter() - t0) / n
-        t0 = time.perf_counter()
-        signed = [signer.sign(topic, m) for m in msgs]
-        sign = (time.perf_counter() - t0) / n
-        wire = [copy.deepcopy(m) for m in signed]
-        t0 = time.perf_counter()
-        for m in wire:
-            verifier.check(topic, m, False)
-        verify = (time.perf_counter() - t0) / n
-        out[name] = {'build_us': build * 1e6, 'sign_us': sign * 1e6, 'verify_us': verify * 1e6}
+        topic = '/cml_maze/' + name
+        best = [float('inf')] * 3
+        for _ in range(3):
+            signer, verifier = auth.Signer(key), auth.Verifier(key)
+            msgs = [make() for _ in range(n)]
+            t0 = time.process_time()
+            for m in msgs:
+                make()
+            t1 = time.process_time()
+            signed = [signer.sign(topic, m) for m in msgs]
+            t2 = time.process_time()
+            wire = [copy.deepcopy(m) for m in signed]
+            t3 = time.process_time()
+            for m in wire:
+                verifier.check(topic, m, False)
+            t4 = time.process_time()
+            best = [min(b, x) for b, x in zip(best, ((t1 - t0) / n, (t2 - t1) / n,
+                                                    (t4 - t3) / n))]
+        out[name] = {'build_us': best[0] * 1e6, 'sign_us': best[1] * 1e6,
+                     'verify_us': best[2] * 1e6}
+    out['per_move_us'] = (out['move']['sign_us'] + out['move']['verify_us']
+                          + out['move_result']['sign_us'] + out['move_result']['verify_us']
+                          + out['pose']['sign_us'] + out['touch']['sign_us'])
     return out
 
 
@@ -98,9 +109,15 @@ def auth_markdown(R: dict) -> str:
     m = R['moves_per_s']
     if R['ratio'] is not None:
         lines.append(f'| median | | {m["plain"]:.0f} | {m["auth"]:.0f} | {R["ratio"]:.3f} |')
-    lines += ['', '| message | build µs | sign µs | verify µs |', '| --- | --- | --- | --- |']
-    for name, c in R['per_message'].items():
+    lines += ['', '| message | build µs (CPU) | sign µs (CPU) | verify µs (CPU) |', '| --- | --- | --- | --- |']
+    per = dict(R['per_message'])
+    per_move = per.pop('per_move_us')
+    for name, c in per.items():
         lines.append(f'| {name} | {c["build_us"]:.1f} | {c["sign_us"]:.1f} | {c["verify_us"]:.1f} |')
+    plain = R['moves_per_s']['plain']
+    lines += ['', f'One move on the step path: {per_move:.0f} µs of signing and verifying'
+              + (f', {per_move * 1e-6 * plain * 100:.1f} % of a move at the {plain:.0f} moves/s '
+                 'measured without auth here' if plain else '') + '.']
     return '\n'.join(lines)
 
 
