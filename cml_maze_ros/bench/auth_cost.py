@@ -22,6 +22,7 @@ from .common import log
 from .ros_runs import LONG_POLICY, ros_available, ros_episode
 
 QUIET = ('--view', 'none')
+SETTLE = 3.0             # s between runs
 
 
 def _per_message(n: int = 2000) -> dict:
@@ -81,6 +82,7 @@ def auth_bench(rounds: int = 6) -> dict:
             log(f'[bench] auth: round {i + 1}/{rounds}')
             pair = (('plain', ()), ('auth', ('--auth', key_file)))
             for key, extra in (pair if i % 2 == 0 else pair[::-1]):   # either goes first
+                time.sleep(SETTLE)       # the last run's nodes gone before the next starts
                 runs[key].append(ros_episode(0, timeout=90.0, policy=LONG_POLICY,
                                              launcher_args=QUIET + extra))
     finally:
