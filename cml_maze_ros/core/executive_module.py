@@ -323,15 +323,18 @@ class ExecutiveModule:
 
     def implausible(self, result: dict, cell) -> str | None:
         """Why ``result`` cannot be maze_sim's answer to a move (None when it can): a cell
-        off the maze, a move count behind ours, or a cell farther from the robot than the
-        moves it counts could take it (each move goes one cell at most)."""
+        off the maze or on a wall, a move count behind ours, or (a maze world, where each
+        move goes one cell at most) a cell farther from the robot than the moves it counts
+        could take it."""
         why = self.off_maze(cell)
         if why is not None:
             return why
         moves = result.get('moves', self.moves)
         if isinstance(moves, bool) or not isinstance(moves, int) or moves < 0:
             return f'moves must be a count, got {moves!r}'
-        if self.last_result is None:
+        if self.last_result is None or self.legs:
+            # a world that acts at arrivals (Minigrid) moves the robot on its own there:
+            # through a door it passes, two cells for one move
             return None
         last_moves, last_cell = self.last_result
         if moves < last_moves:

@@ -67,26 +67,13 @@ def _twin(env_id, seed):
 # One run each of the actions at an arrival: pick up (a key, then open the door with it),
 # go to a ball (face it), pick up and put down next to another object; clear a blocker
 # onto a spot (a goal-only node of C_O) and go round it by C_P's lookahead.
-# The one rerun left in these modules: in about 1 of 20 runs on a loaded machine the
-# BossLevel episode takes 38 env steps instead of 37, the same 19 moves and statuses:
-# maze_sim's env actions show the blocker dropped twice (action 4, 4 at the dropat
-# arrival), grid_planner having sent one null move more (22 against 21). A second null
-# move reaches maze_sim for the same arrival before the first one's move_result has told
-# grid_planner the leg is done; which of the grid_target / leg / move_result orders lets
-# it through is not pinned down yet (maze_sim's held moves and legs, world_module).
-_RACY = pytest.mark.flaky(reruns=2, reruns_delay=1)
 ARRIVALS = [('BabyAI-UnlockLocal-v0', 100, ['pickup', 'open']),
             ('BabyAI-GoToRedBall-v0', 102, ['goto']),
             ('BabyAI-PutNextLocal-v0', 100, ['pickup', 'dropnext']),
-            pytest.param('BabyAI-BossLevel-v0', 100,
-                         ['pass', 'clear', 'dropat', 'open', 'pass', 'pickup'], marks=_RACY)]
+            ('BabyAI-BossLevel-v0', 100, ['pass', 'clear', 'dropat', 'open', 'pass', 'pickup'])]
 
 
-def _arrival_id(case):
-    return case.values[0] if hasattr(case, 'values') else case[0]
-
-
-@pytest.mark.parametrize('env_id,seed,verbs', ARRIVALS, ids=[_arrival_id(a) for a in ARRIVALS])
+@pytest.mark.parametrize('env_id,seed,verbs', ARRIVALS, ids=[a[0] for a in ARRIVALS])
 def test_launcher_acts_at_arrivals_on_the_minigrid_env(start_node, tmp_path, env_id, seed,
                                                        verbs):
     letters, plan_verbs, moves, ok, steps = _twin(env_id, seed)

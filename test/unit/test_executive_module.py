@@ -161,3 +161,23 @@ def test_the_watchdog_revives_a_run_whose_grid_target_was_lost():
     while ex.ex.state == 'running' and bus.step(out):
         pass
     assert ex.ex.state == 'complete'
+
+
+def test_a_world_that_acts_at_arrivals_may_move_the_robot_two_cells_in_one_move():
+    """Minigrid: passing a door at its arrival takes the robot through it, two cells for
+    one move; that move_result is no forgery (dropping it lost the arrival: another run)."""
+    from cml_maze_ros.core.executive_module import ExecutiveModule
+    bus = GraphModulesBus(generate_paper_maze(0))
+    ex = ExecutiveModule(bus.config, bus.grid, legs=True)
+    home = tuple(bus.maze.objects['h'])
+    ex.layout({'robot': list(home), 'moves': 0}, bus.maze, bus.graph)
+    ex.policy_names('k t h')
+    ex.take()
+    free = [(r, c) for r in range(bus.maze.rows) for c in range(bus.maze.cols)
+            if bus.maze.is_free(r, c)]
+    one = next(c for c in free if abs(c[0] - home[0]) + abs(c[1] - home[1]) == 1)
+    two = next(c for c in free if abs(c[0] - one[0]) + abs(c[1] - one[1]) == 2)
+    for moves, cell in ((1, one), (2, two)):
+        ex.move_result({'seq': moves, 'row': cell[0], 'col': cell[1], 'touch': [1, 1, 1, 1],
+                        'accepted': True, 'error': None, 'moves': moves})
+    assert not ex.dropped and ex.cell == two
