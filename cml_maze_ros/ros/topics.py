@@ -377,9 +377,10 @@ class InputGuard:
         self.on_drop = None
         self._warned: dict = {}         # topic -> (monotonic time of the warning, count then)
 
-    def note(self, topic: str, why, count: bool = True) -> None:
+    def note(self, topic: str, why, count: bool = True, head: str | None = None) -> None:
         """One message of ``topic`` dropped because ``why`` (``count`` False: counted by
-        the caller already, only the rate-limited warning)."""
+        the caller already, only the rate-limited warning; ``head``: the warning's words
+        before ``why``, 'dropped <topic>: ' unless given)."""
         import time
         if count:
             self.counts[topic] = self.counts.get(topic, 0) + 1
@@ -395,7 +396,8 @@ class InputGuard:
         self._warned[topic] = (now, total)
         node = self._node()
         if node is not None:
-            node.get_logger().warning(f'dropped {topic}: {str(why)[:300]}{more}')
+            head = f'dropped {topic}: ' if head is None else head
+            node.get_logger().warning(f'{head}{str(why)[:300]}{more}')
 
     def wrap(self, topic: str, callback: Callable) -> Callable:
         def guarded(msg):

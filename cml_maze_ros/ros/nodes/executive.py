@@ -103,8 +103,8 @@ class ExecutiveNode(Node):
                                                               name='policy'))
             elif kind == 'markers':
                 self.publish_markers(out[1])
-            elif kind == 'warning':
-                self.get_logger().warning(out[1])
+            elif kind == 'warning':              # rejected input: a flood logs one a while
+                self.guard.note('rejected input', out[1], count=False, head='')
             elif kind == 'dropped':
                 self.guard.note(out[1], out[2], count=False)
             elif kind == 'watch_pose':
