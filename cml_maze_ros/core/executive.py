@@ -89,25 +89,27 @@ class Executive:
         if decoded[1] is None:
             raise SymbolError('policy names no known object: its first goal matches nothing')
         fresh = self.state != 'running'
+        ended = self.state == 'failed' or bool(self.reason)   # failed, or halted (cancelled)
         self.policy = policy_hv
         self.goals_reached = []
         self.state = 'running'
         self.reason = ''
         if fresh:
-            self._start_clean()
+            self._start_clean(back_to_last=ended)
         self._advance_goal(decoded)
         if self.subgoal is not None and self.cell is not None and self.subgoal != self.goal:
             self._reanchor()
 
-    def _start_clean(self):
+    def _start_clean(self, back_to_last: bool):
         """A policy after a run that ended (failed, cancelled, complete) or before any: it
         starts from where the robot stands, not from what the last run had under way. The
-        robot on an object: that is o_t. Elsewhere (a failed run's robot walked on): back
-        to the last object it stood on first, as a run re-anchored mid-leg does."""
+        robot on an object: that is o_t. After a failed or cancelled run, elsewhere (its
+        robot walked on): ``back_to_last``, to the last object it stood on first, as a run
+        re-anchored mid-leg does."""
         self.subgoal = self.target_cell = None
-        self.leg_cells, self.leg_moves = set(), 0
-        if self.cell is None or self.current is None:
+        if not back_to_last or self.cell is None or self.current is None:
             return
+        self.leg_cells, self.leg_moves = set(), 0
         if tuple(self.map.positions[self.names[self.current]]) != tuple(self.cell):
             self._set_subgoal(self.current)
 
