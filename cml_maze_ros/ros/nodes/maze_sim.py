@@ -133,8 +133,8 @@ class MazeSim(Node):
                     self.occupancy_pub.offer(lambda: ros_io.occupancy_to_msg(
                         self.maze, self._stamp(), self.resolution))   # built only while watched
                     self.publish_path()
-            elif kind == 'warning':
-                self.get_logger().warning(out[1])
+            elif kind == 'warning':        # one per 5 s at most: a flood of bad edits is no log flood
+                ros_io.input_guard(self).note('world', out[1], count=False, head='')
 
     def publish_pose(self, cell, touch):
         self.pose_pub.publish(ros_io.pose_to_msg(*cell))
@@ -184,7 +184,7 @@ class MazeSim(Node):
         try:
             leg = ros_io.msg_to_leg(msg)
         except ValueError as err:
-            self.get_logger().warning(f'rejected leg: {err}')
+            ros_io.input_guard(self).note('leg', err, head='rejected leg: ')
             return
         self.world.leg(leg)
         self.publish()
@@ -193,7 +193,7 @@ class MazeSim(Node):
         try:
             request = ros_io.msg_to_move(msg)
         except ValueError as err:
-            self.get_logger().warning(f'rejected move: {err}')
+            ros_io.input_guard(self).note('move', err, head='rejected move: ')
             return
         self.world.move(request)
         self.publish()
