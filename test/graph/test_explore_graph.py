@@ -139,6 +139,9 @@ def test_sigkill_mid_exploration_completes_and_keeps_what_was_learned(start_node
                                                                       tmp_path, victim):
     run = ExploreRun(start_node, listener, tmp_path, 'step_period:=0.03')
     after = len(run.events())
+    # policy_names is volatile: published before the executive's reader has matched our
+    # writer it is lost (the executive's first map reaching us says nothing of that pair)
+    run.listener.wait_for_subscribers(run.names)
     run.names.publish(ros_io.text_to_msg('k t h'))
     run.wait_state('policy_accepted', timeout=30, after=after)
     run.listener.spin_until(lambda: len(run.learned()) >= 6, 60, 'six discoveries')
