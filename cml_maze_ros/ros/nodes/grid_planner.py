@@ -120,6 +120,8 @@ class GridPlanner(Node):
             self.cp.start_leg(self.cell, self.target[1])
 
     def on_pose(self, msg):
+        if self.pose_sub is None:
+            return      # queued before the answered move that dropped it: an older cell
         cell = ros_io.msg_to_pose(msg)
         if not self.on_grid(cell):
             ros_io.input_guard(self).note('pose', f'cell {cell} is outside the grid')
@@ -167,6 +169,8 @@ class GridPlanner(Node):
             self.imagined.moving = bool(layout.get('moving'))
 
     def on_touch(self, msg):
+        if self.touch_sub is None:
+            return      # queued before the answered move that dropped it: an older reading
         try:
             self.touch = ros_io.msg_to_touch(msg)
         except ValueError as err:
