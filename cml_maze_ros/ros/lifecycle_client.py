@@ -10,10 +10,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import dds_profile, topics
 from .lifecycle import TRANSITIONS
-
-NODES = ('maze_sim', 'grid_planner', 'object_planner', 'executive')
+from .tool_node import NODES, run_tool
 
 
 def parse_args(argv):
@@ -40,58 +38,47 @@ def call(node, client, request, what, tries: int = 4):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    if args.node not in NODES:
-        print(f"cml-maze lifecycle: error: unknown node {args.node!r}: one of {', '.join(NODES)}",
+    return run_tool('lifecycle', args.node, args.namespace,
+                    lambda node, target: _lifecycle(node, target, args))
+
+
+def _lifecycle(node, target: str, args) -> int:
+    """get_state, or the one transition asked for, of the managed node ``target``."""
+    from lifecycle_msgs.srv import ChangeState, GetAvailableTransitions, GetState
+    get = node.create_client(GetState, f'{target}/get_state')
+    if not get.wait_for_service(timeout_sec=args.wait):
+        print(f'cml-maze lifecycle: error: no managed node {target} (is the graph running?)',
               file=sys.stderr)
         return 2
-    import rclpy
-    from lifecycle_msgs.srv import ChangeState, GetAvailableTransitions, GetState
-    dds_profile.apply()
-    rclpy.init(args=None)
-    node = rclpy.create_node('cml_maze_lifecycle')
-    ns = topics.namespace() if args.namespace is None else args.namespace
-    target = '/' + '/'.join(p for p in (ns.strip('/'), args.node) if p)
-    try:
-        get = node.create_client(GetState, f'{target}/get_state')
-        if not get.wait_for_service(timeout_sec=args.wait):
-            print(f'cml-maze lifecycle: error: no managed node {target} (is the graph running?)',
-                  file=sys.stderr)
-            return 2
-        avail = node.create_client(GetAvailableTransitions, f'{target}/get_available_transitions')
-        avail.wait_for_service(timeout_sec=args.wait)
-        state = call(node, get, GetState.Request(), 'get_state').current_state.label
-        allowed = [t.transition for t in call(node, avail, GetAvailableTransitions.Request(),
-                                               'get_available_transitions').available_transitions]
-        if args.action == 'get_state':
-            print(f"{args.node}: {state} (allows: {', '.join(t.label for t in allowed) or '-'})")
-            return 0
-        chosen = next((t for t in allowed if t.label == args.action), None)
-        if chosen is None:
-            print(f"cml-maze lifecycle: refused: {args.node} is {state}: {args.action} is not "
-                  f"allowed from there (allowed: {', '.join(t.label for t in allowed) or '-'})",
-                  file=sys.stderr)
-            return 2
-        change = node.create_client(ChangeState, f'{target}/change_state')
-        change.wait_for_service(timeout_sec=args.wait)
-        request = ChangeState.Request()
-        request.transition.id = chosen.id
-        try:
-            success = call(node, change, request, 'change_state', tries=1).success
-        except TimeoutError:                      # the answer lost: the state tells
-            success = None
-        after = call(node, get, GetState.Request(), 'get_state').current_state.label
-        if success is None:
-            success = after != state
-        state = after
-        if not success:
-            print(f'cml-maze lifecycle: {args.node}: {args.action} failed; now {state}',
-                  file=sys.stderr)
-            return 1
-        print(f'{args.node}: {state}')
+    avail = node.create_client(GetAvailableTransitions, f'{target}/get_available_transitions')
+    avail.wait_for_service(timeout_sec=args.wait)
+    state = call(node, get, GetState.Request(), 'get_state').current_state.label
+    allowed = [t.transition for t in call(node, avail, GetAvailableTransitions.Request(),
+                                           'get_available_transitions').available_transitions]
+    if args.action == 'get_state':
+        print(f"{args.node}: {state} (allows: {', '.join(t.label for t in allowed) or '-'})")
         return 0
-    except TimeoutError as err:
-        print(f'cml-maze lifecycle: error: {target}: {err}', file=sys.stderr)
+    chosen = next((t for t in allowed if t.label == args.action), None)
+    if chosen is None:
+        print(f"cml-maze lifecycle: refused: {args.node} is {state}: {args.action} is not "
+              f"allowed from there (allowed: {', '.join(t.label for t in allowed) or '-'})",
+              file=sys.stderr)
+        return 2
+    change = node.create_client(ChangeState, f'{target}/change_state')
+    change.wait_for_service(timeout_sec=args.wait)
+    request = ChangeState.Request()
+    request.transition.id = chosen.id
+    try:
+        success = call(node, change, request, 'change_state', tries=1).success
+    except TimeoutError:                      # the answer lost: the state tells
+        success = None
+    after = call(node, get, GetState.Request(), 'get_state').current_state.label
+    if success is None:
+        success = after != state
+    state = after
+    if not success:
+        print(f'cml-maze lifecycle: {args.node}: {args.action} failed; now {state}',
+              file=sys.stderr)
         return 1
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    print(f'{args.node}: {state}')
+    return 0

@@ -13,9 +13,8 @@ import sys
 
 import yaml
 
-from . import dds_profile, topics
+from .tool_node import NODES, run_tool
 
-NODES = ('maze_sim', 'grid_planner', 'object_planner', 'executive')
 TYPES = {1: 'bool', 2: 'integer', 3: 'double', 4: 'string'}
 
 
@@ -116,25 +115,13 @@ def run(tool: ParamTool, args) -> int:
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    if args.node not in NODES:
-        print(f"cml-maze param: error: unknown node {args.node!r}: one of {', '.join(NODES)}",
-              file=sys.stderr)
+    return run_tool('param', args.node, args.namespace,
+                    lambda node, target: _param(node, target, args))
+
+
+def _param(node, target: str, args) -> int:
+    tool = ParamTool(node, target)
+    if not tool.client.wait_for_services(timeout_sec=args.wait):
+        print(f'cml-maze param: error: no node {target} (is the graph running?)', file=sys.stderr)
         return 2
-    import rclpy
-    dds_profile.apply()
-    rclpy.init(args=None)
-    node = rclpy.create_node('cml_maze_param')
-    ns = topics.namespace() if args.namespace is None else args.namespace
-    target = '/' + '/'.join(p for p in (ns.strip('/'), args.node) if p)
-    try:
-        tool = ParamTool(node, target)
-        if not tool.client.wait_for_services(timeout_sec=args.wait):
-            print(f'cml-maze param: error: no node {target} (is the graph running?)', file=sys.stderr)
-            return 2
-        return run(tool, args)
-    except TimeoutError as err:
-        print(f'cml-maze param: error: {err}', file=sys.stderr)
-        return 1
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    return run(tool, args)

@@ -26,6 +26,12 @@ def lifecycle(ros_env, *args):
                           timeout=90)
 
 
+def param(ros_env, *args):
+    return subprocess.run([sys.executable, '-m', 'cml_maze_ros.cli', 'param', *args,
+                           '--wait', '30'], env=ros_env.env, capture_output=True, text=True,
+                          timeout=90)
+
+
 def child_pid(launcher, name):
     out = subprocess.run(['ps', '-o', 'pid=,args=', '--ppid', str(launcher.pid)],
                          capture_output=True, text=True).stdout
@@ -46,6 +52,16 @@ def test_the_launcher_manages_the_nodes_through_their_lifecycle(start_node, ros_
     refused = lifecycle(ros_env, 'executive', 'configure')    # not allowed from active
     assert refused.returncode == 2 and 'not allowed' in refused.stderr
     assert lifecycle(ros_env, 'executive').stdout.startswith('executive: active')
+    unknown = lifecycle(ros_env, 'navigator')
+    assert unknown.returncode == 2 and unknown.stderr.startswith(
+        "cml-maze lifecycle: error: unknown node 'navigator'")
+    # parameters over the same graph: read, refused out of range, changed at run time
+    got = param(ros_env, 'get', 'grid_planner', 'step_period')
+    assert got.returncode == 0 and '0.1' in got.stdout, got
+    refused = param(ros_env, 'set', 'grid_planner', 'step_period', '-1')
+    assert refused.returncode == 2 and 'refused' in refused.stderr, refused
+    assert param(ros_env, 'set', 'grid_planner', 'step_period', '0.05').returncode == 0
+    assert '0.05' in param(ros_env, 'get', 'grid_planner', 'step_period').stdout
 
     # a paused grid_planner holds the robot; activated again, the run makes the same moves
     expected = Agent(generate_paper_maze(0), AgentConfig()).run('k t h')
