@@ -71,6 +71,18 @@ def ros_env(monkeypatch) -> RosEnv:
 # child processes
 # --------------------------------------------------------------------------------------
 
+def copy_tracked(dest: Path) -> Path:
+    """A clean copy of the package (the files git tracks) at ``dest``, for colcon."""
+    import shutil
+    files = subprocess.run(['git', 'ls-files'], cwd=ROOT, capture_output=True, text=True,
+                           check=True).stdout.split()
+    for rel in files:
+        if (ROOT / rel).is_file():
+            (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(ROOT / rel, dest / rel)
+    return dest
+
+
 def pid_alive(pid: int) -> bool:
     """True if ``pid`` exists and is not a zombie."""
     try:

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import copy_tracked
+
 pytestmark = pytest.mark.graph
 ROOT = Path(__file__).resolve().parents[2]
 PREFIX = Path(sys.prefix)
@@ -21,12 +23,7 @@ def test_colcon_builds_the_interfaces_beside_the_package(tmp_path):
     colcon = shutil.which('colcon', path=os.path.dirname(sys.executable)) or shutil.which('colcon')
     assert colcon, 'colcon is not installed: scripts/setup_env.sh installs requirements.txt'
     src = tmp_path / 'src' / 'cml_maze_ros'
-    files = subprocess.run(['git', 'ls-files'], cwd=ROOT, capture_output=True, text=True,
-                           check=True).stdout.split()
-    for rel in files:
-        if (ROOT / rel).is_file():
-            (src / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / rel, src / rel)
+    copy_tracked(src)
     env = dict(os.environ, AMENT_PREFIX_PATH=str(PREFIX), CMAKE_PREFIX_PATH=str(PREFIX))
     # the interface package sits inside the repository's package: its path is named too
     run = subprocess.run([colcon, 'build', '--base-paths', 'src',

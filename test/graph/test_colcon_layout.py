@@ -10,6 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import copy_tracked
+
 from cml_maze_ros.ros import ros_io
 
 pytestmark = pytest.mark.graph
@@ -28,12 +30,7 @@ def workspace(tmp_path_factory):
     """A colcon workspace with a clean copy of the package (the tracked files) in src/."""
     ws = tmp_path_factory.mktemp('colcon_ws')
     src = ws / 'src' / 'cml_maze_ros'
-    files = subprocess.run(['git', 'ls-files'], cwd=ROOT, capture_output=True, text=True,
-                           check=True).stdout.split()
-    for rel in files:
-        if (ROOT / rel).is_file():
-            (src / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(ROOT / rel, src / rel)
+    copy_tracked(src)
     run = subprocess.run([colcon(), 'build', '--base-paths', 'src'], cwd=ws,
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]

@@ -5,6 +5,7 @@ world / policy parameters, and the node graph's chain in process (its in-process
 import numpy as np
 import pytest
 
+from cml_maze_ros.bench.minigrid_graph import config_for
 from cml_maze_ros.core.hierarchy import AgentConfig
 from cml_maze_ros.ros.nodes.common import open_world
 from cml_maze_ros.worlds.minigrid_actions import run_cml_episode
@@ -213,16 +214,6 @@ def test_the_world_ending_the_episode_completes_the_chain():
         sim.close()
 
 
-def _env_config(env_id, seed):
-    """The config both sides run an env with: d from its object count."""
-    env = make_env(env_id)
-    try:
-        reset_env(env, seed)
-        return AgentConfig(d=capacity_dim(len(MinigridWorld.from_env(env).info)))
-    finally:
-        env.close()
-
-
 def _in_process_actions(env_id, seed, config):
     """The Minigrid actions of the in-process episode (run_cml_episode) on ``seed``."""
     env = make_env(env_id)
@@ -254,7 +245,7 @@ def test_the_lookahead_imagines_an_arrival_as_the_graph_does(env_id, seed, steps
     from cml_maze_ros.worlds.minigrid_actions import MinigridEpisodeWorld
     assert MinigridEpisodeWorld.arrived is TurningWorld.arrived
     assert MinigridEpisodeWorld.arrival_cost is TurningWorld.arrival_cost
-    config = _env_config(env_id, seed)
+    config = config_for(env_id, seed)
     inproc, acts = _in_process_actions(env_id, seed, config)
     sim = MinigridSim(env_id, seed, config)
     try:
@@ -273,7 +264,7 @@ def test_the_start_put_something_down_on_is_goal_only_on_both_sides():
     and dithered 300 steps. Now the world side makes it a goal-only node on both sides
     (MinigridEpisodeWorld.keep_off), which the layout carries (``goal_only``)."""
     env_id, seed = 'BabyAI-MiniBossLevel-v0', 203
-    config = _env_config(env_id, seed)
+    config = config_for(env_id, seed)
     inproc, acts = _in_process_actions(env_id, seed, config)
     sim = MinigridSim(env_id, seed, config)
     try:

@@ -139,10 +139,9 @@ class MazeSim(Node):
     def publish_pose(self, cell, touch):
         self.pose_pub.publish(ros_io.pose_to_msg(*cell))
         self.touch_pub.publish(ros_io.touch_to_msg(touch))
-        if self.std:
-            stamp = self._stamp()
+        if self.std:                          # stamped and built only while watched
             self.pose_stamped_pub.offer(lambda: ros_io.pose_stamped_to_msg(
-                cell, self.maze.rows, stamp, self.resolution))
+                cell, self.maze.rows, self._stamp(), self.resolution))
 
     def walk_to(self, cell):
         """Record an accepted move: the walked path (and its Path message, while someone
