@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -63,16 +64,19 @@ def test_the_launcher_manages_the_nodes_through_their_lifecycle(start_node, ros_
     assert param(ros_env, 'set', 'grid_planner', 'step_period', '0.05').returncode == 0
     assert '0.05' in param(ros_env, 'get', 'grid_planner', 'step_period').stdout
 
-    # a paused grid_planner holds the robot; activated again, the run makes the same moves
+    # a paused grid_planner holds the robot; activated again, the run makes the same moves.
+    # It is paused before the goal is sent: paused after, a fast run may be over first.
     expected = Agent(generate_paper_maze(0), AgentConfig()).run('k t h')
+    paused = lifecycle(ros_env, 'grid_planner', 'deactivate')
+    assert paused.returncode == 0 and 'inactive' in paused.stdout, paused
     run = subprocess.Popen([sys.executable, '-m', 'cml_maze_ros.cli', 'run', 'k', 't', 'h',
                             '--json', '--wait', '60'], env=ros_env.env, stdout=subprocess.PIPE,
                            stderr=subprocess.PIPE, text=True)
     graph.wait_for_output(r'policy_accepted .*"source": "run_policy"', timeout=60)
-    paused = lifecycle(ros_env, 'grid_planner', 'deactivate')
-    assert paused.returncode == 0 and 'inactive' in paused.stdout, paused
     time.sleep(2.0)
     assert run.poll() is None                                 # no moves while it is inactive
+    moves = [int(m) for m in re.findall(r'^\[status\] .*"moves": (\d+)', graph.output, re.M)]
+    assert moves and max(moves) == 0, graph.output
     assert lifecycle(ros_env, 'grid_planner', 'activate').returncode == 0
     out, err = run.communicate(timeout=90)
     assert run.returncode == 0, err
