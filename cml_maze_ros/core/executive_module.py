@@ -76,6 +76,8 @@ class ExecutiveModule:
         self.progress = 0           # counts what moves a run on (events, subgoals, moves)
         self._watch = None          # (progress mark, since, re-plans made) while running
         self.last_result = None     # (moves, cell) of the last move_result taken
+        self.layout_seq = None      # the seq of the latest layout
+        self.held_result = None     # a move_result that follows a layout not in yet
 
     def take(self) -> list:
         out, self.out = self.out, []
@@ -168,6 +170,7 @@ class ExecutiveModule:
         executive (resuming ``self.saved`` when it is this run's); True when a fresh run
         should start ``policy_text`` (the node waits for its listeners first)."""
         self.world = (maze, graph)
+        self.layout_seq = layout.get('seq')
         if self.ex is None:
             return self._first_layout(layout, maze, graph, policy_text)
         # A new layout: a world edit, or maze_sim (re)started. Watch the latched pose until
@@ -177,7 +180,11 @@ class ExecutiveModule:
         self.prefetch = None                      # the object graph may have changed
         self.world_changed(maze, graph)
         self.publish_markers()
-        self.drive()
+        held, self.held_result = self.held_result, None
+        if held is not None:
+            self.move_result(held)                # the answer that waited for this layout
+        else:
+            self.drive()
         return False
 
     def _first_layout(self, layout, maze, graph, policy_text) -> bool:
@@ -301,6 +308,12 @@ class ExecutiveModule:
         why = self.implausible(result, cell)
         if why is not None:
             return self.drop('move_result', why)
+        if self.ex is not None and isinstance(self.layout_seq, int) and \
+                result.get('layout_seq', 0) > self.layout_seq:
+            # it follows a world edit whose layout is on its way (another topic): what the
+            # arrival decides (the prefetched subgoal, C_O's gating) waits for that layout
+            self.held_result = result
+            return
         self.last_result = (int(result.get('moves', self.moves)), cell)
         moved = int(result.get('moves', self.moves)) > self.moves
         self.moves = int(result.get('moves', self.moves))

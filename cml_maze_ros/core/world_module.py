@@ -268,9 +268,13 @@ class WorldModule:
                 result['seen'] = list(out['seen'])
             if out['failed']:
                 result['failed'] = True
-        self.last_result = result
         if changed:
             self.layout()             # a key picked up unlocks its door: layout first
+        # The layout this answer follows: layout and move_result are two topics, whose
+        # samples may reach a node in either order; a node takes the answer once it has
+        # that layout (what it decides next may depend on the edit).
+        result['layout_seq'] = self.layout_seq
+        self.last_result = result
         self._save()
         if self.explore:              # the agent's reading first: the executive waits on it
             self._observe(request['seq'])

@@ -431,11 +431,14 @@ def move_result_to_msg(seq: int, row: int, col: int, touch, accepted: bool,
 
 
 def msg_to_move_result(msg) -> dict:
-    """move_result message -> dict; an optional ``seen`` becomes a (row, col) tuple."""
+    """move_result message -> dict; an optional ``seen`` becomes a (row, col) tuple, an
+    optional ``layout_seq`` (the layout the answer follows) is checked to be a seq."""
     obj = msg_to_json(msg, 'move_result')
     _check_touch(np.asarray(obj['touch']))
     if obj.get('seen') is not None:
         obj['seen'] = _cell(obj['seen'], 'move_result seen')
+    if 'layout_seq' in obj:
+        obj['layout_seq'] = _check_seq(obj['layout_seq'])
     return obj
 
 

@@ -108,3 +108,28 @@ def test_a_heading_layout_gives_the_lookahead_its_blocked_cells_and_a_bad_one_is
     gp.on_layout(ros_io.json_to_msg(dict(layout, seq=91, blocked=[[maze.rows + 5, 0]]),
                                     'layout'))
     assert gp.imagined is good
+
+
+def test_a_move_result_ahead_of_its_layout_waits_for_that_layout(nodes):
+    """maze_sim publishes a world edit's layout before the move_result that follows it,
+    on two topics: the answer can reach grid_planner first (and when both are ready its
+    move_result callback runs first). C_P chooses no move until it has that layout: the
+    lookahead imagines the route on the layout's maze."""
+    gp, ms = nodes
+    home, key = ms.maze.objects['h'], ms.maze.objects['k']
+    gp.cell, gp.touch = home, ms.maze.touch(home)
+    gp.immediate = False                               # one step at a time, by hand
+    gp.layout_seq = ms.layout_seq
+    ms.robot = home
+    gp.on_target(ros_io.float_to_msg(gp.grid.state(key), gp.config.d, seq=1))
+    gp.maybe_step(from_timer=True)
+    layout = ms.world.layout()                         # an edit: its layout goes out first
+    ms.world.take()
+    result = _answer(gp, ms)
+    assert ros_io.msg_to_move_result(result)['layout_seq'] == layout['seq'] > gp.layout_seq
+    gp.on_result(result)                               # ... but arrives second
+    gp.maybe_step(from_timer=True)
+    assert gp.pending is None                          # waits for the layout
+    gp.on_layout(ros_io.json_to_msg(layout, 'layout'))
+    gp.maybe_step(from_timer=True)
+    assert gp.pending is not None                      # then moves on

@@ -181,3 +181,51 @@ def test_a_world_that_acts_at_arrivals_may_move_the_robot_two_cells_in_one_move(
         ex.move_result({'seq': moves, 'row': cell[0], 'col': cell[1], 'touch': [1, 1, 1, 1],
                         'accepted': True, 'error': None, 'moves': moves})
     assert not ex.dropped and ex.cell == two
+
+
+def _run_with_a_layout_at_move(n, result_first):
+    """k t h on the paper maze, a layout (a world edit that changes nothing) published
+    with the answer to move ``n``; ``result_first``: that answer reaches the executive
+    before the layout, as two topics may deliver them."""
+    bus = GraphModulesBus(generate_paper_maze(0))
+    ex = bus.executive
+    bus.robot = bus.world.robot = tuple(bus.maze.objects['h'])
+    first = bus.world.layout()
+    bus.world.take()
+    ex.layout(first, bus.maze, bus.graph)
+    edit, held = {}, []
+    world_move, take_result = bus.world.move, ex.move_result
+
+    def move(request):
+        if bus.moves == n - 1:
+            edit['layout'] = bus.world.layout()        # queued before the move's answer
+        world_move(request)
+
+    def move_result(result):
+        layout = edit.pop('layout', None)
+        if layout is None:
+            return take_result(result)
+        assert result['layout_seq'] == layout['seq']
+        if result_first:
+            take_result(result)
+            held.append([m for m in ex.take() if m[0] in ('grid_target', 'object_query')])
+        ex.layout(layout, bus.maze, bus.graph)
+        if not result_first:
+            take_result(result)
+    bus.world.move, ex.move_result = move, move_result
+    out = BusRun([bus.robot])
+    ex.policy_names('k t h')
+    bus.deliver(out)
+    while ex.ex.state == 'running' and bus.step(out):
+        pass
+    out.goals_reached = list(ex.ex.goals_reached)
+    return out, held
+
+
+@pytest.mark.parametrize('n', [1, 7, 12])
+def test_a_move_result_ahead_of_its_layout_waits_for_it_and_the_run_is_the_same(n):
+    in_order, _ = _run_with_a_layout_at_move(n, result_first=False)
+    late, held = _run_with_a_layout_at_move(n, result_first=True)
+    assert held == [[]]                         # nothing asked before the layout came
+    assert late.path == in_order.path and late.goals_reached == ['k', 't', 'h']
+    assert [s[0] for s in late.statuses] == [s[0] for s in in_order.statuses]

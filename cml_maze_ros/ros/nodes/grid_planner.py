@@ -75,6 +75,7 @@ class GridPlanner(Node):
         # layout re-subscribes to the latched touch until the next answered move.
         ros_io.make_subscription(self, 'layout', self.on_layout)
         self.layout_seq = None
+        self.need_layout = 0                  # the layout the last move_result follows
         self.world = None                     # the layout's maze, for planned_path
         self.planned_for = None               # the target seq planned_path was made for
         self.plan_pub = None
@@ -144,6 +145,8 @@ class GridPlanner(Node):
             return
         seq = layout['seq']
         if seq != self.layout_seq:
+            if self.layout_seq is not None and seq < self.layout_seq:
+                self.need_layout = 0               # a world started afresh: its own count
             self.layout_seq = seq
             if self.heading is None:               # then every move_result carries it
                 self.heading = heading
@@ -206,6 +209,9 @@ class GridPlanner(Node):
             self.touch_sub = None
         self.cell = (int(result['row']), int(result['col']))
         self.touch = np.asarray(result['touch'], dtype=np.int8)
+        # an answer that follows a world edit (a drop, a door opened) waits for its
+        # layout: the lookahead imagines the route on the layout's maze and blocked cells
+        self.need_layout = result.get('layout_seq', 0)
         self.heading = result.get('heading', self.heading)
         self.cp.moved(self.cell, predicted if result['accepted'] else None)
         self.start_leg()
@@ -233,7 +239,8 @@ class GridPlanner(Node):
         if not (from_timer or self.immediate):
             return
         if self.pending is not None or self.target is None or self.touch is None \
-                or self.cell is None or self.layout_seq is None:
+                or self.cell is None or self.layout_seq is None \
+                or self.layout_seq < self.need_layout:
             return                             # (the layout says whether moves cost turns)
         target_seq, p_star = self.target
         if target_seq == self.done_target:
