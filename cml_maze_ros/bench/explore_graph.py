@@ -34,11 +34,12 @@ LAUNCH_TIMEOUT = 300
 
 
 def _body(line: str) -> dict:
-    """The JSON of a '[status] STATE {...}' line ({} when it does not parse)."""
+    """The JSON of a '[status] STATE {...}' line (when it does not parse: the line itself,
+    under 'unparsed', so that a row that does not match shows what was printed)."""
     try:
         return json.loads(line.split(' ', 2)[2])
     except (IndexError, ValueError):
-        return {}
+        return {'unparsed': line[:300]}
 
 
 def _launch(kind, size, seed, radius, state: str) -> tuple:
@@ -78,9 +79,13 @@ def _graph_run(kind, size, seed, radius, with_state: bool) -> dict:
     else:
         with tempfile.TemporaryDirectory(prefix='cml-explore-state-') as state:
             accepted, done = _launch(kind, size, seed, radius, state)
-    return {'runs': [(s == 'complete', d.get('policy_moves'), d.get('explore_moves')) for s, d in done],
+    out = {'runs': [(s == 'complete', d.get('policy_moves'), d.get('explore_moves')) for s, d in done],
             'policy_s': [round(d['stamp'] - a['stamp'], 2) for (_, d), a in zip(done, accepted)
                          if 'stamp' in d and 'stamp' in a]}
+    unparsed = [d['unparsed'] for _, d in done if 'unparsed' in d]
+    if unparsed:
+        out['unparsed'] = unparsed
+    return out
 
 
 def explore_graph_case(kind: str, size: str, seed: int, radius: int, nostate: bool = False) -> dict:
@@ -92,7 +97,8 @@ def explore_graph_case(kind: str, size: str, seed: int, radius: int, nostate: bo
     graph = _graph_run(kind, size, seed, radius, True)
     out = {'maze': f'{kind} {size} seed {seed}', 'view_radius': radius, 'core': core,
            'graph': graph['runs'], 'match': core == graph['runs'], 'core_s': round(core_s, 2),
-           'graph_policy_s': graph['policy_s']}
+           'graph_policy_s': graph['policy_s'], **({'unparsed': graph['unparsed']}
+                                                   if 'unparsed' in graph else {})}
     if nostate:
         bare = _graph_run(kind, size, seed, radius, False)
         out.update(nostate_graph=bare['runs'], nostate_match=core == bare['runs'],

@@ -2,11 +2,8 @@
 processes (rclpy + Fast DDS); the test listens on /cml_maze/status with rclpy."""
 from __future__ import annotations
 
-import json
 import os
 import signal
-import sys
-import time
 
 import numpy as np
 import pytest
@@ -16,9 +13,7 @@ from cml_maze_ros.core.hierarchy import Agent, AgentConfig
 from cml_maze_ros.core.world import generate_paper_maze
 
 
-# Real processes over real DDS: discovery and scheduling timing vary on a loaded 2-core
-# machine, so a failed graph test is retried (twice) before it counts.
-pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
+pytestmark = [pytest.mark.graph]
 NODES = ('maze_sim', 'grid_planner', 'object_planner', 'executive')
 
 
@@ -139,12 +134,14 @@ def test_maze_kinds_run_over_landmarks_like_the_core(start_node, listener, tmp_p
 
 
 def test_new_policy_mid_run_starts_from_where_robot_stands(start_node, listener, tmp_path):
-    run = Run(start_node, listener, tmp_path, 'step_period:=0.03', seed=1)
+    # 37 moves from the key to the end: at 0.1 s a move the new policy has 3.7 s to come
+    run = Run(start_node, listener, tmp_path, 'step_period:=0.1', seed=1, exit_on_complete=False)
     run.wait_state('goal_reached')                 # the key is done
     run.publish('policy_names', ros_io.text_to_msg('t h'))
     accepted = run.wait_state('policy_accepted',
                               where=lambda e: e.get('source') == "policy_names 't h'")
     assert accepted['goal'] == 't' and accepted['goals_completed'] == []
+    assert not [e for e in run.events() if e['state'] in ('complete', 'failed')]
     done = run.final()
     assert done['state'] == 'complete'
     assert done['goals_completed'] == ['t', 'h']
@@ -155,7 +152,8 @@ def test_closing_door_on_route_reroutes(start_node, listener, tmp_path):
     agent = Agent(generate_paper_maze(seed), AgentConfig())
     route = agent.run('k t h').object_path
     door = next(o for o in route if o in 'abcde')      # first door the plan uses
-    run = Run(start_node, listener, tmp_path, 'step_period:=0.1', seed=seed)
+    # the door is 8 moves on from the key: at 0.2 s a move the close has 1.6 s to arrive
+    run = Run(start_node, listener, tmp_path, 'step_period:=0.2', seed=seed)
     run.wait_state('goal_reached')                      # at the key, before any door
     run.publish('close_door', ros_io.text_to_msg(door))
     done = run.final()
@@ -228,7 +226,8 @@ def test_a_door_does_not_close_on_the_robot_in_the_graph(start_node, listener, t
 
 def test_bad_input_is_rejected_and_run_continues(start_node, listener, tmp_path):
     from std_msgs.msg import Int8MultiArray
-    run = Run(start_node, listener, tmp_path, 'step_period:=0.1', seed=6)
+    # the graph stays up after complete: inputs still on their way are answered all the same
+    run = Run(start_node, listener, tmp_path, 'step_period:=0.1', seed=6, exit_on_complete=False)
     run.wait_state('subgoal')
     bad = []
     short = Int8MultiArray()
@@ -249,9 +248,12 @@ def test_bad_input_is_rejected_and_run_continues(start_node, listener, tmp_path)
     bad.append(('move_object', ros_io.text_to_msg('k three 4')))
     for topic, msg in bad:
         run.publish(topic, msg)
+
+    def rejections():
+        return [e for e in run.events() if e['state'] == 'input_rejected']
+    listener.spin_until(lambda: len(rejections()) >= 8, 30, '8 inputs rejected')
     done = run.final()
-    rejected = [e for e in run.events() if e['state'] == 'input_rejected']
-    assert len(rejected) >= 8, [e.get('error') for e in rejected]
+    rejected = rejections()
     assert all(e['error'] for e in rejected)
     assert done['state'] == 'complete'
     assert done['goals_completed'] == ['k', 't', 'h']

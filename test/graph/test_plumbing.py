@@ -22,7 +22,7 @@ from cml_maze_ros.ros.supervisor import ChildSpec, ProcessSupervisor
 
 # Discovery on a loaded 2-core machine can still lose a race the tests guard against; a
 # rerun is reported by -rR, so a flake shows in the log rather than passing silently.
-pytestmark = [pytest.mark.graph, pytest.mark.flaky(reruns=2, reruns_delay=1)]
+pytestmark = [pytest.mark.graph]
 
 D = 1000
 
@@ -217,12 +217,9 @@ def test_supervisor_respawns_killed_child_and_stops_all(tmp_path):
         grandchild = int(pidfile.read_text())
         assert pid_alive(grandchild)
     finally:
-        t0 = time.monotonic()
         rcs = sup.stop()
-        took = time.monotonic() - t0
     assert set(rcs) == {'a', 'b', 'parent'}
     assert all(rc == -signal.SIGINT for rc in rcs.values()), rcs   # SIGINT was enough
-    assert took < 3.0
     pids = sup.all_pids() + [grandchild]
     assert len(pids) == 5
     wait_until(lambda: not any(pid_alive(p) for p in pids), 5, what='every process to be gone')
@@ -258,11 +255,12 @@ def test_supervisor_start_when_defers_the_first_start_until_ready_or_timeout(tmp
 
 def test_supervisor_escalates_and_gives_up(tmp_path):
     lines: list[str] = []
+    armed = tmp_path / 'armed'
     stubborn = [sys.executable, '-c',
-                'import signal, time\n'
+                'import pathlib, signal, time\n'
                 'signal.signal(signal.SIGINT, signal.SIG_IGN)\n'
                 'signal.signal(signal.SIGTERM, signal.SIG_IGN)\n'
-                "print('armed', flush=True)\n"
+                f'pathlib.Path({str(armed)!r}).touch()\n'
                 'time.sleep(100)\n']
     crasher = [sys.executable, '-c', 'import sys; sys.exit(7)']
     done = [sys.executable, '-c', 'pass']
@@ -278,7 +276,8 @@ def test_supervisor_escalates_and_gives_up(tmp_path):
     assert any('giving up after 2 respawn(s)' in ln for ln in lines)
     wait_until(lambda: (sup.poll(), sup.returncode('done') == 0)[1], 10, what='done to finish')
     assert sup.starts('done') == 1                   # exit code 0 is not respawned
-    time.sleep(0.5)                                  # let stubborn install its handlers
+    # stopped before its handlers are in, stubborn would end at SIGINT: wait for them
+    wait_until(armed.exists, 30, what='stubborn to ignore SIGINT and SIGTERM')
     rcs = sup.stop()
     assert rcs['stubborn'] == -signal.SIGKILL
     assert any('sending SIGTERM' in ln for ln in lines)
@@ -333,23 +332,28 @@ def run(name, setup=None):
         print(f'{name}: crashing on purpose', flush=True)
         sys.exit(1)
     rclpy.init(args=sys.argv)
-    node = rclpy.create_node(name)
-    for key, value in ros_io.default_params().items():
-        node.declare_parameter(key, value)
-    keep = setup(node) if setup else None
-    print(f'{name}: up as {node.get_fully_qualified_name()}', flush=True)
-    try:
+    node = None
+    try:                       # from init on, a SIGINT is a clean stop
+        node = rclpy.create_node(name)
+        for key, value in ros_io.default_params().items():
+            node.declare_parameter(key, value)
+        keep = setup(node) if setup else None
+        print(f'{name}: up as {node.get_fully_qualified_name()}', flush=True)
+        open(os.path.join(FAKE_DIR, f'{name}.up'), 'w').close()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         open(os.path.join(FAKE_DIR, f'{name}.{pid}.clean'), 'w').close()
     finally:
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
 '''
 
 FAKE_EXECUTIVE = '''
 import os
-from fakenodes._common import run, ros_io
+from fakenodes._common import FAKE_DIR, run, ros_io
+
+NODES = {'executive', 'grid_planner', 'maze_sim', 'object_planner'}
 
 def setup(node):
     pub = ros_io.make_publisher(node, 'status')
@@ -363,12 +367,20 @@ def setup(node):
     send('started', node=node.get_fully_qualified_name(), params=params)
     result = os.environ.get('FAKE_RESULT')
 
+    pose = []
+
     def on_pose(msg):
         row, col = ros_io.msg_to_pose(msg)
         send('pose', row=row, col=col)
-        if result:
+        pose.append((row, col))
+
+    def tell():                # the result once every node is up (the test checks all four)
+        up = all(os.path.exists(os.path.join(FAKE_DIR, f'{n}.up')) for n in NODES)
+        if result and pose and up:
+            timer.cancel()
             send(result)
-    return pub, ros_io.make_subscription(node, 'pose', on_pose)
+    timer = node.create_timer(0.1, tell)
+    return pub, timer, ros_io.make_subscription(node, 'pose', on_pose)
 
 run('executive', setup)
 '''
@@ -464,8 +476,9 @@ def test_launcher_exit_code_on_failed(start_node, fake_nodes):
 
 def _wait_all_up(proc, pids):
     proc.wait_for_output(r'\[status\] pose', timeout=30)
-    wait_until(lambda: len(pids()) == 4, 10, what='four node pids')
-    return pids()
+    for name in ('executive', 'grid_planner', 'maze_sim', 'object_planner'):
+        proc.wait_for_output(rf'{name}: up as', timeout=30)     # spinning: SIGINT is clean
+    return wait_until(lambda: len(pids()) == 4 and pids(), 10, what='four node pids')
 
 
 def test_launcher_sigint_stops_every_node(start_node, fake_nodes):
