@@ -67,21 +67,14 @@ def _twin(env_id, seed):
 # One run each of the actions at an arrival: pick up (a key, then open the door with it),
 # go to a ball (face it), pick up and put down next to another object; clear a blocker
 # onto a spot (a goal-only node of C_O) and go round it by C_P's lookahead.
-# The one rerun left in these modules, for the BossLevel case alone: in 2 of 12 loaded
-# runs its episode took 41 env steps instead of 37 with the same 21 moves sent and no
-# input dropped, maze_sim's env actions showing three turns more right after the dropat
-# arrival (4, 1, 2, 1, 1, 1, 1 against 4, 1, 2, 2, 2, 2): C_P chose the next move with an
-# older touch reading. The suspect: the latched touch, re-subscribed at each new layout
-# (the drop edits the world), delivered after the answered move that carries a newer one;
-# grid_planner now ignores a touch or pose arriving after it dropped that subscription,
-# not yet shown to be all of it.
-_OLDER_TOUCH = pytest.mark.flaky(reruns=2, reruns_delay=1)
+# BossLevel seed 100 once took 41 env steps instead of 37 with the same 21 moves: C_P chose
+# the move after the dropat arrival on the layout before the drop, when maze_sim's
+# move_result reached grid_planner before the layout of that edit. The answer now names
+# its layout (layout_seq) and waits for it (test_node_callbacks has that order by hand).
 ARRIVALS = [('BabyAI-UnlockLocal-v0', 100, ['pickup', 'open']),
             ('BabyAI-GoToRedBall-v0', 102, ['goto']),
             ('BabyAI-PutNextLocal-v0', 100, ['pickup', 'dropnext']),
-            pytest.param('BabyAI-BossLevel-v0', 100,
-                         ['pass', 'clear', 'dropat', 'open', 'pass', 'pickup'],
-                         marks=_OLDER_TOUCH, id='BabyAI-BossLevel-v0')]
+            ('BabyAI-BossLevel-v0', 100, ['pass', 'clear', 'dropat', 'open', 'pass', 'pickup'])]
 
 
 @pytest.mark.parametrize('env_id,seed,verbs', ARRIVALS,

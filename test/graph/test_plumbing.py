@@ -20,8 +20,6 @@ from conftest import pid_alive, wait_until
 from cml_maze_ros.ros import ros_io
 from cml_maze_ros.ros.supervisor import ChildSpec, ProcessSupervisor
 
-# Discovery on a loaded 2-core machine can still lose a race the tests guard against; a
-# rerun is reported by -rR, so a flake shows in the log rather than passing silently.
 pytestmark = [pytest.mark.graph]
 
 D = 1000
