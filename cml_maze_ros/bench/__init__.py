@@ -70,7 +70,7 @@ from .minigrid_graph import minigrid_graph_bench, minigrid_graph_markdown  # noq
 from .quality import episode_analysis, quality, quality_markdown  # noqa: F401
 from .report import environment, render_markdown, summary_markdown  # noqa: F401
 from .ros import ros_graph, ros_markdown  # noqa: F401
-from .ros_runs import (LONG_POLICY, _message_sizes, _ros_env, dds_round_trip,  # noqa: F401
+from .ros_runs import (LONG_POLICY, _message_sizes, graph_env, dds_round_trip,  # noqa: F401
                        inprocess_step_path, ros_available, ros_episode)
 from .ros_trace import (PROFILE_CATEGORIES, SEGMENT_LABELS, _node_spin_frame,  # noqa: F401
                         _rcl_wait_frame, aggregate_pyspy, analyse_trace, classify_stack,

@@ -23,7 +23,7 @@ from ..core.hierarchy import AgentConfig
 from ..core.kinds import generate_maze
 from ..ros.supervisor import stop_process
 from .common import REPO_ROOT, md_table
-from .ros_runs import _ros_env, ros_available
+from .ros_runs import graph_env, ros_available
 
 CASES = (('paper', '10x20', 0, 0), ('paper', '10x20', 1, 2), ('paper', '10x20', 2, 3),
          ('rooms', '10x20', 4, 3), ('braid', '10x20', 5, 2), ('labyrinth', '21x41', 3, 3),
@@ -45,7 +45,7 @@ def _body(line: str) -> dict:
 def _launch(kind, size, seed, radius, state: str) -> tuple:
     """One launcher run, the second policy sent after the first ends; returns
     (policy_accepted statuses, [(state, status)] of complete/failed)."""
-    env = _ros_env()
+    env = graph_env()
     proc = subprocess.Popen(
         [sys.executable, '-m', 'cml_maze_ros.ros.launcher', '--knowledge', 'explore',
          '--view-radius', str(radius), '--kind', kind, '--size', size, '--seed', str(seed),

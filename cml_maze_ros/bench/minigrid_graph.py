@@ -20,7 +20,7 @@ import tempfile
 import time
 
 from .common import REPO_ROOT, log, md_table
-from .ros_runs import _ros_env, ros_available
+from .ros_runs import graph_env, ros_available
 
 MG_SEEDS = (100, 101, 102)
 MG_TIMEOUT = 60.0                 # s per launcher run
@@ -88,7 +88,7 @@ def launch(cmd: list, timeout: float) -> tuple:
     """Run ``cmd`` on a ROS domain of its own; (exit code, output: stdout, then stderr).
     Also the twin section's launcher runs."""
     try:
-        proc = subprocess.run(cmd, cwd=REPO_ROOT, env=_ros_env(), capture_output=True, text=True,
+        proc = subprocess.run(cmd, cwd=REPO_ROOT, env=graph_env(), capture_output=True, text=True,
                               stdin=subprocess.DEVNULL, timeout=timeout + 30)
         return proc.returncode, proc.stdout + proc.stderr
     except subprocess.TimeoutExpired as err:

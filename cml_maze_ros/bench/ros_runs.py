@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import random
 import subprocess
 import sys
 import time
@@ -13,6 +12,7 @@ import numpy as np
 
 from ..ros import ros_io
 from ..core.world import MOVES
+from ..ros.domains import claim_domain
 from ..ros.supervisor import stop_process
 from .common import PACKAGE_DIR, REPO_ROOT
 
@@ -49,9 +49,17 @@ def ros_available() -> str | None:
     return None
 
 
-def _ros_env() -> dict:
+_claim = []      # the domain id this process's bench graph runs in (ros.domains)
+
+
+def graph_env() -> dict:
+    """The environment of a bench graph run: a domain id of 101..200 that no other run on
+    this machine holds (claimed for the next run: the last claim is released)."""
+    if _claim:
+        _claim.pop().release()
+    _claim.append(claim_domain(101, 200))
     env = os.environ.copy()
-    env['ROS_DOMAIN_ID'] = str(random.Random(os.getpid() ^ time.time_ns()).randrange(101, 200))
+    env['ROS_DOMAIN_ID'] = str(_claim[-1].domain_id)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env.pop('ROS_LOCALHOST_ONLY', None)
     env.pop('ROS_STATIC_PEERS', None)
@@ -101,7 +109,7 @@ def ping_pong(executor, pub, got: list, msg, n: int, payload: int, timeout: floa
 def dds_round_trip(n: int = 300, payload: int = 120, executor: str = 'single') -> dict:
     """Ping-pong over two topics to an echo process on the same machine (std_msgs/String),
     both ends spinning the rclpy executor ``executor`` (ros_io.make_executor)."""
-    env = _ros_env()
+    env = graph_env()
     proc = subprocess.Popen([sys.executable, '-c', _ECHO, executor], env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, start_new_session=True)
     old = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
@@ -159,7 +167,7 @@ def ros_episode(maze_seed: int, timeout: float = 120.0, policy: str | None = Non
 
     The rate is taken between the first status that carries a move count (normally
     policy_accepted at 0 moves) and the final one, from the executive's own stamps."""
-    env = _ros_env()
+    env = graph_env()
     env.update(env_extra or {})
     cmd = list(prefix) + [sys.executable, *command, '--exit-on-complete',
                           '--output', 'null', '--timeout', str(timeout), '-p', f'maze_seed:={maze_seed}',
@@ -211,7 +219,7 @@ def inprocess_step_path(n: int = 2000) -> dict:
     import rclpy
     from ..ros.nodes.grid_planner import GridPlanner
     from ..ros.nodes.maze_sim import MazeSim
-    ctx_env = _ros_env()
+    ctx_env = graph_env()
     old = {k: os.environ.get(k) for k in ('ROS_DOMAIN_ID', 'ROS_AUTOMATIC_DISCOVERY_RANGE')}
     os.environ['ROS_DOMAIN_ID'] = ctx_env['ROS_DOMAIN_ID']
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .common import fmt, md_table
-from .ros_runs import LONG_POLICY, _ros_env, ros_episode
+from .ros_runs import LONG_POLICY, graph_env, ros_episode
 
 # The step path is traced in the node processes by a sitecustomize module on PYTHONPATH
 # (written to a temporary folder by ros_trace_run; active only with CML_BENCH_TRACE set):
@@ -152,7 +152,7 @@ def ros_trace_run(maze_seed: int = 0, policy: str = LONG_POLICY) -> dict:
         hook.mkdir()
         out.mkdir()
         (hook / 'sitecustomize.py').write_text(_TRACE_SITECUSTOMIZE, encoding='utf-8')
-        env = _ros_env()
+        env = graph_env()
         extra = {'CML_BENCH_TRACE': str(out),
                  'PYTHONPATH': os.pathsep.join([str(hook), env['PYTHONPATH']])}
         run = ros_episode(maze_seed, timeout=60.0, policy=policy, env_extra=extra,

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import random
 import re
 import signal
 import subprocess
@@ -27,18 +26,26 @@ ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from cml_maze_ros.ros.domains import claim_domain, random_start  # noqa: E402
 from cml_maze_ros.ros.supervisor import stop_process  # noqa: E402  (the launcher's escalation)
 
-# Domain ids 1..100; a random start per pytest process so that two test runs on one
-# machine rarely share a domain, then one fresh id per test. CML_TEST_DOMAIN_BASE pins the
-# start, so that test runs of several checkouts side by side can be given disjoint ranges.
-_DOMAIN_BASE = int(os.environ.get('CML_TEST_DOMAIN_BASE')
-                   or random.Random(os.getpid() ^ time.time_ns()).randrange(100))
+# Domain ids 1..100, one fresh id per test (a node left over from the last test is never
+# on this one's domain), each claimed on this machine for the test's length (ros.domains:
+# two test runs side by side never share one). CML_TEST_DOMAIN_BASE pins the start.
+_DOMAIN_BASE = int(os.environ.get('CML_TEST_DOMAIN_BASE') or random_start())
 _domain_counter = itertools.count()
+_module_claims: list = []
+
+
+def claim_test_domain():
+    return claim_domain(1, 100, _DOMAIN_BASE + next(_domain_counter))
 
 
 def next_domain_id() -> int:
-    return 1 + (_DOMAIN_BASE + next(_domain_counter)) % 100
+    """A domain id held until this pytest process ends (for module-scoped fixtures)."""
+    claim = claim_test_domain()
+    _module_claims.append(claim)
+    return claim.domain_id
 
 
 @dataclass
@@ -54,8 +61,9 @@ class RosEnv:
 
 
 @pytest.fixture
-def ros_env(monkeypatch) -> RosEnv:
-    domain = next_domain_id()
+def ros_env(monkeypatch):
+    claim = claim_test_domain()
+    domain = claim.domain_id
     monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     monkeypatch.delenv('ROS_STATIC_PEERS', raising=False)
@@ -64,7 +72,8 @@ def ros_env(monkeypatch) -> RosEnv:
     env['PYTHONPATH'] = os.pathsep.join(
         [str(ROOT)] + [p for p in env.get('PYTHONPATH', '').split(os.pathsep) if p])
     env['PYTHONUNBUFFERED'] = '1'
-    return RosEnv(domain_id=domain, env=env)
+    yield RosEnv(domain_id=domain, env=env)
+    claim.release()
 
 
 # --------------------------------------------------------------------------------------
