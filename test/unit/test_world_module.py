@@ -66,7 +66,8 @@ def test_a_move_is_answered():
     assert out[0][1] == (1, 2) and w.robot == (1, 2) and w.moves == 1
     assert result_of(out) == {'seq': 1, 'row': 1, 'col': 2,
                               'touch': w.maze.touch((1, 2)).astype(int).tolist(),
-                              'accepted': True, 'error': None, 'moves': 1, 'session': 's1'}
+                              'accepted': True, 'error': None, 'moves': 1, 'session': 's1',
+                              'layout_seq': w.layout_seq}
     assert out[1][1]['robot'] == [1, 2] and out[1][1]['last_result'] == result_of(out)
 
 
