@@ -1,10 +1,13 @@
 """``cml-maze foxglove``: serve a running graph's topics to Foxglove over its WebSocket
 protocol (foxglove-sdk), so a run can be watched live in Foxglove.
 
-Every topic of the namespace (topics.yaml) becomes a channel with its ROS 2 schema
-(``ros2msg``, the same definitions ``cml-maze record`` writes) and carries the CDR bytes
-as delivered (recording.RawTap). A client that subscribes to a latched topic (occupancy,
-markers, layout, ...) gets its latest message at once, as a late ROS subscriber would.
+Every topic of the namespace (topics.yaml), the typed status (``status_msg``) and the
+RunPolicy action's feedback and goal status (``run_policy/_action/feedback``,
+``run_policy/_action/status``; ros/interface_topics.py) become channels with their ROS 2
+schemas (``ros2msg``, the same definitions ``cml-maze record`` writes: ros/schemas.py) and
+carry the CDR bytes as delivered (recording.RawTap). A client that subscribes to a latched
+topic (occupancy, markers, layout, the goals' status, ...) gets its latest message at once,
+as a late ROS subscriber would.
 In Foxglove: "Open connection" -> Foxglove WebSocket -> ws://127.0.0.1:8765, then import
 the layout ``config/foxglove_layout.json`` (3D: occupancy, path, planned path, markers,
 robot pose; raw status; log).
@@ -23,16 +26,18 @@ LAYOUT_RELPATH = 'config/foxglove_layout.json'
 
 
 class FoxgloveBridge:
-    """The namespace's topics as Foxglove channels on a WebSocket server."""
+    """The namespace's topics (recording.RawTap's: the table's and the interfaces') as
+    Foxglove channels on a WebSocket server."""
 
     def __init__(self, host: str = '127.0.0.1', port: int = 8765,
                  namespace: str | None = None):
         import foxglove
-        from .recording import RawTap, msgdef_text
+        from .recording import RawTap
+        from .schemas import msgdef_text
         self.tap = RawTap(self._forward, namespace, 'cml_maze_foxglove')
         self.channels, self.latest, self._latched = {}, {}, set()
         self._lock = threading.Lock()
-        for spec in self.tap.table:
+        for spec in self.tap.specs:
             topic = self.tap.topics[spec.name]
             self.channels[topic] = foxglove.Channel(
                 topic, message_encoding='cdr',

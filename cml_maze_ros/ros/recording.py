@@ -2,10 +2,14 @@
 
 ``cml-maze record --out run.mcap [launch options]`` starts the graph as ``launch
 --exit-on-complete`` does, with a recorder beside it that subscribes to every topic of the
-namespace (topics.yaml) and writes each message as it arrived: the CDR bytes the middleware
-delivered, in channels with the ROS 2 schemas (``ros2msg``: the ``.msg`` texts the message
-packages install under share/, with every dependency) and the QoS each topic is offered
-with. Foxglove and ``ros2 bag`` open the file as any ROS 2 bag.
+namespace (topics.yaml) and of the executive's interfaces (ros/interface_topics.py: the
+typed ``status_msg`` and the RunPolicy action's ``run_policy/_action/feedback`` and
+``run_policy/_action/status``), and writes each message as it arrived: the CDR bytes the
+middleware delivered, in channels with the ROS 2 schemas (``ros2msg``: the interface texts
+the message packages, cml_maze_interfaces among them, install under share/, with every
+dependency; ros/schemas.py) and the QoS each topic is offered with. Foxglove and ``ros2
+bag`` open the file as any ROS 2 bag; ``schemas.decoder_factory()`` decodes every channel
+with mcap-ros2-support.
 
 ``cml-maze play run.mcap [--rate R] [--topics ...] [--delay S]`` republishes it with its
 timing; ``--summary`` prints its topics, message counts, duration and the run's outcome
@@ -20,18 +24,16 @@ import argparse
 import functools
 import json
 import os
-import re
 import sys
 import threading
 import time
 from pathlib import Path
 
 from cml_maze_ros.ros import auth
+from cml_maze_ros.ros.interface_topics import InterfaceTopic, interface_topics, msg_class
+from cml_maze_ros.ros.schemas import decoder_factory, msgdef_text
 
 EXIT_USAGE = 2
-SEPARATOR = '=' * 80
-_PRIMITIVES = {'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',
-               'int32', 'uint32', 'int64', 'uint64', 'string', 'wstring'}
 _INFINITE = '{sec: 2147483647, nsec: 4294967295}'
 
 
@@ -40,67 +42,31 @@ class RecordingError(ValueError):
 
 
 # --------------------------------------------------------------------------------------
-# schemas: complete message definitions from the installed .msg files
+# what is recorded: the table's topics and the interfaces' (interface_topics)
 # --------------------------------------------------------------------------------------
 
-def _msg_file(type_name: str) -> Path:
-    """The .msg file of 'pkg/msg/Type' in the package's share directory."""
-    pkg, _, name = type_name.split('/')
-    candidates = []
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        candidates.append(Path(get_package_share_directory(pkg, print_warning=False)))
-    except Exception:  # noqa: BLE001 - not in the ament index: look under the prefix
-        pass
-    candidates.append(Path(sys.prefix) / 'share' / pkg)
-    for share in candidates:
-        path = share / 'msg' / f'{name}.msg'
-        if path.is_file():
-            return path
-    raise RecordingError(f'no message definition for {type_name}: looked for msg/{name}.msg '
-                         f'in ' + ', '.join(str(c) for c in candidates))
+def tap_specs(table) -> list:
+    """Every topic a recording carries: the table's (TopicSpec), then those of the
+    executive's interfaces (InterfaceTopic: the typed status, RunPolicy's feedback and
+    goal status)."""
+    return list(table) + list(interface_topics())
 
 
-def _field_types(text: str, pkg: str) -> list[str]:
-    """'pkg/msg/Type' of every non-primitive field of a .msg text."""
-    out = []
-    for line in text.splitlines():
-        line = line.split('#', 1)[0].strip()
-        if not line:
-            continue
-        ftype, rest = (line.split(None, 1) + [''])[:2]
-        name = re.split(r'[\s=]', rest.strip())[0]
-        if rest.strip()[len(name):].lstrip().startswith('='):
-            continue                                   # a constant: TYPE NAME=VALUE
-        base = re.sub(r'\[.*\]$', '', ftype)            # arrays: T[], T[N], T[<=N]
-        base = re.sub(r'<=\d+$', '', base)              # bounded strings
-        if base in _PRIMITIVES:
-            continue
-        if base == 'Header':
-            base = 'std_msgs/Header'
-        if '/' not in base:
-            base = f'{pkg}/{base}'
-        p, _, n = base.partition('/')
-        out.append(f'{p}/msg/{n.split("/")[-1]}')
-    return out
+def spec_qos(spec):
+    """The QoS ``spec``'s topic is offered with."""
+    if isinstance(spec, InterfaceTopic):
+        return spec.qos()
+    from cml_maze_ros.ros import ros_io
+    return ros_io.qos_for(spec.name)
 
 
-@functools.lru_cache(maxsize=None)
-def msgdef_text(type_name: str) -> str:
-    """The complete ros2msg definition of 'pkg/msg/Type': its .msg text, then each type it
-    uses (depth first, once), after 80 '=' and 'MSG: pkg/msg/Type' (rosbag2's encoding)."""
-    parts, seen = [], set()
-
-    def visit(name, top):
-        if name in seen:
-            return
-        seen.add(name)
-        text = _msg_file(name).read_text(encoding='utf-8').rstrip('\n')
-        parts.append(text if top else f'{SEPARATOR}\nMSG: {name}\n{text}')
-        for dep in _field_types(text, name.split('/')[0]):
-            visit(dep, False)
-    visit(type_name, True)
-    return '\n'.join(parts) + '\n'
+def deep_qos(spec):
+    """``spec``'s QoS with a history of at least 100: a busy reader or a burst at
+    ``--rate R`` loses nothing."""
+    from rclpy.qos import QoSProfile
+    qos = spec_qos(spec)
+    return QoSProfile(history=qos.history, depth=max(qos.depth, 100),
+                      reliability=qos.reliability, durability=qos.durability)
 
 
 def offered_qos_yaml(spec) -> str:
@@ -118,18 +84,20 @@ def offered_qos_yaml(spec) -> str:
 # --------------------------------------------------------------------------------------
 
 class RawTap:
-    """Subscribes (raw: the CDR bytes as delivered) to every topic of the table under
-    ``namespace``, in its own rclpy context and thread, and hands each message to
-    ``sink(topic spec, full topic name, data, log time ns, publish time ns)``; ``start()``,
-    then ``stop()``. Each topic is subscribed with its own QoS (a latched topic hands over
-    its latest value) and a deeper history, so that a busy sink loses nothing."""
+    """Subscribes (raw: the CDR bytes as delivered) to every topic of ``tap_specs`` (the
+    table's and the interfaces') under ``namespace``, in its own rclpy context and thread,
+    and hands each message to ``sink(topic spec, full topic name, data, log time ns,
+    publish time ns)``; ``start()``, then ``stop()``. Each topic is subscribed with its own
+    QoS (a latched topic hands over its latest value) and a deeper history, so that a busy
+    sink loses nothing."""
 
     def __init__(self, sink, namespace: str | None = None, node_name: str = 'cml_maze_tap'):
-        from cml_maze_ros.ros import ros_io
+        from cml_maze_ros.ros import interface_msgs, ros_io
         self.table = ros_io.load_topics()
+        self.specs = tap_specs(self.table)
         self.namespace = namespace or self.table.namespace
-        self.topics = {spec.name: ros_io.full_name(spec.name, self.namespace)
-                       for spec in self.table}
+        self.topics = {spec.name: interface_msgs.full_name(spec.name, self.namespace)
+                       for spec in self.specs}
         self.sink, self.node_name = sink, node_name
         self._thread = self._context = self._node = self._executor = None
         self._watch, self._seen = (), set()
@@ -140,19 +108,15 @@ class RawTap:
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
-        from rclpy.qos import QoSProfile
-        from cml_maze_ros.ros import dds_profile, ros_io
+        from cml_maze_ros.ros import dds_profile
         dds_profile.apply()                  # the nodes' Fast DDS profile, LOCALHOST unless told
         self._context = Context()
         rclpy.init(context=self._context)
         self._node = Node(self.node_name, context=self._context)
-        for spec in self.table:
-            qos = ros_io.qos_for(spec.name)
-            qos = QoSProfile(history=qos.history, depth=max(qos.depth, 100),
-                             reliability=qos.reliability, durability=qos.durability)
+        for spec in self.specs:
             self._node.create_subscription(
-                ros_io.msg_type_for(spec.name), self.topics[spec.name],
-                functools.partial(self._on_message, spec), qos, raw=True)
+                msg_class(spec.type), self.topics[spec.name],
+                functools.partial(self._on_message, spec), deep_qos(spec), raw=True)
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
         self._thread = threading.Thread(target=self._spin, name=self.node_name, daemon=True)
@@ -180,7 +144,8 @@ class RawTap:
         now = time.time_ns()
         data = bytes(data)
         keys = auth.of(self._node)
-        if keys is not None and auth.signed_topic(spec):
+        signed = not isinstance(spec, InterfaceTopic) and auth.signed_topic(spec)
+        if keys is not None and signed:
             # authenticated topics (--auth): what is passed on is verified, its tag removed
             from rclpy.serialization import deserialize_message, serialize_message
             from cml_maze_ros.ros import ros_io
@@ -218,7 +183,7 @@ class McapRecorder:
         self._writer.start(profile='ros2', library='cml_maze_ros recorder')
         self._channels, self.counts, self._lock = {}, {}, threading.Lock()
         schemas = {}
-        for spec in self.tap.table:
+        for spec in self.tap.specs:
             if spec.type not in schemas:
                 schemas[spec.type] = self._writer.register_schema(
                     spec.type, 'ros2msg', msgdef_text(spec.type).encode())
@@ -358,6 +323,17 @@ def _open_reader(path: str):
     return f, reader, summary
 
 
+def relative_names(topics) -> dict:
+    """full topic name -> its name under the recording's namespace (the longest prefix
+    the topics share: the table's topics sit right under it), e.g. 'status',
+    'run_policy/_action/status'."""
+    topics = list(topics)
+    if not topics:
+        return {}
+    ns = os.path.commonpath([t.rsplit('/', 1)[0] or '/' for t in topics])
+    return {t: t[len(ns):].lstrip('/') for t in topics}
+
+
 def summarize(path: str) -> dict:
     """Topics (type, count), messages, duration and the run's outcome (the last status)."""
     f, reader, summary = _open_reader(path)
@@ -369,13 +345,12 @@ def summarize(path: str) -> dict:
         stats = summary.statistics
         duration = (stats.message_end_time - stats.message_start_time) / 1e9 \
             if stats and stats.message_count else 0.0
-        status_topics = [t for t in topics if t.endswith('/status')]
+        status_topics = [t for t, rel in relative_names(topics).items() if rel == 'status']
         outcome = None
         if status_topics:
-            from mcap_ros2.decoder import DecoderFactory
-            f.seek(0)
             from mcap.reader import make_reader
-            decoded = make_reader(f, decoder_factories=[DecoderFactory()])
+            f.seek(0)
+            decoded = make_reader(f, decoder_factories=[decoder_factory()])
             for _s, _c, _m, msg in decoded.iter_decoded_messages(topics=status_topics):
                 try:
                     outcome = json.loads(msg.data)
@@ -391,18 +366,17 @@ def summarize(path: str) -> dict:
 def draw(path: str, out: str) -> str:
     """A PNG of the recording's map-frame topics at the end of the run (figures.draw_map_frame)."""
     from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
     from ..figures import draw_map_frame
     f, _reader, summary = _open_reader(path)
     last = {}
     try:
         f.seek(0)
-        reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        wanted = [ch.topic for ch in summary.channels.values()
-                  if ch.topic.rsplit('/', 1)[-1] in ('occupancy', 'path', 'planned_path',
-                                                     'markers', 'pose_stamped', 'status')]
+        reader = make_reader(f, decoder_factories=[decoder_factory()])
+        names = relative_names(ch.topic for ch in summary.channels.values())
+        wanted = [t for t, rel in names.items() if rel in (
+            'occupancy', 'path', 'planned_path', 'markers', 'pose_stamped', 'status')]
         for _s, channel, _m, msg in reader.iter_decoded_messages(topics=wanted):
-            last[channel.topic.rsplit('/', 1)[-1]] = msg
+            last[names[channel.topic]] = msg
     finally:
         f.close()
     if 'occupancy' not in last:
@@ -438,11 +412,11 @@ def play(path: str, rate: float = 1.0, topics=None, delay: float = 1.0,
     import rclpy
     from rclpy.node import Node
     from rclpy.qos import QoSProfile
-    from cml_maze_ros.ros import ros_io
-    from cml_maze_ros.ros import dds_profile
+    from cml_maze_ros.ros import dds_profile, ros_io
     f, reader, summary = _open_reader(path)
     chosen = _choose_topics(summary, topics)
-    table = ros_io.load_topics()
+    names = relative_names(ch.topic for ch in summary.channels.values())
+    specs = {spec.name: spec for spec in tap_specs(ros_io.load_topics())}
     try:
         dds_profile.apply()
     except ValueError as err:
@@ -455,21 +429,24 @@ def play(path: str, rate: float = 1.0, topics=None, delay: float = 1.0,
         for ch in summary.channels.values():
             if ch.topic not in chosen:
                 continue
-            msg_type = ros_io.import_msg_type(summary.schemas[ch.schema_id].name)
-            name = ch.topic.rsplit('/', 1)[-1]
-            qos = ros_io.qos_for(name) if name in table else QoSProfile(depth=10)
-            # a deeper history than the graph's: a burst at --rate R loses nothing
-            qos = QoSProfile(history=qos.history, depth=max(qos.depth, 100),
-                             reliability=qos.reliability, durability=qos.durability)
-            pubs[ch.topic] = node.create_publisher(msg_type, ch.topic, qos)
-        time.sleep(max(0.0, delay))                  # let subscribers discover us
+            type_name = summary.schemas[ch.schema_id].name
+            try:
+                msg_type = msg_class(type_name)
+            except (ImportError, ValueError):
+                raise RecordingError(f'{ch.topic}: no message type {type_name} here') from None
+            spec = specs.get(names[ch.topic])
+            # the graph's QoS, with a deeper history: a burst at --rate R loses nothing
+            qos = deep_qos(spec) if spec is not None else QoSProfile(depth=100)
+            pubs[ch.topic] = (node.create_publisher(msg_type, ch.topic, qos), spec, msg_type)
+        _wait_for_readers([pub for pub, _spec, _type in pubs.values()], delay)
         start, first = time.monotonic(), None
         for _schema, channel, message in reader.iter_messages(topics=sorted(chosen)):
             first = message.log_time if first is None else first
             wait = start + (message.log_time - first) / 1e9 / rate - time.monotonic()
             if wait > 0:
                 time.sleep(wait)
-            pubs[channel.topic].publish(_resigned(node, channel.topic, message.data))
+            pub, spec, msg_type = pubs[channel.topic]
+            pub.publish(_resigned(node, channel.topic, spec, msg_type, message.data))
             counts[channel.topic] += 1
         log(f'[play] {sum(counts.values())} messages on {len(chosen)} topics in '
             f'{time.monotonic() - start:.2f} s')
@@ -481,27 +458,36 @@ def play(path: str, rate: float = 1.0, topics=None, delay: float = 1.0,
     return counts
 
 
-def _resigned(node, topic: str, data: bytes):
+def _wait_for_readers(publishers, delay: float) -> None:
+    """Let subscribers discover the player: ``delay`` seconds, or less once every
+    publisher has one (a reader matched before the first message gets them all)."""
+    deadline = time.monotonic() + max(0.0, delay)
+    while time.monotonic() < deadline and \
+            not all(pub.get_subscription_count() for pub in publishers):
+        time.sleep(0.02)
+
+
+def _resigned(node, topic: str, spec, msg_type, data: bytes):
     """A recorded message as play publishes it: its bytes as recorded, or with --auth
     (a topic that is signed) the message signed afresh by this process, so that a graph
     with the key takes it; a recorded tag alone would be a replay, dropped."""
-    from cml_maze_ros.ros import ros_io
     keys = auth.of(node)
-    name = topic.rsplit('/', 1)[-1]
-    if keys is None or name not in ros_io.load_topics() or \
-            not auth.signed_topic(ros_io.topic_spec(name)):
+    if keys is None or spec is None or isinstance(spec, InterfaceTopic) or \
+            not auth.signed_topic(spec):
         return bytes(data)
     from rclpy.serialization import deserialize_message
-    return keys.signer.sign(topic, deserialize_message(bytes(data), ros_io.msg_type_for(name)))
+    return keys.signer.sign(topic, deserialize_message(bytes(data), msg_type))
 
 
 def _choose_topics(summary, topics) -> set:
-    names = {ch.topic for ch in summary.channels.values()}
+    """The recording's full topic names that ``topics`` (full, or under the recording's
+    namespace: 'status', 'run_policy/_action/feedback') name; all without ``topics``."""
+    names = relative_names(ch.topic for ch in summary.channels.values())
     if not topics:
-        return names
+        return set(names)
     chosen = set()
     for t in topics:
-        match = [n for n in names if n == t or n.rsplit('/', 1)[-1] == t.lstrip('/')]
+        match = [n for n, rel in names.items() if n == t or rel == t.strip('/')]
         if not match:
             raise RecordingError(f'no topic {t!r} in the recording; it has: '
                                  + ', '.join(sorted(names)))
@@ -518,7 +504,8 @@ def play_main(argv=None) -> int:
     parser.add_argument('--topics', nargs='+', metavar='TOPIC',
                         help='only these topics (full or relative names)')
     parser.add_argument('--delay', type=float, default=1.0,
-                        help='seconds to wait for subscribers before the first message')
+                        help='seconds to wait at most for a subscriber on every played topic '
+                             'before the first message (default 1.0)')
     parser.add_argument('--summary', action='store_true',
                         help='print topics, counts, duration and outcome; publish nothing')
     parser.add_argument('--json', action='store_true', help='with --summary: one JSON object')

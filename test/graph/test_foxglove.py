@@ -1,5 +1,7 @@
 """`cml-maze foxglove`: a WebSocket client (the Foxglove protocol) receives a run's topics,
-and a client that connects after the run still gets the latched ones."""
+the RunPolicy action's feedback and goal status and the typed status among them (a run
+driven by `cml-maze run`), and a client that connects after the run still gets the
+latched ones."""
 from __future__ import annotations
 
 import json
@@ -18,6 +20,14 @@ pytestmark = pytest.mark.graph
 
 SUBPROTOCOL = 'foxglove.sdk.v1'
 SEED = 5
+INTERFACE_TOPICS = {'status_msg': 'cml_maze_interfaces/msg/Status',
+                    'run_policy/_action/feedback':
+                        'cml_maze_interfaces/action/RunPolicy_FeedbackMessage',
+                    'run_policy/_action/status': 'action_msgs/msg/GoalStatusArray'}
+
+
+def _interface(name):
+    return f'{ros_io.namespace()}/{name}'
 
 
 class Client:
@@ -60,11 +70,11 @@ class Client:
     @staticmethod
     def _decode(channel, payload):
         from mcap.records import Schema
-        from mcap_ros2.decoder import DecoderFactory
+        from cml_maze_ros.ros.schemas import decoder_factory
         assert channel['encoding'] == 'cdr' and channel['schemaEncoding'] == 'ros2msg'
         schema = Schema(id=1, name=channel['schemaName'], encoding='ros2msg',
                         data=channel['schema'].encode())
-        return DecoderFactory().decoder_for('cdr', schema)(payload)
+        return decoder_factory().decoder_for('cdr', schema)(payload)
 
     def close(self):
         self._connection.__exit__(None, None, None)
@@ -78,14 +88,24 @@ def test_foxglove_client_receives_poses_live_and_latched_topics_late(ros_env, tm
     try:
         port = int(re.search(r'ws://127\.0\.0\.1:(\d+)', bridge.stdout.readline()).group(1))
         live = Client(port)
-        live.pump(lambda r: len(live.channels) == len(ros_io.load_topics()), 10)
+        live.pump(lambda r: len(live.channels) == len(ros_io.load_topics()) + 3, 10)
+        advertised = {ch['topic']: ch['schemaName'] for ch in live.channels.values()}
+        for name, type_name in INTERFACE_TOPICS.items():     # the interfaces' channels
+            assert advertised[_interface(name)] == type_name, name
         launch = subprocess.Popen(
-            [sys.executable, '-m', 'cml_maze_ros.ros.launcher', '--seed', str(SEED), '--policy',
-             'k t h', '--exit-on-complete', '--view', 'none', '--output', 'null', '--timeout',
-             '90', '-p', 'step_period:=0.02'], env=ros_env.env)
+            [sys.executable, '-m', 'cml_maze_ros.ros.launcher', '--seed', str(SEED), '-p',
+             "policy:=''", '--exit-on-complete', '--view', 'none', '--output', 'null',
+             '--timeout', '90', '-p', 'step_period:=0.02'], env=ros_env.env)
+        run = subprocess.run([sys.executable, '-m', 'cml_maze_ros.cli', 'run', 'k', 't', 'h',
+                              '--json', '--wait', '60'], env=ros_env.env, capture_output=True,
+                             text=True, timeout=120)
+        assert run.returncode == 0, run.stderr
+        result = json.loads(run.stdout)
         maze = generate_paper_maze(SEED)
         got = live.pump(lambda r: any(json.loads(m.data)['state'] == 'complete'
-                                      for m in r.get(ros_io.full_name('status'), [])), 90)
+                                      for m in r.get(ros_io.full_name('status'), []))
+                        and any(m.state == 'complete'
+                                for m in r.get(_interface('status_msg'), [])), 90)
         poses = got[ros_io.full_name('pose_stamped')]
         cells = [ros_io.msg_to_pose_cell(p, maze.rows) for p in poses]
         # maze_sim publishes pose_stamped once the bridge's reader has matched its writer
@@ -95,14 +115,25 @@ def test_foxglove_client_receives_poses_live_and_latched_topics_late(ros_env, tm
         assert cells[-1] == maze.objects['h'] and len(cells) > 10
         assert all(maze.is_free(*c) for c in cells)
         assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) <= 1 for a, b in zip(cells, cells[1:]))
+        # the goal's feedback, decoded with the advertised schema, and the typed status
+        feedback = [m.feedback for m in got[_interface('run_policy/_action/feedback')]]
+        moves = [f.moves for f in feedback]
+        assert len(feedback) > 3 and moves == sorted(moves) and moves[-1] <= result['moves']
+        assert {f.goal for f in feedback} == {'k', 't', 'h'}
+        typed = got[_interface('status_msg')]
+        assert typed[-1].state == 'complete' and typed[-1].moves == result['moves']
         live.close()
         assert launch.wait(timeout=30) == 0
-        # a client that connects after the run gets the latched map and last pose at once
+        # a client that connects after the run gets the latched map, markers and the goal's
+        # last status (succeeded) at once
         late = Client(port)
         got = late.pump(lambda r: ros_io.full_name('occupancy') in r
-                        and ros_io.full_name('markers') in r, 15)
+                        and ros_io.full_name('markers') in r
+                        and _interface('run_policy/_action/status') in r, 15)
         grid = got[ros_io.full_name('occupancy')][-1]
         assert (grid.info.width, grid.info.height) == (maze.cols, maze.rows)
+        goals = got[_interface('run_policy/_action/status')][-1].status_list
+        assert [g.status for g in goals] == [4]                  # SUCCEEDED
         late.close()
     finally:
         for proc in (launch, bridge):
