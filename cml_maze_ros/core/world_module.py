@@ -21,7 +21,7 @@ dict), ('walk', cell) (the robot walked onto ``cell``: the walked path grows),
 from __future__ import annotations
 
 from .retry import EXECUTE, REPLAY, MoveLedger
-from .belief import Sensors
+from .belief import Sensors, check_view_radius
 from .grid import shared_grid
 from .hierarchy import AgentConfig, parse_policy_names, world_graph
 from .world import MazeError
@@ -182,6 +182,16 @@ class WorldModule:
         self._pose()
         self._save()
         return layout
+
+    def set_view_radius(self, radius) -> int:
+        """Knowledge explore: the sensors see ``radius`` from the next observation on;
+        ValueError for a bad radius or a world that is not explored."""
+        if not self.explore:
+            raise ValueError('the view radius is read with knowledge explore only')
+        self.view_radius = check_view_radius(radius)
+        if self.sensors is not None:
+            self.sensors = Sensors(self.maze, self.view_radius)
+        return self.view_radius
 
     def _observe(self, seq: int):
         self.out.append(('observation', self.sensors.sense(self.robot), seq, self.moves))

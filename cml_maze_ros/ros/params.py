@@ -4,7 +4,9 @@
 A parameter is read-only unless the node it is declared on applies a change while it runs
 (``RUNTIME``): the others are read when the node starts (its maze, its CMLs, its
 executor), so a change needs a restart. An out-of-range or wrongly typed value is refused
-by rclpy with the descriptor's reason, at start (one line, exit 2) and on a set.
+by rclpy with the descriptor's reason, at start (one line, exit 2) and on a set; a value
+the node cannot take as it runs now (``CHECKS``: maze_sim's view radius when it is not
+exploring) is refused with the node's reason.
 """
 from __future__ import annotations
 
@@ -18,13 +20,14 @@ RANGES = {
     'world_seed': (0, 2 ** 31 - 1), 'theta': (0.0, 1.0), 'phi': (0.0, 1.0),
     'rows': (1, 10_000), 'cols': (1, 10_000), 'maze_density': (0.0, 0.6),
     'step_period': (0.0, 60.0), 'wait_for_listener': (0.0, 3600.0),
-    'wait_for_listeners': (1, 64), 'resolution': (0.001, 1000.0), 'view_radius': (0, 10_000),
+    'wait_for_listeners': (1, 64), 'resolution': (0.001, 1000.0), 'view_radius': (0, 50),
     'progress_timeout': (0.0, 3600.0),
 }
 # the parameters a node applies while it runs
 RUNTIME = {
     'grid_planner': {'step_period'},
     'executive': {'progress_timeout'},
+    'maze_sim': {'view_radius'},
 }
 # what a parameter with no comment of its own in config/params.yaml means
 EXTRA_TEXT = {'cols': 'generated maze size, columns (rows: its rows)'}
@@ -80,6 +83,23 @@ def declare_all(node, defaults: dict) -> dict:
     return values
 
 
+def on_check(node, checks: dict):
+    """Refuse a set of ``name`` that ``checks[name](value)`` raises ValueError for (after
+    rclpy's type, range and read-only checks), with its message as the reason."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    def check(parameters):
+        if getattr(node, 'configured', True):          # (not while configure declares them)
+            for p in parameters:
+                try:
+                    if p.name in checks:
+                        checks[p.name](p.value)
+                except ValueError as err:
+                    return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+    node.add_on_set_parameters_callback(check)
+
+
 def on_change(node, appliers: dict):
     """Apply run-time changes: ``appliers[name](value)`` after a set of ``name`` on ``node``
     succeeded (rclpy has checked its type, range and read-only flag)."""
@@ -121,8 +141,23 @@ def watch_progress(node, timeout: float):
         node.create_timer(min(1.0, node.progress_timeout / 4), node.on_watchdog)
 
 
+def exploring(node, radius):
+    """maze_sim's view_radius is its sensors' (knowledge explore): refused otherwise."""
+    if not getattr(node, 'explore', False):
+        raise ValueError('the view radius is read with knowledge:=explore only; '
+                         f'{node.get_name()} runs with knowledge given')
+
+
+def view_radius(node, radius):
+    """maze_sim's view_radius: the observations after this change see the cells within
+    the new radius (core.world_module.WorldModule.set_view_radius)."""
+    node.world.set_view_radius(int(radius))
+
+
 APPLIERS = {('grid_planner', 'step_period'): pace_moves,
-            ('executive', 'progress_timeout'): watch_progress}
+            ('executive', 'progress_timeout'): watch_progress,
+            ('maze_sim', 'view_radius'): view_radius}
+CHECKS = {('maze_sim', 'view_radius'): exploring}
 
 
 def attach(node):
@@ -130,5 +165,9 @@ def attach(node):
     name = node.get_name()
     appliers = {p: (lambda value, f=APPLIERS[(name, p)]: f(node, value))
                 for p in runtime(name) if (name, p) in APPLIERS}
+    checks = {p: (lambda value, f=CHECKS[(name, p)]: f(node, value))
+              for p in runtime(name) if (name, p) in CHECKS}
+    if checks:
+        on_check(node, checks)
     if appliers:
         on_change(node, appliers)
