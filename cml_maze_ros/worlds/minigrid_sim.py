@@ -91,10 +91,17 @@ class _Gating:
 class LegView:
     """The executive's leg as the world side reads it (the ``agent`` of
     MinigridEpisodeWorld): object names, and an executive with the subgoal, the goal, the
-    goals reached and the target cell of the leg last sent on ``leg``."""
+    goals reached and the target cell of the leg last sent on ``leg``.
 
-    def __init__(self, names):
+    The world side acts by the mission's plan (``plan``: its letters), the step after the
+    goals reached. A leg names the goals its policy reached; a policy that is not the
+    mission from its start (a RunPolicy goal for the goals left after a cancel, one goal
+    on its own) is placed in the plan by its goal: ``goals_reached`` is the plan up to
+    that goal (:func:`mission_reached`)."""
+
+    def __init__(self, names, plan=()):
         self.names = list(names)
+        self.plan = [str(p) for p in plan]
         self.planner = _Gating()
         self.executive = SimpleNamespace(goals_reached=[], subgoal=None, goal=None,
                                          target_cell=None, current=None)
@@ -107,7 +114,9 @@ class LegView:
                 raise ValueError(f'leg names an unknown object {leg[key]!r}')
         ex.subgoal = None if leg.get('subgoal') is None else names.index(leg['subgoal'])
         ex.goal = None if leg.get('goal') is None else names.index(leg['goal'])
-        ex.goals_reached = [str(n) for n in leg.get('reached', [])]
+        reached = [str(n) for n in leg.get('reached', [])]
+        if leg.get('goal') is not None or reached:     # (a halt's leg: nothing new done)
+            ex.goals_reached = mission_reached(self.plan, reached, leg.get('goal'))
         ex.target_cell = (None if leg.get('row') is None
                           else (int(leg['row']), int(leg['col'])))
 
@@ -115,6 +124,19 @@ class LegView:
     def target(self):
         ex = self.executive
         return None if ex.subgoal is None or ex.target_cell is None else ex.target_cell
+
+
+def mission_reached(plan, reached, goal) -> list:
+    """The mission's goals done when a policy has reached ``reached`` and pursues ``goal``
+    (letters; ``plan``: the mission's): ``reached`` itself when the policy is the mission
+    from its start, else the plan before the first step that is ``goal`` with ``reached``
+    just before it (``reached`` when there is none: the plan does not hold that policy)."""
+    n = len(reached)
+    fits = [k for k in range(n, len(plan) + 1) if plan[k - n:k] == reached
+            and (goal is None or (k < len(plan) and plan[k] == goal))]
+    if not fits or n in fits:
+        return list(reached)
+    return list(plan[:fits[0]])
 
 
 def episode_world(env, config: AgentConfig):
@@ -162,7 +184,7 @@ class MinigridSim:
         self.graph = line_of_sight_graph(self.maze)
         self.actions: list[int] = []
         self.drv = _RecordingDriver(self.env, self.actions)
-        self.leg = LegView(self.maze.object_names)
+        self.leg = LegView(self.maze.object_names, [p.letter for p in self.plan])
         self.side = MinigridEpisodeWorld(self.drv, self.world, self.leg, self.plan)
 
     def close(self):

@@ -1,8 +1,8 @@
 """The RunPolicy action, get_map and get_plan as a ROS 2 user meets them (real processes):
 a plain rclpy client, with no code of this project (only rclpy, nav_msgs and the
 generated cml_maze_interfaces), runs, cancels and preempts policies on the launched graph
-and gets the in-process moves as the result; `cml-maze run` is the same client for a
-person."""
+and gets the in-process moves as the result, on a maze and on a Minigrid world; `cml-maze
+run` is the same client for a person."""
 from __future__ import annotations
 
 import json
@@ -181,3 +181,101 @@ def test_cml_maze_run_reports_progress_refuses_bad_input_and_cancels_on_ctrl_c(g
     assert proc.returncode == 130, err
     result = json.loads(out)
     assert result['outcome'] == 'canceled' and result['reason'] == 'canceled'
+
+
+# Cancel, then a new goal for what is left, on a Minigrid world: the same plain client, as
+# a user would.
+CANCEL_CLIENT = r'''
+import json, sys, time
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from cml_maze_interfaces.action import RunPolicy
+from cml_maze_interfaces.msg import Status
+
+policy, after = sys.argv[1], int(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node('plain_cancel_client')
+client = ActionClient(node, RunPolicy, '/cml_maze/run_policy')
+statuses = []
+node.create_subscription(Status, '/cml_maze/status_msg', statuses.append, QoSProfile(
+    depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+assert client.wait_for_server(timeout_sec=60), 'no RunPolicy server'
+
+def wait(future, timeout=60):
+    rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
+    assert future.done(), 'timed out'
+    return future.result()
+
+def result_of(handle):
+    r = wait(handle.get_result_async())
+    return {'status': r.status, 'success': r.result.success, 'moves': r.result.moves,
+            'goals_reached': list(r.result.goals_reached), 'reason': r.result.reason}
+
+fb = []
+handle = wait(client.send_goal_async(RunPolicy.Goal(policy=policy),
+                                     feedback_callback=lambda m: fb.append(m.feedback)))
+end = time.monotonic() + 30
+while (not fb or fb[-1].moves < after) and time.monotonic() < end:
+    rclpy.spin_once(node, timeout_sec=0.01)
+cancel = wait(handle.cancel_goal_async())
+res = result_of(handle)
+stop = time.monotonic() + 1.0
+while time.monotonic() < stop:                  # the robot stays where it stopped
+    rclpy.spin_once(node, timeout_sec=0.02)
+print(json.dumps({'step': 'cancel', 'cancel_rc': cancel.return_code, **res}), flush=True)
+rest = ' '.join(g for g in policy.split() if g not in res['goals_reached'])   # what is left
+handle = wait(client.send_goal_async(RunPolicy.Goal(policy=rest)))
+res = result_of(handle)
+print(json.dumps({'step': 'again', 'accepted': handle.accepted, **res}), flush=True)
+stop = time.monotonic() + 0.5
+while time.monotonic() < stop:
+    rclpy.spin_once(node, timeout_sec=0.02)
+print(json.dumps({'step': 'statuses', 'last': statuses[-1].moves, 'row': statuses[-1].row,
+                  'col': statuses[-1].col,
+                  'accepted': [s.moves for s in statuses if s.state == 'policy_accepted']}),
+      flush=True)
+node.destroy_node()
+rclpy.shutdown()
+'''
+
+
+@pytest.mark.parametrize('after, reached', [(2, 0), (6, 1)],
+                         ids=['on_the_way_to_the_key', 'after_the_key_and_the_door'])
+def test_a_goal_on_a_minigrid_world_is_canceled_with_its_moves_and_a_new_one_completes(
+        start_node, tmp_path, after, reached):
+    """DoorKey: the key is 5 moves away, the door 1 more. Canceled after ``after`` moves
+    (at least ``reached`` goals reached: the key picked up and the door opened stay so on
+    the env), a new goal for the goals left completes the mission from where it stopped."""
+    from cml_maze_ros.worlds.minigrid_sim import MinigridSim, run_graph_semantics
+    env_id, seed = 'MiniGrid-DoorKey-8x8-v0', 1
+    sim = MinigridSim(env_id, seed)
+    try:
+        letters = sim.policy_letters()                 # key, door, goal
+        goal_cell = next(i.cell for i in sim.world.info.values() if i.kind == 'goal')
+        whole = run_graph_semantics(sim).moves
+    finally:
+        sim.close()
+    graph = start_node([sys.executable, '-m', 'cml_maze_ros.cli', 'launch', '--view', 'plain',
+                        '-p', f'world:=minigrid:{env_id}', '-p', f'world_seed:={seed}',
+                        '-p', "policy:=''", '-p', 'step_period:=0.25',
+                        '-p', f'state_dir:={tmp_path / "state"}'], name='launcher')
+    client = start_node(CANCEL_CLIENT, ' '.join(letters), str(after), name='cancel_client')
+    assert client.proc.wait(timeout=150) == 0, client.output + graph.output[-3000:]
+    steps = {json.loads(line)['step']: json.loads(line) for line in client.output.splitlines()
+             if line.startswith('{')}
+    cancel, again, statuses = steps['cancel'], steps['again'], steps['statuses']
+    assert cancel['cancel_rc'] == 0 and cancel['status'] == 5          # CANCELED
+    assert not cancel['success'] and cancel['reason'] == 'canceled'
+    assert after <= cancel['moves'] < whole, cancel
+    done = cancel['goals_reached']
+    assert done == letters[:len(done)] and reached <= len(done) < len(letters), cancel
+    # the new goal starts where the canceled one stopped (no move in between) and
+    # completes the mission on the env
+    assert again['accepted'] and again['status'] == 4, again           # SUCCEEDED
+    assert done + again['goals_reached'] == letters
+    assert statuses['accepted'] == [0, cancel['moves']]
+    assert statuses['last'] == cancel['moves'] + again['moves']
+    assert (statuses['row'], statuses['col']) == goal_cell
+    saved = json.loads((tmp_path / 'state' / 'maze_sim.json').read_text())
+    assert saved['last_result']['minigrid']['success'], saved['last_result']
