@@ -134,9 +134,10 @@ def test_explore_run_completes_like_in_process_then_a_second_policy_explores_not
     assert lines[0].startswith('discoveries: discovery 1: node h at ') and 'learned C_O 1 nodes' in lines[0]
 
 
-@pytest.mark.parametrize('victim', NODES)
-def test_sigkill_mid_exploration_completes_and_keeps_what_was_learned(start_node, listener,
-                                                                      tmp_path, victim):
+def test_sigkill_each_node_in_turn_mid_exploration_completes_and_keeps_what_was_learned(
+        start_node, listener, tmp_path):
+    """Each of the four nodes SIGKILLed once, one after the other, while exploring: the run
+    completes, no goal is reached twice and nothing learned is lost."""
     run = ExploreRun(start_node, listener, tmp_path, 'step_period:=0.03')
     after = len(run.events())
     # policy_names is volatile: published before the executive's reader has matched our
@@ -144,23 +145,28 @@ def test_sigkill_mid_exploration_completes_and_keeps_what_was_learned(start_node
     run.listener.wait_for_subscribers(run.names)
     run.names.publish(ros_io.text_to_msg('k t h'))
     run.wait_state('policy_accepted', timeout=30, after=after)
-    run.listener.spin_until(lambda: len(run.learned()) >= 6, 60, 'six discoveries')
-    before = run.planner_state()
-    nodes_before = len(before.get('learned', {}).get('nodes', {}))
-    assert nodes_before >= 2
-    pids = node_pids(int(os.environ['ROS_DOMAIN_ID']), victim)
-    assert pids, f'{victim} is not running'
-    for pid in pids:
-        os.kill(pid, signal.SIGKILL)
+    domain, learned = int(os.environ['ROS_DOMAIN_ID']), 4
+    for victim in NODES:
+        run.listener.spin_until(lambda: len(run.learned()) >= learned, 60,
+                                f'{learned} discoveries')
+        before = run.planner_state()
+        if victim == NODES[0]:
+            first = before
+            assert len(first.get('learned', {}).get('nodes', {})) >= 2
+        pids = node_pids(domain, victim)
+        assert pids, f'{victim} is not running'
+        for pid in pids:
+            os.kill(pid, signal.SIGKILL)
+        run.proc.wait_for_output(rf'{victim} respawned', timeout=30)
+        learned = len(run.learned()) + 1
     done = run.listener.spin_until(
         lambda: next((e for e in run.events()[after:] if e['state'] in ('complete', 'failed')), None),
         120, 'complete/failed')
     assert done['state'] == 'complete', done
     assert done['goals_completed'] == ['k', 't', 'h']
-    assert 'respawn' in run.proc.output
     goals = [e['goal'] for e in run.events() if e['state'] == 'goal_reached']
     assert goals == ['k', 't', 'h']                       # none reached twice
-    # nothing learned is lost: the respawned node's C_O holds every node from before
+    # nothing learned is lost: the respawned nodes' C_O holds every node from before
     # (the executive's own log: every discovery once, in order)
     log = [json.loads(line) for line in (run.state / 'executive_discoveries.jsonl').read_text().splitlines()]
     assert [e['seq'] for e in log] == list(range(1, len(log) + 1))
@@ -168,8 +174,8 @@ def test_sigkill_mid_exploration_completes_and_keeps_what_was_learned(start_node
     final = run.listener.spin_until(
         lambda: (s := run.planner_state()) and len(s['events']) == len(log) and s,
         20, "object_planner's C_O to catch up")
-    assert set(before['learned']['nodes']) <= set(final['learned']['nodes'])
-    assert len(final['learned']['nodes']) == done['learned_nodes'] >= nodes_before
+    assert set(first['learned']['nodes']) <= set(final['learned']['nodes'])
+    assert len(final['learned']['nodes']) == done['learned_nodes']
     assert final['events'] == log
 
 

@@ -173,25 +173,32 @@ def test_closing_the_only_ways_gives_unreachable(start_node, listener, tmp_path)
     assert 'unreachable' in done['error']
 
 
-@pytest.mark.parametrize('victim', NODES)
-def test_sigkill_a_node_mid_run_respawns_and_completes(start_node, listener, tmp_path, victim):
+def test_sigkill_each_node_in_turn_mid_run_respawns_and_completes(start_node, listener,
+                                                                   tmp_path):
+    """Each of the four nodes SIGKILLed once, one after the other, in one run: each comes
+    back (its state file) and the run completes with the in-process moves."""
     # The graph stays up after complete: a respawned executive is a new DDS participant,
     # and a run that ends (and exits) before this listener has matched it would leave its
     # last statuses unseen here, though the launcher printed them.
-    run = Run(start_node, listener, tmp_path, 'step_period:=0.04', seed=5,
+    policy = 'k t h k t h'
+    run = Run(start_node, listener, tmp_path, 'step_period:=0.04', seed=5, policy=policy,
               exit_on_complete=False)
     paths = listener.subscribe('path')
-    run.wait_state('subgoal_reached', where=lambda e: e.get('moves', 0) >= 3)
-    domain = int(os.environ['ROS_DOMAIN_ID'])
-    pids = node_pids(domain, victim)
-    assert pids, f'{victim} is not running'
-    for pid in pids:
-        os.kill(pid, signal.SIGKILL)
+    domain, moves = int(os.environ['ROS_DOMAIN_ID']), 3
+    for victim in NODES:
+        # the run has moved on since the last respawn (the status after it names the moves)
+        seen = run.wait_state('subgoal_reached', where=lambda e: e.get('moves', 0) >= moves)
+        pids = node_pids(domain, victim)
+        assert pids, f'{victim} is not running'
+        for pid in pids:
+            os.kill(pid, signal.SIGKILL)
+        run.proc.wait_for_output(rf'{victim} respawned', timeout=30)
+        moves = seen['moves'] + 2
     done = run.final(timeout=90)
     assert done['state'] == 'complete', done
-    assert done['goals_completed'] == ['k', 't', 'h']
-    assert goal_events(run).count('t') <= 1           # no goal repeated ...
-    assert 'respawn' in run.proc.output               # ... and the launcher did respawn it
+    assert done['goals_completed'] == policy.split()
+    assert goal_events(run) == policy.split()              # no goal repeated
+    assert done['moves'] == Agent(generate_paper_maze(5), AgentConfig()).run(policy).moves
     # the executed path survives too: one pose per move since the start, none lost
     moves = done['moves']
     last = listener.spin_until(lambda: paths and len(paths[-1].poses) == moves + 1 and paths[-1],
