@@ -113,32 +113,34 @@ class BotStuck(RuntimeError):
 BOT_SEARCHES_PER_STEP = 200
 
 
-def _bounded_bot(bot):
-    """Make the bot's replanning raise BotStuck past BOT_SEARCHES_PER_STEP searches."""
-    search, count = bot._breadth_first_search, [0]
+def bounded_bot(env):
+    """BabyAIBot on ``env`` whose replanning raises BotStuck past BOT_SEARCHES_PER_STEP
+    searches in one replan (``bot.searches`` counts them; reset it before each replan).
+    The bound sits in a subclass: the bot's own breadth-first search is its extension
+    point, overridden here and called as it is."""
+    from minigrid.utils.baby_ai_bot import BabyAIBot
 
-    def bounded(*args, **kwargs):
-        count[0] += 1
-        if count[0] > BOT_SEARCHES_PER_STEP:
-            raise BotStuck(f'no action after {BOT_SEARCHES_PER_STEP} searches in one replan')
-        return search(*args, **kwargs)
+    class BoundedBot(BabyAIBot):
+        searches = 0
 
-    bot._breadth_first_search = bounded
-    return count
+        def _breadth_first_search(self, *args, **kwargs):
+            self.searches += 1
+            if self.searches > BOT_SEARCHES_PER_STEP:
+                raise BotStuck(f'no action after {BOT_SEARCHES_PER_STEP} searches in one replan')
+            return super()._breadth_first_search(*args, **kwargs)
+    return BoundedBot(env)
 
 
 def bot_episode(env, max_steps: int | None = None):
     """BabyAIBot on a reset BabyAI env: (success, steps, reason)."""
-    from minigrid.utils.baby_ai_bot import BabyAIBot
     u = env.unwrapped
     try:
-        bot = BabyAIBot(env)
+        bot = bounded_bot(env)
     except Exception as err:        # the bot's own parser refuses the instruction
         return False, 0, f'bot: {type(err).__name__}: {err}'
-    searches = _bounded_bot(bot)
     reward, done = 0.0, False
     while not done:
-        searches[0] = 0
+        bot.searches = 0
         try:
             action = bot.replan()
         except Exception as err:    # the bot's plan breaks (e.g. a box opened on the way)
