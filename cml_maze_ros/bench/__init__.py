@@ -70,12 +70,12 @@ from .minigrid_graph import minigrid_graph_bench, minigrid_graph_markdown  # noq
 from .quality import episode_analysis, quality, quality_markdown  # noqa: F401
 from .report import environment, render_markdown, summary_markdown  # noqa: F401
 from .ros import ros_graph, ros_markdown  # noqa: F401
-from .ros_runs import (LONG_POLICY, _message_sizes, graph_env, dds_round_trip,  # noqa: F401
+from .ros_runs import (LONG_POLICY, message_sizes, graph_env, dds_round_trip,  # noqa: F401
                        inprocess_step_path, ros_available, ros_episode)
-from .ros_trace import (PROFILE_CATEGORIES, SEGMENT_LABELS, _node_spin_frame,  # noqa: F401
-                        _rcl_wait_frame, aggregate_pyspy, analyse_trace, classify_stack,
+from .ros_trace import (PROFILE_CATEGORIES, SEGMENT_LABELS, node_spin_frame,  # noqa: F401
+                        rcl_wait_frame, aggregate_pyspy, analyse_trace, classify_stack,
                         profile_markdown, read_traces, ros_profile_run, ros_trace_run, trace_markdown)
-from .runner import DEFAULT_SECTIONS, FULL, NAMED_ONLY, QUICK, SECTIONS, _jsonable, build_parser, main  # noqa: F401
+from .runner import DEFAULT_SECTIONS, FULL, NAMED_ONLY, QUICK, SECTIONS, jsonable, build_parser, main  # noqa: F401
 from .scale import (OBJECT_SCALES, SCALE_NOTES, curve_analysis, curve_markdown,  # noqa: F401
                     grid_training_cost, plot_step_cost, scale_d, scale_grid, scale_markdown,
                     scale_objects, step_cost_curve)

@@ -13,7 +13,7 @@ from ..ros import ros_io
 from ..core.hierarchy import Agent, AgentConfig
 from ..core.world import generate_paper_maze
 from .common import fmt, log, md_table
-from .ros_runs import (LONG_POLICY, _message_sizes, dds_round_trip, inprocess_step_path,
+from .ros_runs import (LONG_POLICY, message_sizes, dds_round_trip, inprocess_step_path,
                        ros_available, ros_episode)
 from .ros_trace import profile_markdown, ros_profile_run, ros_trace_run, trace_markdown
 
@@ -39,7 +39,7 @@ def ros_graph(maze_seeds=(0, 1, 2), rtt_n: int = 300, long_runs: int = 2, trace:
     why = ros_available()
     if why:
         return {'skipped': why}
-    sizes = _message_sizes()
+    sizes = message_sizes()
     log(f'[bench] ros: DDS round trip, {rtt_n} pings of {sizes["move_result"]} bytes, per executor')
     rtts = {ex: dds_round_trip(rtt_n, payload=sizes['move_result'] - 4, executor=ex)
             for ex in ros_io.EXECUTORS}

@@ -266,7 +266,7 @@ def inprocess_step_path(n: int = 2000) -> dict:
             'total_us': (t_step + t_sim + t_result) / n * 1e6}
 
 
-def _message_sizes() -> dict:
+def message_sizes() -> dict:
     move = ros_io.json_to_msg({'move': 'E', 'seq': 412, 'target_seq': 57, 'session': 'a1b2c3d4'}, 'move')
     result = ros_io.json_to_msg({'seq': 412, 'row': 3, 'col': 15, 'touch': [1, 0, 1, 1], 'accepted': True,
                                  'error': None, 'moves': 412, 'session': 'a1b2c3d4'}, 'move_result')

@@ -169,7 +169,7 @@ def _pyspy() -> str | None:
 
 
 @functools.lru_cache(maxsize=None)
-def _node_spin_frame() -> str:
+def node_spin_frame() -> str:
     """The py-spy frame of the nodes' ``executor.spin_once(...)`` line (nodes/common.py). With
     the C++ EventsExecutor py-spy sees no deeper Python frame while it waits, so samples that
     end here are the wait plus the executor's own C++ work (take, deserialise, dispatch)."""
@@ -184,7 +184,7 @@ def _node_spin_frame() -> str:
 
 
 @functools.lru_cache(maxsize=None)
-def _rcl_wait_frame() -> str:
+def rcl_wait_frame() -> str:
     """The py-spy frame of rclpy's blocking ``wait_set.wait(...)`` line (idle time)."""
     try:
         import inspect
@@ -198,9 +198,9 @@ def _rcl_wait_frame() -> str:
 
 PROFILE_CATEGORIES = (
     # (category, test on a frame 'function (file:line)'), first match from the leaf up wins
-    ('wait (rcl_wait: idle until a message)', lambda f: f == _rcl_wait_frame()),
+    ('wait (rcl_wait: idle until a message)', lambda f: f == rcl_wait_frame()),
     ('wait + C++ EventsExecutor (idle, take, dispatch)',
-     lambda f: f.startswith('spin (') and f.endswith(_node_spin_frame()[len('spin ('):])),
+     lambda f: f.startswith('spin (') and f.endswith(node_spin_frame()[len('spin ('):])),
     ('publish (rclpy + DDS write)', lambda f: f.startswith('Publisher.publish (rclpy/')),
     ('message <-> numpy/JSON (ros_io)', lambda f: 'cml_maze_ros/ros/ros_io.py' in f),
     ('core compute (cml_maze_ros/core)', lambda f: 'cml_maze_ros/core/' in f),
@@ -227,7 +227,7 @@ def aggregate_pyspy(raw_text: str) -> dict:
     """py-spy --format raw (collapsed stacks, with --subprocesses and --idle): per node, the
     samples taken while it spins (start-up and imports left out), split into categories."""
     out = {}
-    spin_line = _node_spin_frame()[len('spin ('):]
+    spin_line = node_spin_frame()[len('spin ('):]
     for line in raw_text.splitlines():
         stack, _, count = line.rpartition(' ')
         if not stack or not count.isdigit():

@@ -116,11 +116,11 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _jsonable(x):
+def jsonable(x):
     if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items() if k != 'agent'}
+        return {str(k): jsonable(v) for k, v in x.items() if k != 'agent'}
     if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
+        return [jsonable(v) for v in x]
     if isinstance(x, (np.floating, np.integer)):
         return x.item()
     if isinstance(x, np.ndarray):
@@ -319,7 +319,7 @@ def _write(args, results, sections) -> None:
         Path(out).write_text(render_markdown(results, args, _command(args)), encoding='utf-8')
         log(f'[bench] wrote {out}')
     if args.json:
-        Path(args.json).write_text(json.dumps(_jsonable(results), indent=1), encoding='utf-8')
+        Path(args.json).write_text(json.dumps(jsonable(results), indent=1), encoding='utf-8')
         log(f'[bench] wrote {args.json}')
 
 

@@ -57,7 +57,7 @@ def test_analyse_trace_cuts_moves_into_segments():
 
 
 def test_aggregate_pyspy_splits_spinning_samples_by_category():
-    wait = bench._rcl_wait_frame()
+    wait = bench.rcl_wait_frame()
     head = ('process 1:"python -m cml_maze_ros.ros.launcher";process 2:"python -m cml_maze_ros.ros.nodes.maze_sim '
             '--ros-args";<module> (cml_maze_ros/ros/nodes/maze_sim.py:1);spin (rclpy/__init__.py:324)')
     raw = '\n'.join([
@@ -76,7 +76,7 @@ def test_aggregate_pyspy_splits_spinning_samples_by_category():
 
 
 def test_aggregate_pyspy_counts_the_events_executor_wait():
-    spin = bench._node_spin_frame()
+    spin = bench.node_spin_frame()
     head = ('process 1:"python -m cml_maze_ros.ros.launcher";process 2:"python -m cml_maze_ros.ros.nodes.grid_planner '
             f'--ros-args";<module> (cml_maze_ros/ros/nodes/grid_planner.py:1);main (x);{spin}')
     raw = '\n'.join([f'{head} 40',
