@@ -136,9 +136,16 @@ def _overall(X: dict) -> dict:
             'of_baseline': float(np.mean([r['of_baseline'] for r in rows])) if rows else None,
             'of_baseline_max': max((r['of_baseline'] for r in rows), default=None),
             'of_bound': float(np.mean([r['of_bound'] for r in rows])) if rows else None,
+            'of_baseline_low': max((_low(r) for r in rows), default=None),
             'second': float(np.mean([r['second']['mean'] for r in rows])) if rows else None,
             'second_max': max((r['second']['max'] for r in rows), default=None),
             'success': min((r['success'] for r in X['rows']), default=None)}
+
+
+def _low(row: dict) -> float:
+    """A row's ours / baseline less two of its standard errors: above 1.00, the row is
+    worse than the baseline by more than the spread of its mazes explains."""
+    return row['of_baseline'] - 2 * (row.get('of_baseline_se') or 0.0)
 
 
 def explore_markdown(X: dict) -> str:
@@ -193,6 +200,9 @@ def explore_targets(X: dict) -> list:
          f'<= {TARGETS["of_baseline"]}',
          f'highest {fmt(o["of_baseline_max"], ".3f")} ({fmt(o["of_baseline"], ".3f")})',
          mark(o['of_baseline_max'] is not None and o['of_baseline_max'] <= TARGETS['of_baseline'])],
+        ['explore: ours / frontier+BFS moves less 2 SE (its spread over the mazes), every row',
+         f'<= {TARGETS["of_baseline"]}', f'highest {fmt(o["of_baseline_low"], ".3f")}',
+         mark(o['of_baseline_low'] is not None and o['of_baseline_low'] <= TARGETS['of_baseline'])],
         ['explore: ours / walls-known searcher moves, mean over the rows',
          f'<= {TARGETS["of_bound"]}', fmt(o['of_bound'], '.3f'),
          mark(o['of_bound'] is not None and o['of_bound'] <= TARGETS['of_bound'])],

@@ -206,6 +206,27 @@ def test_the_explore_bench_section_reports_ours_the_baseline_and_the_optimum(tmp
         assert r['of_optimal']['mean'] >= 1.0 and r['second']['mean'] >= 1.0
 
 
+def test_a_row_above_the_baseline_fails_the_noise_bar_only_beyond_two_standard_errors():
+    from cml_maze_ros.bench.explore import ratio_se, explore_targets
+    stat = {'mean': 2.0, 'max': 2.0}
+
+    def row(ours, base):
+        return {'of_optimal': stat, 'second': stat, 'success': 1.0, 'of_bound': 1.0,
+                'of_baseline': sum(ours) / sum(base), 'of_baseline_se': ratio_se(ours, base)}
+
+    def marks(*rows):
+        got = {t[0]: t[3] for t in explore_targets({'rows': list(rows)})}
+        return [v for k, v in got.items() if 'frontier+BFS' in k]
+
+    noisy = row([300, 100, 260, 60], [100, 300, 60, 220])      # 1.06, one maze in two loses
+    steady = row([110, 220, 330, 440], [100, 200, 300, 400])   # 1.10 on every maze
+    assert noisy['of_baseline'] > 1.0 and noisy['of_baseline_se'] > 0.2
+    assert steady['of_baseline_se'] == pytest.approx(0.0)
+    assert marks(noisy) == ['**NO**', 'yes']                   # above 1.00, within its noise
+    assert marks(steady) == ['**NO**', '**NO**']               # worse on every maze
+    assert marks(row([90], [100]))[1] == 'yes'                 # one maze: no SE, the ratio itself
+
+
 def test_a_negative_bench_view_radius_is_one_line_and_exit_2(capsys):
     from cml_maze_ros import bench
     assert bench.main(['--quick', '--sections', 'explore', '--view-radius', '-1']) == 2
