@@ -127,6 +127,8 @@ class CML:
                                 f'G{self.G.shape} for {len(self.edges)} edges')
         self.G_base = self.G.copy()
         self._leaving = None                  # per node: its open leaving edges (leaving())
+        self._ranked: dict = {}               # target -> (U, ranked(target)), with _leaving
+        self._rank_index = None               # (_leaving, its edges, their nodes, gating)
         self.closed_nodes: set[int] = set()
         self.rcond = rcond
         # A⁺ and U = A⁺ S are computed from A on first use (ObjectPlanner installs its own
@@ -275,26 +277,72 @@ class CML:
         """[(k, g_k)] of the open edges leaving node i (gating > 0), in edge order."""
         if self._leaving is None:
             self._leaving = [[] for _ in range(self.n)]
+            self._ranked = {}
             ks, nodes = np.nonzero(self.G > 0)
             for k, node in sorted(zip(ks.tolist(), nodes.tolist())):
                 self._leaving[node].append((k, self.G[k, node]))
         return self._leaving[i]
 
+    def ranked(self, j: int) -> list:
+        """Toward node j, per node: [(score, k)] of its open leaving edges, best score
+        first (equal scores in edge order), the scores g_k (U[k, j] − U[k, i]) as
+        best_action forms them; None for a node with a NaN score. Made for all nodes at
+        once and kept while the gating and U stay (a rollout asks it at every step)."""
+        self.leaving(0)
+        U = self._U
+        cached = self._ranked.get(j)
+        if cached is not None and cached[0] is U:
+            return cached[1]
+        if self._rank_index is None or self._rank_index[0] is not self._leaving:
+            pairs = [(k, i, g) for i, edges in enumerate(self._leaving) for k, g in edges]
+            ks, srcs, gs = (np.array(v) for v in zip(*pairs)) if pairs else ([], [], [])
+            self._rank_index = (self._leaving, np.asarray(ks, dtype=int),
+                                np.asarray(srcs, dtype=int), np.asarray(gs, dtype=float))
+        _, ks, srcs, gs = self._rank_index
+        per = [[] for _ in range(self.n)]
+        if len(ks):
+            scores = gs * (U[ks, j] - U[ks, srcs])
+            order = np.lexsort((ks, -scores, srcs))
+            for x, k, i in zip(scores[order].tolist(), ks[order].tolist(), srcs[order].tolist()):
+                per[i].append((x, k))
+            for i in set(srcs[np.isnan(scores)].tolist()):
+                per[i] = None
+        self._ranked[j] = (U, per)
+        return per
+
     def rollout(self, i: int, j: int, inhibited=(), max_steps: int | None = None):
         """Imagined route i -> j by feeding ŝ_{t+1} back as s_t (Fig. 3b), each edge used
         once; returns the list of edge indices, or None if it does not arrive.
-        (Edges come in reverse pairs 2m, 2m+1 as ``directed_edges`` makes them.)"""
-        used, route = set(inhibited), []
+        (Edges come in reverse pairs 2m, 2m+1 as ``directed_edges`` makes them.)
+        Each step is best_action's choice, read off ``ranked(j)``: the first unused edge
+        sets the top score, and of the unused ones within best_action's tolerance of it
+        the first in edge order wins."""
+        used, route, ranked = set(inhibited), [], self.ranked(j)
         for _ in range(max_steps or 2 * self.n):
             if i == j:
                 return route
-            k = self.best_action(i, j, used)
+            k = self._ranked_choice(ranked[i], used) if ranked[i] is not None \
+                else self.best_action(i, j, used)
             if k is None:
                 return None
             route.append(k)
             used.update((k, k ^ 1))
             i = int(self._next[k])
         return route if i == j else None
+
+    @staticmethod
+    def _ranked_choice(edges, used) -> int | None:
+        best = floor = None
+        for x, k in edges:
+            if k in used:
+                continue
+            if best is None:
+                best, floor = k, x - 1e-6 * max(abs(x), 1e-12)
+            elif x >= floor:
+                best = min(best, k)
+            else:
+                break
+        return best
 
     def plan(self, source: int, target: int, max_steps: int | None = None) -> list[int] | None:
         """Full node path by feeding ŝ_{t+1} back as s_t (Fig. 3b); None if it cycles."""

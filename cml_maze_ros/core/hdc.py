@@ -126,8 +126,18 @@ def bundle(vectors, rng: np.random.Generator) -> np.ndarray:
 
 
 def permute(x: np.ndarray, k: int = 1) -> np.ndarray:
-    """Permutation ρ_k (Eq. 12): circular shift by k; ρ_-k undoes ρ_k."""
-    return np.roll(x, k, axis=-1)
+    """Permutation ρ_k (Eq. 12): circular shift by k along the last axis; ρ_-k undoes ρ_k.
+    (np.roll's result, by two slice copies: a policy is encoded and decoded by several of
+    these per goal change.)"""
+    x = np.asarray(x)
+    if x.ndim == 0:
+        return np.roll(x, k)
+    n = x.shape[-1]
+    k = int(k) % n if n else 0
+    out = np.empty_like(x)
+    out[..., k:] = x[..., :n - k]
+    out[..., :k] = x[..., n - k:]
+    return out
 
 
 def cosine(x: np.ndarray, y: np.ndarray) -> float:

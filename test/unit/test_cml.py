@@ -277,3 +277,40 @@ def test_rollout_returns_none_when_target_is_cut_off():
     cml.close_node(3)
     assert cml.rollout(0, 5) is None
     assert cml.plan(0, 5) is None
+
+
+def _rollout_by_best_action(cml, i, j, inhibited=()):
+    """The rollout as best_action steps it, one edge at a time (the reference)."""
+    used, route = set(inhibited), []
+    for _ in range(2 * cml.n):
+        if i == j:
+            return route
+        k = cml.best_action(i, j, used)
+        if k is None:
+            return None
+        route.append(k)
+        used.update((k, k ^ 1))
+        i = cml.edges[k][1]
+    return route if i == j else None
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_rollout_makes_best_actions_choices_on_random_graphs_weights_and_closures(seed):
+    """The rollout reads its steps off ranked(j); each is best_action's own choice,
+    ties included (equal weights give equal scores), after closures and reweighing."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(6, 14))
+    und = sorted({tuple(sorted(map(int, rng.choice(n, 2, replace=False))))
+                  for _ in range(2 * n)} | {(i, i + 1) for i in range(n - 1)})
+    edges = directed_edges(und)
+    cml = CML.computed(random_states(n, D, seed), edges)
+    for stage in range(3):
+        if stage == 1:
+            cml.set_weights(rng.choice([1.0, 2.0], len(edges)))
+        if stage == 2:
+            cml.close_node(int(rng.integers(n)))
+        for i in range(n):
+            for j in range(n):
+                inhibited = set(map(int, rng.choice(len(edges), 3, replace=False)))
+                for inh in ((), inhibited):
+                    assert cml.rollout(i, j, inh) == _rollout_by_best_action(cml, i, j, inh)

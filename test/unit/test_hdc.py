@@ -255,3 +255,12 @@ def test_random_bipolar_draws_what_choice_draws_and_leaves_the_same_state(seed, 
     assert got.dtype == want.dtype and got.shape == want.shape and np.array_equal(got, want)
     assert np.array_equal(ours.integers(0, 1000, 9), ref.integers(0, 1000, 9))
     assert np.array_equal(ours.random(3), ref.random(3))
+
+
+@given(st.integers(1, 40), st.integers(-100, 100), st.integers(1, 3), st.integers(0, 2 ** 16))
+def test_permute_is_numpys_roll_along_the_last_axis(d, k, rows, seed):
+    x = np.random.default_rng(seed).integers(-3, 4, (rows, d)).astype(np.int8)
+    for v in (x, x[0], x.astype(float)):
+        got = hdc.permute(v, k)
+        assert got.dtype == v.dtype and np.array_equal(got, np.roll(v, k, axis=-1))
+        assert got is not v and not np.shares_memory(got, v)
