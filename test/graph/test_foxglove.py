@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import struct
 import subprocess
 import sys
@@ -92,9 +93,12 @@ def test_foxglove_client_receives_poses_live_and_latched_topics_late(ros_env, tm
         advertised = {ch['topic']: ch['schemaName'] for ch in live.channels.values()}
         for name, type_name in INTERFACE_TOPICS.items():     # the interfaces' channels
             assert advertised[_interface(name)] == type_name, name
+        # The graph stays up after the run until the live client has its last statuses: a
+        # launcher that exits on complete stops the executive while its last samples may
+        # still be on their way to the bridge.
         launch = subprocess.Popen(
             [sys.executable, '-m', 'cml_maze_ros.ros.launcher', '--seed', str(SEED), '-p',
-             "policy:=''", '--exit-on-complete', '--view', 'none', '--output', 'null',
+             "policy:=''", '--view', 'none', '--output', 'null',
              '--timeout', '90', '-p', 'step_period:=0.02'], env=ros_env.env)
         run = subprocess.run([sys.executable, '-m', 'cml_maze_ros.cli', 'run', 'k', 't', 'h',
                               '--json', '--wait', '60'], env=ros_env.env, capture_output=True,
@@ -123,6 +127,7 @@ def test_foxglove_client_receives_poses_live_and_latched_topics_late(ros_env, tm
         typed = got[_interface('status_msg')]
         assert typed[-1].state == 'complete' and typed[-1].moves == result['moves']
         live.close()
+        launch.send_signal(signal.SIGINT)
         assert launch.wait(timeout=30) == 0
         # a client that connects after the run gets the latched map, markers and the goal's
         # last status (succeeded) at once

@@ -166,6 +166,26 @@ class AppendLog:
                 fh.write(json.dumps(value) + '\n')
 
 
+FLUSH_TIMEOUT = 0.5     # s: at a stop, the most a node waits for its last messages' acks
+
+
+def flush(node, timeout: float = FLUSH_TIMEOUT) -> None:
+    """Wait (``timeout`` in all) until every reliable message the node published has been
+    acknowledged by its readers: stopped right after a run's last status, a node that
+    destroyed its writers at once could take that status with it before a subscriber
+    (a test's listener, a Foxglove bridge, a recorder) had it."""
+    from rclpy.duration import Duration
+    deadline = time.monotonic() + timeout
+    for pub in list(node.publishers):
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return
+        try:
+            pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9)))
+        except Exception:                     # a publisher destroyed meanwhile: nothing to wait for
+            continue
+
+
 def spin(node_class, args=None):
     """rclpy init, spin until Ctrl-C / SIGTERM / shutdown, then clean up.
 
@@ -203,6 +223,8 @@ def spin(node_class, args=None):
             deadline = time.monotonic() + 0.2
             while time.monotonic() < deadline:
                 executor.spin_once(timeout_sec=0.05)
+        if stop and rclpy.ok():
+            flush(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
