@@ -24,13 +24,15 @@ QUIET = ('--view', 'none')
 # The long runs, interleaved so that load changes hit them all: (key, executor, view label,
 # launcher arguments, record?). "no std topics" is the cost of the standard topics
 # (occupancy, path, markers, ...): the same run without them; "recorded" the cost of a
-# recorder watching every topic (cml-maze record).
+# recorder watching every topic (cml-maze record); "composed" the four nodes in one
+# process on one executor (launch --compose).
 LONG_VARIANTS = (
     ('long', 'events', 'none', QUIET, False),
     ('long_single', 'single', 'none', QUIET + ('-p', 'executor:=single'), False),
     ('long_view', 'events', 'plain', ('--view', 'plain'), False),
     ('long_nostd', 'events', 'none, no std topics', QUIET + ('-p', 'standard_topics:=false'), False),
     ('long_rec', 'events', 'none, recorded', QUIET, True),
+    ('long_compose', 'events', 'none, composed', QUIET + ('--compose',), False),
 )
 
 
@@ -106,8 +108,7 @@ def ros_markdown(R: dict) -> str:
         return f'Skipped: {R["skipped"]}.'
     rtt = R['rtt']
     rows = []
-    longs = (R.get('long', []) + R.get('long_single', []) + R.get('long_view', [])
-             + R.get('long_nostd', []) + R.get('long_rec', []))
+    longs = [run for key, *_ in LONG_VARIANTS for run in R.get(key, [])]
     for run, ip in zip(R['runs'] + longs, R['inproc'] + [None] * len(longs)):
         setup = f'{run.get("executor", "single")} / {run.get("view", "plain")}'
         if not run.get('ok'):
@@ -120,7 +121,7 @@ def ros_markdown(R: dict) -> str:
                      f'{ip["moves"] / ip["s"]:.0f}' if ip else '',
                      f'{run["startup_s"]:.1f} / {run["wall_s"]:.1f}'])
     t = md_table(['maze seed', 'executor / view', 'goals', 'moves', 'run s (first status -> complete)',
-                  'moves/s (4 processes)',
+                  'moves/s (the graph)',
                   'ms per move', 'DDS round trips per move', 'moves/s in-process',
                   'first status / launcher wall s'], rows)
     each = '; '.join(f'`{ex}` executor: median {r["median_ms"]:.3f} ms, p95 {r["p95_ms"]:.3f} ms, '
@@ -141,7 +142,11 @@ def ros_markdown(R: dict) -> str:
             'recorded by `cml-maze record` (a subscriber on every topic) '
             f'{fmt(R.get("long_rec_moves_per_s"), ".0f")} moves/s'
             + (f' ({R["long_rec"][0]["mcap_kib"]:.0f} KiB of MCAP per run)'
-               if R.get('long_rec') and 'mcap_kib' in R['long_rec'][0] else '') + '.\n\n')
+               if R.get('long_rec') and 'mcap_kib' in R['long_rec'][0] else '')
+            + '. The four nodes in one process on one executor (`launch --compose`) make '
+            f'{fmt(R.get("long_compose_moves_per_s"), ".0f")} moves/s, '
+            f'{fmt((R.get("long_compose_moves_per_s") or 0) / R["bound_moves_per_s"] * 100, ".0f")} % '
+            'of the bound.\n\n')
     parts = [head + t]
     sp = R.get('step_path')
     if sp and 'skipped' not in sp:

@@ -90,9 +90,11 @@ def main(argv: Sequence[str] | None = None, *,
                         sigint_timeout=args.sigint_timeout, sigterm_timeout=args.sigterm_timeout)
     # managed nodes: started unconfigured, configured all, then activated in order, a
     # respawned one brought back to active (as nav2_lifecycle_manager)
-    manager = lifecycle.LauncherManager(managed, launcher.supervisor.pids, ns, log=out.log)
+    manager = lifecycle.LauncherManager(managed, launcher.supervisor.member_pids, ns,
+                                        log=out.log)
     launcher.loop_hooks.append(manager)
-    out.log(f'starting {", ".join(nodes)} with {params_file}')
+    out.log(f'starting {", ".join(nodes)}{" in one process" if args.compose else ""} '
+            f'with {params_file}')
     try:
         return _run(launcher, out, sequence if args.json else None)
     finally:

@@ -61,6 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help='parameter override for every node (repeatable), e.g. -p d:=2000')
     p.add_argument('--nodes', default=','.join(NODE_NAMES),
                    help=f'comma-separated nodes to start (default: {",".join(NODE_NAMES)})')
+    p.add_argument('--compose', action='store_true',
+                   help='run the nodes in one process on one executor (respawned as a whole)')
     p.add_argument('--namespace', help='namespace of nodes and topics (default: from topics.yaml, /cml_maze)')
     p.add_argument('--exit-on-complete', action='store_true',
                    help='exit 0 on a "complete" status, 1 on a "failed" status')

@@ -26,15 +26,25 @@ def node_command(name: str, params_file: str, *, namespace: str | None = '/cml_m
     return cmd + list(ros_args)
 
 
+COMPOSED = 'graph'          # the child that runs the nodes with --compose
+
+
 def node_specs(args, nodes: Sequence[str], params_file: str, params: Sequence[str],
                namespace: str | None) -> list[ChildSpec]:
-    """One ChildSpec per node, with the ``-p`` ``params`` and the respawn options of ``args``."""
+    """One ChildSpec per node, with the ``-p`` ``params`` and the respawn options of ``args``;
+    with ``args.compose`` one ChildSpec (``graph``) that runs them all in one process."""
     ros_args = [a for item in params for a in ('-p', item)]
-    return [ChildSpec(name=n,
-                      cmd=node_command(n, params_file, namespace=namespace, ros_args=ros_args,
-                                       module_prefix=args.node_module_prefix),
-                      respawn=not args.no_respawn, respawn_delay=args.respawn_delay,
-                      max_respawns=args.max_respawns)
+    respawn = dict(respawn=not args.no_respawn, respawn_delay=args.respawn_delay,
+                   max_respawns=args.max_respawns)
+    if getattr(args, 'compose', False):
+        cmd = node_command('composed', params_file, namespace=namespace, ros_args=ros_args,
+                           module_prefix=args.node_module_prefix)
+        cmd.insert(3, ','.join(nodes))               # python -m <prefix>.composed NODES ...
+        return [ChildSpec(name=COMPOSED, cmd=cmd, members=tuple(nodes), **respawn)]
+    return [ChildSpec(name=n, cmd=node_command(n, params_file, namespace=namespace,
+                                               ros_args=ros_args,
+                                               module_prefix=args.node_module_prefix),
+                      **respawn)
             for n in nodes]
 
 
@@ -43,7 +53,7 @@ def executive_after(specs: Iterable[ChildSpec], when: Callable[[], bool] | None)
     if when is None:
         return
     for spec in specs:
-        if spec.name == 'executive':
+        if 'executive' in spec.runs:
             first = spec.start_when
             spec.start_when = (when if first is None else
                                lambda a=first, b=when: a() and b())

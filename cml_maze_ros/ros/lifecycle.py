@@ -311,8 +311,8 @@ def topics_namespace() -> str:
 def start_unconfigured(specs) -> list:
     """The graph's nodes among ``specs`` start unconfigured (lifecycle_autostart:=false),
     for the launcher's LauncherManager to bring up; returns their names."""
-    names = [s.name for s in specs if s.name in ORDER]
+    names = [n for s in specs for n in s.runs if n in ORDER]
     for spec in specs:
-        if spec.name in names:
+        if set(spec.runs) & set(names):
             spec.cmd = list(spec.cmd) + ['-p', f'{AUTOSTART}:=false']
     return names

@@ -92,6 +92,12 @@ class ChildSpec:
     start_when: Callable[[], bool] | None = None
     start_timeout: float = 10.0
     startup_window: float = 10.0
+    members: tuple = ()            # the nodes this child runs, when not just itself (compose)
+
+    @property
+    def runs(self) -> tuple:
+        """The node names this child runs: its members, or its own name."""
+        return tuple(self.members) or (self.name,)
 
 
 @dataclass
@@ -193,6 +199,11 @@ class ProcessSupervisor:
 
     def pids(self) -> dict[str, int | None]:
         return {name: self.pid(name) for name in self._children}
+
+    def member_pids(self) -> dict[str, int | None]:
+        """Node name -> pid of the child that runs it (ChildSpec.runs)."""
+        return {member: self.pid(name) for name, child in self._children.items()
+                for member in child.spec.runs}
 
     def all_pids(self) -> list[int]:
         """Every pid ever started, in order (to check afterwards that none is left)."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
 
 import numpy as np
 import pytest
@@ -41,8 +42,8 @@ class Run:
     """A launcher process plus an rclpy listener on status."""
 
     def __init__(self, start_node, listener, tmp_path, *params, policy='k t h', seed=0,
-                 exit_on_complete=True):
-        args = ['-m', 'cml_maze_ros.ros.launcher', '--timeout', '120',
+                 exit_on_complete=True, launch_args=()):
+        args = ['-m', 'cml_maze_ros.ros.launcher', *launch_args, '--timeout', '120',
                 '--respawn-delay', '0.2', '-p', f'state_dir:={tmp_path / "state"}',
                 '-p', f'maze_seed:={seed}', '-p', "policy:=''"]
         if exit_on_complete:
@@ -90,6 +91,13 @@ class Run:
 
 def goal_events(run):
     return [e['goal'] for e in run.events() if e['state'] == 'goal_reached']
+
+
+def in_policy_order(goals, policy) -> bool:
+    """``goals`` (goal_reached events seen) are the policy's in order, none twice: a
+    status published just before a SIGKILL may be lost with its process, never repeated."""
+    rest = iter(policy.split())
+    return all(any(g == p for p in rest) for g in goals)
 
 
 def test_full_run_matches_in_process_core(start_node, listener, tmp_path):
@@ -197,7 +205,7 @@ def test_sigkill_each_node_in_turn_mid_run_respawns_and_completes(start_node, li
     done = run.final(timeout=90)
     assert done['state'] == 'complete', done
     assert done['goals_completed'] == policy.split()
-    assert goal_events(run) == policy.split()              # no goal repeated
+    assert in_policy_order(goal_events(run), policy)      # no goal repeated
     assert done['moves'] == Agent(generate_paper_maze(5), AgentConfig()).run(policy).moves
     # the executed path survives too: one pose per move since the start, none lost
     moves = done['moves']
@@ -264,3 +272,25 @@ def test_bad_input_is_rejected_and_run_continues(start_node, listener, tmp_path)
     assert all(e['error'] for e in rejected)
     assert done['state'] == 'complete'
     assert done['goals_completed'] == ['k', 't', 'h']
+
+
+def test_composed_nodes_run_in_one_process_and_respawn_as_a_whole(start_node, listener,
+                                                                   tmp_path):
+    """``--compose``: the four nodes in one process, the in-process moves; that process
+    SIGKILLed mid-run comes back with all four (lifecycle active again, state files) and
+    the run completes with the same moves."""
+    policy = 'k t h k t h'
+    run = Run(start_node, listener, tmp_path, 'step_period:=0.04', seed=5, policy=policy,
+              exit_on_complete=False, launch_args=('--compose',))
+    out = subprocess.run(['ps', '-ww', '-o', 'pid=,args=', '--ppid', str(run.proc.pid)],
+                         capture_output=True, text=True).stdout.splitlines()
+    assert len(out) == 1 and 'nodes.composed maze_sim,grid_planner,object_planner,executive' \
+        in out[0], out
+    run.wait_state('subgoal_reached', where=lambda e: e.get('moves', 0) >= 3)
+    os.kill(int(out[0].split()[0]), signal.SIGKILL)
+    run.proc.wait_for_output(r'graph respawned', timeout=30)
+    done = run.final(timeout=90)
+    assert done['state'] == 'complete', done
+    assert in_policy_order(goal_events(run), policy)
+    assert done['moves'] == Agent(generate_paper_maze(5), AgentConfig()).run(policy).moves
+    assert 'lifecycle: executive active again' in run.proc.output

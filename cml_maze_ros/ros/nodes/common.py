@@ -190,6 +190,13 @@ def spin(node_class, args=None):
     """rclpy init, spin until Ctrl-C / SIGTERM / shutdown, then clean up.
 
     The executor is the node's ``executor`` parameter (ros_io.make_executor)."""
+    return spin_nodes([node_class], args)
+
+
+def spin_nodes(node_classes, args=None):
+    """``spin`` for several nodes in this one process, on one executor (the first node's
+    ``executor`` parameter): ``launch --compose``. The process ends when every node is
+    shut down (lifecycle), or at Ctrl-C / SIGTERM."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     try:
@@ -198,39 +205,49 @@ def spin(node_class, args=None):
         print(f'error: {err}', file=sys.stderr)
         return 2
     rclpy.init(args=args if args is not None else sys.argv)
-    node = executor = None
+    nodes, executor = [], None
     try:
         try:
-            node = lifecycle.make(node_class)   # a managed node (ros/lifecycle.py)
-            params.attach(node)               # the parameters it takes at run time
-            executor = ros_io.make_executor(getattr(node, 'params', {}).get('executor', 'events'))
+            for node_class in node_classes:
+                nodes.append(lifecycle.make(node_class))   # a managed node (ros/lifecycle.py)
+                params.attach(nodes[-1])      # the parameters it takes at run time
+            executor = ros_io.make_executor(getattr(nodes[0], 'params', {}).get('executor', 'events'))
         except ValueError as err:             # a bad parameter: say which, exit non-zero
-            (node.get_logger().fatal if node is not None else print)(str(err))
+            (nodes[-1].get_logger().fatal if nodes else print)(str(err))
             return 2
-        executor.add_node(node)
-        # Ctrl-C / SIGINT ends the loop between callbacks. Python's KeyboardInterrupt would
-        # be raised inside whatever callback is running (half-way through a state save,
-        # say), and the C++ executor logs that as a fatal callback error.
-        stop = []
-        signal.signal(signal.SIGINT, lambda signum, frame: stop.append(signum))
-        # spin_once in a loop, not spin(): rclpy 9.1's EventsExecutor.spin() busy-waits at
-        # 100 % CPU; spin_once sleeps in the middleware until there is work (or 0.25 s, so
-        # a signal is seen soon).
-        while rclpy.ok() and not stop and not getattr(node, 'finalized', False):
-            executor.spin_once(timeout_sec=0.25)
-        if stop and hasattr(node, 'before_shutdown') and rclpy.ok():
-            node.before_shutdown()            # e.g. maze_sim's last path, held back by a timer
-            deadline = time.monotonic() + 0.2
-            while time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.05)
-        if stop and rclpy.ok():
-            flush(node)
+        for node in nodes:
+            executor.add_node(node)
+        _spin_until_stopped(rclpy, executor, nodes)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         if executor is not None:
             executor.shutdown()
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _spin_until_stopped(rclpy, executor, nodes):
+    # Ctrl-C / SIGINT ends the loop between callbacks. Python's KeyboardInterrupt would
+    # be raised inside whatever callback is running (half-way through a state save,
+    # say), and the C++ executor logs that as a fatal callback error.
+    stop = []
+    signal.signal(signal.SIGINT, lambda signum, frame: stop.append(signum))
+    # spin_once in a loop, not spin(): rclpy 9.1's EventsExecutor.spin() busy-waits at
+    # 100 % CPU; spin_once sleeps in the middleware until there is work (or 0.25 s, so
+    # a signal is seen soon).
+    while rclpy.ok() and not stop and not all(getattr(n, 'finalized', False) for n in nodes):
+        executor.spin_once(timeout_sec=0.25)
+    if not (stop and rclpy.ok()):
+        return
+    waiting = [n for n in nodes if hasattr(n, 'before_shutdown')]
+    for node in waiting:
+        node.before_shutdown()                # e.g. maze_sim's last path, held back by a timer
+    if waiting:
+        deadline = time.monotonic() + 0.2
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+    for node in nodes:
+        flush(node)
