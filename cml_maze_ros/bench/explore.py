@@ -28,10 +28,10 @@ from .walls_known import walls_known_moves
 
 EXPLORE_SIZES = ((10, 20), (21, 41), (41, 81))
 EXPLORE_SEED0 = 5000            # development used seeds 0..9, 1000 on and 7000 on
-# Mazes per kind at each size. One maze's ours / baseline ranges from 0.3 to 5 (which way
-# the robot turns first decides much), so a row of 30 mazes still moves by about +-0.05
-# between seed sets: 10x20 has 60 (cheap), 21x41 40; a 41x81 maze costs ours about 4 s
-# and the walls-known searcher as much, so that size has 10.
+# Mazes per kind at each size. One maze's ours / baseline ranges from 0.14 to 5 (which way
+# the robot turns first decides much): a row of n mazes carries about +-0.45 / sqrt(n)
+# (docs/explore_rows.md), hence the "less 2 SE" target. 10x20 has 60 (cheap), 21x41 40; a
+# 41x81 maze costs ours about 4 s and the walls-known searcher as much, so that size has 10.
 EXPLORE_MAZES = (60, 40, 10)
 VIEW_RADIUS = 3
 POLICY, SECOND = 'k t h', 't k h'
