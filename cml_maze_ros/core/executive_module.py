@@ -314,6 +314,7 @@ class ExecutiveModule:
             # arrival decides (the prefetched subgoal, C_O's gating) waits for that layout
             self.held_result = result
             return
+        self.held_result = None                   # a later answer supersedes a held one
         self.last_result = (int(result.get('moves', self.moves)), cell)
         moved = int(result.get('moves', self.moves)) > self.moves
         self.moves = int(result.get('moves', self.moves))
