@@ -374,10 +374,12 @@ def setup(node):
 
     def tell():                # the result once every node is up (the test checks all four)
         up = all(os.path.exists(os.path.join(FAKE_DIR, f'{n}.up')) for n in NODES)
-        if result and pose and up:
+        if pose and up:
             timer.cancel()
             send(result)
-    timer = node.create_timer(0.1, tell)
+    # (no timer without a result: a timer firing as a signal shuts the context down can
+    # end the spin with another error than the shutdown, and no clean mark)
+    timer = node.create_timer(0.1, tell) if result else None
     return pub, timer, ros_io.make_subscription(node, 'pose', on_pose)
 
 run('executive', setup)
