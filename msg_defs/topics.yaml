@@ -259,6 +259,7 @@ topics:
       target_seq: "optional: the target_seq of the move answered"
       seen: "optional (a Minigrid world): [row, col] of the map query after the action at an arrival (the leg's subgoal, faced, picked up, opened or put down next to); the leg is done and grid_planner waits for the next grid_target"
       failed: "optional: true when an action did not do what it should (the executive fails the run with error)"
+      layout_seq: "optional: the seq of the layout this answer follows (maze_sim publishes an edit's layout first; a reader takes the answer once it has that layout)"
     publisher: maze_sim
     subscribers: [grid_planner, executive, launcher]
     meaning: >-
