@@ -329,10 +329,16 @@ def msg_to_touch(msg) -> np.ndarray:
 
 
 def _check_touch(arr):
+    """Four values, each 0 or 1 (an array, or the list a JSON message holds). This runs on
+    every touch and move_result message: a list is checked in Python, which for four
+    values costs a fraction of numpy's per-call set-up."""
+    if isinstance(arr, list):
+        if len(arr) == 4 and all(v is not True and v is not False and (v == 0 or v == 1)
+                                 for v in arr):
+            return
+        arr = np.asarray(arr)
     if arr.shape != (4,):
         raise MessageError(f'touch must have 4 values [E, S, N, W], got shape {arr.shape}')
-    # (arr == 0) | (arr == 1) is np.isin(arr, (0, 1)) without its per-call set-up (~50 µs
-    # on a 4-vector; this check runs on every touch and move_result message).
     if not ((arr == 0) | (arr == 1)).all():
         raise MessageError(f'touch values must be 0 or 1, got {arr.tolist()}')
 
@@ -434,7 +440,7 @@ def msg_to_move_result(msg) -> dict:
     """move_result message -> dict; an optional ``seen`` becomes a (row, col) tuple, an
     optional ``layout_seq`` (the layout the answer follows) is checked to be a seq."""
     obj = msg_to_json(msg, 'move_result')
-    _check_touch(np.asarray(obj['touch']))
+    _check_touch(obj['touch'] if isinstance(obj['touch'], list) else np.asarray(obj['touch']))
     if obj.get('seen') is not None:
         obj['seen'] = _cell(obj['seen'], 'move_result seen')
     if 'layout_seq' in obj:
