@@ -71,9 +71,19 @@ def action_recording(tmp_path_factory):
                                      '--timeout', '90'], env=env, stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True)
     try:
+        # The goal goes out once the graph is up (lifecycle: every node active), when the
+        # recorder's readers have long matched the action server's writers: the feedback
+        # topic is volatile, and a goal sent at once could give its first feedback to the
+        # client alone.
+        seen = []
+        for line in record.stdout:
+            seen.append(line)
+            if line.startswith('[launcher] lifecycle:') and line.rstrip().endswith('active'):
+                break
         client = subprocess.run(CLI + ['run', 'k', 't', 'h', '--json', '--wait', '60'],
                                 env=env, capture_output=True, text=True, timeout=120)
         output, _ = record.communicate(timeout=60)     # its complete status ends the record
+        output = ''.join(seen) + output
     finally:
         if record.poll() is None:
             record.kill()
