@@ -100,6 +100,11 @@ def test_foxglove_client_receives_poses_live_and_latched_topics_late(ros_env, tm
             [sys.executable, '-m', 'cml_maze_ros.ros.launcher', '--seed', str(SEED), '-p',
              "policy:=''", '--view', 'none', '--output', 'null',
              '--timeout', '90', '-p', 'step_period:=0.02'], env=ros_env.env)
+        # the goal goes out once the bridge hears the executive (its status writer matched,
+        # and with it the action server's): the feedback topic is volatile, and a goal
+        # sent at once could give its first feedback to the client alone
+        live.pump(lambda r: any(json.loads(m.data)['state'] == 'started'
+                                for m in r.get(ros_io.full_name('status'), [])), 60)
         run = subprocess.run([sys.executable, '-m', 'cml_maze_ros.cli', 'run', 'k', 't', 'h',
                               '--json', '--wait', '60'], env=ros_env.env, capture_output=True,
                              text=True, timeout=120)
