@@ -19,22 +19,31 @@ from cml_maze_ros.core.world import generate_paper_maze
 pytestmark = [pytest.mark.graph]
 
 # Only rclpy and the interfaces: what a user's own node would import.
-PLAIN_CLIENT = r'''
+# The start both clients share: a node, the action client and the typed status, latched.
+CLIENT_START = r'''
 import json, sys, time
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from cml_maze_interfaces.action import RunPolicy
 from cml_maze_interfaces.msg import Status
+
+def start_client(name):
+    rclpy.init()
+    node = rclpy.create_node(name)
+    client = ActionClient(node, RunPolicy, '/cml_maze/run_policy')
+    statuses = []
+    node.create_subscription(Status, '/cml_maze/status_msg', statuses.append, QoSProfile(
+        depth=100, reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    assert client.wait_for_server(timeout_sec=60), 'no RunPolicy server'
+    return node, client, statuses
+'''
+
+PLAIN_CLIENT = CLIENT_START + r'''
 from nav_msgs.srv import GetMap, GetPlan
 
-rclpy.init()
-node = rclpy.create_node('plain_user_client')
-client = ActionClient(node, RunPolicy, '/cml_maze/run_policy')
-statuses = []
-node.create_subscription(Status, '/cml_maze/status_msg', statuses.append, QoSProfile(
-    depth=50, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-assert client.wait_for_server(timeout_sec=60), 'no RunPolicy server'
+node, client, statuses = start_client('plain_user_client')
 
 def say(**kw):
     print(json.dumps(kw), flush=True)
@@ -185,22 +194,9 @@ def test_cml_maze_run_reports_progress_refuses_bad_input_and_cancels_on_ctrl_c(g
 
 # Cancel, then a new goal for what is left, on a Minigrid world: the same plain client, as
 # a user would.
-CANCEL_CLIENT = r'''
-import json, sys, time
-import rclpy
-from rclpy.action import ActionClient
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from cml_maze_interfaces.action import RunPolicy
-from cml_maze_interfaces.msg import Status
-
+CANCEL_CLIENT = CLIENT_START + r'''
 policy, after = sys.argv[1], int(sys.argv[2])
-rclpy.init()
-node = rclpy.create_node('plain_cancel_client')
-client = ActionClient(node, RunPolicy, '/cml_maze/run_policy')
-statuses = []
-node.create_subscription(Status, '/cml_maze/status_msg', statuses.append, QoSProfile(
-    depth=100, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-assert client.wait_for_server(timeout_sec=60), 'no RunPolicy server'
+node, client, statuses = start_client('plain_cancel_client')
 
 def wait(future, timeout=60):
     rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
